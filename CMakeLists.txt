@@ -1,0 +1,72 @@
+cmake_minimum_required(VERSION 3.21)
+project(maskrl VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Header-only C++20 library for reinforcement learning with invalid-action masking")
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+option(MASKRL_BUILD_TESTS "Build the maskrl unit tests" ${PROJECT_IS_TOP_LEVEL})
+option(MASKRL_BUILD_EXAMPLES "Build the maskrl examples (maskrl-nav)" ${PROJECT_IS_TOP_LEVEL})
+option(MASKRL_BUILD_BENCHMARKS "Build the maskrl benchmarks (maskrl-bench)" ${PROJECT_IS_TOP_LEVEL})
+option(MASKRL_INSTALL "Generate maskrl's install rules" ${PROJECT_IS_TOP_LEVEL})
+option(MASKRL_NATIVE "Build examples and benchmarks with -march=native (never the library)" OFF)
+option(MASKRL_OPENMP "Let examples and benchmarks use OpenMP (multithreaded Eigen products)" ON)
+option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# A missing dependency stops configuration with the Debian package that provides it.
+function(maskrl_require package debian)
+    find_package(${package} ${ARGN} QUIET CONFIG)
+    if(NOT ${package}_FOUND)
+        message(FATAL_ERROR "maskrl needs ${package}: install it with `apt-get install ${debian}`")
+    endif()
+endfunction()
+
+maskrl_require(Eigen3 libeigen3-dev 3.4)
+
+add_library(maskrl INTERFACE)
+add_library(maskrl::maskrl ALIAS maskrl)
+target_compile_features(maskrl INTERFACE cxx_std_20)
+target_link_libraries(maskrl INTERFACE Eigen3::Eigen)
+target_include_directories(maskrl INTERFACE
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+
+# Flags for our own programs (examples, benchmarks), never for the INTERFACE target.
+add_library(maskrl_program_flags INTERFACE)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+target_compile_options(maskrl_program_flags INTERFACE $<$<CONFIG:Release>:-O3>)
+if(MASKRL_NATIVE)
+    target_compile_options(maskrl_program_flags INTERFACE -march=native)
+endif()
+if(MASKRL_OPENMP)
+    find_package(OpenMP COMPONENTS CXX)
+    if(OpenMP_CXX_FOUND)
+        target_link_libraries(maskrl_program_flags INTERFACE OpenMP::OpenMP_CXX)
+    endif()
+endif()
+
+if(MASKRL_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+endif()
+if(MASKRL_BUILD_EXAMPLES)
+    add_subdirectory(examples)
+endif()
+if(MASKRL_BUILD_BENCHMARKS)
+    add_subdirectory(bench)
+endif()
+
+if(MASKRL_INSTALL)
+    install(TARGETS maskrl EXPORT maskrlTargets)
+    install(DIRECTORY include/maskrl DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+    set(MASKRL_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
+    install(EXPORT maskrlTargets NAMESPACE maskrl:: DESTINATION ${MASKRL_CMAKE_DIR})
+    configure_package_config_file(cmake/maskrlConfig.cmake.in
+        ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfig.cmake INSTALL_DESTINATION ${MASKRL_CMAKE_DIR})
+    write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/maskrlConfigVersion.cmake
+        COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+    install(FILES ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfig.cmake
+        ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfigVersion.cmake DESTINATION ${MASKRL_CMAKE_DIR})
+endif()
