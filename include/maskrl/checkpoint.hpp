@@ -1,0 +1,376 @@
+#pragma once
+/// \file
+/// Versioned binary checkpoints of policies and training state.
+///
+/// File layout (all integers little-endian):
+///
+///     "MASKRLCK"            8 bytes  magic
+///     version               u32      format version (checkpoint_version)
+///     section count         u32
+///     payload length        u64      bytes of the sections that follow
+///     sections              name length u32, name, data length u64, data
+///     checksum              u64      FNV-1a 64 of every byte before it
+///
+/// Sections hold the actor and critic (activation, layer sizes, parameters), optionally the
+/// optimiser state, generators, counters, and free-form metadata (the example stores JSON).
+/// Reading checks size, magic, version, length and checksum before parsing anything, and every
+/// parse is bounds-checked, so a truncated, corrupt or foreign file gives a CheckpointError that
+/// names the file and the problem. Writing goes to a temporary file that is flushed, synced and
+/// renamed over the target, so a crash mid-save leaves the previous checkpoint intact.
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+#if __has_include(<unistd.h>)
+#include <unistd.h>
+#endif
+
+#include "maskrl/adam.hpp"
+#include "maskrl/mlp.hpp"
+#include "maskrl/policy.hpp"
+#include "maskrl/random.hpp"
+
+namespace maskrl {
+
+/// Format version this build writes and reads.
+inline constexpr std::uint32_t checkpoint_version = 1;
+
+/// A checkpoint that cannot be read or written; the message names the file and the problem.
+class CheckpointError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+/// Named binary sections, the unit a checkpoint file stores.
+using CheckpointSections = std::map<std::string, std::string>;
+
+namespace detail {
+
+inline std::uint64_t fnv1a64(std::string_view bytes) {
+    std::uint64_t h = 0xcbf29ce484222325ULL;
+    for (unsigned char c : bytes) {
+        h ^= c;
+        h *= 0x100000001b3ULL;
+    }
+    return h;
+}
+
+/// Appends little-endian values to a byte string.
+class ByteWriter {
+public:
+    void u32(std::uint32_t v) { put(v, 4); }
+    void u64(std::uint64_t v) { put(v, 8); }
+    void i32(std::int32_t v) { put(static_cast<std::uint32_t>(v), 4); }
+    void f64(double v) {
+        std::uint64_t bits;
+        std::memcpy(&bits, &v, 8);
+        u64(bits);
+    }
+    void floats(const float* data, std::size_t n) {
+        for (std::size_t i = 0; i < n; ++i) {
+            std::uint32_t bits;
+            std::memcpy(&bits, data + i, 4);
+            u32(bits);
+        }
+    }
+    void bytes(std::string_view s) { out_.append(s); }
+    std::string& str() { return out_; }
+
+private:
+    void put(std::uint64_t v, int n) {
+        for (int i = 0; i < n; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+    }
+    std::string out_;
+};
+
+/// Reads little-endian values with bounds checks; errors name `what_` (file and section).
+class ByteReader {
+public:
+    ByteReader(std::string_view data, std::string what) : data_(data), what_(std::move(what)) {}
+    std::uint32_t u32() { return static_cast<std::uint32_t>(get(4)); }
+    std::uint64_t u64() { return get(8); }
+    std::int32_t i32() { return static_cast<std::int32_t>(u32()); }
+    double f64() {
+        const std::uint64_t bits = u64();
+        double v;
+        std::memcpy(&v, &bits, 8);
+        return v;
+    }
+    void floats(float* out, std::size_t n) {
+        need(4 * n);
+        for (std::size_t i = 0; i < n; ++i) {
+            const std::uint32_t bits = u32();
+            std::memcpy(out + i, &bits, 4);
+        }
+    }
+    std::string_view bytes(std::size_t n) {
+        need(n);
+        std::string_view s = data_.substr(pos_, n);
+        pos_ += n;
+        return s;
+    }
+    std::size_t remaining() const { return data_.size() - pos_; }
+    [[noreturn]] void fail(const std::string& problem) const {
+        throw CheckpointError(what_ + ": " + problem);
+    }
+    void need(std::size_t n) const {
+        if (n > remaining())
+            fail("truncated: needs " + std::to_string(n) + " more bytes at offset " +
+                 std::to_string(pos_) + ", only " + std::to_string(remaining()) + " left");
+    }
+
+private:
+    std::uint64_t get(int n) {
+        need(static_cast<std::size_t>(n));
+        std::uint64_t v = 0;
+        for (int i = 0; i < n; ++i)
+            v |= static_cast<std::uint64_t>(static_cast<unsigned char>(data_[pos_ + i])) << (8 * i);
+        pos_ += n;
+        return v;
+    }
+    std::string_view data_;
+    std::size_t pos_ = 0;
+    std::string what_;
+};
+
+inline constexpr char checkpoint_magic[8] = {'M', 'A', 'S', 'K', 'R', 'L', 'C', 'K'};
+inline constexpr std::size_t checkpoint_header_size = 8 + 4 + 4 + 8;
+
+}  // namespace detail
+
+/// Serialises sections into the file format (header, sections, checksum).
+inline std::string encode_checkpoint(const CheckpointSections& sections) {
+    detail::ByteWriter body;
+    for (const auto& [name, data] : sections) {
+        body.u32(static_cast<std::uint32_t>(name.size()));
+        body.bytes(name);
+        body.u64(data.size());
+        body.bytes(data);
+    }
+    detail::ByteWriter file;
+    file.bytes(std::string_view(detail::checkpoint_magic, 8));
+    file.u32(checkpoint_version);
+    file.u32(static_cast<std::uint32_t>(sections.size()));
+    file.u64(body.str().size());
+    file.bytes(body.str());
+    file.u64(detail::fnv1a64(file.str()));
+    return std::move(file.str());
+}
+
+/// Parses the file format; `origin` (usually the path) prefixes every error message.
+inline CheckpointSections decode_checkpoint(std::string_view bytes, const std::string& origin) {
+    const auto fail = [&](const std::string& problem) -> void {
+        throw CheckpointError(origin + ": " + problem);
+    };
+    if (bytes.empty()) fail("empty file (0 bytes), not a maskrl checkpoint");
+    if (bytes.size() < 8 || std::memcmp(bytes.data(), detail::checkpoint_magic,
+                                        std::min<std::size_t>(8, bytes.size())) != 0)
+        fail("not a maskrl checkpoint (bad magic bytes)");
+    if (bytes.size() < detail::checkpoint_header_size + 8)
+        fail("truncated: " + std::to_string(bytes.size()) + " bytes is shorter than the header");
+    detail::ByteReader header(bytes.substr(8, detail::checkpoint_header_size - 8), origin);
+    const std::uint32_t version = header.u32();
+    const std::uint32_t count = header.u32();
+    const std::uint64_t payload = header.u64();
+    if (version != checkpoint_version)
+        fail("format version " + std::to_string(version) + ", this build reads version " +
+             std::to_string(checkpoint_version));
+    const std::uint64_t expected = detail::checkpoint_header_size + payload + 8;
+    if (payload > bytes.size() || expected != bytes.size())
+        fail("truncated or padded: header says " + std::to_string(expected) + " bytes, file has " +
+             std::to_string(bytes.size()));
+    detail::ByteReader tail(bytes.substr(bytes.size() - 8), origin);
+    if (tail.u64() != detail::fnv1a64(bytes.substr(0, bytes.size() - 8)))
+        fail("corrupt: checksum mismatch");
+    detail::ByteReader body(bytes.substr(detail::checkpoint_header_size, payload),
+                            origin + " (sections)");
+    CheckpointSections sections;
+    for (std::uint32_t s = 0; s < count; ++s) {
+        const std::uint32_t name_size = body.u32();
+        if (name_size > 256) body.fail("section name of " + std::to_string(name_size) + " bytes");
+        std::string name(body.bytes(name_size));
+        const std::uint64_t size = body.u64();
+        if (size > body.remaining()) body.fail("section '" + name + "' runs past the end");
+        sections[name] = std::string(body.bytes(static_cast<std::size_t>(size)));
+    }
+    if (body.remaining() != 0) fail("trailing bytes after the last section");
+    return sections;
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it is written, flushed, synced
+/// and renamed over `path`.
+inline void write_file_atomically(const std::filesystem::path& path, std::string_view bytes) {
+    const std::filesystem::path tmp = path.string() + ".tmp";
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) throw CheckpointError(path.string() + ": cannot open " + tmp.string() + " for writing");
+    const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size() &&
+                         std::fflush(f) == 0;
+#if __has_include(<unistd.h>)
+    const bool synced = written && ::fsync(::fileno(f)) == 0;
+#else
+    const bool synced = written;
+#endif
+    const bool closed = std::fclose(f) == 0;
+    if (!written || !synced || !closed) {
+        std::error_code ignored;
+        std::filesystem::remove(tmp, ignored);
+        throw CheckpointError(path.string() + ": writing " + tmp.string() + " failed");
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) throw CheckpointError(path.string() + ": cannot rename temporary file: " + ec.message());
+}
+
+/// Writes sections to `path` atomically.
+inline void write_checkpoint_file(const std::filesystem::path& path,
+                                  const CheckpointSections& sections) {
+    write_file_atomically(path, encode_checkpoint(sections));
+}
+
+/// Reads and validates a checkpoint file.
+inline CheckpointSections read_checkpoint_file(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw CheckpointError(path.string() + ": cannot open (missing or unreadable)");
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) throw CheckpointError(path.string() + ": read error");
+    return decode_checkpoint(bytes, path.string());
+}
+
+/// Serialises a network: activation, layer sizes, parameters.
+inline std::string encode_mlp(const Mlp& net) {
+    detail::ByteWriter w;
+    w.u32(static_cast<std::uint32_t>(net.activation()));
+    w.u32(static_cast<std::uint32_t>(net.sizes().size()));
+    for (int s : net.sizes()) w.i32(s);
+    w.u64(static_cast<std::uint64_t>(net.parameters().size()));
+    w.floats(net.parameters().data(), static_cast<std::size_t>(net.parameters().size()));
+    return std::move(w.str());
+}
+
+/// Parses a network written by encode_mlp; `what` names it in errors.
+inline Mlp decode_mlp(std::string_view data, const std::string& what) {
+    detail::ByteReader r(data, what);
+    const std::uint32_t activation = r.u32();
+    if (activation > 1) r.fail("unknown activation " + std::to_string(activation));
+    const std::uint32_t layers = r.u32();
+    if (layers < 2 || layers > 64) r.fail("implausible layer count " + std::to_string(layers));
+    std::vector<int> sizes(layers);
+    for (auto& s : sizes) {
+        s = r.i32();
+        if (s <= 0 || s > 65536) r.fail("implausible layer size " + std::to_string(s));
+    }
+    Mlp net(sizes, static_cast<Activation>(activation));
+    const std::uint64_t count = r.u64();
+    if (count != static_cast<std::uint64_t>(net.parameters().size()))
+        r.fail("parameter count " + std::to_string(count) + " does not match the layer sizes (" +
+               std::to_string(net.parameters().size()) + ")");
+    r.floats(net.parameters().data(), static_cast<std::size_t>(count));
+    if (r.remaining() != 0) r.fail("trailing bytes after the parameters");
+    for (Eigen::Index i = 0; i < net.parameters().size(); ++i)
+        if (!std::isfinite(net.parameters()(i))) r.fail("non-finite parameter at index " +
+                                                        std::to_string(i));
+    return net;
+}
+
+/// Serialises an Adam state.
+inline std::string encode_adam(const AdamState& s) {
+    detail::ByteWriter w;
+    w.u64(static_cast<std::uint64_t>(s.steps));
+    w.u64(static_cast<std::uint64_t>(s.first_moment.size()));
+    w.floats(s.first_moment.data(), static_cast<std::size_t>(s.first_moment.size()));
+    w.floats(s.second_moment.data(), static_cast<std::size_t>(s.second_moment.size()));
+    return std::move(w.str());
+}
+
+/// Parses an Adam state for `expected_size` parameters.
+inline AdamState decode_adam(std::string_view data, Eigen::Index expected_size,
+                             const std::string& what) {
+    detail::ByteReader r(data, what);
+    const auto steps = static_cast<long long>(r.u64());
+    const std::uint64_t n = r.u64();
+    if (n != static_cast<std::uint64_t>(expected_size))
+        r.fail("optimiser state for " + std::to_string(n) + " parameters, network has " +
+               std::to_string(expected_size));
+    r.need(static_cast<std::size_t>(n) * 8);
+    AdamState s;
+    s.reset(expected_size);
+    s.steps = steps;
+    r.floats(s.first_moment.data(), n);
+    r.floats(s.second_moment.data(), n);
+    if (r.remaining() != 0) r.fail("trailing bytes after the optimiser state");
+    return s;
+}
+
+/// Serialises generator states.
+inline std::string encode_rngs(const std::vector<Rng::State>& states) {
+    detail::ByteWriter w;
+    w.u64(states.size());
+    for (const auto& s : states) {
+        for (auto word : s.words) w.u64(word);
+        w.u64(s.has_spare);
+        w.f64(s.spare);
+    }
+    return std::move(w.str());
+}
+
+/// Parses generator states.
+inline std::vector<Rng::State> decode_rngs(std::string_view data, const std::string& what) {
+    detail::ByteReader r(data, what);
+    const std::uint64_t n = r.u64();
+    if (n > 1'000'000) r.fail("implausible generator count " + std::to_string(n));
+    r.need(static_cast<std::size_t>(n) * 48);
+    std::vector<Rng::State> states(static_cast<std::size_t>(n));
+    for (auto& s : states) {
+        for (auto& word : s.words) word = r.u64();
+        s.has_spare = r.u64();
+        s.spare = r.f64();
+    }
+    if (r.remaining() != 0) r.fail("trailing bytes after the generator states");
+    return states;
+}
+
+/// Looks up a section, with an error naming the file if it is absent.
+inline const std::string& require_section(const CheckpointSections& sections,
+                                          const std::string& name, const std::string& origin) {
+    const auto it = sections.find(name);
+    if (it == sections.end())
+        throw CheckpointError(origin + ": missing section '" + name + "'");
+    return it->second;
+}
+
+/// Adds the policy's networks to `sections` ("actor", "critic").
+inline void store_policy(CheckpointSections& sections, const ActorCritic& policy) {
+    sections["actor"] = encode_mlp(policy.actor());
+    sections["critic"] = encode_mlp(policy.critic());
+}
+
+/// Reads the policy from `sections`, checking it fits `observation_size` and `action_count`
+/// (pass 0 to skip a check).
+inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
+                               int observation_size, int action_count) {
+    Mlp actor = decode_mlp(require_section(sections, "actor", origin), origin + " (actor)");
+    Mlp critic = decode_mlp(require_section(sections, "critic", origin), origin + " (critic)");
+    if (actor.input_size() != critic.input_size() || critic.output_size() != 1)
+        throw CheckpointError(origin + ": actor and critic do not fit together");
+    if (observation_size > 0 && actor.input_size() != observation_size)
+        throw CheckpointError(origin + ": the policy takes " + std::to_string(actor.input_size()) +
+                              " observation values, the environment gives " +
+                              std::to_string(observation_size));
+    if (action_count > 0 && actor.output_size() != action_count)
+        throw CheckpointError(origin + ": the policy has " + std::to_string(actor.output_size()) +
+                              " actions, the environment " + std::to_string(action_count));
+    ActorCritic policy;
+    policy.actor() = std::move(actor);
+    policy.critic() = std::move(critic);
+    return policy;
+}
+
+}  // namespace maskrl

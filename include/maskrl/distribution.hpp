@@ -1,0 +1,133 @@
+#pragma once
+/// \file
+/// The masked categorical distribution over discrete actions.
+///
+/// Masked actions get the logit `masked_logit` (a large negative number, never -inf or NaN), so
+/// their probability is exactly 0 in float, the log-softmax's maximum is taken over allowed
+/// entries only, and the entropy sums only over allowed actions (a masked term would be
+/// 0 * log 0). Everything works on batches: one column per sample.
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "maskrl/mlp.hpp"
+#include "maskrl/random.hpp"
+
+namespace maskrl {
+
+/// A batch of masks: actions x batch, `true` = allowed.
+using MaskMatrix = Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic>;
+
+/// Logit given to masked actions (as sb3-contrib's MaskablePPO does).
+inline constexpr float masked_logit = -1e8f;
+
+/// Probabilities and log-probabilities of a batch of masked categorical distributions.
+class MaskedCategorical {
+public:
+    /// Computes the distributions from `logits` (actions x batch) and `mask` (same shape).
+    /// Throws std::invalid_argument on a shape mismatch or a column with no allowed action.
+    void compute(const Eigen::Ref<const Matrix>& logits, const Eigen::Ref<const MaskMatrix>& mask) {
+        if (logits.rows() != mask.rows() || logits.cols() != mask.cols())
+            throw std::invalid_argument("MaskedCategorical: logits are " + shape(logits) +
+                                        " but the mask is " + shape(mask));
+        const Eigen::Index actions = logits.rows(), batch = logits.cols();
+        if (log_probs_.rows() != actions || log_probs_.cols() != batch) {
+            log_probs_.resize(actions, batch);
+            probs_.resize(actions, batch);
+        }
+        mask_ = mask;
+        for (Eigen::Index b = 0; b < batch; ++b) {
+            float max_logit = -std::numeric_limits<float>::infinity();
+            for (Eigen::Index a = 0; a < actions; ++a)
+                if (mask(a, b)) max_logit = std::max(max_logit, logits(a, b));
+            if (max_logit == -std::numeric_limits<float>::infinity())
+                throw std::invalid_argument("MaskedCategorical: sample " + std::to_string(b) +
+                                            " has every action masked");
+            float sum = 0.0f;
+            for (Eigen::Index a = 0; a < actions; ++a) {
+                const float p = mask(a, b) ? std::exp(logits(a, b) - max_logit) : 0.0f;
+                probs_(a, b) = p;
+                sum += p;
+            }
+            const float log_sum = std::log(sum);
+            const float inv_sum = 1.0f / sum;
+            for (Eigen::Index a = 0; a < actions; ++a) {
+                if (mask(a, b)) {
+                    log_probs_(a, b) = logits(a, b) - max_logit - log_sum;
+                    probs_(a, b) *= inv_sum;
+                } else {
+                    log_probs_(a, b) = masked_logit;
+                }
+            }
+        }
+    }
+
+    /// Probabilities, actions x batch; exactly 0 for masked actions.
+    const Matrix& probs() const { return probs_; }
+    /// Log-probabilities, actions x batch; `masked_logit` for masked actions.
+    const Matrix& log_probs() const { return log_probs_; }
+
+    /// log p(action) for sample b.
+    float log_prob(Eigen::Index b, int action) const { return log_probs_(action, b); }
+
+    /// Entropy of sample b, summed over allowed actions only.
+    float entropy(Eigen::Index b) const {
+        float h = 0.0f;
+        for (Eigen::Index a = 0; a < probs_.rows(); ++a)
+            if (mask_(a, b)) h -= probs_(a, b) * log_probs_(a, b);
+        return h;
+    }
+
+    /// Draws an action for sample b; never returns a masked action.
+    int sample(Eigen::Index b, Rng& rng) const {
+        const float u = static_cast<float>(rng.uniform());
+        float cumulative = 0.0f;
+        int last_allowed = -1;
+        for (Eigen::Index a = 0; a < probs_.rows(); ++a) {
+            if (!mask_(a, b)) continue;
+            last_allowed = static_cast<int>(a);
+            cumulative += probs_(a, b);
+            if (u < cumulative) return last_allowed;
+        }
+        return last_allowed;  // u fell beyond the float sum's rounding: the last allowed action
+    }
+
+    /// The most probable allowed action of sample b (lowest index on ties).
+    int argmax(Eigen::Index b) const {
+        int best = -1;
+        for (Eigen::Index a = 0; a < probs_.rows(); ++a)
+            if (mask_(a, b) && (best < 0 || probs_(a, b) > probs_(best, b)))
+                best = static_cast<int>(a);
+        return best;
+    }
+
+    /// d log p(action) / d logits for sample b, written into `out` (actions):
+    /// log p_k = z_k - logsumexp(z)  =>  d/dz_j = [j = k] - p_j  (0 for masked j).
+    void d_log_prob_d_logits(Eigen::Index b, int action, Eigen::Ref<Vector> out) const {
+        for (Eigen::Index a = 0; a < probs_.rows(); ++a) out(a) = -probs_(a, b);
+        out(action) += 1.0f;
+    }
+
+    /// d entropy / d logits for sample b, written into `out` (actions):
+    /// H = -sum p log p  =>  dH/dz_j = -p_j (log p_j + H)  (0 for masked j, where p_j = 0).
+    void d_entropy_d_logits(Eigen::Index b, Eigen::Ref<Vector> out) const {
+        const float h = entropy(b);
+        for (Eigen::Index a = 0; a < probs_.rows(); ++a)
+            out(a) = mask_(a, b) ? -probs_(a, b) * (log_probs_(a, b) + h) : 0.0f;
+    }
+
+private:
+    template <class M>
+    static std::string shape(const M& m) {
+        return std::to_string(m.rows()) + "x" + std::to_string(m.cols());
+    }
+
+    Matrix probs_;
+    Matrix log_probs_;
+    MaskMatrix mask_;
+};
+
+}  // namespace maskrl

@@ -1,0 +1,17 @@
+#pragma once
+/// \file
+/// Umbrella header: the whole generic library (not the navigation task, which lives under
+/// maskrl/envs/nav/).
+
+#include "maskrl/adam.hpp"
+#include "maskrl/checkpoint.hpp"
+#include "maskrl/distribution.hpp"
+#include "maskrl/environment.hpp"
+#include "maskrl/gae.hpp"
+#include "maskrl/mask.hpp"
+#include "maskrl/mlp.hpp"
+#include "maskrl/policy.hpp"
+#include "maskrl/ppo.hpp"
+#include "maskrl/random.hpp"
+#include "maskrl/training_state.hpp"
+#include "maskrl/vec_env.hpp"

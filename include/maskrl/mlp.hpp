@@ -1,0 +1,206 @@
+#pragma once
+/// \file
+/// A multilayer perceptron with runtime layer sizes, batched forward and backward passes on
+/// Eigen `float` matrices, and orthogonal initialisation.
+///
+/// Layout: a batch is a matrix with one *column* per sample (features x batch), so every layer
+/// is one matrix product `W * A` with no transposes. All parameters live in one flat vector
+/// (weights then bias, layer by layer), so an optimiser or a checkpoint treats them as one block.
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "maskrl/random.hpp"
+
+namespace maskrl {
+
+/// Hidden-layer nonlinearity. The output layer is always linear.
+enum class Activation : int { relu = 0, tanh = 1 };
+
+using Matrix = Eigen::MatrixXf;  ///< column-major float matrix, features x batch
+using Vector = Eigen::VectorXf;  ///< float column vector
+
+/// Buffers of one forward/backward pass; reused between calls so the hot loop allocates only
+/// when the batch size changes.
+struct MlpWorkspace {
+    std::vector<Matrix> activations;  ///< activations[0] = input, activations[l] = layer l output
+    std::vector<Matrix> deltas;       ///< d_loss_d_preactivation of each layer, same shapes
+};
+
+/// A fully connected network: `sizes = {inputs, hidden..., outputs}`.
+class Mlp {
+public:
+    Mlp() = default;
+
+    /// Builds a network with the given layer sizes (at least input and output) and zeros.
+    Mlp(std::vector<int> sizes, Activation hidden_activation)
+        : sizes_(std::move(sizes)), activation_(hidden_activation) {
+        if (sizes_.size() < 2)
+            throw std::invalid_argument("Mlp needs at least an input and an output size");
+        for (int s : sizes_)
+            if (s <= 0)
+                throw std::invalid_argument("Mlp layer size must be positive, got " +
+                                            std::to_string(s));
+        offsets_.push_back(0);
+        for (int l = 0; l + 1 < static_cast<int>(sizes_.size()); ++l)
+            offsets_.push_back(offsets_.back() +
+                               static_cast<Eigen::Index>(sizes_[l + 1]) * (sizes_[l] + 1));
+        parameters_.setZero(offsets_.back());
+        gradients_.setZero(offsets_.back());
+    }
+
+    /// Orthogonal initialisation (as in PPO implementations): each weight matrix is a random
+    /// orthogonal matrix scaled by `hidden_gain` (hidden layers) or `output_gain` (last
+    /// layer); biases are zero.
+    void init_orthogonal(Rng& rng, float hidden_gain, float output_gain) {
+        for (int l = 0; l < layer_count(); ++l) {
+            const float gain = l + 1 == layer_count() ? output_gain : hidden_gain;
+            weight(l) = random_orthogonal(rows(l), cols(l), rng) * gain;
+            bias(l).setZero();
+        }
+    }
+
+    /// Number of weight layers.
+    int layer_count() const { return static_cast<int>(sizes_.size()) - 1; }
+    /// Layer sizes, input first.
+    const std::vector<int>& sizes() const { return sizes_; }
+    /// Input size.
+    int input_size() const { return sizes_.front(); }
+    /// Output size.
+    int output_size() const { return sizes_.back(); }
+    /// Hidden nonlinearity.
+    Activation activation() const { return activation_; }
+
+    /// All parameters, flat (layer by layer: weights column-major, then bias).
+    Vector& parameters() { return parameters_; }
+    const Vector& parameters() const { return parameters_; }
+    /// Gradient accumulator, same layout as parameters().
+    Vector& gradients() { return gradients_; }
+    const Vector& gradients() const { return gradients_; }
+
+    /// Weight of layer l: outputs x inputs.
+    Eigen::Map<Matrix> weight(int l) { return {parameters_.data() + offsets_[l], rows(l), cols(l)}; }
+    Eigen::Map<const Matrix> weight(int l) const {
+        return {parameters_.data() + offsets_[l], rows(l), cols(l)};
+    }
+    /// Bias of layer l: outputs.
+    Eigen::Map<Vector> bias(int l) { return {parameters_.data() + bias_offset(l), rows(l)}; }
+    Eigen::Map<const Vector> bias(int l) const {
+        return {parameters_.data() + bias_offset(l), rows(l)};
+    }
+
+    /// Multiply-add count of one forward pass for `batch` samples (a FLOP is 2 of them).
+    double forward_flops(int batch) const {
+        double flops = 0;
+        for (int l = 0; l < layer_count(); ++l) flops += 2.0 * rows(l) * cols(l) * batch;
+        return flops;
+    }
+
+    /// Forward pass. `input`: inputs x batch. Returns outputs x batch, valid until the next call
+    /// with the same workspace.
+    const Matrix& forward(const Eigen::Ref<const Matrix>& input, MlpWorkspace& ws) const {
+        if (input.rows() != input_size())
+            throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) +
+                                        " rows, network expects " + std::to_string(input_size()));
+        prepare(ws, input.cols());
+        ws.activations[0] = input;
+        for (int l = 0; l < layer_count(); ++l) {
+            Matrix& out = ws.activations[l + 1];
+            out.noalias() = weight(l) * ws.activations[l];
+            out.colwise() += bias(l);
+            if (l + 1 < layer_count()) apply_activation(out);
+        }
+        return ws.activations.back();
+    }
+
+    /// Backward pass after forward() on the same workspace. `d_loss_d_output`: outputs x batch.
+    /// Adds d_loss_d_parameters into gradients() (call zero_gradients() first).
+    void backward(const Eigen::Ref<const Matrix>& d_loss_d_output, MlpWorkspace& ws) {
+        const int last = layer_count() - 1;
+        ws.deltas[last] = d_loss_d_output;
+        for (int l = last; l >= 0; --l) {
+            const Matrix& delta = ws.deltas[l];
+            // z = W a + b  =>  dL/dW = delta a^T, dL/db = sum over the batch of delta
+            gradient_weight(l).noalias() += delta * ws.activations[l].transpose();
+            gradient_bias(l) += delta.rowwise().sum();
+            if (l == 0) break;
+            // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
+            Matrix& prev = ws.deltas[l - 1];
+            prev.noalias() = weight(l).transpose() * delta;
+            apply_activation_derivative(ws.activations[l], prev);
+        }
+    }
+
+    /// Sets the gradient accumulator to zero.
+    void zero_gradients() { gradients_.setZero(); }
+
+    /// Whether two networks have the same shape and activation.
+    bool same_shape(const Mlp& other) const {
+        return sizes_ == other.sizes_ && activation_ == other.activation_;
+    }
+
+private:
+    Eigen::Index rows(int l) const { return sizes_[l + 1]; }
+    Eigen::Index cols(int l) const { return sizes_[l]; }
+    Eigen::Index bias_offset(int l) const { return offsets_[l] + rows(l) * cols(l); }
+    Eigen::Map<Matrix> gradient_weight(int l) {
+        return {gradients_.data() + offsets_[l], rows(l), cols(l)};
+    }
+    Eigen::Map<Vector> gradient_bias(int l) {
+        return {gradients_.data() + bias_offset(l), rows(l)};
+    }
+
+    void prepare(MlpWorkspace& ws, Eigen::Index batch) const {
+        const std::size_t n = sizes_.size();
+        if (ws.activations.size() != n) ws.activations.resize(n);
+        if (ws.deltas.size() != n - 1) ws.deltas.resize(n - 1);
+        for (std::size_t l = 0; l < n; ++l)
+            if (ws.activations[l].rows() != sizes_[l] || ws.activations[l].cols() != batch)
+                ws.activations[l].resize(sizes_[l], batch);
+        for (std::size_t l = 0; l + 1 < n; ++l)
+            if (ws.deltas[l].rows() != sizes_[l + 1] || ws.deltas[l].cols() != batch)
+                ws.deltas[l].resize(sizes_[l + 1], batch);
+    }
+
+    void apply_activation(Matrix& z) const {
+        if (activation_ == Activation::relu)
+            z = z.cwiseMax(0.0f);
+        else
+            z = z.array().tanh().matrix();
+    }
+
+    // `a` is the activation output f(z); `d` holds dL/da on entry and dL/dz on exit.
+    void apply_activation_derivative(const Matrix& a, Matrix& d) const {
+        if (activation_ == Activation::relu)
+            d = (a.array() > 0.0f).select(d, 0.0f);
+        else
+            d.array() *= 1.0f - a.array().square();  // tanh' = 1 - tanh^2
+    }
+
+    static Matrix random_orthogonal(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
+        // QR of a Gaussian matrix, with the sign of R's diagonal folded into Q so the result is
+        // uniformly distributed over orthogonal matrices.
+        const Eigen::Index big = std::max(rows, cols), small = std::min(rows, cols);
+        Matrix g(big, small);
+        for (Eigen::Index j = 0; j < small; ++j)
+            for (Eigen::Index i = 0; i < big; ++i) g(i, j) = static_cast<float>(rng.normal());
+        Eigen::HouseholderQR<Matrix> qr(g);
+        Matrix q = qr.householderQ() * Matrix::Identity(big, small);
+        const Matrix r = qr.matrixQR().topLeftCorner(small, small);
+        for (Eigen::Index j = 0; j < small; ++j)
+            if (r(j, j) < 0) q.col(j) *= -1.0f;
+        if (rows >= cols) return q;
+        return q.transpose();
+    }
+
+    std::vector<int> sizes_;
+    Activation activation_ = Activation::relu;
+    std::vector<Eigen::Index> offsets_;  // start of each layer's weights in parameters_
+    Vector parameters_;
+    Vector gradients_;
+};
+
+}  // namespace maskrl

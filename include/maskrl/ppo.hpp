@@ -1,0 +1,505 @@
+#pragma once
+/// \file
+/// Proximal Policy Optimisation with invalid-action masking (Maskable PPO).
+///
+/// One call to Ppo::iterate() runs one iteration in three phases: collect n_steps transitions
+/// from every environment copy (sampling from the masked policy), compute GAE advantages, then
+/// update actor and critic for n_epochs over shuffled minibatches, re-applying the stored masks
+/// when log-probabilities are recomputed. The hyperparameters carry their usual names.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "maskrl/adam.hpp"
+#include "maskrl/distribution.hpp"
+#include "maskrl/environment.hpp"
+#include "maskrl/gae.hpp"
+#include "maskrl/policy.hpp"
+#include "maskrl/random.hpp"
+#include "maskrl/vec_env.hpp"
+
+namespace maskrl {
+
+/// Learning-rate schedule.
+enum class LrSchedule : int {
+    constant = 0,  ///< learning_rate throughout
+    linear = 1,    ///< learning_rate * (1 - steps / lr_horizon), floored at 0
+};
+
+/// PPO settings; names and defaults follow stable-baselines3.
+struct PpoConfig {
+    int n_envs = 1;                       ///< environment copies stepped in lockstep
+    int n_steps = 2048;                   ///< steps per copy per iteration
+    int batch_size = 64;                  ///< minibatch size
+    int n_epochs = 10;                    ///< passes over the rollout per iteration
+    float gamma = 0.99f;                  ///< discount factor
+    float gae_lambda = 0.95f;             ///< GAE bias/variance trade-off
+    float clip_range = 0.2f;              ///< policy ratio clip
+    std::optional<float> clip_range_vf;   ///< value clip around the old value (off if empty)
+    float ent_coef = 0.0f;                ///< entropy bonus weight
+    float vf_coef = 0.5f;                 ///< value loss weight
+    float max_grad_norm = 0.5f;           ///< global gradient-norm clip (both networks)
+    float learning_rate = 3e-4f;          ///< Adam step size (start of the schedule)
+    LrSchedule lr_schedule = LrSchedule::constant;  ///< constant or linear decay
+    long long lr_horizon = 0;             ///< linear: total steps at which the rate reaches 0
+    std::optional<float> target_kl;       ///< stop the epochs early past 1.5 * target_kl
+    bool normalize_advantage = true;      ///< normalise advantages per minibatch
+    float adam_eps = 1e-5f;               ///< Adam epsilon
+    NetworkConfig network;                ///< actor and critic layer sizes
+    int env_threads = 1;                  ///< threads stepping the environment copies
+
+    /// Throws std::invalid_argument naming the first field out of range.
+    void validate() const {
+        auto require = [](bool ok, const char* field, double value, const char* range) {
+            if (!ok)
+                throw std::invalid_argument(std::string("PpoConfig.") + field + " = " +
+                                            std::to_string(value) + " is out of range: expected " +
+                                            range);
+        };
+        require(n_envs >= 1 && n_envs <= 4096, "n_envs", n_envs, "1..4096");
+        require(n_steps >= 1 && n_steps <= (1 << 24), "n_steps", n_steps, "1..16777216");
+        require(batch_size >= 2 && batch_size <= static_cast<long long>(n_steps) * n_envs,
+                "batch_size", batch_size, "2..n_steps*n_envs");
+        require(n_epochs >= 1 && n_epochs <= 1000, "n_epochs", n_epochs, "1..1000");
+        require(gamma > 0.0f && gamma <= 1.0f, "gamma", gamma, "(0, 1]");
+        require(gae_lambda >= 0.0f && gae_lambda <= 1.0f, "gae_lambda", gae_lambda, "[0, 1]");
+        require(clip_range > 0.0f && clip_range < 10.0f, "clip_range", clip_range, "(0, 10)");
+        if (clip_range_vf)
+            require(*clip_range_vf > 0.0f && std::isfinite(*clip_range_vf), "clip_range_vf",
+                    *clip_range_vf, "> 0");
+        require(ent_coef >= 0.0f && ent_coef < 1e3f, "ent_coef", ent_coef, "[0, 1000)");
+        require(vf_coef >= 0.0f && vf_coef < 1e3f, "vf_coef", vf_coef, "[0, 1000)");
+        require(max_grad_norm > 0.0f && std::isfinite(max_grad_norm), "max_grad_norm",
+                max_grad_norm, "> 0");
+        require(learning_rate > 0.0f && learning_rate < 1.0f, "learning_rate", learning_rate,
+                "(0, 1)");
+        if (lr_schedule == LrSchedule::linear)
+            require(lr_horizon > 0, "lr_horizon", static_cast<double>(lr_horizon),
+                    "> 0 with the linear schedule");
+        if (target_kl)
+            require(*target_kl > 0.0f && std::isfinite(*target_kl), "target_kl", *target_kl,
+                    "> 0");
+        require(adam_eps > 0.0f && adam_eps < 1.0f, "adam_eps", adam_eps, "(0, 1)");
+        require(env_threads >= 1 && env_threads <= 256, "env_threads", env_threads, "1..256");
+        for (int s : network.actor_hidden)
+            require(s >= 1 && s <= 65536, "network.actor_hidden[]", s, "1..65536");
+        for (int s : network.critic_hidden)
+            require(s >= 1 && s <= 65536, "network.critic_hidden[]", s, "1..65536");
+    }
+
+    /// The paper's learner (sb3-contrib MaskablePPO as the authors set it up): paper networks,
+    /// gamma 0.999, entropy 0.001, linear learning rate to 0 over `lr_horizon` steps.
+    static PpoConfig paper(long long lr_horizon) {
+        PpoConfig c;
+        c.gamma = 0.999f;
+        c.ent_coef = 0.001f;
+        c.lr_schedule = LrSchedule::linear;
+        c.lr_horizon = lr_horizon;
+        c.network = NetworkConfig::paper();
+        return c;
+    }
+};
+
+/// What one iteration reports (fixed names, as the usual PPO logs).
+struct IterationStats {
+    long long total_steps = 0;        ///< environment steps so far (all copies)
+    float learning_rate = 0.0f;       ///< rate used in this update
+    float policy_loss = 0.0f;         ///< mean clipped surrogate loss
+    float value_loss = 0.0f;          ///< mean squared value error
+    float entropy = 0.0f;             ///< mean entropy of the masked policy
+    float entropy_loss = 0.0f;        ///< -entropy, as sb3 logs it
+    float approx_kl = 0.0f;           ///< mean (ratio - 1) - log ratio, last epoch
+    float clip_fraction = 0.0f;       ///< share of samples with |ratio - 1| > clip_range
+    float explained_variance = 0.0f;  ///< 1 - Var(returns - values) / Var(returns)
+    int epochs_run = 0;               ///< epochs completed (fewer when target_kl stopped them)
+    double collect_seconds = 0.0;     ///< wall time of the collection phase
+    double update_seconds = 0.0;      ///< wall time of the update phase
+    std::vector<EpisodeRecord> episodes;  ///< episodes finished during the collection
+};
+
+/// Thrown when a loss or gradient becomes NaN or infinite.
+class NonFiniteLossError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+/// The PPO loss of one minibatch and its parts.
+struct MinibatchLoss {
+    float policy_loss = 0;   ///< -mean(min(ratio A, clip(ratio) A))
+    float value_loss = 0;    ///< mean((V' - R)^2), V' the (optionally clipped) prediction
+    float entropy = 0;       ///< mean entropy of the masked distributions
+    float approx_kl = 0;     ///< mean((ratio - 1) - log ratio)
+    long long clipped = 0;   ///< samples with |ratio - 1| > clip_range
+    /// The total loss that is minimised.
+    float total(const PpoConfig& c) const {
+        return policy_loss - c.ent_coef * entropy + c.vf_coef * value_loss;
+    }
+};
+
+/// Evaluates the PPO loss
+///   L = -mean(min(ratio A, clip(ratio) A)) - ent_coef mean(H) + vf_coef mean((V' - R)^2)
+/// for one minibatch of B samples and writes its gradients with respect to the actor's logits
+/// (`d_loss_d_logits`: actions x B) and the critic's outputs (`d_loss_d_values`: 1 x B).
+/// `dist` holds the current masked distributions, `values` the current values (1 x B); the
+/// other inputs are per sample; `scratch` is an `actions` vector.
+inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<const Matrix>& values,
+                              std::span<const int> actions, const Vector& old_log_probs,
+                              const Vector& advantages, const Vector& returns,
+                              const Vector& old_values, const PpoConfig& config,
+                              Matrix& d_loss_d_logits, Matrix& d_loss_d_values, Vector& scratch) {
+    MinibatchLoss r;
+    const Eigen::Index size = values.cols();
+    const float inv_b = 1.0f / static_cast<float>(size);
+    const float clip = config.clip_range;
+    double kl = 0, policy_loss = 0, value_loss = 0, entropy = 0;
+    for (Eigen::Index b = 0; b < size; ++b) {
+        const int action = actions[b];
+        const float advantage = advantages(b);
+        const float log_ratio = dist.log_prob(b, action) - old_log_probs(b);
+        const float ratio = std::exp(log_ratio);
+        const float clipped_ratio = std::clamp(ratio, 1.0f - clip, 1.0f + clip);
+        const float surrogate = ratio * advantage;
+        const float clipped_surrogate = clipped_ratio * advantage;
+        policy_loss -= std::min(surrogate, clipped_surrogate);
+        const bool ratio_inside = ratio >= 1.0f - clip && ratio <= 1.0f + clip;
+        if (!ratio_inside) ++r.clipped;
+        kl += (ratio - 1.0f) - log_ratio;
+        entropy += dist.entropy(b);
+        // d_loss_d_log_prob = d_loss_d_ratio * d_ratio_d_log_prob: where the min takes the
+        // unclipped term (or the clip is inactive) d(-ratio A)/d ratio = -A and
+        // d ratio / d log_prob = ratio; on the clipped side the gradient is 0.
+        const bool unclipped_active = surrogate <= clipped_surrogate || ratio_inside;
+        const float d_loss_d_log_prob = unclipped_active ? -advantage * ratio * inv_b : 0.0f;
+        auto d_logits = d_loss_d_logits.col(b);
+        dist.d_log_prob_d_logits(b, action, d_logits);
+        d_logits *= d_loss_d_log_prob;
+        // d(-ent_coef mean H)/dz = -ent_coef / B * dH/dz
+        dist.d_entropy_d_logits(b, scratch);
+        d_logits -= (config.ent_coef * inv_b) * scratch;
+        // value: V' = V, or old V + clip(V - old V, -c, c)
+        const float value = values(0, b);
+        float prediction = value;
+        bool value_passes = true;
+        if (config.clip_range_vf) {
+            const float c = *config.clip_range_vf;
+            const float delta = value - old_values(b);
+            prediction = old_values(b) + std::clamp(delta, -c, c);
+            value_passes = delta >= -c && delta <= c;
+        }
+        const float error = prediction - returns(b);
+        value_loss += error * error;
+        // d(vf_coef mean (V' - R)^2)/dV = 2 vf_coef (V' - R) / B * dV'/dV
+        d_loss_d_values(0, b) = value_passes ? 2.0f * config.vf_coef * error * inv_b : 0.0f;
+    }
+    r.policy_loss = static_cast<float>(policy_loss * inv_b);
+    r.value_loss = static_cast<float>(value_loss * inv_b);
+    r.entropy = static_cast<float>(entropy * inv_b);
+    r.approx_kl = static_cast<float>(kl * inv_b);
+    return r;
+}
+
+/// Maskable PPO on copies of environment `E`.
+template <Environment E>
+class Ppo {
+public:
+    static constexpr int observation_size = E::observation_size;
+    static constexpr int action_count = E::action_count;
+
+    /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
+    /// seeds, action sampling and minibatch order.
+    Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
+        : config_((config.validate(), std::move(config))),
+          envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(),
+                config_.env_threads),
+          policy_(observation_size, action_count, config_.network),
+          rng_(seed) {
+        policy_.init(rng_);
+        actor_adam_.reset(policy_.actor().parameters().size());
+        critic_adam_.reset(policy_.critic().parameters().size());
+        const Eigen::Index n = rollout_size();
+        rollout_observations_.resize(observation_size, n);
+        rollout_masks_.resize(action_count, n);
+        actions_.assign(n, 0);
+        log_probs_.assign(n, 0.0f);
+        values_.assign(n, 0.0f);
+        rewards_.assign(n, 0.0f);
+        ends_.assign(n, StepEnd::none);
+        bootstrap_values_.assign(n, 0.0f);
+        advantages_.assign(n, 0.0f);
+        returns_.assign(n, 0.0f);
+        last_values_.assign(config_.n_envs, 0.0f);
+        permutation_.resize(n);
+        step_actions_.assign(config_.n_envs, 0);
+        envs_.reset();
+    }
+
+    /// Runs one iteration (collect, advantages, update) and returns its statistics.
+    IterationStats iterate() {
+        IterationStats stats;
+        const auto t0 = std::chrono::steady_clock::now();
+        collect();
+        const auto t1 = std::chrono::steady_clock::now();
+        compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
+                    config_.gamma, config_.gae_lambda, advantages_, returns_);
+        stats.learning_rate = current_learning_rate();
+        update(stats);
+        const auto t2 = std::chrono::steady_clock::now();
+        ++iterations_;
+        stats.total_steps = total_steps_;
+        stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
+        stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
+        stats.episodes = envs_.take_finished_episodes();
+        return stats;
+    }
+
+    /// Steps collected per iteration (all copies).
+    long long rollout_size() const {
+        return static_cast<long long>(config_.n_steps) * config_.n_envs;
+    }
+    /// Learning rate the next update will use.
+    float current_learning_rate() const {
+        if (config_.lr_schedule == LrSchedule::constant) return config_.learning_rate;
+        const double remaining = 1.0 - static_cast<double>(total_steps_) /
+                                           static_cast<double>(config_.lr_horizon);
+        return static_cast<float>(config_.learning_rate * std::max(0.0, remaining));
+    }
+
+    const PpoConfig& config() const { return config_; }
+    /// Changes the linear schedule's horizon (e.g. per curriculum stage).
+    void set_lr_horizon(long long horizon) {
+        config_.lr_horizon = horizon;
+        config_.validate();
+    }
+    /// Changes the schedule's starting rate.
+    void set_learning_rate(float lr) {
+        config_.learning_rate = lr;
+        config_.validate();
+    }
+
+    ActorCritic& policy() { return policy_; }
+    const ActorCritic& policy() const { return policy_; }
+    VecEnv<E>& envs() { return envs_; }
+    AdamState& actor_optimizer() { return actor_adam_; }
+    AdamState& critic_optimizer() { return critic_adam_; }
+    /// The trainer's generator (sampling, shuffling), for checkpoints.
+    Rng& rng() { return rng_; }
+    long long total_steps() const { return total_steps_; }
+    long long iterations() const { return iterations_; }
+    /// Restores counters when resuming from a checkpoint.
+    void set_progress(long long total_steps, long long iterations) {
+        total_steps_ = total_steps;
+        iterations_ = iterations;
+    }
+
+private:
+    // ---- Phase 1: collect n_steps transitions from every copy ---------------------------
+    void collect() {
+        const int n_envs = config_.n_envs;
+        for (int t = 0; t < config_.n_steps; ++t) {
+            const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
+            const Matrix& obs = envs_.observations();  // observation_size x n_envs
+            rollout_observations_.middleCols(base, n_envs) = obs;
+            rollout_masks_.middleCols(base, n_envs) = envs_.masks();
+            dist_.compute(policy_.actor().forward(obs, actor_ws_), envs_.masks());
+            const Matrix& values = policy_.critic().forward(obs, critic_ws_);  // 1 x n_envs
+            for (int e = 0; e < n_envs; ++e) {
+                const int a = dist_.sample(e, rng_);
+                step_actions_[e] = a;
+                actions_[base + e] = a;
+                log_probs_[base + e] = dist_.log_prob(e, a);
+                values_[base + e] = values(0, e);
+            }
+            envs_.step(step_actions_);
+            for (int e = 0; e < n_envs; ++e) {
+                rewards_[base + e] = envs_.rewards()(e);
+                ends_[base + e] = envs_.terminated(e)   ? StepEnd::terminated
+                                  : envs_.truncated(e) ? StepEnd::truncated
+                                                       : StepEnd::none;
+                if (ends_[base + e] == StepEnd::truncated)
+                    bootstrap_values_[base + e] = value_of(envs_.final_observations().col(e));
+            }
+            total_steps_ += n_envs;
+        }
+        const Matrix& last = policy_.critic().forward(envs_.observations(), critic_ws_);
+        for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
+    }
+
+    float value_of(const Eigen::Ref<const Matrix>& observation) {
+        return policy_.critic().forward(observation, bootstrap_ws_)(0, 0);
+    }
+
+    // ---- Phase 3: n_epochs of minibatch updates ------------------------------------------
+    void update(IterationStats& stats) {
+        const Eigen::Index n = rollout_size();
+        const float lr = stats.learning_rate;
+        for (Eigen::Index i = 0; i < n; ++i) permutation_[i] = i;
+        double policy_loss_sum = 0, value_loss_sum = 0, entropy_sum = 0, clip_sum = 0;
+        long long minibatches = 0, samples = 0;
+        bool keep_training = true;
+        for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
+            shuffle();
+            double kl_sum = 0;
+            long long kl_count = 0;
+            for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
+                const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
+                gather(start, size);
+                const MinibatchLoss r = minibatch_gradients(size);
+                kl_sum += r.approx_kl;
+                ++kl_count;
+                if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
+                    keep_training = false;
+                    break;
+                }
+                clip_and_step(lr);
+                policy_loss_sum += r.policy_loss;
+                value_loss_sum += r.value_loss;
+                entropy_sum += r.entropy * size;
+                clip_sum += r.clipped;
+                samples += size;
+                ++minibatches;
+            }
+            stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
+            if (keep_training) ++stats.epochs_run;
+        }
+        if (minibatches > 0) {
+            stats.policy_loss = static_cast<float>(policy_loss_sum / minibatches);
+            stats.value_loss = static_cast<float>(value_loss_sum / minibatches);
+            stats.entropy = static_cast<float>(entropy_sum / samples);
+            stats.entropy_loss = -stats.entropy;
+            stats.clip_fraction = static_cast<float>(clip_sum / samples);
+        }
+        stats.explained_variance = explained_variance();
+    }
+
+    void shuffle() {
+        for (Eigen::Index i = static_cast<Eigen::Index>(permutation_.size()) - 1; i > 0; --i)
+            std::swap(permutation_[i], permutation_[rng_.below(static_cast<std::uint64_t>(i) + 1)]);
+    }
+
+    void gather(Eigen::Index start, Eigen::Index size) {
+        if (mb_observations_.cols() != size) {
+            mb_observations_.resize(observation_size, size);
+            mb_masks_.resize(action_count, size);
+            mb_d_logits_.resize(action_count, size);
+            mb_d_values_.resize(1, size);
+            mb_advantages_.resize(size);
+            mb_old_log_probs_.resize(size);
+            mb_old_values_.resize(size);
+            mb_returns_.resize(size);
+            mb_actions_.resize(size);
+        }
+        mb_indices_.resize(size);
+        for (Eigen::Index b = 0; b < size; ++b) {
+            const Eigen::Index i = permutation_[start + b];
+            mb_indices_[b] = i;
+            mb_observations_.col(b) = rollout_observations_.col(i);
+            mb_masks_.col(b) = rollout_masks_.col(i);
+            mb_advantages_(b) = advantages_[i];
+        }
+        if (config_.normalize_advantage && size > 1) {
+            const float mean = mb_advantages_.mean();
+            // unbiased standard deviation, as torch.std
+            const float var = (mb_advantages_.array() - mean).square().sum() /
+                              static_cast<float>(size - 1);
+            mb_advantages_.array() = (mb_advantages_.array() - mean) / (std::sqrt(var) + 1e-8f);
+        }
+    }
+
+    MinibatchLoss minibatch_gradients(Eigen::Index size) {
+        dist_.compute(policy_.actor().forward(mb_observations_, actor_ws_), mb_masks_);
+        const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
+        for (Eigen::Index b = 0; b < size; ++b) {
+            const Eigen::Index i = mb_indices_[b];
+            mb_actions_[b] = actions_[i];
+            mb_old_log_probs_(b) = log_probs_[i];
+            mb_old_values_(b) = values_[i];
+            mb_returns_(b) = returns_[i];
+        }
+        const MinibatchLoss r = ppo_loss(dist_, values, mb_actions_, mb_old_log_probs_,
+                                         mb_advantages_, mb_returns_, mb_old_values_, config_,
+                                         mb_d_logits_, mb_d_values_, column_scratch_);
+        if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
+            !std::isfinite(r.entropy))
+            throw NonFiniteLossError(
+                "PPO update " + std::to_string(iterations_ + 1) + ": non-finite loss (policy " +
+                std::to_string(r.policy_loss) + ", value " + std::to_string(r.value_loss) +
+                ", entropy " + std::to_string(r.entropy) + ")");
+        policy_.actor().zero_gradients();
+        policy_.critic().zero_gradients();
+        policy_.actor().backward(mb_d_logits_, actor_ws_);
+        policy_.critic().backward(mb_d_values_, critic_ws_);
+        return r;
+    }
+
+    void clip_and_step(float lr) {
+        Vector& actor_g = policy_.actor().gradients();
+        Vector& critic_g = policy_.critic().gradients();
+        const float norm = std::sqrt(actor_g.squaredNorm() + critic_g.squaredNorm());
+        if (!std::isfinite(norm))
+            throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
+                                     ": non-finite gradient norm");
+        if (norm > config_.max_grad_norm) {
+            // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6)
+            const float scale = config_.max_grad_norm / (norm + 1e-6f);
+            actor_g *= scale;
+            critic_g *= scale;
+        }
+        const AdamConfig adam{.eps = config_.adam_eps};
+        adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam);
+        adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam);
+    }
+
+    float explained_variance() const {
+        const Eigen::Index n = rollout_size();
+        double mean_r = 0, mean_d = 0;
+        for (Eigen::Index i = 0; i < n; ++i) {
+            mean_r += returns_[i];
+            mean_d += returns_[i] - values_[i];
+        }
+        mean_r /= n;
+        mean_d /= n;
+        double var_r = 0, var_d = 0;
+        for (Eigen::Index i = 0; i < n; ++i) {
+            var_r += (returns_[i] - mean_r) * (returns_[i] - mean_r);
+            const double d = returns_[i] - values_[i] - mean_d;
+            var_d += d * d;
+        }
+        if (var_r == 0) return std::numeric_limits<float>::quiet_NaN();
+        return static_cast<float>(1.0 - var_d / var_r);
+    }
+
+    PpoConfig config_;
+    VecEnv<E> envs_;
+    ActorCritic policy_;
+    Rng rng_;
+    AdamState actor_adam_, critic_adam_;
+    long long total_steps_ = 0;
+    long long iterations_ = 0;
+
+    // rollout buffer, step-major (index t * n_envs + e)
+    Matrix rollout_observations_;  // observation_size x rollout
+    MaskMatrix rollout_masks_;     // action_count x rollout
+    std::vector<int> actions_;
+    std::vector<float> log_probs_, values_, rewards_, bootstrap_values_, advantages_, returns_;
+    std::vector<StepEnd> ends_;
+    std::vector<float> last_values_;
+    std::vector<int> step_actions_;
+
+    // minibatch scratch
+    std::vector<Eigen::Index> permutation_, mb_indices_;
+    Matrix mb_observations_, mb_d_logits_, mb_d_values_;
+    MaskMatrix mb_masks_;
+    Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
+    std::vector<int> mb_actions_;
+    Vector column_scratch_ = Vector::Zero(action_count);
+
+    MlpWorkspace actor_ws_, critic_ws_, bootstrap_ws_;
+    MaskedCategorical dist_;
+};
+
+}  // namespace maskrl

@@ -1,0 +1,184 @@
+#pragma once
+/// \file
+/// N copies of an environment stepped in lockstep, with automatic reset and batched
+/// observation and mask matrices.
+
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "maskrl/detail/worker_pool.hpp"
+#include "maskrl/distribution.hpp"
+#include "maskrl/environment.hpp"
+#include "maskrl/mlp.hpp"
+#include "maskrl/random.hpp"
+
+namespace maskrl {
+
+/// One finished episode.
+struct EpisodeRecord {
+    double episode_return = 0.0;  ///< sum of rewards
+    long long length = 0;         ///< steps
+    bool success = false;         ///< the environment's success(), false if it has none
+    bool truncated = false;       ///< ended by a time limit rather than by the task
+    int env_index = 0;            ///< which copy ran it
+};
+
+/// Thrown when an environment produces a NaN or infinite observation or reward.
+class NonFiniteError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+/// N environment copies in lockstep. When a copy's episode ends, its final observation is kept
+/// in final_observations() and the copy is reset at once, so observations() always holds the
+/// observation the policy acts on next.
+template <Environment E>
+class VecEnv {
+public:
+    static constexpr int observation_size = E::observation_size;
+    static constexpr int action_count = E::action_count;
+
+    /// Takes the copies; `seed` fixes every episode's seed; `threads` > 1 steps copies in
+    /// parallel (only worth it for costly environments). Results do not depend on `threads`.
+    VecEnv(std::vector<E> envs, std::uint64_t seed, int threads = 1)
+        : envs_(std::move(envs)), pool_(std::make_unique<detail::WorkerPool>(threads)) {
+        if (envs_.empty()) throw std::invalid_argument("VecEnv needs at least one environment");
+        const int n = size();
+        Rng master(seed);
+        for (int i = 0; i < n; ++i) rngs_.emplace_back(master.split());
+        observations_.setZero(observation_size, n);
+        final_observations_.setZero(observation_size, n);
+        masks_.setConstant(action_count, n, true);
+        rewards_.setZero(n);
+        terminated_.assign(n, 0);
+        truncated_.assign(n, 0);
+        episode_returns_.assign(n, 0.0);
+        episode_lengths_.assign(n, 0);
+        pending_.resize(n);
+    }
+
+    /// Number of copies.
+    int size() const { return static_cast<int>(envs_.size()); }
+    /// Copy i (e.g. to change its difficulty; takes effect at its next reset).
+    E& env(int i) { return envs_[i]; }
+    const E& env(int i) const { return envs_[i]; }
+
+    /// Resets every copy, discarding episodes in progress.
+    void reset() {
+        for (int i = 0; i < size(); ++i) reset_one(i);
+    }
+
+    /// Applies one action per copy (`actions`: size()); resets the copies whose episode ended.
+    void step(std::span<const int> actions) {
+        if (static_cast<int>(actions.size()) != size())
+            throw std::invalid_argument("VecEnv::step: got " + std::to_string(actions.size()) +
+                                        " actions for " + std::to_string(size()) +
+                                        " environments");
+        auto one = [&](int i) { step_one(i, actions[i]); };
+        pool_->run(size(), one);
+        for (int i = 0; i < size(); ++i)
+            if (terminated_[i] || truncated_[i]) record_end(i);
+    }
+
+    /// Current observations: observation_size x size().
+    const Matrix& observations() const { return observations_; }
+    /// Current masks: action_count x size().
+    const MaskMatrix& masks() const { return masks_; }
+    /// Rewards of the last step.
+    const Vector& rewards() const { return rewards_; }
+    /// Whether copy i's episode ended in the last step by termination / truncation.
+    bool terminated(int i) const { return terminated_[i] != 0; }
+    bool truncated(int i) const { return truncated_[i] != 0; }
+    /// The observation an episode ended on (column i valid when copy i just ended).
+    const Matrix& final_observations() const { return final_observations_; }
+
+    /// Episodes finished since the last call, oldest first; the list is cleared.
+    std::vector<EpisodeRecord> take_finished_episodes() { return std::exchange(finished_, {}); }
+
+    /// Per-copy generator state (for checkpoints).
+    std::vector<Rng>& episode_rngs() { return rngs_; }
+
+private:
+    std::span<float> observation_span(Matrix& m, int i) {
+        return {m.col(i).data(), static_cast<std::size_t>(observation_size)};
+    }
+
+    void reset_one(int i) {
+        envs_[i].reset(rngs_[i].split(), observation_span(observations_, i));
+        episode_returns_[i] = 0.0;
+        episode_lengths_[i] = 0;
+        check_finite(i, 0.0f);
+        update_mask(i);
+    }
+
+    void step_one(int i, int action) {
+        if (action < 0 || action >= action_count)
+            throw std::invalid_argument("VecEnv::step: action " + std::to_string(action) +
+                                        " for environment " + std::to_string(i) +
+                                        " is outside [0, " + std::to_string(action_count) + ")");
+        const StepResult r = envs_[i].step(action, observation_span(observations_, i));
+        rewards_(i) = r.reward;
+        terminated_[i] = r.terminated;
+        truncated_[i] = r.truncated && !r.terminated;
+        episode_returns_[i] += r.reward;
+        ++episode_lengths_[i];
+        check_finite(i, r.reward);
+        if (r.terminated || r.truncated) {
+            final_observations_.col(i) = observations_.col(i);
+            record_pending(i);
+            reset_one(i);
+        } else {
+            update_mask(i);
+        }
+    }
+
+    // The record is built before the reset (success() describes the episode just ended) but
+    // appended after the parallel section, in copy order, so the list is deterministic.
+    void record_pending(int i) {
+        EpisodeRecord rec;
+        rec.episode_return = episode_returns_[i];
+        rec.length = episode_lengths_[i];
+        if constexpr (ReportsSuccess<E>) rec.success = envs_[i].success();
+        rec.truncated = truncated_[i] != 0;
+        rec.env_index = i;
+        pending_[i] = rec;
+    }
+    void record_end(int i) { finished_.push_back(pending_[i]); }
+
+    void update_mask(int i) {
+        const Mask<action_count> mask = action_mask_of(envs_[i]);
+        require_any_allowed(mask, i, episode_lengths_[i]);
+        for (int a = 0; a < action_count; ++a) masks_(a, i) = mask.allowed(a);
+    }
+
+    void check_finite(int i, float reward) {
+        if (!std::isfinite(reward))
+            throw NonFiniteError("environment " + std::to_string(i) + " returned a non-finite " +
+                                 "reward at episode step " + std::to_string(episode_lengths_[i]));
+        for (int k = 0; k < observation_size; ++k)
+            if (!std::isfinite(observations_(k, i)))
+                throw NonFiniteError("environment " + std::to_string(i) +
+                                     " returned a non-finite observation (entry " +
+                                     std::to_string(k) + ") at episode step " +
+                                     std::to_string(episode_lengths_[i]));
+    }
+
+    std::vector<E> envs_;
+    std::unique_ptr<detail::WorkerPool> pool_;
+    std::vector<Rng> rngs_;
+    Matrix observations_, final_observations_;
+    MaskMatrix masks_;
+    Vector rewards_;
+    std::vector<char> terminated_, truncated_;
+    std::vector<double> episode_returns_;
+    std::vector<long long> episode_lengths_;
+    std::vector<EpisodeRecord> pending_, finished_;
+};
+
+}  // namespace maskrl
