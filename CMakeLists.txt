@@ -9,7 +9,7 @@ option(MASKRL_BUILD_TESTS "Build the maskrl unit tests" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_BUILD_EXAMPLES "Build the maskrl examples (maskrl-nav)" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_BUILD_BENCHMARKS "Build the maskrl benchmarks (maskrl-bench)" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_INSTALL "Generate maskrl's install rules" ${PROJECT_IS_TOP_LEVEL})
-option(MASKRL_NATIVE "Build examples and benchmarks with -march=native (never the library)" OFF)
+option(MASKRL_NATIVE "Build our examples and benchmarks with -march=native (never the library)" ON)
 option(MASKRL_OPENMP "Let examples and benchmarks use OpenMP (multithreaded Eigen products)" ON)
 option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 

@@ -15,3 +15,8 @@ endif()
 
 include(${doctest_DIR}/doctest.cmake OPTIONAL RESULT_VARIABLE MASKRL_DOCTEST_CMAKE)
 add_test(NAME maskrl-tests COMMAND maskrl-tests)
+
+# The packaging itself: an outside project consumes maskrl three ways.
+add_test(NAME maskrl-packaging
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/packaging)

@@ -1,0 +1,101 @@
+// Benchmarks of the generic parts: masked sampling, the paper's MLPs, the matrix-product
+// ceiling they are held against.
+#define CATCH_CONFIG_ENABLE_BENCHMARKING
+#include <catch2/catch.hpp>
+
+#include <maskrl/maskrl.hpp>
+
+using namespace maskrl;
+
+namespace {
+
+constexpr int batch = 64;
+constexpr int nav_observation_size = 48;
+
+Matrix random_matrix(Eigen::Index rows, Eigen::Index cols, std::uint64_t seed) {
+    Rng rng(seed);
+    Matrix m(rows, cols);
+    for (Eigen::Index i = 0; i < m.size(); ++i) m(i) = static_cast<float>(rng.normal());
+    return m;
+}
+
+Mlp paper_net(const std::vector<int>& hidden, int outputs) {
+    std::vector<int> sizes{nav_observation_size};
+    sizes.insert(sizes.end(), hidden.begin(), hidden.end());
+    sizes.push_back(outputs);
+    Mlp net(sizes, Activation::relu);
+    Rng rng(1);
+    net.init_orthogonal(rng, std::sqrt(2.0f), 1.0f);
+    return net;
+}
+
+void sample_batch(MaskedCategorical& dist, const Matrix& logits, const MaskMatrix& mask, Rng& rng,
+                  std::vector<int>& out) {
+    dist.compute(logits, mask);
+    for (int b = 0; b < batch; ++b) out[b] = dist.sample(b, rng);
+}
+
+}  // namespace
+
+TEST_CASE("dist/sample/masked") {
+    const Matrix logits = random_matrix(5, batch, 2);
+    MaskMatrix mask = MaskMatrix::Constant(5, batch, true);
+    for (int b = 0; b < batch; ++b) mask(b % 4, b) = false;
+    MaskedCategorical dist;
+    Rng rng(3);
+    std::vector<int> out(batch);
+    BENCHMARK("dist/sample/masked") {
+        sample_batch(dist, logits, mask, rng, out);
+        return out[0];
+    };
+}
+
+TEST_CASE("dist/sample/unmasked") {
+    const Matrix logits = random_matrix(5, batch, 2);
+    const MaskMatrix mask = MaskMatrix::Constant(5, batch, true);
+    MaskedCategorical dist;
+    Rng rng(3);
+    std::vector<int> out(batch);
+    BENCHMARK("dist/sample/unmasked") {
+        sample_batch(dist, logits, mask, rng, out);
+        return out[0];
+    };
+}
+
+TEST_CASE("mlp/forward/paper-actor") {
+    const Mlp net = paper_net(NetworkConfig::paper().actor_hidden, 5);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    MlpWorkspace ws;
+    BENCHMARK("mlp/forward/paper-actor") { return net.forward(x, ws)(0, 0); };
+}
+
+TEST_CASE("mlp/forward/paper-critic") {
+    const Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    MlpWorkspace ws;
+    BENCHMARK("mlp/forward/paper-critic") { return net.forward(x, ws)(0, 0); };
+}
+
+TEST_CASE("mlp/backward/paper-critic") {
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    const Matrix d_out = random_matrix(1, batch, 5);
+    MlpWorkspace ws;
+    net.forward(x, ws);
+    BENCHMARK("mlp/backward/paper-critic") {
+        net.backward(d_out, ws);
+        return net.gradients()(0);
+    };
+}
+
+TEST_CASE("gemm/ceiling") {
+    // The critic's largest layer (1024 x 2048) times a batch of 64: the rate Eigen reaches on a
+    // plain product of that shape, which the MLP passes are compared against.
+    const Matrix w = random_matrix(1024, 2048, 6);
+    const Matrix x = random_matrix(2048, batch, 7);
+    Matrix y(1024, batch);
+    BENCHMARK("gemm/ceiling") {
+        y.noalias() = w * x;
+        return y(0, 0);
+    };
+}

@@ -1,0 +1,216 @@
+#pragma once
+// `maskrl-nav eval`: the 600-map evaluation protocol, stepped as one batch.
+
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <maskrl/detail/worker_pool.hpp>
+#include <maskrl/envs/nav/nav_env.hpp>
+#include <maskrl/maskrl.hpp>
+
+#include "settings.hpp"
+
+namespace nav_example {
+
+/// How the evaluated robot is handicapped (the paper's Table 2).
+struct Denial {
+    bool all_sonars = false;          ///< no distance sensors
+    bool random_half = false;         ///< a random half (6 of 13... see docs) each episode
+    std::vector<int> sonars;          ///< these sonars denied
+    bool touch = false;               ///< touch sensors read 0
+};
+
+/// What to evaluate.
+struct EvalOptions {
+    std::uint64_t seed = 0;
+    int episodes_per_set = 100;
+    MaskKind mask = MaskKind::advanced;
+    Denial denial;
+    bool deterministic = false;
+    int threads = 2;
+    double progress_seconds = 5;
+};
+
+/// One evaluation episode.
+struct EpisodeResult {
+    int set = 0, index = 0;
+    maskrl::nav::EpisodeInfo info;
+};
+
+/// The evaluation maps: K per set, drawn in set order from one generator seeded with `seed`
+/// (with K = 100 exactly maskrl::nav::evaluation_maps(seed)).
+inline std::vector<std::pair<int, maskrl::nav::Map>> evaluation_plan(std::uint64_t seed, int k) {
+    maskrl::Rng rng(seed);
+    std::vector<std::pair<int, maskrl::nav::Map>> plan;
+    for (std::size_t s = 0; s < maskrl::nav::evaluation_sets.size(); ++s)
+        for (int e = 0; e < k; ++e)
+            plan.emplace_back(static_cast<int>(s),
+                              maskrl::nav::make_map(maskrl::nav::evaluation_sets[s].difficulty, rng));
+    return plan;
+}
+
+/// The evaluation environment configuration for `o`.
+inline maskrl::nav::NavConfig evaluation_config(const EvalOptions& o) {
+    maskrl::nav::NavConfig c = maskrl::nav::NavConfig::evaluation();
+    c.mask = o.mask;
+    c.deny_touch = o.denial.touch;
+    if (o.denial.all_sonars)
+        for (int i = 0; i < maskrl::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
+    else
+        c.denied_sonars = o.denial.sonars;
+    if (o.denial.random_half) c.random_denied_sonars = maskrl::nav::random_half_of_sonars;
+    return c;
+}
+
+/// Runs every episode of the plan; `policy` empty means uniform over allowed actions. All
+/// episodes advance in lockstep so the networks see one batch per step; each episode has its
+/// own generator, so its actions do not depend on the others.
+inline std::vector<EpisodeResult> evaluate(std::optional<maskrl::ActorCritic> policy,
+                                           const EvalOptions& o) {
+    using maskrl::nav::NavEnv;
+    const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
+    const int n = static_cast<int>(plan.size());
+    std::vector<NavEnv> envs(n, NavEnv(evaluation_config(o)));
+    std::vector<maskrl::Rng> rngs;
+    maskrl::Rng master(o.seed ^ 0x5eed5eed5eedULL);
+    maskrl::Matrix all_obs(NavEnv::observation_size, n);
+    for (int i = 0; i < n; ++i) {
+        rngs.emplace_back(master.split());
+        envs[i].reset(plan[i].second, rngs[i].split(),
+                      {all_obs.col(i).data(), static_cast<std::size_t>(NavEnv::observation_size)});
+    }
+    std::vector<int> active(n);
+    for (int i = 0; i < n; ++i) active[i] = i;
+    std::vector<int> actions(n);
+    maskrl::Matrix obs;
+    maskrl::MaskMatrix masks;
+    maskrl::MlpWorkspace ws;
+    maskrl::MaskedCategorical dist;
+    maskrl::detail::WorkerPool pool(o.threads);
+    const auto start = std::chrono::steady_clock::now();
+    auto last_print = start;
+    long long steps = 0;
+    while (!active.empty()) {
+        const int m = static_cast<int>(active.size());
+        obs.resize(NavEnv::observation_size, m);
+        masks.resize(NavEnv::action_count, m);
+        for (int b = 0; b < m; ++b) {
+            obs.col(b) = all_obs.col(active[b]);
+            const auto mask = envs[active[b]].action_mask();
+            for (int a = 0; a < NavEnv::action_count; ++a) masks(a, b) = mask.allowed(a);
+        }
+        if (policy) {
+            dist.compute(policy->actor().forward(obs, ws), masks);
+            for (int b = 0; b < m; ++b)
+                actions[b] = o.deterministic ? dist.argmax(b) : dist.sample(b, rngs[active[b]]);
+        } else {
+            for (int b = 0; b < m; ++b) {
+                const auto mask = envs[active[b]].action_mask();
+                int pick = static_cast<int>(rngs[active[b]].below(mask.count()));
+                for (int a = 0; a < NavEnv::action_count; ++a)
+                    if (mask.allowed(a) && pick-- == 0) actions[b] = a;
+            }
+        }
+        auto step_one = [&](int b) {
+            const int i = active[b];
+            envs[i].step(actions[b], {all_obs.col(i).data(),
+                                      static_cast<std::size_t>(NavEnv::observation_size)});
+        };
+        pool.run(m, step_one);
+        steps += m;
+        std::erase_if(active, [&](int i) { return envs[i].episode().done(); });
+        const auto now = std::chrono::steady_clock::now();
+        if (o.progress_seconds > 0 &&
+            std::chrono::duration<double>(now - last_print).count() >= o.progress_seconds) {
+            last_print = now;
+            const double t = std::chrono::duration<double>(now - start).count();
+            std::fprintf(stderr, "eval: %d/%d episodes running | %lld steps | %.0f steps/s\n",
+                         static_cast<int>(active.size()), n, steps, steps / t);
+        }
+    }
+    std::vector<EpisodeResult> results;
+    for (int i = 0; i < n; ++i) {
+        const int set = plan[i].first;
+        results.push_back({set, i - set * o.episodes_per_set, envs[i].episode()});
+    }
+    return results;
+}
+
+/// The summary object of eval.json for a group of episodes.
+inline json summarise(const std::vector<const EpisodeResult*>& group) {
+    const double n = static_cast<double>(group.size());
+    double ok = 0, r = 0, r2 = 0, l = 0, l2 = 0, c = 0;
+    for (const auto* e : group) {
+        ok += e->info.outcome == maskrl::nav::EpisodeOutcome::reached_target;
+        r += e->info.total_reward;
+        r2 += e->info.total_reward * e->info.total_reward;
+        l += e->info.steps;
+        l2 += static_cast<double>(e->info.steps) * e->info.steps;
+        c += e->info.collision_steps;
+    }
+    const auto stdev = [n](double s, double s2) {
+        return std::sqrt(std::max(0.0, s2 / n - (s / n) * (s / n)));
+    };
+    return {{"episodes", group.size()},          {"success_rate", ok / n},
+            {"reward_mean", r / n},              {"reward_std", stdev(r, r2)},
+            {"length_mean", l / n},              {"length_std", stdev(l, l2)},
+            {"collision_steps_mean", c / n}};
+}
+
+/// eval.json: overall and per-set summaries.
+inline json eval_report(const std::vector<EpisodeResult>& results) {
+    std::vector<const EpisodeResult*> all;
+    json sets = json::array();
+    for (std::size_t s = 0; s < maskrl::nav::evaluation_sets.size(); ++s) {
+        std::vector<const EpisodeResult*> group;
+        for (const auto& e : results)
+            if (e.set == static_cast<int>(s)) group.push_back(&e);
+        const auto& d = maskrl::nav::evaluation_sets[s].difficulty;
+        json j = summarise(group);
+        j["name"] = "set " + std::to_string(s) + ": " + std::string(maskrl::nav::to_string(d.kind)) +
+                    ", " + std::to_string(d.obstacles) + " obstacles, target " +
+                    std::to_string(d.target_min) + ".." + std::to_string(d.target_max);
+        sets.push_back(j);
+    }
+    for (const auto& e : results) all.push_back(&e);
+    return {{"overall", summarise(all)}, {"sets", sets}};
+}
+
+/// One CSV row per episode.
+inline std::string episodes_csv(const std::vector<EpisodeResult>& results) {
+    std::string out = "set,index,outcome,success,steps,reward,collision_steps\n";
+    char row[256];
+    for (const auto& e : results) {
+        std::snprintf(row, sizeof row, "%d,%d,%s,%d,%lld,%.6f,%lld\n", e.set, e.index,
+                      std::string(maskrl::nav::to_string(e.info.outcome)).c_str(),
+                      e.info.outcome == maskrl::nav::EpisodeOutcome::reached_target ? 1 : 0,
+                      e.info.steps, e.info.total_reward, e.info.collision_steps);
+        out += row;
+    }
+    return out;
+}
+
+/// The printed results table.
+inline std::string eval_table(const json& report) {
+    std::string out;
+    char line[256];
+    std::snprintf(line, sizeof line, "%-44s %8s %9s %14s %14s %10s\n", "set", "episodes",
+                  "success", "reward", "length", "collisions");
+    out += line;
+    auto row = [&](const json& j, const std::string& name) {
+        std::snprintf(line, sizeof line, "%-44s %8d %8.1f%% %7.1f ±%5.0f %7.0f ±%5.0f %10.1f\n",
+                      name.c_str(), j["episodes"].get<int>(), 100 * j["success_rate"].get<double>(),
+                      j["reward_mean"].get<double>(), j["reward_std"].get<double>(),
+                      j["length_mean"].get<double>(), j["length_std"].get<double>(),
+                      j["collision_steps_mean"].get<double>());
+        out += line;
+    };
+    for (const auto& s : report["sets"]) row(s, s["name"].get<std::string>());
+    row(report["overall"], "overall");
+    return out;
+}
+
+}  // namespace nav_example

@@ -1,0 +1,233 @@
+// maskrl-nav: train, evaluate and draw the paper's robot-navigation agent.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "evaluate.hpp"
+#include "settings.hpp"
+#include "train.hpp"
+
+namespace fs = std::filesystem;
+using namespace nav_example;
+
+namespace {
+
+/// A user error: printed as one line, exit status 1.
+struct UsageError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+/// Creates `dir` if needed and checks that files can be written in it.
+void require_writable_dir(const fs::path& dir) {
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec || !fs::is_directory(dir))
+        throw UsageError("--out " + dir.string() + ": cannot create the directory" +
+                         (ec ? " (" + ec.message() + ")" : ""));
+    const fs::path probe = dir / ".maskrl-write-test";
+    { std::ofstream(probe) << "x"; }
+    if (!fs::exists(probe)) throw UsageError("--out " + dir.string() + ": directory is not writable");
+    fs::remove(probe, ec);
+}
+
+json read_json_file(const fs::path& path) {
+    std::ifstream in(path);
+    if (!in) throw UsageError("--config " + path.string() + ": cannot open");
+    try {
+        return json::parse(in);
+    } catch (const json::parse_error& e) {
+        throw UsageError("--config " + path.string() + ": not valid JSON (" + e.what() + ")");
+    }
+}
+
+struct LoadedAgent {
+    maskrl::ActorCritic policy;
+    MaskKind mask = MaskKind::advanced;
+    json meta;
+};
+
+LoadedAgent load_agent(const fs::path& path) {
+    const auto sections = maskrl::read_checkpoint_file(path);
+    LoadedAgent a;
+    a.policy = maskrl::load_policy(sections, path.string(), maskrl::nav::NavEnv::observation_size,
+                                   maskrl::nav::NavEnv::action_count);
+    const auto it = sections.find("meta");
+    if (it == sections.end()) throw maskrl::CheckpointError(path.string() + ": no 'meta' section");
+    try {
+        a.meta = json::parse(it->second);
+        const auto mask = maskrl::nav::parse_mask_kind(a.meta.at("mask").get<std::string>());
+        if (!mask) throw std::runtime_error("unknown mask");
+        a.mask = *mask;
+    } catch (const std::exception& e) {
+        throw maskrl::CheckpointError(path.string() + ": bad metadata (" + e.what() + ")");
+    }
+    return a;
+}
+
+Denial parse_denial(const std::string& deny_ds, bool no_touch) {
+    Denial d;
+    d.touch = no_touch;
+    if (deny_ds.empty()) return d;
+    if (deny_ds == "all") {
+        d.all_sonars = true;
+        return d;
+    }
+    if (deny_ds == "half") {
+        d.random_half = true;
+        return d;
+    }
+    std::stringstream ss(deny_ds);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+        std::size_t used = 0;
+        int i = -1;
+        try {
+            i = std::stoi(item, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used != item.size() || item.empty() || i < 0 || i >= maskrl::nav::sonar_count)
+            throw UsageError("--deny-ds: '" + item + "' is not a sensor index in 0..12 (or use " +
+                             "all / half)");
+        d.sonars.push_back(i);
+    }
+    return d;
+}
+
+MaskKind parse_mask_option(const std::string& name) {
+    const auto m = maskrl::nav::parse_mask_kind(name);
+    if (!m) throw UsageError("--mask: '" + name + "' is not none, simple or advanced");
+    return *m;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"maskrl-nav: Maskable PPO for a differential-drive robot with 13 sonars and a "
+                 "bumper (Tsampazis et al.), in maskrl's kinematic simulator"};
+    app.require_subcommand(1);
+
+    // ---- train ----
+    auto* train_cmd = app.add_subcommand("train", "train an agent through the curriculum");
+    std::string mask_name = "advanced", preset_name = "quick", config_path;
+    std::uint64_t seed = 1;
+    long long steps = 0;
+    std::string out_dir;
+    bool force = false;
+    double progress = 10;
+    train_cmd->add_option("--mask", mask_name, "action mask: none, simple or advanced")
+        ->capture_default_str();
+    train_cmd->add_option("--preset", preset_name, "quick (ours) or paper (the authors')")
+        ->capture_default_str();
+    train_cmd->add_option("--seed", seed, "training seed")->capture_default_str();
+    train_cmd->add_option("--out", out_dir, "output directory")->required();
+    train_cmd->add_option("--config", config_path, "JSON file overriding any setting");
+    train_cmd->add_option("--steps", steps, "total steps (the curriculum is scaled to it)")
+        ->check(CLI::Range(1LL, 1LL << 40));
+    int matmul_threads = 1;
+    train_cmd->add_option("--matmul-threads", matmul_threads,
+                          "threads for Eigen's matrix products (1 is fastest for small nets)")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    train_cmd->add_flag("--force", force, "overwrite an existing agent in --out");
+    train_cmd->add_option("--progress", progress, "seconds between progress lines (0: none)")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
+
+    // ---- eval ----
+    auto* eval_cmd = app.add_subcommand("eval", "evaluate on the 600-map protocol");
+    std::string agent_path, policy_name, eval_mask, deny_ds, eval_out;
+    std::uint64_t eval_seed = 0;
+    int per_set = 100, threads = 2;
+    bool no_touch = false, deterministic = false;
+    auto* agent_opt = eval_cmd->add_option("--agent", agent_path, "trained agent (.mrl)");
+    auto* policy_opt = eval_cmd->add_option("--policy", policy_name, "random: uniform over "
+                                            "allowed actions (the paper's mask-only ablation)");
+    agent_opt->excludes(policy_opt);
+    eval_cmd->add_option("--mask", eval_mask, "mask (default: the agent's own; random: advanced)");
+    eval_cmd->add_option("--seed", eval_seed, "evaluation seed (fixes the 600 maps)")->required();
+    eval_cmd->add_option("--episodes-per-set", per_set, "episodes per set (6 sets)")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
+    eval_cmd->add_option("--deny-ds", deny_ds, "deny distance sensors: all, half or I,J,...");
+    eval_cmd->add_flag("--no-touch", no_touch, "deny the touch sensors");
+    eval_cmd->add_flag("--deterministic", deterministic, "take the most probable action");
+    eval_cmd->add_option("--threads", threads, "threads stepping environments")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    eval_cmd->add_option("--out", eval_out, "output directory")->required();
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    }
+
+    try {
+        if (*train_cmd) {
+            auto settings = preset_by_name(preset_name);
+            if (!settings) throw UsageError("--preset: '" + preset_name + "' is not quick or paper");
+            settings->mask = parse_mask_option(mask_name);
+            settings->seed = seed;
+            if (!config_path.empty())
+                apply_json(read_json_file(config_path), config_path, *settings);
+            settings->seed = seed;
+            settings->mask = parse_mask_option(mask_name);
+            if (steps > 0) scale_curriculum(*settings, steps);
+            const fs::path out(out_dir);
+            if (fs::exists(out / "agent.mrl") && !force)
+                throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
+                                 "--force to overwrite it");
+            require_writable_dir(out);
+            Eigen::setNbThreads(matmul_threads);
+            const auto t0 = std::chrono::steady_clock::now();
+            train(*settings, out, progress);
+            const double secs =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            std::printf("trained %s-mask agent (%s preset, seed %llu) in %s: %s\n",
+                        mask_name.c_str(), settings->preset.c_str(),
+                        static_cast<unsigned long long>(seed), format_duration(secs).c_str(),
+                        (out / "agent.mrl").c_str());
+        } else if (*eval_cmd) {
+            if (agent_path.empty() && policy_name.empty())
+                throw UsageError("eval needs --agent FILE or --policy random");
+            if (!policy_name.empty() && policy_name != "random")
+                throw UsageError("--policy: '" + policy_name + "' is not random");
+            EvalOptions o;
+            o.seed = eval_seed;
+            o.episodes_per_set = per_set;
+            o.denial = parse_denial(deny_ds, no_touch);
+            o.deterministic = deterministic;
+            o.threads = threads;
+            std::optional<maskrl::ActorCritic> policy;
+            if (!agent_path.empty()) {
+                LoadedAgent a = load_agent(agent_path);
+                policy = std::move(a.policy);
+                o.mask = a.mask;
+            }
+            if (!eval_mask.empty()) o.mask = parse_mask_option(eval_mask);
+            const fs::path out(eval_out);
+            require_writable_dir(out);
+            Eigen::setNbThreads(1);
+            const auto results = evaluate(std::move(policy), o);
+            json report = eval_report(results);
+            report["config"] = {{"agent", agent_path.empty() ? "random" : agent_path},
+                                {"mask", std::string(maskrl::nav::to_string(o.mask))},
+                                {"seed", eval_seed},
+                                {"episodes_per_set", per_set},
+                                {"deny_ds", deny_ds.empty() ? "none" : deny_ds},
+                                {"no_touch", no_touch},
+                                {"deterministic", deterministic}};
+            write_text_file(out / "episodes.csv", episodes_csv(results));
+            write_text_file(out / "eval.json", report.dump(2) + "\n");
+            std::printf("%s", eval_table(report).c_str());
+        }
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "maskrl-nav: error: %s\n", e.what());
+        return 1;
+    }
+    return 0;
+}

@@ -1,0 +1,170 @@
+#pragma once
+// `maskrl-nav train`: PPO through the curriculum, with checkpoints, CSV log, curves, progress.
+
+#include <chrono>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <string>
+
+#include <maskrl/envs/nav/nav_env.hpp>
+#include <maskrl/maskrl.hpp>
+
+#include "plots.hpp"
+#include "settings.hpp"
+
+namespace nav_example {
+
+namespace fs = std::filesystem;
+using maskrl::nav::NavEnv;
+
+/// The checkpoint's metadata section: what an evaluator needs to know about the agent.
+inline json agent_metadata(const TrainSettings& s, int stages_done, long long steps) {
+    return {{"format", "maskrl-nav agent"},
+            {"mask", std::string(maskrl::nav::to_string(s.mask))},
+            {"observation_size", NavEnv::observation_size},
+            {"stages_done", stages_done},
+            {"total_steps", steps},
+            {"settings", to_json(s)}};
+}
+
+/// Writes `text` to `path` through a temporary file, so a crash never leaves half a file.
+inline void write_text_file(const fs::path& path, const std::string& text) {
+    maskrl::write_file_atomically(path, text);
+}
+
+/// Rolling means over the last `window` finished episodes.
+class EpisodeWindow {
+public:
+    explicit EpisodeWindow(int window) : window_(window) {}
+    void add(const maskrl::EpisodeRecord& e) {
+        episodes_.push_back(e);
+        if (static_cast<int>(episodes_.size()) > window_) episodes_.pop_front();
+        ++total_;
+        successes_ += e.success;
+    }
+    bool empty() const { return episodes_.empty(); }
+    double success_rate() const { return mean([](const auto& e) { return e.success ? 1.0 : 0.0; }); }
+    double reward_mean() const { return mean([](const auto& e) { return e.episode_return; }); }
+    double length_mean() const { return mean([](const auto& e) { return double(e.length); }); }
+    long long total() const { return total_; }
+    long long successes() const { return successes_; }
+    void clear() { episodes_.clear(); }
+
+private:
+    template <class F>
+    double mean(F f) const {
+        if (episodes_.empty()) return std::nan("");
+        double sum = 0;
+        for (const auto& e : episodes_) sum += f(e);
+        return sum / static_cast<double>(episodes_.size());
+    }
+    int window_;
+    std::deque<maskrl::EpisodeRecord> episodes_;
+    long long total_ = 0, successes_ = 0;
+};
+
+inline std::string format_duration(double seconds) {
+    if (!std::isfinite(seconds) || seconds < 0) return "?";
+    const long s = std::lround(seconds);
+    char buf[32];
+    if (s >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
+    else std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
+    return buf;
+}
+
+/// Trains an agent with `s`, writing agent.mrl, config.json, train.csv and curves.svg into
+/// `out`. Prints a progress line every `progress_seconds` (0 = never).
+inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds) {
+    write_text_file(out / "config.json", to_json(s).dump(2) + "\n");
+    maskrl::PpoConfig ppo = s.ppo;
+    const long long total = s.total_steps();
+    ppo.lr_schedule = s.lr_plan == LrPlan::constant ? maskrl::LrSchedule::constant
+                                                    : maskrl::LrSchedule::linear;
+    ppo.lr_horizon = s.lr_plan == LrPlan::per_stage ? s.curriculum.front().steps : total;
+    maskrl::nav::NavConfig env_config = maskrl::nav::NavConfig::training();
+    env_config.mask = s.mask;
+    env_config.sonar_noise = s.sonar_noise;
+    env_config.difficulty = s.curriculum.front().difficulty;
+    maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
+
+    const fs::path csv_path = out / "train.csv";
+    std::ofstream csv(csv_path.string() + ".part");
+    if (!csv) throw std::runtime_error(csv_path.string() + ": cannot write");
+    csv << "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
+           "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
+           "steps_per_second\n";
+    Series success{"success rate", "#1b9e77", {}, {}}, reward{"mean episode reward", "#d95f02",
+                                                              {}, {}};
+    Series length{"mean episode length", "#7570b3", {}, {}};
+
+    EpisodeWindow window(s.rolling_window);
+    const auto start = std::chrono::steady_clock::now();
+    auto last_print = start;
+    long long stage_end = 0;
+    for (std::size_t k = 0; k < s.curriculum.size(); ++k) {
+        const auto& stage = s.curriculum[k];
+        stage_end += stage.steps;
+        for (int i = 0; i < trainer.envs().size(); ++i)
+            trainer.envs().env(i).set_difficulty(stage.difficulty);
+        trainer.envs().reset();
+        if (s.lr_plan == LrPlan::per_stage) trainer.set_lr_horizon(stage_end);
+        while (trainer.total_steps() < stage_end) {
+            const maskrl::IterationStats st = trainer.iterate();
+            for (const auto& e : st.episodes) window.add(e);
+            const double elapsed =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            const double rate = st.total_steps / std::max(elapsed, 1e-9);
+            char row[512];
+            std::snprintf(row, sizeof row,
+                          "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f\n",
+                          st.total_steps, k, window.total(), window.success_rate(),
+                          window.reward_mean(), window.length_mean(), st.policy_loss,
+                          st.value_loss, st.entropy, st.approx_kl, st.clip_fraction,
+                          st.explained_variance, st.learning_rate, rate);
+            csv << row;
+            success.x.push_back(st.total_steps);
+            success.y.push_back(window.success_rate());
+            reward.x.push_back(st.total_steps);
+            reward.y.push_back(window.reward_mean());
+            length.x.push_back(st.total_steps);
+            length.y.push_back(window.length_mean());
+            const auto now = std::chrono::steady_clock::now();
+            if (progress_seconds > 0 &&
+                std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
+                last_print = now;
+                std::fprintf(stderr,
+                             "stage %zu/%zu | steps %lld/%lld | %.0f steps/s | success %.0f%% "
+                             "(%lld episodes) | elapsed %s | left %s\n",
+                             k + 1, s.curriculum.size(), st.total_steps, total, rate,
+                             100 * window.success_rate(), window.total(),
+                             format_duration(elapsed).c_str(),
+                             format_duration((total - st.total_steps) / rate).c_str());
+            }
+        }
+        csv.flush();
+        maskrl::CheckpointSections sections;
+        maskrl::store_training(sections, trainer);
+        sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
+        maskrl::write_checkpoint_file(out / "agent.mrl", sections);
+        std::fprintf(stderr, "stage %zu done at %lld steps: success %.0f%% over the last %d "
+                             "episodes; checkpoint %s\n",
+                     k + 1, trainer.total_steps(), 100 * window.success_rate(), s.rolling_window,
+                     (out / "agent.mrl").c_str());
+    }
+    csv.close();
+    fs::rename(csv_path.string() + ".part", csv_path);
+    write_text_file(out / "curves.svg",
+                    plot_panels({{"success rate (rolling " + std::to_string(s.rolling_window) +
+                                      " episodes)",
+                                  {success}},
+                                 {"mean episode reward", {reward}},
+                                 {"mean episode length (steps)", {length}}},
+                                "maskrl-nav training: " +
+                                    std::string(maskrl::nav::to_string(s.mask)) + " mask, " +
+                                    s.preset + " preset, seed " + std::to_string(s.seed)));
+}
+
+}  // namespace nav_example

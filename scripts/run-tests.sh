@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Sets up, builds (Release) and runs the whole test suite: unit tests, packaging checks, and a
+# build of the examples and benchmarks (benchmarks are built, not run).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+build=${MASKRL_BUILD_DIR:-build}
+cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake --build "$build"
+ctest --test-dir "$build" --output-on-failure

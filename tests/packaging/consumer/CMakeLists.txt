@@ -1,0 +1,21 @@
+# A project outside the maskrl tree that uses it in one of three ways, chosen by MASKRL_VIA:
+#   subdirectory  add_subdirectory(<maskrl source>)
+#   fetchcontent  FetchContent from the local source path
+#   package       find_package(maskrl CONFIG) after `cmake --install`
+cmake_minimum_required(VERSION 3.21)
+project(maskrl_consumer LANGUAGES CXX)
+
+if(MASKRL_VIA STREQUAL "subdirectory")
+    add_subdirectory(${MASKRL_SOURCE_DIR} maskrl)
+elseif(MASKRL_VIA STREQUAL "fetchcontent")
+    include(FetchContent)
+    FetchContent_Declare(maskrl SOURCE_DIR ${MASKRL_SOURCE_DIR})
+    FetchContent_MakeAvailable(maskrl)
+elseif(MASKRL_VIA STREQUAL "package")
+    find_package(maskrl 0.1 CONFIG REQUIRED)
+else()
+    message(FATAL_ERROR "set MASKRL_VIA to subdirectory, fetchcontent or package")
+endif()
+
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE maskrl::maskrl)
