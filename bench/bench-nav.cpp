@@ -1,10 +1,8 @@
 // Benchmarks of the navigation environment: one step (physics, sonars, touch, reward,
 // observation and the selected mask) in the hardest training maps, and one mask evaluation.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
-#include <catch2/catch.hpp>
-
 #include <array>
-
+#include <catch2/catch.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 
 using namespace maskrl;
@@ -15,7 +13,7 @@ namespace {
 // A NavEnv on the last curriculum stage (random maps, 25 obstacles) driven by a uniformly
 // random allowed action; resets when an episode ends.
 class StepDriver {
-public:
+  public:
     explicit StepDriver(MaskKind kind)
         : env_({.difficulty = training_curriculum[5].difficulty, .mask = kind}), rng_(17) {
         env_.reset(1, obs_);
@@ -34,7 +32,7 @@ public:
 
     const NavEnv& env() const { return env_; }
 
-private:
+  private:
     NavEnv env_;
     Rng rng_;
     std::array<float, NavEnv::observation_size> obs_{};

@@ -22,17 +22,19 @@ struct RayCase {
     std::string name;
     Shape shape;
     Vec2 origin;
-    double heading;     // ray direction (rad)
+    double heading;  // ray direction (rad)
     double max_range;
     bool hit;
-    double distance;    // expected when hit
-    Vec2 normal;        // expected when hit
+    double distance;  // expected when hit
+    Vec2 normal;      // expected when hit
 };
 
 }  // namespace
 
 TEST_CASE("nav geometry: ray casts against each shape kind") {
     const double c30 = std::cos(pi / 6), s30 = std::sin(pi / 6);
+    // A table: kept as written.
+    // clang-format off
     const std::vector<RayCase> cases = {
         {"box face on", make_rectangle({1, 0}, 0.2, 0.4, 0.0), {0, 0}, 0.0, 2.0, true, 0.9,
          {-1, 0}},
@@ -63,6 +65,7 @@ TEST_CASE("nav geometry: ray casts against each shape kind") {
         {"wall past its end", make_segment({1, -1}, {1, 1}), {0, 0}, 1.2, 2.0, false, 0, {}},
         {"wall parallel", make_segment({1, -1}, {1, 1}), {0, 0}, pi / 2, 2.0, false, 0, {}},
     };
+    // clang-format on
     for (const RayCase& c : cases) {
         CAPTURE(c.name);
         RayHit hit;

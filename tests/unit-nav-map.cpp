@@ -50,7 +50,8 @@ void check_common(const Map& map) {
 
 TEST_CASE("nav map: inventory of 25 pieces, five of each kind, and their shapes") {
     std::array<int, obstacle_kind_count> per_kind{};
-    for (int p = 0; p < inventory_size; ++p) ++per_kind[static_cast<std::size_t>(inventory_kind(p))];
+    for (int p = 0; p < inventory_size; ++p)
+        ++per_kind[static_cast<std::size_t>(inventory_kind(p))];
     for (int n : per_kind) CHECK(n == 5);
 
     struct Case {
@@ -81,10 +82,11 @@ TEST_CASE("nav map: inventory of 25 pieces, five of each kind, and their shapes"
 }
 
 TEST_CASE("nav map: random maps keep a free path and the target distance in range") {
-    const std::vector<Difficulty> difficulties = {
-        {MapKind::random, 10, 10, 10}, {MapKind::random, 25, 10, 12},
-        {MapKind::random, 25, 5, 12},  {MapKind::random, 0, 1, 1},
-        {MapKind::random, 25, 1, 2}};
+    const std::vector<Difficulty> difficulties = {{MapKind::random, 10, 10, 10},
+                                                  {MapKind::random, 25, 10, 12},
+                                                  {MapKind::random, 25, 5, 12},
+                                                  {MapKind::random, 0, 1, 1},
+                                                  {MapKind::random, 25, 1, 2}};
     for (const Difficulty& d : difficulties) {
         CAPTURE(d.obstacles);
         CAPTURE(d.target_min);
@@ -105,7 +107,8 @@ TEST_CASE("nav map: random maps keep a free path and the target distance in rang
 TEST_CASE("nav map: path search is 8-connected over free cells") {
     std::array<bool, Grid::cell_total> blocked{};
     // A row of blocked cells separates; one gap in it reconnects.
-    for (int c = 0; c < Grid::size; ++c) blocked[static_cast<std::size_t>(Grid::index(c, 3))] = true;
+    for (int c = 0; c < Grid::size; ++c)
+        blocked[static_cast<std::size_t>(Grid::index(c, 3))] = true;
     CHECK_FALSE(path_exists(blocked, {0, 0}, {0, 6}));
     blocked[static_cast<std::size_t>(Grid::index(4, 3))] = false;
     CHECK(path_exists(blocked, {0, 0}, {0, 6}));
@@ -119,9 +122,8 @@ TEST_CASE("nav map: path search is 8-connected over free cells") {
 
 TEST_CASE("nav map: corridor rows leave exactly one free cell, connected to the next") {
     const std::vector<Difficulty> difficulties = {
-        {MapKind::corridor, 0, 1, 3}, {MapKind::corridor, 2, 2, 2},
-        {MapKind::corridor, 4, 3, 3}, {MapKind::corridor, 6, 4, 4},
-        {MapKind::corridor, 8, 5, 5}, {MapKind::corridor, 10, 5, 6},
+        {MapKind::corridor, 0, 1, 3}, {MapKind::corridor, 2, 2, 2}, {MapKind::corridor, 4, 3, 3},
+        {MapKind::corridor, 6, 4, 4}, {MapKind::corridor, 8, 5, 5}, {MapKind::corridor, 10, 5, 6},
         {MapKind::corridor, 4, 6, 6}};
     for (const Difficulty& d : difficulties) {
         CAPTURE(d.obstacles);
@@ -165,7 +167,8 @@ TEST_CASE("nav map: corridor rows leave exactly one free cell, connected to the 
             // With the corridor walls as blocked columns, a path exists.
             auto walled = blocked;
             for (int r = 0; r < Grid::size; ++r)
-                for (int c : {0, 1, 5, 6}) walled[static_cast<std::size_t>(Grid::index(c, r))] = true;
+                for (int c : {0, 1, 5, 6})
+                    walled[static_cast<std::size_t>(Grid::index(c, r))] = true;
             CHECK(path_exists(walled, map.robot_cell, map.target_cell));
         }
         CHECK(static_cast<int>(ks.size()) == std::min(d.target_max, 6) - d.target_min + 1);
@@ -173,8 +176,8 @@ TEST_CASE("nav map: corridor rows leave exactly one free cell, connected to the 
 }
 
 TEST_CASE("nav map: the same seed gives the same map") {
-    for (const Difficulty& d : {Difficulty{MapKind::random, 25, 10, 12},
-                                Difficulty{MapKind::corridor, 10, 5, 6}}) {
+    for (const Difficulty& d :
+         {Difficulty{MapKind::random, 25, 10, 12}, Difficulty{MapKind::corridor, 10, 5, 6}}) {
         for (std::uint64_t seed : {0ull, 1ull, 12345ull}) {
             maskrl::Rng a(seed), b(seed), c(seed + 1);
             const Map ma = make_map(d, a), mb = make_map(d, b), mc = make_map(d, c);

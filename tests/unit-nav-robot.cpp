@@ -44,12 +44,12 @@ TEST_CASE("nav robot: actions change wheel speeds by 0.25 and saturate at +-1") 
         WheelSpeeds after;
     };
     const std::vector<Case> cases = {
-        {{0, 0}, forward, {0.25, 0.25}},     {{0, 0}, backward, {-0.25, -0.25}},
-        {{0, 0}, turn_left, {-0.25, 0.25}},  {{0, 0}, turn_right, {0.25, -0.25}},
+        {{0, 0}, forward, {0.25, 0.25}},       {{0, 0}, backward, {-0.25, -0.25}},
+        {{0, 0}, turn_left, {-0.25, 0.25}},    {{0, 0}, turn_right, {0.25, -0.25}},
         {{0.5, -0.5}, no_action, {0.5, -0.5}}, {{1, 1}, forward, {1, 1}},
-        {{0.75, 1}, forward, {1, 1}},        {{-1, -1}, backward, {-1, -1}},
-        {{-1, 1}, turn_left, {-1, 1}},       {{1, -1}, turn_right, {1, -1}},
-        {{-1, 0.5}, turn_left, {-1, 0.75}},  {{1, 1}, turn_right, {1, 0.75}},
+        {{0.75, 1}, forward, {1, 1}},          {{-1, -1}, backward, {-1, -1}},
+        {{-1, 1}, turn_left, {-1, 1}},         {{1, -1}, turn_right, {1, -1}},
+        {{-1, 0.5}, turn_left, {-1, 0.75}},    {{1, 1}, turn_right, {1, 0.75}},
     };
     for (const Case& c : cases) {
         CAPTURE(c.action);
@@ -172,9 +172,9 @@ TEST_CASE("nav robot: driving into a wall stops in contact, reversing clears it"
 }
 
 TEST_CASE("nav robot: corners of boxes and chair legs block without overlap") {
-    const World world = world_of({make_rectangle({0.2, 0.2}, 0.1, 0.1, pi / 4),
-                                  make_rectangle({-0.25, 0.0}, 0.03, 0.031, 0.2),
-                                  make_circle({0.0, -0.22}, 0.05)});
+    const World world =
+        world_of({make_rectangle({0.2, 0.2}, 0.1, 0.1, pi / 4),
+                  make_rectangle({-0.25, 0.0}, 0.03, 0.031, 0.2), make_circle({0.0, -0.22}, 0.05)});
     maskrl::Rng rng(5);
     for (int trial = 0; trial < 20; ++trial) {
         Pose p{{0, 0}, rng.uniform(-pi, pi)};
@@ -202,9 +202,11 @@ TEST_CASE("nav robot: no pose ever overlaps on long random drives in crowded map
         for (int i = 0; i < 5000; ++i) {
             // Mostly forward so that the robot keeps meeting things.
             const double u = rng.uniform();
-            const int action = u < 0.4 ? forward : u < 0.55 ? backward : u < 0.7 ? turn_left
-                               : u < 0.85                   ? turn_right
-                                                            : no_action;
+            const int action = u < 0.4    ? forward
+                               : u < 0.55 ? backward
+                               : u < 0.7  ? turn_left
+                               : u < 0.85 ? turn_right
+                                          : no_action;
             w = apply_action(w, action);
             blocked += move_robot(p, w, world).blocked ? 1 : 0;
             REQUIRE_FALSE(robot_overlaps(p, world));
@@ -223,9 +225,9 @@ TEST_CASE("nav robot: sonar lookup table and noise fraction") {
         double distance, value, fraction;
     };
     const std::vector<Case> cases = {
-        {0.0, 0.0, 0.0},          {0.015, 0.0, 0.0},   {0.1325, 12.5, 0.0125},
-        {0.25, 25.0, 0.025},      {0.375, 37.5, 0.025}, {0.5, 50.0, 0.025},
-        {0.75, 75.0, 0.025},      {0.875, 87.5, 0.0125}, {1.0, 100.0, 0.0},
+        {0.0, 0.0, 0.0},     {0.015, 0.0, 0.0},     {0.1325, 12.5, 0.0125},
+        {0.25, 25.0, 0.025}, {0.375, 37.5, 0.025},  {0.5, 50.0, 0.025},
+        {0.75, 75.0, 0.025}, {0.875, 87.5, 0.0125}, {1.0, 100.0, 0.0},
     };
     for (const Case& c : cases) {
         CAPTURE(c.distance);
@@ -258,8 +260,13 @@ TEST_CASE("nav robot: sonars see a wall only close to perpendicular") {
         double incidence_deg;
         bool echo;
     };
-    for (const Case& c : std::vector<Case>{{0, true}, {10, true}, {19, true}, {26, false},
-                                           {40, false}, {-10, true}, {-40, false}}) {
+    for (const Case& c : std::vector<Case>{{0, true},
+                                           {10, true},
+                                           {19, true},
+                                           {26, false},
+                                           {40, false},
+                                           {-10, true},
+                                           {-40, false}}) {
         CAPTURE(c.incidence_deg);
         const SonarReadings t = read_clean({{0, 0}, c.incidence_deg * pi / 180.0}, world);
         CHECK((t[6] < 100.0f) == c.echo);

@@ -31,7 +31,8 @@ int heading_policy(const NavEnv& env) {
     const WheelSpeeds w = env.wheel_speeds();
     int wanted = no_action;
     if (std::abs(angle) > 0.3) {
-        const bool turning_right_way = angle > 0 ? w.right - w.left >= 0.5 : w.left - w.right >= 0.5;
+        const bool turning_right_way =
+            angle > 0 ? w.right - w.left >= 0.5 : w.left - w.right >= 0.5;
         wanted = turning_right_way ? no_action : (angle > 0 ? turn_left : turn_right);
     } else if (w.left < 1.0 || w.right < 1.0) {
         wanted = w.left != w.right ? (w.left < w.right ? turn_right : turn_left) : forward;
@@ -86,13 +87,21 @@ TEST_CASE("nav svg: documentation pictures (MASKRL_WRITE_DOCS_IMAGES)") {
         const char* title;
     };
     const std::vector<Picture> pictures = {
-        {"map-random-25.svg", {MapKind::random, 25, 10, 12}, 3,
+        {"map-random-25.svg",
+         {MapKind::random, 25, 10, 12},
+         3,
          "Random map: 25 obstacles, target 10..12 cells away (path of a simple driver)"},
-        {"map-corridor-2.svg", {MapKind::corridor, 2, 2, 2}, 1,
+        {"map-corridor-2.svg",
+         {MapKind::corridor, 2, 2, 2},
+         1,
          "Corridor map, 2 obstacles (one row), target 2 cells away"},
-        {"map-corridor-4.svg", {MapKind::corridor, 4, 3, 3}, 2,
+        {"map-corridor-4.svg",
+         {MapKind::corridor, 4, 3, 3},
+         2,
          "Corridor map, 4 obstacles (two rows), target 3 cells away"},
-        {"map-corridor-10.svg", {MapKind::corridor, 10, 5, 6}, 4,
+        {"map-corridor-10.svg",
+         {MapKind::corridor, 10, 5, 6},
+         4,
          "Corridor map, 10 obstacles (five rows), target 6 cells away"},
     };
     for (const Picture& p : pictures) {
@@ -113,8 +122,7 @@ TEST_CASE("nav svg: documentation pictures (MASKRL_WRITE_DOCS_IMAGES)") {
         path.push_back(env.pose().position);
         const std::string svg = render_svg(env, path, {.title = p.title});
         CHECK(write_svg(folder / p.file, svg));
-        MESSAGE("wrote " << (folder / p.file).string() << ": "
-                         << to_string(env.episode().outcome) << " after "
-                         << env.episode().steps << " steps");
+        MESSAGE("wrote " << (folder / p.file).string() << ": " << to_string(env.episode().outcome)
+                         << " after " << env.episode().steps << " steps");
     }
 }

@@ -338,11 +338,11 @@ inline bool raycast(const Shape& s, Vec2 origin, Vec2 direction, double max_dist
 /// x = -1.5 + 0.5 col, y = 1.5 - 0.5 row. For the broad phase the outer cells extend to infinity
 /// so that the 5 cm strip between the grid and the arena walls belongs to them.
 struct Grid {
-    static constexpr int size = 7;              ///< cells per side
-    static constexpr int cell_total = 49;       ///< cells in all
-    static constexpr double cell_size = 0.5;    ///< side of a cell (m)
-    static constexpr double origin_x = -1.75;   ///< x of the left edge of column 0
-    static constexpr double origin_y = 1.75;    ///< y of the top edge of row 0
+    static constexpr int size = 7;             ///< cells per side
+    static constexpr int cell_total = 49;      ///< cells in all
+    static constexpr double cell_size = 0.5;   ///< side of a cell (m)
+    static constexpr double origin_x = -1.75;  ///< x of the left edge of column 0
+    static constexpr double origin_y = 1.75;   ///< y of the top edge of row 0
 
     /// Centre of cell (col, row).
     static constexpr Vec2 center(int col, int row) { return {-1.5 + 0.5 * col, 1.5 - 0.5 * row}; }
@@ -362,7 +362,7 @@ struct Grid {
 /// overlap the cell (compressed rows: `cell_start_[c] .. cell_start_[c + 1]` in `cell_items_`).
 /// Building allocates (once per map, reusing capacity); queries never allocate.
 class World {
-public:
+  public:
     /// An empty world (no shapes).
     World() { cell_start_.fill(0); }
 
@@ -415,8 +415,7 @@ public:
             for (int c = c0; c <= c1; ++c) {
                 for (int i : cell_shapes(Grid::index(c, r))) {
                     const Shape& s = shapes_[static_cast<std::size_t>(i)];
-                    if (s.hi.x < lo.x || s.lo.x > hi.x || s.hi.y < lo.y || s.lo.y > hi.y)
-                        continue;
+                    if (s.hi.x < lo.x || s.lo.x > hi.x || s.hi.y < lo.y || s.lo.y > hi.y) continue;
                     const int first_c = Grid::col_of(std::max(s.lo.x, lo.x));
                     const int first_r = Grid::row_of(std::min(s.hi.y, hi.y));
                     if (first_c != c || first_r != r) continue;
@@ -454,8 +453,8 @@ public:
         }
         for (;;) {
             for (int i : cell_shapes(Grid::index(col, row)))
-                nav::raycast(shapes_[static_cast<std::size_t>(i)], origin, direction,
-                             max_distance, best);
+                nav::raycast(shapes_[static_cast<std::size_t>(i)], origin, direction, max_distance,
+                             best);
             const double t_exit = std::min(t_next_x, t_next_y);
             if (best.distance <= t_exit || t_exit > max_distance) break;
             if (t_next_x < t_next_y) {
@@ -476,7 +475,7 @@ public:
         return best;
     }
 
-private:
+  private:
     // Calls f(cell, shape) for each cell whose (outward-unbounded) area meets the shape's box.
     template <class F>
     void for_each_cell_pair(F&& f) const {

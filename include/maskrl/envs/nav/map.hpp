@@ -87,10 +87,10 @@ constexpr int manhattan(Cell a, Cell b) {
 
 /// One placed obstacle piece.
 struct Obstacle {
-    int piece = 0;                            ///< inventory index 0..24
-    ObstacleKind kind = ObstacleKind::jar;    ///< inventory_kind(piece)
-    Cell cell;                                ///< the cell it stands in (at its centre)
-    double yaw = 0.0;                         ///< random yaw in [-pi, pi)
+    int piece = 0;                          ///< inventory index 0..24
+    ObstacleKind kind = ObstacleKind::jar;  ///< inventory_kind(piece)
+    Cell cell;                              ///< the cell it stands in (at its centre)
+    double yaw = 0.0;                       ///< random yaw in [-pi, pi)
     /// Position of its centre (m).
     constexpr Vec2 position() const { return cell.center(); }
 };
@@ -111,7 +111,8 @@ struct Map {
     /// Which cells hold an obstacle (flat index).
     std::array<bool, Grid::cell_total> blocked_cells() const {
         std::array<bool, Grid::cell_total> blocked{};
-        for (const Obstacle& o : obstacles) blocked[static_cast<std::size_t>(o.cell.index())] = true;
+        for (const Obstacle& o : obstacles)
+            blocked[static_cast<std::size_t>(o.cell.index())] = true;
         return blocked;
     }
 };
@@ -134,7 +135,9 @@ inline void append_shapes(const Obstacle& o, std::vector<Shape>& out) {
                 out.push_back(make_rectangle(p + rotate(leg, o.yaw), chair_leg_size.x,
                                              chair_leg_size.y, o.yaw));
             break;
-        case ObstacleKind::jar: out.push_back(make_circle(p, jar_radius)); break;
+        case ObstacleKind::jar:
+            out.push_back(make_circle(p, jar_radius));
+            break;
     }
 }
 
@@ -191,19 +194,19 @@ inline double random_yaw(Rng& rng) { return rng.uniform(-std::numbers::pi, std::
 
 /// Draws pieces without replacement from the 25 (a partial Fisher-Yates shuffle).
 class PieceBag {
-public:
+  public:
     PieceBag() {
         for (int i = 0; i < inventory_size; ++i) pieces_[static_cast<std::size_t>(i)] = i;
     }
     /// The next piece; at most 25 draws.
     int draw(Rng& rng) {
-        const int k = drawn_ + static_cast<int>(rng.below(
-                                   static_cast<std::uint64_t>(inventory_size - drawn_)));
+        const int k = drawn_ + static_cast<int>(
+                                   rng.below(static_cast<std::uint64_t>(inventory_size - drawn_)));
         std::swap(pieces_[static_cast<std::size_t>(drawn_)], pieces_[static_cast<std::size_t>(k)]);
         return pieces_[static_cast<std::size_t>(drawn_++)];
     }
 
-private:
+  private:
     std::array<int, inventory_size> pieces_{};
     int drawn_ = 0;
 };
@@ -237,8 +240,8 @@ inline Map random_map(const Difficulty& difficulty, Rng& rng) {
                     free_cells[static_cast<std::size_t>(free_count++)] = c;
             const int cell = free_cells[rng.below(static_cast<std::uint64_t>(free_count))];
             used[static_cast<std::size_t>(cell)] = true;
-            map.obstacles.push_back(
-                {piece, inventory_kind(piece), detail::cell_of_index(cell), detail::random_yaw(rng)});
+            map.obstacles.push_back({piece, inventory_kind(piece), detail::cell_of_index(cell),
+                                     detail::random_yaw(rng)});
         }
         int candidate_count = 0;
         for (int c = 0; c < Grid::cell_total; ++c) {
@@ -280,15 +283,18 @@ inline Map corridor_map(const Difficulty& difficulty, Rng& rng) {
     for (int i = 0; i < rows; ++i) {
         const int row = corridor_start.row - 1 - i;
         int free_col = 0;
-        if (previous_free == 2) free_col = rng.between(2, 3);
-        else if (previous_free == 4) free_col = rng.between(3, 4);
-        else free_col = rng.between(2, 4);
+        if (previous_free == 2)
+            free_col = rng.between(2, 3);
+        else if (previous_free == 4)
+            free_col = rng.between(3, 4);
+        else
+            free_col = rng.between(2, 4);
         previous_free = free_col;
         for (int col = 2; col <= 4; ++col) {
             if (col == free_col) continue;
             const int piece = bag.draw(rng);
-            map.obstacles.push_back({piece, inventory_kind(piece), {col, row},
-                                     detail::random_yaw(rng)});
+            map.obstacles.push_back(
+                {piece, inventory_kind(piece), {col, row}, detail::random_yaw(rng)});
         }
     }
     return map;

@@ -103,7 +103,7 @@ struct NavConfig {
 /// steps back, and now), 5 actions, rewards from `step_reward`, the selected action mask
 /// computed once per step. Steps allocate nothing.
 class NavEnv {
-public:
+  public:
     /// Values in one observation frame.
     static constexpr int frame_size = 24;
     /// Frames kept: the observation pairs the frame `frame_lag` steps back with the current one.
@@ -255,7 +255,7 @@ public:
     /// The sonar model (ray directions), for rendering.
     const SonarArray& sonars() const { return sonars_; }
 
-private:
+  private:
     static constexpr int history_frames = frame_lag + 1;
 
     static std::size_t slot(long long step) {
@@ -276,8 +276,8 @@ private:
             for (int i = 0; i < sonar_count; ++i) order[static_cast<std::size_t>(i)] = i;
             const int k = std::min(config_.random_denied_sonars, sonar_count);
             for (int i = 0; i < k; ++i) {
-                const int j = i + static_cast<int>(rng_.below(
-                                      static_cast<std::uint64_t>(sonar_count - i)));
+                const int j =
+                    i + static_cast<int>(rng_.below(static_cast<std::uint64_t>(sonar_count - i)));
                 std::swap(order[static_cast<std::size_t>(i)], order[static_cast<std::size_t>(j)]);
                 denied_[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])] = true;
             }
@@ -337,9 +337,12 @@ private:
         in.wheel_right = static_cast<float>(wheels_.right);
         in.target_angle = static_cast<float>(angle_);
         switch (config_.mask) {
-            case MaskKind::simple: return simple_mask(in);
-            case MaskKind::advanced: return advanced_mask(in, flags_);
-            case MaskKind::none: break;
+            case MaskKind::simple:
+                return simple_mask(in);
+            case MaskKind::advanced:
+                return advanced_mask(in, flags_);
+            case MaskKind::none:
+                break;
         }
         return Mask<action_count>::all();
     }

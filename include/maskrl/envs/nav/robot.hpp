@@ -76,11 +76,20 @@ struct WheelSpeeds {
 constexpr WheelSpeeds apply_action(WheelSpeeds w, int action) {
     double dl = 0.0, dr = 0.0;
     switch (action) {
-        case forward: dl = dr = wheel_speed_increment; break;
-        case backward: dl = dr = -wheel_speed_increment; break;
-        case turn_left: dl = -wheel_speed_increment, dr = wheel_speed_increment; break;
-        case turn_right: dl = wheel_speed_increment, dr = -wheel_speed_increment; break;
-        default: break;
+        case forward:
+            dl = dr = wheel_speed_increment;
+            break;
+        case backward:
+            dl = dr = -wheel_speed_increment;
+            break;
+        case turn_left:
+            dl = -wheel_speed_increment, dr = wheel_speed_increment;
+            break;
+        case turn_right:
+            dl = wheel_speed_increment, dr = -wheel_speed_increment;
+            break;
+        default:
+            break;
     }
     return {std::clamp(w.left + dl, -wheel_speed_max, wheel_speed_max),
             std::clamp(w.right + dr, -wheel_speed_max, wheel_speed_max)};
@@ -102,8 +111,9 @@ inline Pose integrate(const Pose& pose, WheelSpeeds w, double seconds) {
     const double sinc = std::abs(half_turn) < 1e-9 ? 1.0 : std::sin(half_turn) / half_turn;
     const double chord = v * seconds * sinc;
     const double heading = pose.yaw + half_turn;
-    return {{pose.position.x + chord * std::cos(heading), pose.position.y + chord * std::sin(heading)},
-            pose.yaw + 2.0 * half_turn};
+    return {
+        {pose.position.x + chord * std::cos(heading), pose.position.y + chord * std::sin(heading)},
+        pose.yaw + 2.0 * half_turn};
 }
 
 /// The robot's collision shapes at a pose: footprint rectangle and the two bumper axes (each a
@@ -150,8 +160,7 @@ inline bool robot_overlaps(const RobotShape& robot, const Shape& s) {
     if (bound_within(s, left_center, bumper_reach) && convex_overlap(robot.left_view(), other))
         return true;
     const Vec2 right_center = 0.5 * (robot.bumper_right[0] + robot.bumper_right[1]);
-    return bound_within(s, right_center, bumper_reach) &&
-           convex_overlap(robot.right_view(), other);
+    return bound_within(s, right_center, bumper_reach) && convex_overlap(robot.right_view(), other);
 }
 
 /// Whether the robot at `pose` overlaps (or touches) any shape of `world`.
@@ -245,8 +254,8 @@ inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
         return false;
     };
     // Largest travel of any robot point: translation plus reach times rotation.
-    const double travel = length(end.position - start.position) +
-                          robot_reach * std::abs(end.yaw - start.yaw);
+    const double travel =
+        length(end.position - start.position) + robot_reach * std::abs(end.yaw - start.yaw);
     constexpr double max_sample_travel = 0.0005;
     constexpr int bisection_steps = 10;  // 0.5 mm / 2^10: the contact pose to within 0.5 um
     const int samples = std::max(1, static_cast<int>(std::ceil(travel / max_sample_travel)));
@@ -319,13 +328,12 @@ struct SonarEcho {
 
 /// The 13 sonars with their ray directions precomputed in the robot frame.
 class SonarArray {
-public:
+  public:
     /// Precomputes the 13 x 4 ray directions.
     SonarArray() {
         for (int i = 0; i < sonar_count; ++i) {
             for (int j = 0; j < sonar_rays; ++j) {
-                const double offset =
-                    -0.5 * sonar_aperture + sonar_aperture * j / (sonar_rays - 1);
+                const double offset = -0.5 * sonar_aperture + sonar_aperture * j / (sonar_rays - 1);
                 directions_[static_cast<std::size_t>(i * sonar_rays + j)] =
                     unit(sonar_yaw(i) + offset);
             }
@@ -402,8 +410,8 @@ public:
             double nearest = std::numeric_limits<double>::infinity();
             for (int j = 0; j < sonar_rays; ++j) {
                 const RayHit& h = hits[static_cast<std::size_t>(j)];
-                if (!h.hit() || -dot(dirs[static_cast<std::size_t>(j)], h.normal) <
-                                    min_cos_incidence_)
+                if (!h.hit() ||
+                    -dot(dirs[static_cast<std::size_t>(j)], h.normal) < min_cos_incidence_)
                     continue;
                 nearest = std::min(nearest, h.distance);
             }
@@ -424,7 +432,7 @@ public:
         }
     }
 
-private:
+  private:
     std::array<Vec2, sonar_count * sonar_rays> directions_{};
     std::array<Vec2, sonar_count> axes_{};
     double min_cos_incidence_ = std::cos(sonar_max_incidence);

@@ -30,7 +30,7 @@ struct SvgOptions {
 
 /// What to draw on top of a map.
 struct SvgLayers {
-    std::optional<Pose> robot{};      ///< robot pose; the map's start pose when empty
+    std::optional<Pose> robot{};         ///< robot pose; the map's start pose when empty
     std::span<const Vec2> trajectory{};  ///< robot path, drawn as a polyline
     /// Sonar echoes at the robot pose: each sonar's axis drawn to its echo (or faint to 1 m).
     const std::array<SonarEcho, sonar_count>* sonar = nullptr;
@@ -47,7 +47,7 @@ namespace detail {
 
 /// Builds an SVG document in arena coordinates (metres, y up) mapped to pixels.
 class SvgWriter {
-public:
+  public:
     explicit SvgWriter(double scale) : scale_(scale) {}
 
     double px(double x) const { return (x + margin_extent) * scale_; }
@@ -60,7 +60,8 @@ public:
     void print(const char* format, Args... args) {
         char buffer[512];
         const int n = std::snprintf(buffer, sizeof buffer, format, args...);
-        if (n > 0) out_.append(buffer, static_cast<std::size_t>(std::min<int>(n, sizeof buffer - 1)));
+        if (n > 0)
+            out_.append(buffer, static_cast<std::size_t>(std::min<int>(n, sizeof buffer - 1)));
     }
 
     void polygon(const Vec2* v, int n, std::string_view fill, std::string_view stroke,
@@ -72,27 +73,33 @@ public:
               stroke.data(), stroke_px);
     }
 
-    void circle(Vec2 c, double r, std::string_view fill, std::string_view stroke,
-                double stroke_px, std::string_view extra = "") {
-        print("<circle cx=\"%.2f\" cy=\"%.2f\" r=\"%.2f\" fill=\"%.*s\" stroke=\"%.*s\" "
-              "stroke-width=\"%.2f\" %.*s/>\n",
-              px(c.x), py(c.y), len(r), static_cast<int>(fill.size()), fill.data(),
-              static_cast<int>(stroke.size()), stroke.data(), stroke_px,
-              static_cast<int>(extra.size()), extra.data());
+    void circle(Vec2 c, double r, std::string_view fill, std::string_view stroke, double stroke_px,
+                std::string_view extra = "") {
+        print(
+            "<circle cx=\"%.2f\" cy=\"%.2f\" r=\"%.2f\" fill=\"%.*s\" stroke=\"%.*s\" "
+            "stroke-width=\"%.2f\" %.*s/>\n",
+            px(c.x), py(c.y), len(r), static_cast<int>(fill.size()), fill.data(),
+            static_cast<int>(stroke.size()), stroke.data(), stroke_px,
+            static_cast<int>(extra.size()), extra.data());
     }
 
     void line(Vec2 a, Vec2 b, std::string_view stroke, double stroke_px,
               std::string_view extra = "") {
-        print("<line x1=\"%.2f\" y1=\"%.2f\" x2=\"%.2f\" y2=\"%.2f\" stroke=\"%.*s\" "
-              "stroke-width=\"%.2f\" %.*s/>\n",
-              px(a.x), py(a.y), px(b.x), py(b.y), static_cast<int>(stroke.size()), stroke.data(),
-              stroke_px, static_cast<int>(extra.size()), extra.data());
+        print(
+            "<line x1=\"%.2f\" y1=\"%.2f\" x2=\"%.2f\" y2=\"%.2f\" stroke=\"%.*s\" "
+            "stroke-width=\"%.2f\" %.*s/>\n",
+            px(a.x), py(a.y), px(b.x), py(b.y), static_cast<int>(stroke.size()), stroke.data(),
+            stroke_px, static_cast<int>(extra.size()), extra.data());
     }
 
     void shape(const Shape& s, std::string_view fill, std::string_view stroke) {
         switch (s.kind) {
-            case ShapeKind::rectangle: polygon(s.vertices.data(), 4, fill, stroke, 1.0); break;
-            case ShapeKind::circle: circle(s.center, s.radius, fill, stroke, 1.0); break;
+            case ShapeKind::rectangle:
+                polygon(s.vertices.data(), 4, fill, stroke, 1.0);
+                break;
+            case ShapeKind::circle:
+                circle(s.center, s.radius, fill, stroke, 1.0);
+                break;
             case ShapeKind::segment:
                 line(s.vertices[0], s.vertices[1], stroke, 3.0, "stroke-linecap=\"square\"");
                 break;
@@ -104,7 +111,7 @@ public:
     /// Metres shown beyond the arena on each side.
     static constexpr double margin_extent = arena_half + 0.1;
 
-private:
+  private:
     double scale_;
     std::string out_;
 };
@@ -117,9 +124,10 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
     detail::SvgWriter w(options.pixels_per_metre);
     const double side = w.len(2.0 * detail::SvgWriter::margin_extent);
     const double legend_height = options.legend || !options.title.empty() ? 44.0 : 0.0;
-    w.print("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
-            "viewBox=\"0 0 %.0f %.0f\" font-family=\"sans-serif\" font-size=\"12\">\n",
-            side, side + legend_height, side, side + legend_height);
+    w.print(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
+        "viewBox=\"0 0 %.0f %.0f\" font-family=\"sans-serif\" font-size=\"12\">\n",
+        side, side + legend_height, side, side + legend_height);
     w.print("<rect x=\"0\" y=\"0\" width=\"%.0f\" height=\"%.0f\" fill=\"white\"/>\n", side,
             side + legend_height);
     // Floor.
@@ -149,8 +157,9 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
     w.circle(target, 0.035, "#ffcc00", "#8a6a00", 1.0);
     // Trajectory.
     if (!layers.trajectory.empty()) {
-        w.raw("<polyline fill=\"none\" stroke=\"#1b7fd1\" stroke-width=\"1.5\" "
-              "stroke-opacity=\"0.8\" points=\"");
+        w.raw(
+            "<polyline fill=\"none\" stroke=\"#1b7fd1\" stroke-width=\"1.5\" "
+            "stroke-opacity=\"0.8\" points=\"");
         for (Vec2 p : layers.trajectory) w.print("%.2f,%.2f ", w.px(p.x), w.py(p.y));
         w.raw("\"/>\n");
     }
@@ -176,8 +185,9 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
     w.polygon(robot.body.data(), 4, "#c9ccd1", "#333333", 1.0);
     const double wl = 0.04, ww = 0.01, wy = 0.06;  // wheels: 0.08 x 0.02 at y = +-0.06
     for (double side_y : {wy, -wy}) {
-        const std::array<Vec2, 4> wheel = {to_world({-wl, side_y - ww}), to_world({wl, side_y - ww}),
-                                           to_world({wl, side_y + ww}), to_world({-wl, side_y + ww})};
+        const std::array<Vec2, 4> wheel = {to_world({-wl, side_y - ww}),
+                                           to_world({wl, side_y - ww}), to_world({wl, side_y + ww}),
+                                           to_world({-wl, side_y + ww})};
         w.polygon(wheel.data(), 4, "#222222", "none", 0.0);
     }
     const std::string cap = "stroke-linecap=\"round\" stroke-opacity=\"0.85\"";
@@ -191,24 +201,30 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
         for (int k = 0; k < obstacle_kind_count; ++k) {
             const auto kind = static_cast<ObstacleKind>(k);
             const std::string_view colour = obstacle_colour(kind), name = to_string(kind);
-            w.print("<rect x=\"%.0f\" y=\"%.0f\" width=\"12\" height=\"12\" fill=\"%.*s\" "
-                    "stroke=\"#222222\"/>\n",
-                    x, y, static_cast<int>(colour.size()), colour.data());
+            w.print(
+                "<rect x=\"%.0f\" y=\"%.0f\" width=\"12\" height=\"12\" fill=\"%.*s\" "
+                "stroke=\"#222222\"/>\n",
+                x, y, static_cast<int>(colour.size()), colour.data());
             w.print("<text x=\"%.0f\" y=\"%.0f\">%.*s</text>\n", x + 16.0, y + 10.5,
                     static_cast<int>(name.size()), name.data());
             x += 26.0 + 7.0 * static_cast<double>(name.size());
         }
-        w.print("<circle cx=\"%.0f\" cy=\"%.0f\" r=\"5\" fill=\"#ffcc00\" stroke=\"#8a6a00\"/>"
-                "<text x=\"%.0f\" y=\"%.0f\">target</text>\n",
-                x + 6.0, y + 6.0, x + 16.0, y + 10.5);
+        w.print(
+            "<circle cx=\"%.0f\" cy=\"%.0f\" r=\"5\" fill=\"#ffcc00\" stroke=\"#8a6a00\"/>"
+            "<text x=\"%.0f\" y=\"%.0f\">target</text>\n",
+            x + 6.0, y + 6.0, x + 16.0, y + 10.5);
     }
     if (!options.title.empty()) {
         w.print("<text x=\"10\" y=\"%.0f\">", side + 36.0);
         for (char ch : options.title) {
-            if (ch == '<') w.raw("&lt;");
-            else if (ch == '>') w.raw("&gt;");
-            else if (ch == '&') w.raw("&amp;");
-            else w.raw(std::string_view(&ch, 1));
+            if (ch == '<')
+                w.raw("&lt;");
+            else if (ch == '>')
+                w.raw("&gt;");
+            else if (ch == '&')
+                w.raw("&amp;");
+            else
+                w.raw(std::string_view(&ch, 1));
         }
         w.raw("</text>\n");
     }
