@@ -317,3 +317,37 @@ TEST_CASE("nav robot: sonar range, nearest echoing ray, and noise") {
         CHECK(sd == doctest::Approx(0.025 * clean).epsilon(0.08));
     }
 }
+
+TEST_CASE("nav robot: the sonars' broad phase reads what casting every ray at every shape reads") {
+    maskrl::Rng rng(31);
+    const SonarArray sonars;
+    const double min_cos = std::cos(sonar_max_incidence);
+    int echoes = 0;
+    for (int m = 0; m < 10; ++m) {
+        const Difficulty d = m % 2 == 0 ? Difficulty{MapKind::random, 25, 5, 12}
+                                        : Difficulty{MapKind::corridor, 10, 5, 6};
+        const Map map = make_map(d, rng);
+        World world;
+        build_world(map, world);
+        for (int k = 0; k < 300; ++k) {
+            const Pose pose{{rng.uniform(-1.7, 1.7), rng.uniform(-1.7, 1.7)}, rng.uniform(-pi, pi)};
+            if (robot_overlaps(pose, world)) continue;
+            SonarReadings fast{};
+            sonars.read(pose, world, fast, nullptr);
+            const Vec2 origin = pose.position + rotate(sonar_origin, pose.yaw);
+            for (int i = 0; i < sonar_count; ++i) {
+                double nearest = std::numeric_limits<double>::infinity();
+                for (int j = 0; j < sonar_rays; ++j) {
+                    const Vec2 dir = rotate(sonars.ray_direction(i, j), pose.yaw);
+                    const RayHit h = world.raycast_brute_force(origin, dir, sonar_range);
+                    if (h.hit() && -dot(dir, h.normal) >= min_cos)
+                        nearest = std::min(nearest, h.distance);
+                }
+                const double expected = nearest <= sonar_range ? sonar_value(nearest) : 100.0;
+                echoes += nearest <= sonar_range;
+                CHECK(fast[static_cast<std::size_t>(i)] == static_cast<float>(expected));
+            }
+        }
+    }
+    CHECK(echoes > 2000);
+}

@@ -205,18 +205,23 @@ struct MoveResult {
     bool blocked = false;   ///< whether an obstacle or wall stopped the motion
 };
 
-/// Drives the robot for `seconds` at wheel speeds `w` from a non-overlapping `pose`. The motion
-/// is the exact arc, a one-parameter family of poses p(s), s in [0, 1]. It is checked at samples
-/// no more than 0.5 mm of robot-point travel apart; at the first overlapping sample, bisection
-/// on s (between the last free sample and it) finds the last free pose to within 0.5 um of
-/// travel, and the robot stops there: in contact, never overlapping, wheels slipping, as a
-/// robot pushing an immovable obstacle does. Allocation-free.
+/// Drives the robot for `seconds` at wheel speeds `w` from a non-overlapping `pose`.
+///
+/// The motion is the exact arc, a one-parameter family of poses p(s), s in [0, 1], checked at
+/// samples no more than 0.5 mm of robot-point travel apart; at the first overlapping sample,
+/// bisection on s finds the last free pose to within 0.5 um. If the arc is blocked there, the
+/// rest of the step's motion is tried as three sliding moves, each also stopped at its last free
+/// pose: the remaining turn in place, then the remaining displacement along x, then along y.
+/// So a robot pressing on an obstacle keeps the components of its motion that the obstacle does
+/// not oppose (it slides along walls and can turn while touching, as wheels slipping on a floor
+/// allow), never overlaps and never moves further than commanded. Allocation-free.
 inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
                              double seconds = step_seconds) {
     const Pose start = pose;
     const Pose end = integrate(start, w, seconds);
     if (end == start) return {};
-    // Broad phase: shapes near the swept area (the arc's chord plus the robot's reach).
+    // Broad phase: shapes near the box spanned by start and end (every sub-move stays in it)
+    // plus the robot's reach.
     const double margin = robot_reach + 1e-6;
     const Vec2 lo{std::min(start.position.x, end.position.x) - margin,
                   std::min(start.position.y, end.position.y) - margin};
@@ -238,8 +243,7 @@ inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
         pose = end;
         return {};
     }
-    auto overlaps_at = [&](double s) {
-        const Pose p = integrate(start, w, seconds * s);
+    auto overlaps = [&](const Pose& p) {
         if (overflow) return robot_overlaps(p, world);
         const RobotShape robot = robot_shape(p);
         const Vec2 r{robot_reach, robot_reach};
@@ -253,29 +257,60 @@ inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
         }
         return false;
     };
-    // Largest travel of any robot point: translation plus reach times rotation.
-    const double travel =
-        length(end.position - start.position) + robot_reach * std::abs(end.yaw - start.yaw);
+    // Moves `pose` along path(s), s in [0, 1], whose robot points travel at most `travel`;
+    // stops at the last free pose. Returns the fraction of the path carried out.
     constexpr double max_sample_travel = 0.0005;
     constexpr int bisection_steps = 10;  // 0.5 mm / 2^10: the contact pose to within 0.5 um
-    const int samples = std::max(1, static_cast<int>(std::ceil(travel / max_sample_travel)));
-    double free_s = 0.0;
-    for (int k = 1; k <= samples; ++k) {
-        const double s = static_cast<double>(k) / samples;
-        if (!overlaps_at(s)) {
-            free_s = s;
-            continue;
+    auto advance = [&](auto path, double travel) {
+        const int samples = std::max(1, static_cast<int>(std::ceil(travel / max_sample_travel)));
+        double free_s = 0.0;
+        for (int k = 1; k <= samples; ++k) {
+            const double s = static_cast<double>(k) / samples;
+            if (!overlaps(path(s))) {
+                free_s = s;
+                continue;
+            }
+            double blocked_s = s;
+            for (int it = 0; it < bisection_steps; ++it) {
+                const double mid = 0.5 * (free_s + blocked_s);
+                (overlaps(path(mid)) ? blocked_s : free_s) = mid;
+            }
+            if (free_s > 0.0) pose = path(free_s);
+            return free_s;
         }
-        double blocked_s = s;
-        for (int it = 0; it < bisection_steps; ++it) {
-            const double mid = 0.5 * (free_s + blocked_s);
-            (overlaps_at(mid) ? blocked_s : free_s) = mid;
-        }
-        pose = free_s > 0.0 ? integrate(start, w, seconds * free_s) : start;
-        return {free_s, true};
-    }
-    pose = end;
-    return {};
+        pose = path(1.0);
+        return 1.0;
+    };
+    // Largest travel of any robot point: translation plus reach times rotation.
+    const double arc_travel =
+        length(end.position - start.position) + robot_reach * std::abs(end.yaw - start.yaw);
+    const double arc =
+        advance([&](double s) { return integrate(start, w, seconds * s); }, arc_travel);
+    if (arc == 1.0) return {};
+    // Slide: the remaining turn, then the remaining x and y displacement.
+    const Pose contact = pose;
+    advance(
+        [&](double s) {
+            return Pose{contact.position, contact.yaw + s * (end.yaw - contact.yaw)};
+        },
+        robot_reach * std::abs(end.yaw - contact.yaw));
+    const Pose turned = pose;
+    const double dx = end.position.x - turned.position.x;
+    if (dx != 0.0)
+        advance(
+            [&](double s) {
+                return Pose{{turned.position.x + s * dx, turned.position.y}, turned.yaw};
+            },
+            std::abs(dx));
+    const Pose slid = pose;
+    const double dy = end.position.y - slid.position.y;
+    if (dy != 0.0)
+        advance(
+            [&](double s) {
+                return Pose{{slid.position.x, slid.position.y + s * dy}, slid.yaw};
+            },
+            std::abs(dy));
+    return {arc, true};
 }
 
 /// Sonar lookup table: distance (m) -> value (cm) and noise fraction (Webots' third column).
@@ -394,13 +429,15 @@ class SonarArray {
                 const Vec2 axis = rotate(axes_[static_cast<std::size_t>(i)], c, s);
                 for (int k = 0; k < count; ++k) {
                     const Shape& sh = *candidates[static_cast<std::size_t>(k)];
-                    // Bounding circle against the cone: the angle between the centre's
-                    // direction and the axis, less the aperture, has a sine of at most r / |rel|.
+                    // Bounding circle against the cone: some ray within the half aperture of
+                    // the axis passes within r of the centre only if the ray along the cone
+                    // edge nearer the centre does, i.e. across cos - |along| sin <= r (for a
+                    // centre behind the origin the half-line is farther still: conservative).
                     const Vec2 rel = sh.center - origin;
                     const double along = dot(rel, axis);
                     const double across = std::abs(cross(axis, rel));
                     if (along < -sh.bound_radius ||
-                        across * cone_cos - along * cone_sin > sh.bound_radius)
+                        across * cone_cos - std::abs(along) * cone_sin > sh.bound_radius)
                         continue;
                     for (int j = 0; j < sonar_rays; ++j)
                         raycast(sh, origin, dirs[static_cast<std::size_t>(j)], sonar_range,
