@@ -141,7 +141,10 @@ TEST_CASE("nav robot: driving into a wall stops in contact, reversing clears it"
         CHECK(t.right);
         CHECK_FALSE(t.left);
         CHECK_FALSE(robot_overlaps(p, world));
-        CHECK(p.yaw == 0.3);  // stuck, not turned by the wall: wheels slip
+        CHECK(p.yaw == 0.3);  // not turned by the wall
+        // Pressed into the wall, it keeps the part of its motion along the wall: it slides.
+        CHECK(p.position.x < 0.3 - footprint_half.x);
+        CHECK(p.position.y > 0.1);
     }
     SUBCASE("turned right: the left bumper meets the wall first") {
         Pose p{{0, 0}, -0.3};
