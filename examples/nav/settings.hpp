@@ -81,6 +81,7 @@ inline TrainSettings quick_preset() {
     s.ppo.gae_lambda = 0.95f;
     s.ppo.ent_coef = 0.001f;
     s.ppo.learning_rate = 3e-4f;
+    s.ppo.clip_grad_per_network = true;
     s.ppo.network = {{128, 128}, {128, 128}, maskrl::Activation::tanh};
     s.lr_plan = LrPlan::linear;
     s.curriculum.assign(maskrl::nav::training_curriculum.begin(),
@@ -249,6 +250,7 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         r.number("ent_coef", 0, 100, false, p.ent_coef);
         r.number("vf_coef", 0, 100, false, p.vf_coef);
         r.number("max_grad_norm", 0, 1e6, true, p.max_grad_norm);
+        r.boolean("clip_grad_per_network", p.clip_grad_per_network);
         r.number("learning_rate", 0, 1, true, p.learning_rate);
         r.visit("target_kl", [&](const json& x, const std::string& k) {
             if (x.is_null()) {
@@ -260,6 +262,7 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
             p.target_kl = x.get<float>();
         });
         r.boolean("normalize_advantage", p.normalize_advantage);
+        r.number("reward_scale", 0, 1e6, true, p.reward_scale);
         r.number("adam_eps", 0, 1, true, p.adam_eps);
         r.integer("env_threads", 1, 64, p.env_threads);
         r.finish();
@@ -340,8 +343,9 @@ inline json to_json(const TrainSettings& s) {
           {"n_epochs", p.n_epochs}, {"gamma", p.gamma}, {"gae_lambda", p.gae_lambda},
           {"clip_range", p.clip_range}, {"clip_range_vf", opt(p.clip_range_vf)},
           {"ent_coef", p.ent_coef}, {"vf_coef", p.vf_coef}, {"max_grad_norm", p.max_grad_norm},
+          {"clip_grad_per_network", p.clip_grad_per_network},
           {"learning_rate", p.learning_rate}, {"target_kl", opt(p.target_kl)},
-          {"normalize_advantage", p.normalize_advantage}, {"adam_eps", p.adam_eps},
+          {"normalize_advantage", p.normalize_advantage}, {"reward_scale", p.reward_scale}, {"adam_eps", p.adam_eps},
           {"env_threads", p.env_threads}}},
         {"network",
          {{"actor", p.network.actor_hidden},

@@ -43,12 +43,18 @@ struct PpoConfig {
     std::optional<float> clip_range_vf;   ///< value clip around the old value (off if empty)
     float ent_coef = 0.0f;                ///< entropy bonus weight
     float vf_coef = 0.5f;                 ///< value loss weight
-    float max_grad_norm = 0.5f;           ///< global gradient-norm clip (both networks)
+    float max_grad_norm = 0.5f;           ///< gradient-norm clip
+    /// Clip each network's gradient norm on its own instead of the joint norm of both (sb3
+    /// clips the joint norm; then a large value loss shrinks the actor's step to nothing).
+    bool clip_grad_per_network = false;
     float learning_rate = 3e-4f;          ///< Adam step size (start of the schedule)
     LrSchedule lr_schedule = LrSchedule::constant;  ///< constant or linear decay
     long long lr_horizon = 0;             ///< linear: total steps at which the rate reaches 0
     std::optional<float> target_kl;       ///< stop the epochs early past 1.5 * target_kl
     bool normalize_advantage = true;      ///< normalise advantages per minibatch
+    /// Rewards are multiplied by this before GAE (the critic learns scaled returns; episode
+    /// returns are reported unscaled). 1 = off.
+    float reward_scale = 1.0f;
     float adam_eps = 1e-5f;               ///< Adam epsilon
     NetworkConfig network;                ///< actor and critic layer sizes
     int env_threads = 1;                  ///< threads stepping the environment copies
@@ -84,6 +90,8 @@ struct PpoConfig {
         if (target_kl)
             require(*target_kl > 0.0f && std::isfinite(*target_kl), "target_kl", *target_kl,
                     "> 0");
+        require(reward_scale > 0.0f && reward_scale <= 1e6f, "reward_scale", reward_scale,
+                "(0, 1e6]");
         require(adam_eps > 0.0f && adam_eps < 1.0f, "adam_eps", adam_eps, "(0, 1)");
         require(env_threads >= 1 && env_threads <= 256, "env_threads", env_threads, "1..256");
         for (int s : network.actor_hidden)
@@ -316,7 +324,7 @@ private:
             }
             envs_.step(step_actions_);
             for (int e = 0; e < n_envs; ++e) {
-                rewards_[base + e] = envs_.rewards()(e);
+                rewards_[base + e] = envs_.rewards()(e) * config_.reward_scale;
                 ends_[base + e] = envs_.terminated(e)   ? StepEnd::terminated
                                   : envs_.truncated(e) ? StepEnd::truncated
                                                        : StepEnd::none;
@@ -439,15 +447,22 @@ private:
     void clip_and_step(float lr) {
         Vector& actor_g = policy_.actor().gradients();
         Vector& critic_g = policy_.critic().gradients();
-        const float norm = std::sqrt(actor_g.squaredNorm() + critic_g.squaredNorm());
-        if (!std::isfinite(norm))
+        const float actor_sq = actor_g.squaredNorm(), critic_sq = critic_g.squaredNorm();
+        if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
             throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
-                                     ": non-finite gradient norm");
-        if (norm > config_.max_grad_norm) {
-            // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6)
-            const float scale = config_.max_grad_norm / (norm + 1e-6f);
-            actor_g *= scale;
-            critic_g *= scale;
+                                     ": non-finite gradient (" +
+                                     (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
+        // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6) when norm > max_norm
+        const auto clip = [&](Vector& g, float norm) {
+            if (norm > config_.max_grad_norm) g *= config_.max_grad_norm / (norm + 1e-6f);
+        };
+        if (config_.clip_grad_per_network) {
+            clip(actor_g, std::sqrt(actor_sq));
+            clip(critic_g, std::sqrt(critic_sq));
+        } else {
+            const float norm = std::sqrt(actor_sq + critic_sq);
+            clip(actor_g, norm);
+            clip(critic_g, norm);
         }
         const AdamConfig adam{.eps = config_.adam_eps};
         adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam);

@@ -37,7 +37,7 @@ inline constexpr double bumper_x = 0.0475;
 /// |y| of the inner and outer ends of each bumper capsule's axis.
 inline constexpr double bumper_y_inner = 0.006, bumper_y_outer = 0.056;
 /// A touch sensor reads 1 while its capsule is within this distance of a shape (m).
-inline constexpr double contact_tolerance = 0.001;
+inline constexpr double contact_tolerance = 2e-5;
 /// Radius of a circle around the robot origin holding the footprint and both bumpers.
 inline constexpr double robot_reach = 0.0885;
 
