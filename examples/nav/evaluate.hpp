@@ -65,6 +65,55 @@ inline maskrl::nav::NavConfig evaluation_config(const EvalOptions& o) {
     return c;
 }
 
+/// One generator per evaluation episode, derived from the evaluation seed alone.
+inline std::vector<maskrl::Rng> episode_rngs(std::uint64_t seed, int n) {
+    maskrl::Rng master(seed ^ 0x5eed5eed5eedULL);
+    std::vector<maskrl::Rng> rngs;
+    for (int i = 0; i < n; ++i) rngs.emplace_back(master.split());
+    return rngs;
+}
+
+/// Picks an action uniformly among the allowed ones.
+inline int uniform_allowed(maskrl::Mask<maskrl::nav::action_count> mask, maskrl::Rng& rng) {
+    int pick = static_cast<int>(rng.below(static_cast<std::uint64_t>(mask.count())));
+    for (int a = 0; a < maskrl::nav::action_count; ++a)
+        if (mask.allowed(a) && pick-- == 0) return a;
+    return maskrl::nav::no_action;
+}
+
+/// Runs episode `index` of the plan alone (as evaluate() runs it, one sample at a time) and
+/// returns the robot's path; `env` is left at the episode's end.
+inline std::vector<maskrl::nav::Vec2> run_single_episode(std::optional<maskrl::ActorCritic>& policy,
+                                                         const EvalOptions& o, int index,
+                                                         maskrl::nav::NavEnv& env) {
+    using maskrl::nav::NavEnv;
+    const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
+    auto rngs = episode_rngs(o.seed, static_cast<int>(plan.size()));
+    maskrl::Rng& rng = rngs[static_cast<std::size_t>(index)];
+    env = NavEnv(evaluation_config(o));
+    maskrl::Matrix obs(NavEnv::observation_size, 1);
+    maskrl::MaskMatrix mask(NavEnv::action_count, 1);
+    std::span<float> obs_span{obs.data(), static_cast<std::size_t>(NavEnv::observation_size)};
+    env.reset(plan[static_cast<std::size_t>(index)].second, rng.split(), obs_span);
+    maskrl::MlpWorkspace ws;
+    maskrl::MaskedCategorical dist;
+    std::vector<maskrl::nav::Vec2> path{env.pose().position};
+    while (!env.episode().done()) {
+        const auto m = env.action_mask();
+        int action = 0;
+        if (policy) {
+            for (int a = 0; a < NavEnv::action_count; ++a) mask(a, 0) = m.allowed(a);
+            dist.compute(policy->actor().forward(obs, ws), mask);
+            action = o.deterministic ? dist.argmax(0) : dist.sample(0, rng);
+        } else {
+            action = uniform_allowed(m, rng);
+        }
+        env.step(action, obs_span);
+        path.push_back(env.pose().position);
+    }
+    return path;
+}
+
 /// Runs every episode of the plan; `policy` empty means uniform over allowed actions. All
 /// episodes advance in lockstep so the networks see one batch per step; each episode has its
 /// own generator, so its actions do not depend on the others.
@@ -74,11 +123,9 @@ inline std::vector<EpisodeResult> evaluate(std::optional<maskrl::ActorCritic> po
     const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
     const int n = static_cast<int>(plan.size());
     std::vector<NavEnv> envs(n, NavEnv(evaluation_config(o)));
-    std::vector<maskrl::Rng> rngs;
-    maskrl::Rng master(o.seed ^ 0x5eed5eed5eedULL);
+    std::vector<maskrl::Rng> rngs = episode_rngs(o.seed, n);
     maskrl::Matrix all_obs(NavEnv::observation_size, n);
     for (int i = 0; i < n; ++i) {
-        rngs.emplace_back(master.split());
         envs[i].reset(plan[i].second, rngs[i].split(),
                       {all_obs.col(i).data(), static_cast<std::size_t>(NavEnv::observation_size)});
     }
@@ -107,12 +154,8 @@ inline std::vector<EpisodeResult> evaluate(std::optional<maskrl::ActorCritic> po
             for (int b = 0; b < m; ++b)
                 actions[b] = o.deterministic ? dist.argmax(b) : dist.sample(b, rngs[active[b]]);
         } else {
-            for (int b = 0; b < m; ++b) {
-                const auto mask = envs[active[b]].action_mask();
-                int pick = static_cast<int>(rngs[active[b]].below(mask.count()));
-                for (int a = 0; a < NavEnv::action_count; ++a)
-                    if (mask.allowed(a) && pick-- == 0) actions[b] = a;
-            }
+            for (int b = 0; b < m; ++b)
+                actions[b] = uniform_allowed(envs[active[b]].action_mask(), rngs[active[b]]);
         }
         auto step_one = [&](int b) {
             const int i = active[b];

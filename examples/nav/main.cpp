@@ -6,6 +6,8 @@
 #include <iostream>
 #include <sstream>
 
+#include <maskrl/envs/nav/svg.hpp>
+
 #include "evaluate.hpp"
 #include "settings.hpp"
 #include "train.hpp"
@@ -160,6 +162,24 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     eval_cmd->add_option("--out", eval_out, "output directory")->required();
 
+    // ---- render ----
+    auto* render_cmd = app.add_subcommand("render", "draw one evaluation map (and a trajectory)");
+    int render_set = 0, render_index = 0;
+    std::uint64_t render_seed = 0;
+    std::string render_agent, render_out, render_mask;
+    bool render_deterministic = false;
+    render_cmd->add_option("--set", render_set, "evaluation set 0..5")
+        ->required()
+        ->check(CLI::Range(0, 5));
+    render_cmd->add_option("--index", render_index, "map within the set")
+        ->check(CLI::Range(0, 99999))
+        ->capture_default_str();
+    render_cmd->add_option("--seed", render_seed, "evaluation seed")->required();
+    render_cmd->add_option("--agent", render_agent, "trained agent: draw its trajectory");
+    render_cmd->add_option("--mask", render_mask, "mask (default: the agent's own)");
+    render_cmd->add_flag("--deterministic", render_deterministic, "most probable actions");
+    render_cmd->add_option("--out", render_out, "output SVG file")->required();
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -224,6 +244,43 @@ int main(int argc, char** argv) {
             write_text_file(out / "episodes.csv", episodes_csv(results));
             write_text_file(out / "eval.json", report.dump(2) + "\n");
             std::printf("%s", eval_table(report).c_str());
+        } else if (*render_cmd) {
+            EvalOptions o;
+            o.seed = render_seed;
+            o.episodes_per_set = std::max(100, render_index + 1);
+            o.deterministic = render_deterministic;
+            std::optional<maskrl::ActorCritic> policy;
+            if (!render_agent.empty()) {
+                LoadedAgent a = load_agent(render_agent);
+                policy = std::move(a.policy);
+                o.mask = a.mask;
+            }
+            if (!render_mask.empty()) o.mask = parse_mask_option(render_mask);
+            const fs::path out(render_out);
+            if (out.has_parent_path()) require_writable_dir(out.parent_path());
+            const int index = render_set * o.episodes_per_set + render_index;
+            maskrl::nav::NavEnv env;
+            maskrl::nav::SvgOptions svg;
+            std::vector<maskrl::nav::Vec2> path;
+            if (policy) {
+                path = run_single_episode(policy, o, index, env);
+                const auto& info = env.episode();
+                char title[256];
+                std::snprintf(title, sizeof title,
+                              "set %d map %d, seed %llu: %s after %lld steps, %lld in contact",
+                              render_set, render_index,
+                              static_cast<unsigned long long>(render_seed),
+                              std::string(maskrl::nav::to_string(info.outcome)).c_str(),
+                              info.steps, info.collision_steps);
+                svg.title = title;
+                write_text_file(out, maskrl::nav::render_svg(env, path, svg));
+            } else {
+                const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
+                svg.title = "set " + std::to_string(render_set) + " map " +
+                            std::to_string(render_index) + ", seed " + std::to_string(render_seed);
+                write_text_file(out, maskrl::nav::render_svg(plan[index].second, {}, svg));
+            }
+            std::printf("wrote %s\n", out.c_str());
         }
     } catch (const std::exception& e) {
         std::fprintf(stderr, "maskrl-nav: error: %s\n", e.what());

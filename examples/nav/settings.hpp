@@ -13,6 +13,7 @@
 
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/masks.hpp>
+#include <maskrl/envs/nav/reward.hpp>
 #include <maskrl/ppo.hpp>
 
 namespace nav_example {
@@ -44,6 +45,7 @@ struct TrainSettings {
     LrPlan lr_plan = LrPlan::per_stage;
     std::vector<maskrl::nav::CurriculumStage> curriculum;
     bool sonar_noise = true;
+    maskrl::nav::RewardWeights reward = maskrl::nav::RewardWeights::training();
     int rolling_window = 100;  ///< episodes in the rolling success / reward / length means
 
     long long total_steps() const {
@@ -221,6 +223,20 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     top.integer("seed", 0, std::numeric_limits<long long>::max(), s.seed);
     top.boolean("sonar_noise", s.sonar_noise);
     top.integer("rolling_window", 1, 100000, s.rolling_window);
+    top.visit("reward", [&](const json& v, const std::string& n) {
+        detail::ObjectReader r(v, n, origin);
+        auto weight = [&](const char* key, double& out) {
+            float w = static_cast<float>(out);
+            r.number(key, -1e6, 1e6, false, w);
+            out = w;
+        };
+        weight("distance", s.reward.distance);
+        weight("angle", s.reward.angle);
+        weight("sensors", s.reward.sensors);
+        weight("reach", s.reward.reach);
+        weight("collision", s.reward.collision);
+        r.finish();
+    });
     top.visit("lr_plan", [&](const json& v, const std::string& n) {
         const std::string p = v.is_string() ? v.get<std::string>() : "";
         if (p == "constant") s.lr_plan = LrPlan::constant;
@@ -337,6 +353,10 @@ inline json to_json(const TrainSettings& s) {
         {"seed", s.seed},
         {"sonar_noise", s.sonar_noise},
         {"rolling_window", s.rolling_window},
+        {"reward",
+         {{"distance", s.reward.distance}, {"angle", s.reward.angle},
+          {"sensors", s.reward.sensors}, {"reach", s.reward.reach},
+          {"collision", s.reward.collision}}},
         {"lr_plan", to_string(s.lr_plan)},
         {"ppo",
          {{"n_envs", p.n_envs}, {"n_steps", p.n_steps}, {"batch_size", p.batch_size},

@@ -87,6 +87,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     maskrl::nav::NavConfig env_config = maskrl::nav::NavConfig::training();
     env_config.mask = s.mask;
     env_config.sonar_noise = s.sonar_noise;
+    env_config.reward = s.reward;
     env_config.difficulty = s.curriculum.front().difficulty;
     maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
 
