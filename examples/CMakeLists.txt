@@ -1,8 +1,6 @@
 add_executable(maskrl-demo demo/masked_grid.cpp)
 target_link_libraries(maskrl-demo PRIVATE maskrl::maskrl maskrl_program_flags)
 
-maskrl_require(CLI11 libcli11-dev)
-maskrl_require(nlohmann_json nlohmann-json3-dev)
 add_executable(maskrl-nav nav/main.cpp)
 target_link_libraries(maskrl-nav PRIVATE maskrl::maskrl maskrl_program_flags CLI11::CLI11
     nlohmann_json::nlohmann_json)

@@ -20,3 +20,15 @@ add_test(NAME maskrl-tests COMMAND maskrl-tests)
 add_test(NAME maskrl-packaging
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/packaging)
+
+# The maskrl-nav example: its parts (settings, train, evaluate) and its command line.
+if(MASKRL_BUILD_EXAMPLES)
+    add_executable(maskrl-nav-tests nav-example/unit-nav-example.cpp)
+    target_link_libraries(maskrl-nav-tests PRIVATE maskrl::maskrl doctest::doctest
+        nlohmann_json::nlohmann_json)
+    target_compile_options(maskrl-nav-tests PRIVATE -Wall -Wextra $<$<CONFIG:Release>:-O2>)
+    add_test(NAME maskrl-nav-tests COMMAND maskrl-nav-tests)
+    add_test(NAME maskrl-nav-cli
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
+                ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
+endif()

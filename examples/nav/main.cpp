@@ -161,6 +161,10 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1, 64))
         ->capture_default_str();
     eval_cmd->add_option("--out", eval_out, "output directory")->required();
+    double eval_progress = 5;
+    eval_cmd->add_option("--progress", eval_progress, "seconds between progress lines (0: none)")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
 
     // ---- render ----
     auto* render_cmd = app.add_subcommand("render", "draw one evaluation map (and a trajectory)");
@@ -222,6 +226,7 @@ int main(int argc, char** argv) {
             o.denial = parse_denial(deny_ds, no_touch);
             o.deterministic = deterministic;
             o.threads = threads;
+            o.progress_seconds = eval_progress;
             std::optional<maskrl::ActorCritic> policy;
             if (!agent_path.empty()) {
                 LoadedAgent a = load_agent(agent_path);

@@ -3,6 +3,7 @@
 // the JSON record of every setting actually used.
 
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -70,8 +71,10 @@ inline TrainSettings paper_preset() {
     return s;
 }
 
-/// Ours: the same curriculum shape with small networks, many environment copies and large
-/// minibatches, sized to train a good advanced-mask agent in minutes on two cores.
+/// Ours: the authors' curriculum scaled to 1.5 M steps, 16 environment copies, small networks
+/// and large minibatches, and a collision weight of 10 instead of 100 in the training reward
+/// (docs/RESULTS.md shows why: in our simulator the authors' weight makes PPO stop moving).
+/// Trains an advanced-mask agent in about a minute on two cores.
 inline TrainSettings quick_preset() {
     TrainSettings s;
     s.preset = "quick";
@@ -83,12 +86,16 @@ inline TrainSettings quick_preset() {
     s.ppo.gae_lambda = 0.95f;
     s.ppo.ent_coef = 0.001f;
     s.ppo.learning_rate = 3e-4f;
-    s.ppo.clip_grad_per_network = true;
     s.ppo.network = {{128, 128}, {128, 128}, maskrl::Activation::tanh};
+    s.reward.collision = 10.0;
     s.lr_plan = LrPlan::linear;
     s.curriculum.assign(maskrl::nav::training_curriculum.begin(),
                         maskrl::nav::training_curriculum.end());
-    for (auto& stage : s.curriculum) stage.steps *= 3;
+    const long long rollout = static_cast<long long>(s.ppo.n_steps) * s.ppo.n_envs;
+    for (auto& stage : s.curriculum)
+        stage.steps = std::max(rollout, stage.steps * 1'500'000 /
+                                            maskrl::nav::training_curriculum_steps / rollout *
+                                            rollout);
     return s;
 }
 
@@ -185,8 +192,9 @@ public:
 
 private:
     static std::string fmt(double x) {
-        nlohmann::json j = x;
-        return j.dump();
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%g", x);
+        return buf;
     }
     static std::string range(long long lo, long long hi) {
         return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
@@ -213,7 +221,11 @@ inline std::vector<int> read_layers(const json& v, const std::string& n, ObjectR
 /// Applies the JSON object `j` (from `origin`, e.g. a file name) on top of `s`.
 inline void apply_json(const json& j, const std::string& origin, TrainSettings& s) {
     detail::ObjectReader top(j, "", origin);
-    top.visit("preset", [&](const json&, const std::string&) {});  // recorded, not applied
+    top.visit("preset", [&](const json& v, const std::string& n) {  // a label of the record
+        if (!v.is_string() || !preset_by_name(v.get<std::string>()))
+            top.fail(n, "quick or paper", v);
+        s.preset = v.get<std::string>();
+    });
     top.visit("mask", [&](const json& v, const std::string& n) {
         const auto kind = v.is_string() ? maskrl::nav::parse_mask_kind(v.get<std::string>())
                                         : std::nullopt;

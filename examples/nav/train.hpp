@@ -75,6 +75,14 @@ inline std::string format_duration(double seconds) {
     return buf;
 }
 
+/// "87%", or "-" before any episode has finished.
+inline std::string percent(double fraction) {
+    if (!std::isfinite(fraction)) return "-";
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "%.0f%%", 100 * fraction);
+    return buf;
+}
+
 /// Trains an agent with `s`, writing agent.mrl, config.json, train.csv and curves.svg into
 /// `out`. Prints a progress line every `progress_seconds` (0 = never).
 inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds) {
@@ -137,10 +145,10 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
                 last_print = now;
                 std::fprintf(stderr,
-                             "stage %zu/%zu | steps %lld/%lld | %.0f steps/s | success %.0f%% "
+                             "stage %zu/%zu | steps %lld/%lld | %.0f steps/s | success %s "
                              "(%lld episodes) | elapsed %s | left %s\n",
                              k + 1, s.curriculum.size(), st.total_steps, total, rate,
-                             100 * window.success_rate(), window.total(),
+                             percent(window.success_rate()).c_str(), window.total(),
                              format_duration(elapsed).c_str(),
                              format_duration((total - st.total_steps) / rate).c_str());
             }
@@ -150,9 +158,10 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         maskrl::store_training(sections, trainer);
         sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
         maskrl::write_checkpoint_file(out / "agent.mrl", sections);
-        std::fprintf(stderr, "stage %zu done at %lld steps: success %.0f%% over the last %d "
+        std::fprintf(stderr, "stage %zu done at %lld steps: success %s over the last %d "
                              "episodes; checkpoint %s\n",
-                     k + 1, trainer.total_steps(), 100 * window.success_rate(), s.rolling_window,
+                     k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
+                     s.rolling_window,
                      (out / "agent.mrl").c_str());
     }
     csv.close();

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Reproduces the paper's Tables 1 and 2 with the quick preset: three masks x three training
+# seeds, each evaluated on the 600 maps of one evaluation seed no training used, then the
+# sensor-denial ablations on the first advanced agent. Two jobs run at a time (two cores).
+# Usage: scripts/reproduce.sh [results dir]   (default runs/repro)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+nav=${MASKRL_NAV:-build/examples/maskrl-nav}
+out=${1:-runs/repro}
+eval_seed=20261212
+mkdir -p "$out"
+export OMP_NUM_THREADS=1
+
+train_and_eval() {  # mask seed
+    local dir="$out/$1-$2"
+    /usr/bin/time -f "%e" -o "$dir.time" "$nav" train --mask "$1" --seed "$2" --out "$dir" \
+        --force --progress 60 >"$dir.log" 2>&1
+    "$nav" eval --agent "$dir/agent.mrl" --seed "$eval_seed" --out "$dir/eval" --progress 0 \
+        >"$dir/eval.txt" 2>&1
+}
+
+jobs=()
+for seed in 1 2 3; do
+    for mask in advanced simple none; do
+        jobs+=("$mask $seed")
+    done
+done
+running=0
+for job in "${jobs[@]}"; do
+    train_and_eval $job &
+    running=$((running + 1))
+    if [ "$running" -ge 2 ]; then
+        wait -n
+        running=$((running - 1))
+    fi
+done
+wait
+
+agent="$out/advanced-1/agent.mrl"
+ablate() {  # name, extra flags
+    local name=$1
+    shift
+    "$nav" eval --seed "$eval_seed" --out "$out/ablation-$name" --progress 0 "$@" \
+        >"$out/ablation-$name.txt" 2>&1
+}
+ablate no-distance --agent "$agent" --deny-ds all &
+ablate half --agent "$agent" --deny-ds half
+wait
+ablate no-touch --agent "$agent" --no-touch &
+ablate mask-only --policy random --mask advanced
+wait
+ablate full --agent "$agent"
+echo "done: $out"

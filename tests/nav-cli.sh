@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# Bad input to maskrl-nav: each case must exit non-zero with one clear line naming the problem,
+# and must not touch an earlier good result. Usage: nav-cli.sh <maskrl-nav> <scratch dir>
+set -uo pipefail
+nav=$1
+work=$2
+rm -rf "$work"
+mkdir -p "$work"
+failures=0
+
+expect_error() {  # message-substring, args...
+    local want=$1
+    shift
+    local out
+    out=$("$nav" "$@" 2>&1 >/dev/null)
+    local rc=$?
+    if [ $rc -eq 0 ]; then
+        echo "FAIL (exit 0): maskrl-nav $*"
+        failures=$((failures + 1))
+    elif ! grep -qF -- "$want" <<<"$out"; then
+        echo "FAIL (message): maskrl-nav $*"
+        echo "   wanted: $want"
+        echo "   got:    $out"
+        failures=$((failures + 1))
+    fi
+}
+
+# A small good agent to damage.
+"$nav" train --steps 2048 --out "$work/good" --progress 0 \
+    --config <(echo '{"ppo": {"n_envs": 2, "n_steps": 256, "batch_size": 128,
+               "n_epochs": 1}, "network": {"actor": [8], "critic": [8]}}') >/dev/null 2>&1 || {
+    echo "FAIL: could not train the small agent"
+    exit 1
+}
+good="$work/good/agent.mrl"
+cp "$good" "$work/good.copy"
+
+expect_error "--mask: 'clever' is not none, simple or advanced" \
+    train --mask clever --out "$work/x"
+expect_error "--preset: 'slow' is not quick or paper" train --preset slow --out "$work/x"
+expect_error "--steps" train --steps 0 --out "$work/x"
+expect_error "--steps" train --steps -5 --out "$work/x"
+expect_error "already holds agent.mrl" train --out "$work/good"
+expect_error "cannot create the directory" train --out /proc/maskrl-cannot-write
+expect_error "--config $work/none.json: cannot open" train --config "$work/none.json" --out "$work/x"
+echo '{"ppo": {"gamma": 2}}' >"$work/bad.json"
+expect_error "'ppo.gamma' = 2, expected (0, 1]" train --config "$work/bad.json" --out "$work/x"
+echo '{"ppo": {' >"$work/broken.json"
+expect_error "not valid JSON" train --config "$work/broken.json" --out "$work/x"
+
+expect_error "cannot open (missing or unreadable)" \
+    eval --agent "$work/missing.mrl" --seed 1 --out "$work/e"
+: >"$work/empty.mrl"
+expect_error "empty file" eval --agent "$work/empty.mrl" --seed 1 --out "$work/e"
+head -c 100 "$good" >"$work/truncated.mrl"
+expect_error "truncated" eval --agent "$work/truncated.mrl" --seed 1 --out "$work/e"
+cp "$good" "$work/flipped.mrl"
+printf '\xff' | dd of="$work/flipped.mrl" bs=1 seek=200 conv=notrunc status=none
+expect_error "checksum" eval --agent "$work/flipped.mrl" --seed 1 --out "$work/e"
+expect_error "eval needs --agent FILE or --policy random" eval --seed 1 --out "$work/e"
+expect_error "--policy: 'smart' is not random" eval --policy smart --seed 1 --out "$work/e"
+expect_error "--episodes-per-set" eval --policy random --seed 1 --episodes-per-set 0 --out "$work/e"
+expect_error "--deny-ds: '13' is not a sensor index" \
+    eval --policy random --seed 1 --deny-ds 1,13 --out "$work/e"
+expect_error "--mask: 'x'" eval --policy random --mask x --seed 1 --out "$work/e"
+expect_error "--set" render --set 9 --seed 1 --out "$work/r.svg"
+expect_error "--seed" eval --policy random --out "$work/e"
+
+cmp -s "$good" "$work/good.copy" || {
+    echo "FAIL: a failed command changed the earlier good agent"
+    failures=$((failures + 1))
+}
+# A short evaluation that works, with all keys present.
+"$nav" eval --agent "$good" --seed 3 --episodes-per-set 1 --out "$work/e" --progress 0 >/dev/null ||
+    { echo "FAIL: eval of the good agent"; failures=$((failures + 1)); }
+for key in overall sets episodes success_rate reward_mean reward_std length_mean length_std \
+    collision_steps_mean; do
+    grep -q "\"$key\"" "$work/e/eval.json" || { echo "FAIL: eval.json lacks $key"; failures=$((failures + 1)); }
+done
+if [ $failures -gt 0 ]; then
+    echo "$failures CLI check(s) failed"
+    exit 1
+fi
+echo "all maskrl-nav bad-input checks passed"
