@@ -142,9 +142,21 @@ TEST_CASE("nav robot: driving into a wall stops in contact, reversing clears it"
         CHECK_FALSE(t.left);
         CHECK_FALSE(robot_overlaps(p, world));
         CHECK(p.yaw == 0.3);  // not turned by the wall
-        // Pressed into the wall, it keeps the part of its motion along the wall: it slides.
+        // 17 degrees off the normal is inside the friction cone (mu = 1: 45 degrees): it sticks.
+        const Pose stuck = p;
+        drive(p, {1, 1}, world, 50);
+        CHECK(p.position.y == doctest::Approx(stuck.position.y).epsilon(1e-9));
+    }
+    SUBCASE("a glancing push slides along the wall, friction taking its share") {
+        Pose p{{0, 0}, 1.2};  // 69 degrees off the wall's normal
+        drive(p, {1, 1}, world, 800);  // reaches the wall after about 560 steps
+        const double y0 = p.position.y;
+        drive(p, {1, 1}, world, 100);
+        CHECK_FALSE(robot_overlaps(p, world));
         CHECK(p.position.x < 0.3 - footprint_half.x);
-        CHECK(p.position.y > 0.1);
+        // per step: tangential 1.28 mm * sin 1.2 minus mu * normal 1.28 mm * cos 1.2
+        const double expected = 100 * 0.00128 * (std::sin(1.2) - contact_friction * std::cos(1.2));
+        CHECK(p.position.y - y0 == doctest::Approx(expected).epsilon(0.02));
     }
     SUBCASE("turned right: the left bumper meets the wall first") {
         Pose p{{0, 0}, -0.3};

@@ -38,6 +38,9 @@ inline constexpr double bumper_x = 0.0475;
 inline constexpr double bumper_y_inner = 0.006, bumper_y_outer = 0.056;
 /// A touch sensor reads 1 while its capsule is within this distance of a shape (m).
 inline constexpr double contact_tolerance = 2e-5;
+/// Coulomb friction coefficient between robot and obstacles when it slides along them
+/// (Webots' default contact `coulombFriction` is 1).
+inline constexpr double contact_friction = 1.0;
 /// Radius of a circle around the robot origin holding the footprint and both bumpers.
 inline constexpr double robot_reach = 0.0885;
 
@@ -294,22 +297,34 @@ inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
             return Pose{contact.position, contact.yaw + s * (end.yaw - contact.yaw)};
         },
         robot_reach * std::abs(end.yaw - contact.yaw));
+    // The remaining displacement, split along the arena axes. When only one axis is opposed
+    // (its move alone overlaps), Coulomb friction with coefficient `contact_friction` eats up
+    // |opposed| * mu of the free component, so a robot pushing a wall head-on or at a steep
+    // angle stays put and only a glancing push slides. Both axes free: slide x then y.
     const Pose turned = pose;
-    const double dx = end.position.x - turned.position.x;
+    double dx = end.position.x - turned.position.x, dy = end.position.y - turned.position.y;
+    const auto shifted = [&](double sx, double sy) {
+        return Pose{{turned.position.x + sx, turned.position.y + sy}, turned.yaw};
+    };
+    const bool x_free = dx == 0.0 || !overlaps(shifted(dx, 0.0));
+    const bool y_free = dy == 0.0 || !overlaps(shifted(0.0, dy));
+    const auto rub = [](double free, double opposed) {
+        const double left = std::max(0.0, std::abs(free) - contact_friction * std::abs(opposed));
+        return std::copysign(left, free);
+    };
+    if (x_free && !y_free) {
+        dx = rub(dx, dy);
+        dy = 0.0;
+    } else if (y_free && !x_free) {
+        dy = rub(dy, dx);
+        dx = 0.0;
+    }
     if (dx != 0.0)
-        advance(
-            [&](double s) {
-                return Pose{{turned.position.x + s * dx, turned.position.y}, turned.yaw};
-            },
-            std::abs(dx));
+        advance([&](double s) { return shifted(s * dx, 0.0); }, std::abs(dx));
     const Pose slid = pose;
-    const double dy = end.position.y - slid.position.y;
     if (dy != 0.0)
-        advance(
-            [&](double s) {
-                return Pose{{slid.position.x, slid.position.y + s * dy}, slid.yaw};
-            },
-            std::abs(dy));
+        advance([&](double s) { return Pose{{slid.position.x, slid.position.y + s * dy}, slid.yaw}; },
+                std::abs(dy));
     return {arc, true};
 }
 
