@@ -2,7 +2,9 @@
 # Reproduces the paper's Tables 1 and 2 with the quick preset: three masks x three training
 # seeds, each evaluated on the 600 maps of one evaluation seed no training used, then the
 # sensor-denial ablations on the first advanced agent. Two jobs run at a time (two cores).
-# Usage: scripts/reproduce.sh [results dir]   (default runs/repro)
+# Usage: scripts/reproduce.sh [results dir] [ablations-only]   (default runs/repro)
+# The ablations use the advanced agent of training seed $ABLATION_SEED (default 3, the seed
+# whose agent is shipped as models/nav-advanced.mrl).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 nav=${MASKRL_NAV:-build/examples/maskrl-nav}
@@ -19,7 +21,9 @@ train_and_eval() {  # mask seed
         >"$dir/eval.txt" 2>&1
 }
 
+ablation_seed=${ABLATION_SEED:-3}
 jobs=()
+[ "${2:-}" = "ablations-only" ] || {
 for seed in 1 2 3; do
     for mask in advanced simple none; do
         jobs+=("$mask $seed")
@@ -35,8 +39,9 @@ for job in "${jobs[@]}"; do
     fi
 done
 wait
+}
 
-agent="$out/advanced-1/agent.mrl"
+agent="$out/advanced-$ablation_seed/agent.mrl"
 ablate() {  # name, extra flags
     local name=$1
     shift

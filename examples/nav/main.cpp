@@ -184,6 +184,13 @@ int main(int argc, char** argv) {
     render_cmd->add_flag("--deterministic", render_deterministic, "most probable actions");
     render_cmd->add_option("--out", render_out, "output SVG file")->required();
 
+    // ---- export ----
+    auto* export_cmd = app.add_subcommand("export", "write a checkpoint's policy alone (small "
+                                          "file for shipping; no optimiser state)");
+    std::string export_in, export_out;
+    export_cmd->add_option("--agent", export_in, "trained agent (.mrl)")->required();
+    export_cmd->add_option("--out", export_out, "output file")->required();
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -249,6 +256,15 @@ int main(int argc, char** argv) {
             write_text_file(out / "episodes.csv", episodes_csv(results));
             write_text_file(out / "eval.json", report.dump(2) + "\n");
             std::printf("%s", eval_table(report).c_str());
+        } else if (*export_cmd) {
+            const LoadedAgent a = load_agent(export_in);
+            maskrl::CheckpointSections sections;
+            maskrl::store_policy(sections, a.policy);
+            sections["meta"] = a.meta.dump();
+            const fs::path out(export_out);
+            if (out.has_parent_path()) require_writable_dir(out.parent_path());
+            maskrl::write_checkpoint_file(out, sections);
+            std::printf("wrote %s (policy of %s)\n", out.c_str(), export_in.c_str());
         } else if (*render_cmd) {
             EvalOptions o;
             o.seed = render_seed;

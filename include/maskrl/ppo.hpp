@@ -250,12 +250,9 @@ public:
     IterationStats iterate() {
         IterationStats stats;
         const auto t0 = std::chrono::steady_clock::now();
-        collect();
+        collect_rollout();
         const auto t1 = std::chrono::steady_clock::now();
-        compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
-                    config_.gamma, config_.gae_lambda, advantages_, returns_);
-        stats.learning_rate = current_learning_rate();
-        update(stats);
+        update_policy(stats);
         const auto t2 = std::chrono::steady_clock::now();
         ++iterations_;
         stats.total_steps = total_steps_;
@@ -302,6 +299,18 @@ public:
     void set_progress(long long total_steps, long long iterations) {
         total_steps_ = total_steps;
         iterations_ = iterations;
+    }
+
+    /// Phase 1 alone: fills the rollout buffer with n_steps transitions from every copy.
+    /// (iterate() runs all phases; the split serves benchmarks and custom loops.)
+    void collect_rollout() { collect(); }
+
+    /// Phases 2 and 3 alone on the current rollout buffer: advantages, then the update.
+    void update_policy(IterationStats& stats) {
+        compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
+                    config_.gamma, config_.gae_lambda, advantages_, returns_);
+        stats.learning_rate = current_learning_rate();
+        update(stats);
     }
 
 private:

@@ -1,0 +1,62 @@
+// Benchmarks of PPO on the navigation task: one update (10 epochs over 2048 samples,
+// minibatch 64) with and without the mask, at the paper's and at small network sizes, and one
+// whole training iteration (collection + update) with the paper's and the quick settings.
+#define CATCH_CONFIG_ENABLE_BENCHMARKING
+#include <catch2/catch.hpp>
+#include <maskrl/envs/nav/nav_env.hpp>
+#include <maskrl/maskrl.hpp>
+
+using namespace maskrl;
+using namespace maskrl::nav;
+
+namespace {
+
+PpoConfig update_config(bool paper_networks) {
+    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    if (!paper_networks) c.network = {{64, 64}, {64, 64}, Activation::relu};
+    return c;
+}
+
+void bench_update(const char* name, MaskKind mask, bool paper_networks) {
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = mask});
+    Ppo<NavEnv> trainer(env, update_config(paper_networks), 3);
+    trainer.collect_rollout();
+    BENCHMARK(name) {
+        IterationStats stats;
+        trainer.update_policy(stats);
+        return stats.policy_loss;
+    };
+}
+
+}  // namespace
+
+TEST_CASE("ppo/update/masked") { bench_update("ppo/update/masked", MaskKind::advanced, true); }
+TEST_CASE("ppo/update/unmasked") { bench_update("ppo/update/unmasked", MaskKind::none, true); }
+TEST_CASE("ppo/update/masked-small") {
+    bench_update("ppo/update/masked-small", MaskKind::advanced, false);
+}
+TEST_CASE("ppo/update/unmasked-small") {
+    bench_update("ppo/update/unmasked-small", MaskKind::none, false);
+}
+
+TEST_CASE("ppo/train/paper") {
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    Ppo<NavEnv> trainer(env, PpoConfig::paper(training_curriculum_steps), 4);
+    BENCHMARK("ppo/train/paper") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/quick") {
+    // The quick preset of maskrl-nav (examples/nav/settings.hpp), restated here so the
+    // benchmark needs no JSON or CLI dependency.
+    PpoConfig c;
+    c.n_envs = 16;
+    c.n_steps = 512;
+    c.batch_size = 1024;
+    c.n_epochs = 4;
+    c.gamma = 0.999f;
+    c.ent_coef = 0.001f;
+    c.network = {{128, 128}, {128, 128}, Activation::tanh};
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    Ppo<NavEnv> trainer(env, c, 5);
+    BENCHMARK("ppo/train/quick") { return trainer.iterate().total_steps; };
+}
