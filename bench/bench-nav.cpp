@@ -38,10 +38,10 @@ class StepDriver {
     std::array<float, NavEnv::observation_size> obs_{};
 };
 
-void bench_step(MaskKind kind) {
+void bench_step(const char* name, MaskKind kind) {
     StepDriver driver(kind);
     for (int i = 0; i < 2000; ++i) driver.step();  // leave the start cell
-    BENCHMARK("one env step") { return driver.step(); };
+    BENCHMARK(name) { return driver.step(); };
 }
 
 // Mask inputs from a state the robot reached by driving for a while.
@@ -61,16 +61,16 @@ MaskInputs ready_inputs() {
 
 }  // namespace
 
-TEST_CASE("nav/step/none") { bench_step(MaskKind::none); }
+TEST_CASE("nav/step/none") { bench_step("nav/step/none", MaskKind::none); }
 
-TEST_CASE("nav/step/simple") { bench_step(MaskKind::simple); }
+TEST_CASE("nav/step/simple") { bench_step("nav/step/simple", MaskKind::simple); }
 
-TEST_CASE("nav/step/advanced") { bench_step(MaskKind::advanced); }
+TEST_CASE("nav/step/advanced") { bench_step("nav/step/advanced", MaskKind::advanced); }
 
 TEST_CASE("mask/advanced") {
     const MaskInputs in = ready_inputs();
     LatchFlags flags;
-    BENCHMARK("advanced mask") {
+    BENCHMARK("mask/advanced") {
         LatchFlags f = flags;
         return advanced_mask(in, f).bits();
     };
@@ -78,5 +78,5 @@ TEST_CASE("mask/advanced") {
 
 TEST_CASE("mask/simple") {
     const MaskInputs in = ready_inputs();
-    BENCHMARK("simple mask") { return simple_mask(in).bits(); };
+    BENCHMARK("mask/simple") { return simple_mask(in).bits(); };
 }

@@ -105,6 +105,21 @@ MaskKind parse_mask_option(const std::string& name) {
     return *m;
 }
 
+/// The agent's policy (none for an empty path) and the mask to evaluate with: `mask_option`
+/// if given, else the agent's own, else the advanced mask.
+std::optional<maskrl::ActorCritic> policy_and_mask(const std::string& agent_path,
+                                                   const std::string& mask_option,
+                                                   EvalOptions& o) {
+    std::optional<maskrl::ActorCritic> policy;
+    if (!agent_path.empty()) {
+        LoadedAgent a = load_agent(agent_path);
+        policy = std::move(a.policy);
+        o.mask = a.mask;
+    }
+    if (!mask_option.empty()) o.mask = parse_mask_option(mask_option);
+    return policy;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -234,13 +249,7 @@ int main(int argc, char** argv) {
             o.deterministic = deterministic;
             o.threads = threads;
             o.progress_seconds = eval_progress;
-            std::optional<maskrl::ActorCritic> policy;
-            if (!agent_path.empty()) {
-                LoadedAgent a = load_agent(agent_path);
-                policy = std::move(a.policy);
-                o.mask = a.mask;
-            }
-            if (!eval_mask.empty()) o.mask = parse_mask_option(eval_mask);
+            std::optional<maskrl::ActorCritic> policy = policy_and_mask(agent_path, eval_mask, o);
             const fs::path out(eval_out);
             require_writable_dir(out);
             Eigen::setNbThreads(1);
@@ -270,13 +279,8 @@ int main(int argc, char** argv) {
             o.seed = render_seed;
             o.episodes_per_set = std::max(100, render_index + 1);
             o.deterministic = render_deterministic;
-            std::optional<maskrl::ActorCritic> policy;
-            if (!render_agent.empty()) {
-                LoadedAgent a = load_agent(render_agent);
-                policy = std::move(a.policy);
-                o.mask = a.mask;
-            }
-            if (!render_mask.empty()) o.mask = parse_mask_option(render_mask);
+            std::optional<maskrl::ActorCritic> policy =
+                policy_and_mask(render_agent, render_mask, o);
             const fs::path out(render_out);
             if (out.has_parent_path()) require_writable_dir(out.parent_path());
             const int index = render_set * o.episodes_per_set + render_index;

@@ -71,7 +71,7 @@ inline TrainSettings paper_preset() {
     return s;
 }
 
-/// Ours: the authors' curriculum scaled to 1.5 M steps, 16 environment copies, small networks
+/// Ours: the authors' curriculum scaled to 0.25 M steps, 16 environment copies, small networks
 /// and large minibatches, and a collision weight of 10 instead of 100 in the training reward
 /// (docs/RESULTS.md shows why: in our simulator the authors' weight makes PPO stop moving).
 /// Trains an advanced-mask agent in about a minute on two cores.
@@ -93,7 +93,7 @@ inline TrainSettings quick_preset() {
                         maskrl::nav::training_curriculum.end());
     const long long rollout = static_cast<long long>(s.ppo.n_steps) * s.ppo.n_envs;
     for (auto& stage : s.curriculum)
-        stage.steps = std::max(rollout, stage.steps * 1'500'000 /
+        stage.steps = std::max(rollout, stage.steps * 250'000 /
                                             maskrl::nav::training_curriculum_steps / rollout *
                                             rollout);
     return s;
