@@ -4,7 +4,10 @@ maskrl_require(doctest doctest-dev)
 file(GLOB MASKRL_UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit-*.cpp)
 add_executable(maskrl-tests main.cpp ${MASKRL_UNIT_SOURCES})
 target_link_libraries(maskrl-tests PRIVATE maskrl::maskrl doctest::doctest)
-target_compile_options(maskrl-tests PRIVATE -Wall -Wextra -Wpedantic $<$<CONFIG:Release>:-O2>)
+# designated initialisers that leave fields at their defaults are the intended way to
+# configure (PpoConfig); g++ warns about them under -Wextra
+target_compile_options(maskrl-tests PRIVATE -Wall -Wextra -Wpedantic
+    -Wno-missing-field-initializers $<$<CONFIG:Release>:-O2>)
 target_compile_definitions(maskrl-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 if(MASKRL_SANITIZE)
