@@ -66,6 +66,41 @@ expect_error "--mask: 'x'" eval --policy random --mask x --seed 1 --out "$work/e
 expect_error "--set" render --set 9 --seed 1 --out "$work/r.svg"
 expect_error "--seed" eval --policy random --out "$work/e"
 
+expect_error "exactly one of --out DIR or --resume DIR" train
+expect_error "--seed cannot be combined with --resume" train --resume "$work/good" --seed 4
+expect_error "training already finished" train --resume "$work/good"
+expect_error "cannot open" train --resume "$work/nowhere"
+
+# Killing training at any moment leaves a readable checkpoint (or none yet): saves are atomic.
+for delay in 0.2 0.5 0.9 1.3 1.7; do
+    rm -rf "$work/killed"
+    "$nav" train --steps 40000 --out "$work/killed" --progress 0 --config <(echo '{"ppo":
+        {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}, "network": {"actor": [8],
+        "critic": [8]}, "curriculum": [{"map": "corridor", "obstacles": 2, "target_min": 2,
+        "target_max": 2, "steps": 128}]}') >/dev/null 2>&1 &
+    pid=$!
+    sleep "$delay"
+    kill -9 "$pid" 2>/dev/null
+    wait "$pid" 2>/dev/null
+    if [ -f "$work/killed/agent.mrl" ]; then
+        "$nav" eval --agent "$work/killed/agent.mrl" --seed 1 --episodes-per-set 1 \
+            --out "$work/killed/e" --progress 0 >/dev/null 2>&1 ||
+            { echo "FAIL: checkpoint unreadable after kill -9 at ${delay}s"; failures=$((failures + 1)); }
+    fi
+done
+
+# Settings from --config apply unless a flag overrides them.
+echo '{"seed": 7, "mask": "none", "ppo": {"n_envs": 2, "n_steps": 256, "batch_size": 128,
+      "n_epochs": 1}, "network": {"actor": [8], "critic": [8]}}' >"$work/seeded.json"
+"$nav" train --config "$work/seeded.json" --steps 1536 --out "$work/seeded" --progress 0 \
+    >/dev/null 2>&1
+grep -q '"seed": 7' "$work/seeded/config.json" && grep -q '"mask": "none"' "$work/seeded/config.json" ||
+    { echo "FAIL: --config seed/mask not applied"; failures=$((failures + 1)); }
+"$nav" train --config "$work/seeded.json" --seed 9 --steps 1536 --out "$work/seeded" --force \
+    --progress 0 >/dev/null 2>&1
+grep -q '"seed": 9' "$work/seeded/config.json" ||
+    { echo "FAIL: --seed did not override the config file"; failures=$((failures + 1)); }
+
 cmp -s "$good" "$work/good.copy" || {
     echo "FAIL: a failed command changed the earlier good agent"
     failures=$((failures + 1))

@@ -95,3 +95,15 @@ TEST_CASE("masked categorical gradients match finite differences") {
     CHECK(d_logp(1) == 0.0f);  // masked logits get no gradient
     CHECK(d_h(1) == 0.0f);
 }
+
+TEST_CASE("masked categorical: non-finite logits are reported as such, not as a masking error") {
+    Matrix logits(3, 1);
+    logits << 0.0f, std::nanf(""), 1.0f;
+    MaskMatrix mask = MaskMatrix::Constant(3, 1, true);
+    MaskedCategorical d;
+    CHECK_THROWS_WITH_AS(d.compute(logits, mask), doctest::Contains("non-finite logit"),
+                         std::domain_error);
+    mask(1, 0) = false;  // a NaN under a masked action does not matter
+    CHECK_NOTHROW(d.compute(logits, mask));
+    CHECK(d.probs()(1, 0) == 0.0f);
+}

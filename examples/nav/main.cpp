@@ -140,7 +140,15 @@ int main(int argc, char** argv) {
     train_cmd->add_option("--preset", preset_name, "quick (ours) or paper (the authors')")
         ->capture_default_str();
     train_cmd->add_option("--seed", seed, "training seed")->capture_default_str();
-    train_cmd->add_option("--out", out_dir, "output directory")->required();
+    train_cmd->add_option("--out", out_dir, "output directory");
+    std::string resume_dir;
+    int stop_after = 0;
+    train_cmd->add_option("--resume", resume_dir,
+                          "continue the interrupted run in this directory from its last "
+                          "checkpoint (its recorded settings; other setting flags are refused)");
+    train_cmd->add_option("--stop-after-stages", stop_after,
+                          "stop after this many curriculum stages (continue with --resume)")
+        ->check(CLI::Range(1, 64));
     train_cmd->add_option("--config", config_path, "JSON file overriding any setting");
     train_cmd->add_option("--steps", steps, "total steps (the curriculum is scaled to it)")
         ->check(CLI::Range(1LL, 1LL << 40));
@@ -190,8 +198,8 @@ int main(int argc, char** argv) {
     render_cmd->add_option("--set", render_set, "evaluation set 0..5")
         ->required()
         ->check(CLI::Range(0, 5));
-    render_cmd->add_option("--index", render_index, "map within the set")
-        ->check(CLI::Range(0, 99999))
+    render_cmd->add_option("--index", render_index, "map within the set (of the default 100)")
+        ->check(CLI::Range(0, 99))
         ->capture_default_str();
     render_cmd->add_option("--seed", render_seed, "evaluation seed")->required();
     render_cmd->add_option("--agent", render_agent, "trained agent: draw its trajectory");
@@ -214,29 +222,43 @@ int main(int argc, char** argv) {
 
     try {
         if (*train_cmd) {
-            auto settings = preset_by_name(preset_name);
-            if (!settings) throw UsageError("--preset: '" + preset_name + "' is not quick or paper");
-            settings->mask = parse_mask_option(mask_name);
-            settings->seed = seed;
-            if (!config_path.empty())
-                apply_json(read_json_file(config_path), config_path, *settings);
-            settings->seed = seed;
-            settings->mask = parse_mask_option(mask_name);
-            if (steps > 0) scale_curriculum(*settings, steps);
+            if (resume_dir.empty() == out_dir.empty())
+                throw UsageError("train needs exactly one of --out DIR or --resume DIR");
+            std::optional<TrainSettings> settings;
+            TrainControl control{.resume = !resume_dir.empty(), .stop_after_stages = stop_after};
+            if (control.resume) {
+                for (const auto* flag : {"--mask", "--preset", "--seed", "--config", "--steps"})
+                    if (train_cmd->count(flag) > 0)
+                        throw UsageError(std::string(flag) + " cannot be combined with --resume "
+                                         "(the run continues with its recorded settings)");
+                out_dir = resume_dir;
+                settings = settings_of_checkpoint(fs::path(out_dir) / "agent.mrl");
+            } else {
+                settings = preset_by_name(preset_name);
+                if (!settings)
+                    throw UsageError("--preset: '" + preset_name + "' is not quick or paper");
+                if (!config_path.empty())
+                    apply_json(read_json_file(config_path), config_path, *settings);
+                // flags given on the command line win over the config file
+                if (train_cmd->count("--seed") > 0) settings->seed = seed;
+                if (train_cmd->count("--mask") > 0) settings->mask = parse_mask_option(mask_name);
+                if (steps > 0) scale_curriculum(*settings, steps);
+            }
             const fs::path out(out_dir);
-            if (fs::exists(out / "agent.mrl") && !force)
+            if (!control.resume && fs::exists(out / "agent.mrl") && !force)
                 throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
-                                 "--force to overwrite it");
+                                 "--force to overwrite it, or --resume to continue it");
             require_writable_dir(out);
             Eigen::setNbThreads(matmul_threads);
             const auto t0 = std::chrono::steady_clock::now();
-            train(*settings, out, progress);
+            train(*settings, out, progress, control);
             const double secs =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             std::printf("trained %s-mask agent (%s preset, seed %llu) in %s: %s\n",
-                        mask_name.c_str(), settings->preset.c_str(),
-                        static_cast<unsigned long long>(seed), format_duration(secs).c_str(),
-                        (out / "agent.mrl").c_str());
+                        std::string(maskrl::nav::to_string(settings->mask)).c_str(),
+                        settings->preset.c_str(),
+                        static_cast<unsigned long long>(settings->seed),
+                        format_duration(secs).c_str(), (out / "agent.mrl").c_str());
         } else if (*eval_cmd) {
             if (agent_path.empty() && policy_name.empty())
                 throw UsageError("eval needs --agent FILE or --policy random");
@@ -277,7 +299,7 @@ int main(int argc, char** argv) {
         } else if (*render_cmd) {
             EvalOptions o;
             o.seed = render_seed;
-            o.episodes_per_set = std::max(100, render_index + 1);
+            o.episodes_per_set = 100;
             o.deterministic = render_deterministic;
             std::optional<maskrl::ActorCritic> policy =
                 policy_and_mask(render_agent, render_mask, o);

@@ -232,7 +232,12 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         if (!kind) top.fail(n, detail::mask_names(), v);
         s.mask = *kind;
     });
-    top.integer("seed", 0, std::numeric_limits<long long>::max(), s.seed);
+    top.visit("seed", [&](const json& v, const std::string& n) {
+        if (!v.is_number_integer() || (v.is_number_integer() && !v.is_number_unsigned() &&
+                                       v.get<long long>() < 0))
+            top.fail(n, "an integer in [0, 2^64)", v);
+        s.seed = v.get<std::uint64_t>();
+    });
     top.boolean("sonar_noise", s.sonar_noise);
     top.integer("rolling_window", 1, 100000, s.rolling_window);
     top.visit("reward", [&](const json& v, const std::string& n) {

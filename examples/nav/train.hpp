@@ -83,10 +83,34 @@ inline std::string percent(double fraction) {
     return buf;
 }
 
+/// How a training run starts and stops.
+struct TrainControl {
+    bool resume = false;       ///< continue from `out`/agent.mrl (its last finished stage)
+    int stop_after_stages = 0; ///< stop once this many stages are done (0 = run them all)
+};
+
+/// Reads the settings recorded in a checkpoint's metadata (for --resume).
+inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
+    const auto sections = maskrl::read_checkpoint_file(agent);
+    try {
+        const json meta = json::parse(maskrl::require_section(sections, "meta", agent.string()));
+        const json& recorded = meta.at("settings");
+        auto s = preset_by_name(recorded.at("preset").get<std::string>());
+        if (!s) throw std::runtime_error("unknown preset");
+        apply_json(recorded, agent.string() + " (recorded settings)", *s);
+        return *s;
+    } catch (const json::exception& e) {
+        throw maskrl::CheckpointError(agent.string() + ": bad metadata (" + e.what() + ")");
+    }
+}
+
 /// Trains an agent with `s`, writing agent.mrl, config.json, train.csv and curves.svg into
-/// `out`. Prints a progress line every `progress_seconds` (0 = never).
-inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds) {
-    write_text_file(out / "config.json", to_json(s).dump(2) + "\n");
+/// `out`. Prints a progress line every `progress_seconds` (0 = never). With `control.resume`
+/// it continues from the checkpoint in `out` and ends with the same parameters, bit for bit,
+/// as an uninterrupted run (the rolling log statistics restart empty).
+inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
+                  const TrainControl& control = {}) {
+    if (!control.resume) write_text_file(out / "config.json", to_json(s).dump(2) + "\n");
     maskrl::PpoConfig ppo = s.ppo;
     const long long total = s.total_steps();
     ppo.lr_schedule = s.lr_plan == LrPlan::constant ? maskrl::LrSchedule::constant
@@ -99,21 +123,51 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     env_config.difficulty = s.curriculum.front().difficulty;
     maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
 
-    const fs::path csv_path = out / "train.csv";
-    std::ofstream csv(csv_path.string() + ".part");
-    if (!csv) throw std::runtime_error(csv_path.string() + ": cannot write");
-    csv << "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
-           "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
-           "steps_per_second\n";
     Series success{"success rate", "#1b9e77", {}, {}}, reward{"mean episode reward", "#d95f02",
                                                               {}, {}};
     Series length{"mean episode length", "#7570b3", {}, {}};
+    std::size_t first_stage = 0;
+    const fs::path csv_path = out / "train.csv";
+    const std::string part = csv_path.string() + ".part";
+    std::string kept_rows;
+    if (control.resume) {
+        const fs::path agent = out / "agent.mrl";
+        const auto sections = maskrl::read_checkpoint_file(agent);
+        maskrl::restore_training(sections, agent.string(), trainer);
+        first_stage = json::parse(sections.at("meta")).at("stages_done").get<std::size_t>();
+        if (first_stage >= s.curriculum.size())
+            throw std::runtime_error(agent.string() + ": training already finished");
+        // keep the log rows up to the checkpoint, and redraw the curves from them
+        std::ifstream old(part);
+        std::string line;
+        while (std::getline(old, line)) {
+            const long long steps = std::atoll(line.c_str());
+            if (steps <= 0 || steps > trainer.total_steps()) continue;
+            kept_rows += line + "\n";
+            double values[6] = {};
+            if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf", &values[0], &values[1],
+                            &values[2], &values[3], &values[4], &values[5]) == 6) {
+                for (Series* sr : {&success, &reward, &length}) sr->x.push_back(values[0]);
+                success.y.push_back(values[3]);
+                reward.y.push_back(values[4]);
+                length.y.push_back(values[5]);
+            }
+        }
+    }
+    std::ofstream csv(part);
+    if (!csv) throw std::runtime_error(csv_path.string() + ": cannot write");
+    csv << "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
+           "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
+           "steps_per_second\n"
+        << kept_rows;
 
     EpisodeWindow window(s.rolling_window);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
+    const long long start_steps = trainer.total_steps();
     long long stage_end = 0;
-    for (std::size_t k = 0; k < s.curriculum.size(); ++k) {
+    for (std::size_t k = 0; k < first_stage; ++k) stage_end += s.curriculum[k].steps;
+    for (std::size_t k = first_stage; k < s.curriculum.size(); ++k) {
         const auto& stage = s.curriculum[k];
         stage_end += stage.steps;
         for (int i = 0; i < trainer.envs().size(); ++i)
@@ -125,7 +179,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             for (const auto& e : st.episodes) window.add(e);
             const double elapsed =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            const double rate = st.total_steps / std::max(elapsed, 1e-9);
+            const double rate = (st.total_steps - start_steps) / std::max(elapsed, 1e-9);
             char row[512];
             std::snprintf(row, sizeof row,
                           "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f\n",
@@ -163,6 +217,10 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                      k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
                      s.rolling_window,
                      (out / "agent.mrl").c_str());
+        if (control.stop_after_stages > 0 &&
+            k + 1 == static_cast<std::size_t>(control.stop_after_stages) &&
+            k + 1 < s.curriculum.size())
+            return;  // the partial log stays in train.csv.part for --resume
     }
     csv.close();
     fs::rename(csv_path.string() + ".part", csv_path);

@@ -43,6 +43,13 @@ public:
             float max_logit = -std::numeric_limits<float>::infinity();
             for (Eigen::Index a = 0; a < actions; ++a)
                 if (mask(a, b)) max_logit = std::max(max_logit, logits(a, b));
+            bool finite = true;
+            for (Eigen::Index a = 0; a < actions; ++a)
+                if (mask(a, b) && !std::isfinite(logits(a, b))) finite = false;
+            if (!finite)
+                throw std::domain_error("MaskedCategorical: sample " + std::to_string(b) +
+                                        " has a non-finite logit (NaN or infinite): the network "
+                                        "or its input diverged");
             if (max_logit == -std::numeric_limits<float>::infinity())
                 throw std::invalid_argument("MaskedCategorical: sample " + std::to_string(b) +
                                             " has every action masked");

@@ -266,7 +266,8 @@ public:
     long long rollout_size() const {
         return static_cast<long long>(config_.n_steps) * config_.n_envs;
     }
-    /// Learning rate the next update will use.
+    /// Learning rate at the current step count (the update uses it after collecting, at the
+    /// step count it has then, as sb3 does).
     float current_learning_rate() const {
         if (config_.lr_schedule == LrSchedule::constant) return config_.learning_rate;
         const double remaining = 1.0 - static_cast<double>(total_steps_) /
@@ -275,15 +276,20 @@ public:
     }
 
     const PpoConfig& config() const { return config_; }
-    /// Changes the linear schedule's horizon (e.g. per curriculum stage).
+    /// Changes the linear schedule's horizon (e.g. per curriculum stage); a rejected value
+    /// leaves the configuration as it was.
     void set_lr_horizon(long long horizon) {
-        config_.lr_horizon = horizon;
-        config_.validate();
+        PpoConfig c = config_;
+        c.lr_horizon = horizon;
+        c.validate();
+        config_ = std::move(c);
     }
-    /// Changes the schedule's starting rate.
+    /// Changes the schedule's starting rate; a rejected value leaves the configuration as it was.
     void set_learning_rate(float lr) {
-        config_.learning_rate = lr;
-        config_.validate();
+        PpoConfig c = config_;
+        c.learning_rate = lr;
+        c.validate();
+        config_ = std::move(c);
     }
 
     ActorCritic& policy() { return policy_; }

@@ -69,6 +69,14 @@ TEST_CASE("settings: config errors name the key, the value and the expected rang
     }
 }
 
+TEST_CASE("settings: the whole 64-bit seed range is accepted") {
+    TrainSettings s = quick_preset();
+    apply_json(json::parse(R"({"seed": 18446744073709551615})"), "cfg", s);
+    CHECK(s.seed == 18446744073709551615ULL);
+    CHECK(settings_error(R"({"seed": -1})").find("'seed' = -1, expected an integer") !=
+          std::string::npos);
+}
+
 TEST_CASE("settings: config.json round-trips through apply_json") {
     TrainSettings a = quick_preset();
     a.ppo.clip_range_vf = 0.3f;
@@ -147,4 +155,33 @@ TEST_CASE("nav example: evaluation is deterministic for a fixed seed") {
     const auto p1 = evaluation_plan(5, 3), p2 = evaluation_plan(5, 3);
     REQUIRE(p1.size() == 18);
     for (std::size_t i = 0; i < p1.size(); ++i) CHECK(p1[i].second.target_cell == p2[i].second.target_cell);
+}
+
+TEST_CASE("nav example: an interrupted run resumed ends bit-identical to an uninterrupted one") {
+    const fs::path base = fs::temp_directory_path() / "maskrl-nav-resume";
+    fs::remove_all(base);
+    TrainSettings s = tiny_settings();
+    s.curriculum.push_back({{MapKind::corridor, 4, 3, 3}, 256});
+    fs::create_directories(base / "full");
+    fs::create_directories(base / "part");
+    train(s, base / "full", 0);
+    train(s, base / "part", 0, {.stop_after_stages = 2});
+    CHECK(fs::exists(base / "part" / "train.csv.part"));
+    const TrainSettings recorded = settings_of_checkpoint(base / "part" / "agent.mrl");
+    CHECK(to_json(recorded).dump() == to_json(s).dump());
+    train(recorded, base / "part", 0, {.resume = true});
+    const auto a = maskrl::read_checkpoint_file(base / "full" / "agent.mrl");
+    const auto b = maskrl::read_checkpoint_file(base / "part" / "agent.mrl");
+    for (const char* section : {"actor", "critic", "adam.actor", "adam.critic", "rng", "progress"}) {
+        const std::string name = section;
+        CAPTURE(name);
+        CHECK(a.at(section) == b.at(section));
+    }
+    std::ifstream fa(base / "full" / "train.csv"), fb(base / "part" / "train.csv");
+    int rows_a = 0, rows_b = 0;
+    for (std::string line; std::getline(fa, line);) ++rows_a;
+    for (std::string line; std::getline(fb, line);) ++rows_b;
+    CHECK(rows_a == rows_b);  // the resumed log has each update once
+    CHECK_THROWS_WITH(train(recorded, base / "part", 0, {.resume = true}),
+                      doctest::Contains("training already finished"));
 }
