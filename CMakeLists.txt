@@ -12,6 +12,7 @@ option(MASKRL_INSTALL "Generate maskrl's install rules" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_NATIVE "Build our examples and benchmarks with -march=native (never the library)" ON)
 option(MASKRL_OPENMP "Let examples and benchmarks use OpenMP (multithreaded Eigen products)" ON)
 option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MASKRL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
 # A missing dependency stops configuration with the Debian package that provides it.
 function(maskrl_require package debian)
@@ -59,6 +60,10 @@ if(MASKRL_BUILD_TESTS)
 endif()
 if(MASKRL_BUILD_BENCHMARKS)
     add_subdirectory(bench)
+endif()
+if(MASKRL_FUZZ)
+    maskrl_require(nlohmann_json nlohmann-json3-dev)
+    add_subdirectory(fuzz)
 endif()
 
 if(MASKRL_INSTALL)

@@ -35,3 +35,14 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
 endif()
+
+# The soak program (not a ctest test; scripts/soak.sh runs it, under the sanitizers).
+add_executable(maskrl-soak soak/soak.cpp)
+target_link_libraries(maskrl-soak PRIVATE maskrl::maskrl)
+target_compile_options(maskrl-soak PRIVATE -Wall -Wextra -Wno-missing-field-initializers
+    $<$<CONFIG:Release>:-O2>)
+if(MASKRL_SANITIZE)
+    target_compile_options(maskrl-soak PRIVATE -fsanitize=address,undefined
+        -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    target_link_options(maskrl-soak PRIVATE -fsanitize=address,undefined)
+endif()

@@ -145,3 +145,15 @@ TEST_CASE("checkpoint: training state round trip continues bit-identically") {
     Ppo<testing::CartPole> c(testing::CartPole{}, other, 1);
     CHECK_THROWS_AS(restore_training(decode_checkpoint(bytes, "mem"), "mem", c), CheckpointError);
 }
+
+TEST_CASE("checkpoint: a network claiming huge layers is refused before anything is allocated") {
+    // Regression: layer sizes are checked against the bytes present before the Mlp is built,
+    // so a 17-byte section claiming 65536 x 65536 weights cannot reserve 16 GiB.
+    detail::ByteWriter w;
+    w.u32(0);  // relu
+    w.u32(3);
+    for (int s : {65536, 65536, 65536}) w.i32(s);
+    w.u64(static_cast<std::uint64_t>(65536) * 65537 * 2);
+    CHECK_THROWS_WITH_AS(decode_mlp(w.str(), "huge"), doctest::Contains("truncated"),
+                         CheckpointError);
+}

@@ -267,11 +267,17 @@ inline Mlp decode_mlp(std::string_view data, const std::string& what) {
         s = r.i32();
         if (s <= 0 || s > 65536) r.fail("implausible layer size " + std::to_string(s));
     }
-    Mlp net(sizes, static_cast<Activation>(activation));
+    // Check the claimed shape against the bytes present before allocating anything, so a
+    // hostile file cannot make us reserve gigabytes.
+    std::uint64_t expected = 0;
+    for (std::size_t l = 0; l + 1 < sizes.size(); ++l)
+        expected += static_cast<std::uint64_t>(sizes[l + 1]) * (sizes[l] + 1);
     const std::uint64_t count = r.u64();
-    if (count != static_cast<std::uint64_t>(net.parameters().size()))
+    if (count != expected)
         r.fail("parameter count " + std::to_string(count) + " does not match the layer sizes (" +
-               std::to_string(net.parameters().size()) + ")");
+               std::to_string(expected) + ")");
+    r.need(static_cast<std::size_t>(count) * 4);
+    Mlp net(sizes, static_cast<Activation>(activation));
     r.floats(net.parameters().data(), static_cast<std::size_t>(count));
     if (r.remaining() != 0) r.fail("trailing bytes after the parameters");
     for (Eigen::Index i = 0; i < net.parameters().size(); ++i)

@@ -1,0 +1,8 @@
+# libFuzzer targets (clang only): cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++
+#   -DMASKRL_FUZZ=ON; then scripts/fuzz.sh SECONDS.
+foreach(target checkpoint config)
+    add_executable(fuzz-${target} fuzz_${target}.cpp)
+    target_link_libraries(fuzz-${target} PRIVATE maskrl::maskrl nlohmann_json::nlohmann_json)
+    target_compile_options(fuzz-${target} PRIVATE -fsanitize=fuzzer,address,undefined -g -O1)
+    target_link_options(fuzz-${target} PRIVATE -fsanitize=fuzzer,address,undefined)
+endforeach()
