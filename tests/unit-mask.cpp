@@ -2,6 +2,7 @@
 
 #include "cartpole.hpp"
 #include "maskrl/mask.hpp"
+#include "maskrl/ppo.hpp"
 #include "maskrl/vec_env.hpp"
 
 using namespace maskrl;
@@ -132,4 +133,13 @@ TEST_CASE("vec env: threaded stepping gives the same trajectories as one thread"
         return Matrix(envs.observations());
     };
     CHECK(run(1) == run(2));
+}
+
+TEST_CASE("ppo: a NaN observation stops training naming the update, environment and step") {
+    PpoConfig config{.n_envs = 2, .n_steps = 4, .batch_size = 8};
+    Ppo<NanEnv> trainer(NanEnv{}, config, 1);
+    CHECK_THROWS_WITH_AS(trainer.iterate(),
+                         doctest::Contains("PPO update 1 (collection): environment 0 returned a "
+                                           "non-finite observation (entry 0) at episode step 2"),
+                         NonFiniteError);
 }

@@ -337,7 +337,12 @@ private:
                 log_probs_[base + e] = dist_.log_prob(e, a);
                 values_[base + e] = values(0, e);
             }
-            envs_.step(step_actions_);
+            try {
+                envs_.step(step_actions_);
+            } catch (const NonFiniteError& err) {
+                throw NonFiniteError("PPO update " + std::to_string(iterations_ + 1) +
+                                     " (collection): " + err.what());
+            }
             for (int e = 0; e < n_envs; ++e) {
                 rewards_[base + e] = envs_.rewards()(e) * config_.reward_scale;
                 ends_[base + e] = envs_.terminated(e)   ? StepEnd::terminated
