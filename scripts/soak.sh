@@ -6,4 +6,6 @@ cd "$(dirname "$0")/.."
 cmake -S . -B build-sanitize -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMASKRL_SANITIZE=ON \
     -DMASKRL_BUILD_EXAMPLES=OFF -DMASKRL_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build build-sanitize --target maskrl-soak
-OMP_NUM_THREADS=1 build-sanitize/tests/maskrl-soak "${1:-5000000}" "${2:-300}"
+# a 32 MB quarantine (ASan's default is 256 MB) so that memory use reaches its plateau early
+ASAN_OPTIONS=${ASAN_OPTIONS:-quarantine_size_mb=32} OMP_NUM_THREADS=1 \
+    build-sanitize/tests/maskrl-soak "${1:-5000000}" "${2:-300}"

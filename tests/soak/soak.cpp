@@ -60,10 +60,11 @@ int main(int argc, char** argv) {
     PpoConfig ppo{.n_envs = 8, .n_steps = 256, .batch_size = 512, .n_epochs = 2};
     ppo.network = {{64, 64}, {64, 64}, Activation::tanh};
     Ppo<NavEnv> trainer(NavEnv(config), ppo, 5);
-    long train_start_rss = 0;
+    long train_start_rss = 0, train_mid_rss = 0;
     for (int i = 1; i <= iterations; ++i) {
         const IterationStats s = trainer.iterate();
         if (i == 10) train_start_rss = resident_kib();
+        if (i == iterations / 2) train_mid_rss = resident_kib();
         if (i % (iterations / 10 > 0 ? iterations / 10 : 1) == 0) {
             peak_rss = std::max(peak_rss, resident_kib());
             std::printf("train: iteration %d, %lld steps, entropy %.3f, rss %ld KiB\n", i,
@@ -73,10 +74,13 @@ int main(int argc, char** argv) {
     }
     const long end_rss = resident_kib();
     std::printf("soak: %lld drive steps (%lld overlaps), %d training iterations; rss %ld KiB at "
-                "start, %ld after the drive, %ld after 10 iterations, %ld at the end (peak %ld)\n",
-                drive_steps, overlaps, iterations, first_rss, drive_rss, train_start_rss, end_rss,
-                peak_rss);
-    // flat memory: training must not grow by more than 10 % after its first 10 iterations
-    const bool flat = train_start_rss == 0 || end_rss <= train_start_rss * 11 / 10;
+                "start, %ld after the drive, %ld after 10 iterations, %ld half way, %ld at the end "
+                "(peak %ld)\n",
+                drive_steps, overlaps, iterations, first_rss, drive_rss, train_start_rss,
+                train_mid_rss, end_rss, peak_rss);
+    // flat memory: the second half of training must not grow by more than 10 % (the first
+    // half lets allocator caches, and under ASan its quarantine, fill up)
+    const bool flat = train_mid_rss == 0 || end_rss <= train_mid_rss * 11 / 10;
+    if (!flat) std::printf("soak: memory grew in the second half of training\n");
     return overlaps == 0 && flat ? 0 : 1;
 }
