@@ -43,15 +43,12 @@ public:
         episodes_.push_back(e);
         if (static_cast<int>(episodes_.size()) > window_) episodes_.pop_front();
         ++total_;
-        successes_ += e.success;
     }
     bool empty() const { return episodes_.empty(); }
     double success_rate() const { return mean([](const auto& e) { return e.success ? 1.0 : 0.0; }); }
     double reward_mean() const { return mean([](const auto& e) { return e.episode_return; }); }
     double length_mean() const { return mean([](const auto& e) { return double(e.length); }); }
     long long total() const { return total_; }
-    long long successes() const { return successes_; }
-    void clear() { episodes_.clear(); }
 
 private:
     template <class F>
@@ -63,7 +60,7 @@ private:
     }
     int window_;
     std::deque<maskrl::EpisodeRecord> episodes_;
-    long long total_ = 0, successes_ = 0;
+    long long total_ = 0;
 };
 
 inline std::string format_duration(double seconds) {

@@ -342,32 +342,29 @@ inline constexpr std::array<SonarTableRow, 5> sonar_table = {{{0.015, 0.0, 0.0},
                                                               {0.75, 75.0, 0.025},
                                                               {1.0, 100.0, 0.0}}};
 
-/// Noise-free sonar value (cm) for an echo at `distance` (m): the table interpolated linearly,
-/// held at its end values outside it.
-inline double sonar_value(double distance) {
-    if (distance <= sonar_table.front().distance) return sonar_table.front().value;
+/// A column of the sonar table (`&SonarTableRow::value` or `::noise_fraction`) at `distance`
+/// (m): interpolated linearly, held at its end values outside the table.
+inline double sonar_table_at(double distance, double SonarTableRow::*column) {
+    if (distance <= sonar_table.front().distance) return sonar_table.front().*column;
     for (std::size_t k = 1; k < sonar_table.size(); ++k) {
         if (distance <= sonar_table[k].distance) {
             const SonarTableRow &a = sonar_table[k - 1], &b = sonar_table[k];
             const double f = (distance - a.distance) / (b.distance - a.distance);
-            return a.value + f * (b.value - a.value);
+            return a.*column + f * (b.*column - a.*column);
         }
     }
-    return sonar_table.back().value;
+    return sonar_table.back().*column;
+}
+
+/// Noise-free sonar value (cm) for an echo at `distance` (m).
+inline double sonar_value(double distance) {
+    return sonar_table_at(distance, &SonarTableRow::value);
 }
 
 /// Noise standard deviation, as a fraction of the value, at `distance` (m), interpolated along
 /// the table like the value.
 inline double sonar_noise_fraction(double distance) {
-    if (distance <= sonar_table.front().distance) return sonar_table.front().noise_fraction;
-    for (std::size_t k = 1; k < sonar_table.size(); ++k) {
-        if (distance <= sonar_table[k].distance) {
-            const SonarTableRow &a = sonar_table[k - 1], &b = sonar_table[k];
-            const double f = (distance - a.distance) / (b.distance - a.distance);
-            return a.noise_fraction + f * (b.noise_fraction - a.noise_fraction);
-        }
-    }
-    return sonar_table.back().noise_fraction;
+    return sonar_table_at(distance, &SonarTableRow::noise_fraction);
 }
 
 /// What one sonar saw, for rendering and tests.
