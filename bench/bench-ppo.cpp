@@ -3,6 +3,10 @@
 // whole training iteration (collection + update) with the paper's and the quick settings.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <thread>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/maskrl.hpp>
 
@@ -11,9 +15,21 @@ using namespace maskrl::nav;
 
 namespace {
 
+/// Threads for the products and the optimiser: MASKRL_BENCH_THREADS, else every core.
+int bench_threads() {
+    if (const char* s = std::getenv("MASKRL_BENCH_THREADS")) {
+        const int n = std::atoi(s);
+        if (n >= 1 && n <= 256) return n;
+        std::fprintf(stderr, "MASKRL_BENCH_THREADS=%s is out of range 1..256; using 1\n", s);
+        return 1;
+    }
+    return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 256u));
+}
+
 PpoConfig update_config(bool paper_networks) {
     PpoConfig c = PpoConfig::paper(training_curriculum_steps);
     if (!paper_networks) c.network = {{64, 64}, {64, 64}, Activation::relu};
+    c.matmul_threads = paper_networks ? bench_threads() : 1;
     return c;
 }
 
@@ -41,8 +57,30 @@ TEST_CASE("ppo/update/unmasked-small") {
 
 TEST_CASE("ppo/train/paper") {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-    Ppo<NavEnv> trainer(env, PpoConfig::paper(training_curriculum_steps), 4);
+    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    c.matmul_threads = bench_threads();
+    Ppo<NavEnv> trainer(env, c, 4);
     BENCHMARK("ppo/train/paper") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/paper-1thread") {
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    Ppo<NavEnv> trainer(env, PpoConfig::paper(training_curriculum_steps), 4);
+    BENCHMARK("ppo/train/paper-1thread") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/small") {
+    // the paper's settings (one environment, 2048 steps, minibatch 64, 10 epochs) with
+    // [64, 64] networks, the setting of the comparison with sb3
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    Ppo<NavEnv> trainer(env, update_config(false), 4);
+    BENCHMARK("ppo/train/small") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/small-unmasked") {
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::none});
+    Ppo<NavEnv> trainer(env, update_config(false), 4);
+    BENCHMARK("ppo/train/small-unmasked") { return trainer.iterate().total_steps; };
 }
 
 TEST_CASE("ppo/train/quick") {

@@ -2,9 +2,12 @@
 /// \file
 /// The Adam optimiser over a flat parameter vector (PyTorch's formulation and defaults).
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "maskrl/mlp.hpp"
+#include "maskrl/thread_team.hpp"
 
 namespace maskrl {
 
@@ -29,20 +32,89 @@ struct AdamConfig {
     float eps = 1e-5f;
 };
 
-/// One Adam update of `parameters` from `gradients` with learning rate `lr`:
+/// Elements per chunk of the optimiser's passes (256 KiB of floats per array, so one chunk's
+/// four arrays stay in a core's L2 cache while it is updated).
+inline constexpr Eigen::Index optimiser_chunk = Eigen::Index{1} << 16;
+
+/// Sum of squares of `v`, computed in fixed chunks (float within a chunk, double across them)
+/// so the result does not depend on the team's size.
+inline double squared_norm(const Vector& v, ThreadTeam* team = nullptr) {
+    const Eigen::Index n = v.size();
+    const int chunks = static_cast<int>((n + optimiser_chunk - 1) / optimiser_chunk);
+    thread_local std::vector<double> caller_partial;
+    std::vector<double>& partial = caller_partial;  // the caller's, also inside the workers
+    partial.assign(static_cast<std::size_t>(chunks), 0.0);
+    const auto chunk = [&](int c) {
+        const Eigen::Index begin = c * optimiser_chunk;
+        partial[static_cast<std::size_t>(c)] =
+            v.segment(begin, std::min(optimiser_chunk, n - begin)).squaredNorm();
+    };
+    if (team)
+        team->parallel_for(chunks, chunk);
+    else
+        for (int c = 0; c < chunks; ++c) chunk(c);
+    double sum = 0;
+    for (double p : partial) sum += p;
+    return sum;
+}
+
+/// The constants of one Adam step (bias corrections, gradient scale), shared by its blocks.
+struct AdamStep {
+    float beta1, beta2, eps;
+    float g1, g2;       // (1 - beta1) * scale and (1 - beta2) * scale^2
+    float step_size;    // lr / (1 - beta1^t)
+    float sqrt_bias2;   // sqrt(1 - beta2^t)
+
+    /// Starts step t + 1 of `state` (counts it) with learning rate `lr` and gradient scale.
+    AdamStep(AdamState& state, float lr, const AdamConfig& config, float grad_scale) {
+        ++state.steps;
+        const double t = static_cast<double>(state.steps);
+        beta1 = config.beta1;
+        beta2 = config.beta2;
+        eps = config.eps;
+        g1 = (1.0f - beta1) * grad_scale;
+        g2 = (1.0f - beta2) * grad_scale * grad_scale;
+        step_size = lr / static_cast<float>(1.0 - std::pow(double{beta1}, t));
+        sqrt_bias2 = static_cast<float>(std::sqrt(1.0 - std::pow(double{beta2}, t)));
+    }
+
+    /// Updates one block: parameters p, its gradient g (unscaled), moments m and v. Works in
+    /// pieces small enough for the L1 cache, so each array passes through memory once.
+    template <class P, class G, class M, class V>
+    void apply(P&& p, const G& g, M&& m, V&& v) const {
+        constexpr Eigen::Index piece = 2048;
+        for (Eigen::Index i = 0; i < p.size(); i += piece) {
+            const Eigen::Index n = std::min(piece, p.size() - i);
+            auto gi = g.segment(i, n).array();
+            auto mi = m.segment(i, n).array();
+            auto vi = v.segment(i, n).array();
+            mi = beta1 * mi + g1 * gi;
+            vi = beta2 * vi + g2 * gi.square();
+            p.segment(i, n).array() -= step_size * mi / (vi.sqrt() / sqrt_bias2 + eps);
+        }
+    }
+};
+
+/// One Adam update of `parameters` from `grad_scale * gradients` with learning rate `lr`:
 /// m = b1 m + (1-b1) g; v = b2 v + (1-b2) g^2; p -= lr / (1-b1^t) * m / (sqrt(v/(1-b2^t)) + eps).
+/// `grad_scale` folds gradient-norm clipping into the same pass over memory; `team` splits the
+/// pass (elementwise, so the result does not depend on it).
 inline void adam_step(Vector& parameters, const Vector& gradients, AdamState& state, float lr,
-                      const AdamConfig& config) {
-    ++state.steps;
-    const double t = static_cast<double>(state.steps);
-    const float bias1 = static_cast<float>(1.0 - std::pow(double{config.beta1}, t));
-    const float sqrt_bias2 = static_cast<float>(std::sqrt(1.0 - std::pow(double{config.beta2}, t)));
-    const float step_size = lr / bias1;
-    state.first_moment = config.beta1 * state.first_moment + (1.0f - config.beta1) * gradients;
-    state.second_moment = config.beta2 * state.second_moment +
-                          (1.0f - config.beta2) * gradients.cwiseProduct(gradients);
-    parameters.array() -= step_size * state.first_moment.array() /
-                          (state.second_moment.array().sqrt() / sqrt_bias2 + config.eps);
+                      const AdamConfig& config, float grad_scale = 1.0f,
+                      ThreadTeam* team = nullptr) {
+    const AdamStep step(state, lr, config, grad_scale);
+    const Eigen::Index n = parameters.size();
+    const int chunks = static_cast<int>((n + optimiser_chunk - 1) / optimiser_chunk);
+    const auto chunk = [&](int c) {
+        const Eigen::Index begin = c * optimiser_chunk, size = std::min(optimiser_chunk, n - begin);
+        step.apply(parameters.segment(begin, size), gradients.segment(begin, size),
+                   state.first_moment.segment(begin, size),
+                   state.second_moment.segment(begin, size));
+    };
+    if (team)
+        team->parallel_for(chunks, chunk);
+    else
+        for (int c = 0; c < chunks; ++c) chunk(c);
 }
 
 }  // namespace maskrl

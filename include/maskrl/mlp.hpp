@@ -8,12 +8,14 @@
 /// (weights then bias, layer by layer), so an optimiser or a checkpoint treats them as one block.
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "maskrl/random.hpp"
+#include "maskrl/thread_team.hpp"
 
 namespace maskrl {
 
@@ -24,10 +26,18 @@ using Matrix = Eigen::MatrixXf;  ///< column-major float matrix, features x batc
 using Vector = Eigen::VectorXf;  ///< float column vector
 
 /// Buffers of one forward/backward pass; reused between calls so the hot loop allocates only
-/// when the batch size changes.
+/// when the batch size changes. `team`, when set, splits the larger products over its threads
+/// (results are the same bits with or without it).
 struct MlpWorkspace {
     std::vector<Matrix> activations;  ///< activations[0] = input, activations[l] = layer l output
     std::vector<Matrix> deltas;       ///< d_loss_d_preactivation of each layer, same shapes
+    ThreadTeam* team = nullptr;       ///< threads for the products (none: the caller's only)
+};
+
+/// Whether backward() adds into the gradient vector or replaces its contents.
+enum class GradientMode : int {
+    accumulate = 0,  ///< gradients() += this batch's gradient
+    overwrite = 1,   ///< gradients() = this batch's gradient (no zero_gradients() needed)
 };
 
 /// A fully connected network: `sizes = {inputs, hidden..., outputs}`.
@@ -101,36 +111,84 @@ public:
 
     /// Forward pass. `input`: inputs x batch. Returns outputs x batch, valid until the next call
     /// with the same workspace.
+    ///
+    /// Each layer's product, bias and nonlinearity run in row blocks whose boundaries depend on
+    /// the layer's shape only; a workspace team computes the blocks in parallel.
     const Matrix& forward(const Eigen::Ref<const Matrix>& input, MlpWorkspace& ws) const {
         if (input.rows() != input_size())
             throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) +
                                         " rows, network expects " + std::to_string(input_size()));
         prepare(ws, input.cols());
         ws.activations[0] = input;
+        const Eigen::Index batch = input.cols();
         for (int l = 0; l < layer_count(); ++l) {
+            const Matrix& in = ws.activations[l];
             Matrix& out = ws.activations[l + 1];
-            out.noalias() = weight(l) * ws.activations[l];
-            out.colwise() += bias(l);
-            if (l + 1 < layer_count()) apply_activation(out);
+            const bool hidden = l + 1 < layer_count();
+            const Blocks blocks(rows(l), work(l, batch));
+            const auto block = [&](int c) {
+                const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
+                auto z = out.middleRows(r0, n);
+                z.noalias() = weight(l).middleRows(r0, n) * in;
+                z.colwise() += bias(l).segment(r0, n);
+                if (hidden) apply_activation(z);
+            };
+            run(ws, blocks.count, block);
         }
         return ws.activations.back();
     }
 
     /// Backward pass after forward() on the same workspace. `d_loss_d_output`: outputs x batch.
-    /// Adds d_loss_d_parameters into gradients() (call zero_gradients() first).
-    void backward(const Eigen::Ref<const Matrix>& d_loss_d_output, MlpWorkspace& ws) {
+    /// Adds d_loss_d_parameters into gradients() (call zero_gradients() first), or with
+    /// GradientMode::overwrite replaces them.
+    ///
+    /// Per layer, the weight gradient (columns) and the input gradient (rows) are split over
+    /// the same blocks of the layer's inputs, computed in parallel with a workspace team.
+    void backward(const Eigen::Ref<const Matrix>& d_loss_d_output, MlpWorkspace& ws,
+                  GradientMode mode = GradientMode::accumulate) {
+        check_output_gradient(d_loss_d_output, ws);
         const int last = layer_count() - 1;
+        const bool overwrite = mode == GradientMode::overwrite;
         ws.deltas[last] = d_loss_d_output;
+        const Eigen::Index batch = d_loss_d_output.cols();
         for (int l = last; l >= 0; --l) {
             const Matrix& delta = ws.deltas[l];
+            const Matrix& in = ws.activations[l];
             // z = W a + b  =>  dL/dW = delta a^T, dL/db = sum over the batch of delta
-            gradient_weight(l).noalias() += delta * ws.activations[l].transpose();
-            gradient_bias(l) += delta.rowwise().sum();
-            if (l == 0) break;
-            // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
-            Matrix& prev = ws.deltas[l - 1];
-            prev.noalias() = weight(l).transpose() * delta;
-            apply_activation_derivative(ws.activations[l], prev);
+            if (overwrite)
+                gradient_bias(l) = delta.rowwise().sum();
+            else
+                gradient_bias(l) += delta.rowwise().sum();
+            if (l == 0) {
+                // no input gradient: split the weight gradient by rows instead (the first
+                // layer has few inputs and many outputs)
+                const Blocks blocks(rows(l), work(l, batch));
+                const auto block = [&](int c) {
+                    const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
+                    auto g = gradient_weight(l).middleRows(r0, n);
+                    if (overwrite)
+                        g.noalias() = delta.middleRows(r0, n) * in.transpose();
+                    else
+                        g.noalias() += delta.middleRows(r0, n) * in.transpose();
+                };
+                run(ws, blocks.count, block);
+                break;
+            }
+            Matrix* prev = &ws.deltas[l - 1];
+            const Blocks blocks(cols(l), 2 * work(l, batch));
+            const auto block = [&](int c) {
+                const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
+                auto g = gradient_weight(l).middleCols(k0, n);
+                if (overwrite)
+                    g.noalias() = delta * in.middleRows(k0, n).transpose();
+                else
+                    g.noalias() += delta * in.middleRows(k0, n).transpose();
+                // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
+                auto d = prev->middleRows(k0, n);
+                d.noalias() = weight(l).middleCols(k0, n).transpose() * delta;
+                apply_activation_derivative(in.middleRows(k0, n), d);
+            };
+            run(ws, blocks.count, block);
         }
     }
 
@@ -143,6 +201,44 @@ public:
     }
 
 private:
+    // Row (or column) blocks of a layer: a multiple of 16 entries each (one AVX-512 register
+    // of floats), as many as chunk_count() allows for the layer's work.
+    struct Blocks {
+        Blocks(Eigen::Index extent, double work) : extent(extent) {
+            const Eigen::Index most = std::max<Eigen::Index>(1, extent / 64);
+            count = static_cast<int>(std::min<Eigen::Index>(chunk_count(work), most));
+            step = (extent + count - 1) / count;
+            step = (step + 15) / 16 * 16;
+            count = static_cast<int>((extent + step - 1) / step);
+        }
+        Eigen::Index begin(int c) const { return c * step; }
+        Eigen::Index size(int c) const { return std::min(step, extent - begin(c)); }
+        Eigen::Index extent = 0, step = 0;
+        int count = 1;
+    };
+
+    void check_output_gradient(const Eigen::Ref<const Matrix>& d, const MlpWorkspace& ws) const {
+        if (ws.activations.size() != sizes_.size() || d.rows() != output_size() ||
+            d.cols() != ws.activations.back().cols())
+            throw std::invalid_argument(
+                "Mlp::backward: output gradient is " + std::to_string(d.rows()) + " x " +
+                std::to_string(d.cols()) + ", expected " + std::to_string(output_size()) +
+                " x the batch of the last forward() on this workspace");
+    }
+
+    double work(int l, Eigen::Index batch) const {
+        return static_cast<double>(rows(l)) * static_cast<double>(cols(l)) *
+               static_cast<double>(batch);
+    }
+
+    template <class F>
+    static void run(MlpWorkspace& ws, int count, const F& block) {
+        if (ws.team)
+            ws.team->parallel_for(count, block);
+        else
+            for (int c = 0; c < count; ++c) block(c);
+    }
+
     Eigen::Index rows(int l) const { return sizes_[l + 1]; }
     Eigen::Index cols(int l) const { return sizes_[l]; }
     Eigen::Index bias_offset(int l) const { return offsets_[l] + rows(l) * cols(l); }
@@ -165,7 +261,8 @@ private:
                 ws.deltas[l].resize(sizes_[l + 1], batch);
     }
 
-    void apply_activation(Matrix& z) const {
+    template <class Z>
+    void apply_activation(Z&& z) const {
         if (activation_ == Activation::relu)
             z = z.cwiseMax(0.0f);
         else
@@ -173,7 +270,8 @@ private:
     }
 
     // `a` is the activation output f(z); `d` holds dL/da on entry and dL/dz on exit.
-    void apply_activation_derivative(const Matrix& a, Matrix& d) const {
+    template <class A, class D>
+    void apply_activation_derivative(const A& a, D&& d) const {
         if (activation_ == Activation::relu)
             d = (a.array() > 0.0f).select(d, 0.0f);
         else

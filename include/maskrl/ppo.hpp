@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -18,9 +19,11 @@
 #include "maskrl/adam.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
+#include "maskrl/float_mode.hpp"
 #include "maskrl/gae.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/random.hpp"
+#include "maskrl/thread_team.hpp"
 #include "maskrl/vec_env.hpp"
 
 namespace maskrl {
@@ -58,6 +61,13 @@ struct PpoConfig {
     float adam_eps = 1e-5f;               ///< Adam epsilon
     NetworkConfig network;                ///< actor and critic layer sizes
     int env_threads = 1;                  ///< threads stepping the environment copies
+    /// Threads for the network products and the optimiser (a ThreadTeam); results are the same
+    /// bits for any value. Pays off from networks of a few hundred units; keep Eigen's own
+    /// threading at 1 (the default without OpenMP) when this is above 1.
+    int matmul_threads = 1;
+    /// Flush denormal floats to zero in the network and optimiser arithmetic (FlushDenormals;
+    /// x86 only). Without it an update slows down two to four times once tiny gradients appear.
+    bool flush_denormals = true;
 
     /// Throws std::invalid_argument naming the first field out of range.
     void validate() const {
@@ -94,6 +104,8 @@ struct PpoConfig {
                 "(0, 1e6]");
         require(adam_eps > 0.0f && adam_eps < 1.0f, "adam_eps", adam_eps, "(0, 1)");
         require(env_threads >= 1 && env_threads <= 256, "env_threads", env_threads, "1..256");
+        require(matmul_threads >= 1 && matmul_threads <= 256, "matmul_threads", matmul_threads,
+                "1..256");
         for (int s : network.actor_hidden)
             require(s >= 1 && s <= 65536, "network.actor_hidden[]", s, "1..65536");
         for (int s : network.critic_hidden)
@@ -225,8 +237,11 @@ public:
           envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(),
                 config_.env_threads),
           policy_(observation_size, action_count, config_.network),
-          rng_(seed) {
+          rng_(seed),
+          team_(std::make_unique<ThreadTeam>(config_.matmul_threads)) {
         policy_.init(rng_);
+        for (MlpWorkspace* ws : {&actor_ws_, &critic_ws_, &bootstrap_ws_, &value_ws_})
+            ws->team = team_.get();
         actor_adam_.reset(policy_.actor().parameters().size());
         critic_adam_.reset(policy_.critic().parameters().size());
         const Eigen::Index n = rollout_size();
@@ -328,14 +343,15 @@ private:
             const Matrix& obs = envs_.observations();  // observation_size x n_envs
             rollout_observations_.middleCols(base, n_envs) = obs;
             rollout_masks_.middleCols(base, n_envs) = envs_.masks();
-            dist_.compute(policy_.actor().forward(obs, actor_ws_), envs_.masks());
-            const Matrix& values = policy_.critic().forward(obs, critic_ws_);  // 1 x n_envs
-            for (int e = 0; e < n_envs; ++e) {
-                const int a = dist_.sample(e, rng_);
-                step_actions_[e] = a;
-                actions_[base + e] = a;
-                log_probs_[base + e] = dist_.log_prob(e, a);
-                values_[base + e] = values(0, e);
+            {
+                const FlushDenormals flush(config_.flush_denormals);
+                dist_.compute(policy_.actor().forward(obs, actor_ws_), envs_.masks());
+                for (int e = 0; e < n_envs; ++e) {
+                    const int a = dist_.sample(e, rng_);
+                    step_actions_[e] = a;
+                    actions_[base + e] = a;
+                    log_probs_[base + e] = dist_.log_prob(e, a);
+                }
             }
             try {
                 envs_.step(step_actions_);
@@ -353,9 +369,22 @@ private:
             }
             total_steps_ += n_envs;
         }
+        const FlushDenormals flush(config_.flush_denormals);
         const Matrix& last = policy_.critic().forward(envs_.observations(), critic_ws_);
         for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
+        // The values do not steer the collection, so the critic runs once over the whole
+        // rollout in large batches (a matrix product) instead of once per step (a
+        // matrix-vector product that reads every weight for one column).
+        const Eigen::Index n = rollout_size();
+        for (Eigen::Index start = 0; start < n; start += value_batch) {
+            const Eigen::Index size = std::min(value_batch, n - start);
+            const Matrix& values =
+                policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
+            for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
+        }
     }
+
+    static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
 
     float value_of(const Eigen::Ref<const Matrix>& observation) {
         return policy_.critic().forward(observation, bootstrap_ws_)(0, 0);
@@ -363,6 +392,7 @@ private:
 
     // ---- Phase 3: n_epochs of minibatch updates ------------------------------------------
     void update(IterationStats& stats) {
+        const FlushDenormals flush(config_.flush_denormals);
         const Eigen::Index n = rollout_size();
         const float lr = stats.learning_rate;
         for (Eigen::Index i = 0; i < n; ++i) permutation_[i] = i;
@@ -457,36 +487,36 @@ private:
                 "PPO update " + std::to_string(iterations_ + 1) + ": non-finite loss (policy " +
                 std::to_string(r.policy_loss) + ", value " + std::to_string(r.value_loss) +
                 ", entropy " + std::to_string(r.entropy) + ")");
-        policy_.actor().zero_gradients();
-        policy_.critic().zero_gradients();
-        policy_.actor().backward(mb_d_logits_, actor_ws_);
-        policy_.critic().backward(mb_d_values_, critic_ws_);
+        policy_.actor().backward(mb_d_logits_, actor_ws_, GradientMode::overwrite);
+        policy_.critic().backward(mb_d_values_, critic_ws_, GradientMode::overwrite);
         return r;
     }
 
+    // Clips the gradient norm and takes the Adam steps; the clip's scale is applied inside the
+    // Adam pass, so the gradients are read once more, not written again.
     void clip_and_step(float lr) {
-        Vector& actor_g = policy_.actor().gradients();
-        Vector& critic_g = policy_.critic().gradients();
-        const float actor_sq = actor_g.squaredNorm(), critic_sq = critic_g.squaredNorm();
+        const Vector& actor_g = policy_.actor().gradients();
+        const Vector& critic_g = policy_.critic().gradients();
+        const double actor_sq = squared_norm(actor_g, team_.get());
+        const double critic_sq = squared_norm(critic_g, team_.get());
         if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
             throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
                                      ": non-finite gradient (" +
                                      (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
         // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6) when norm > max_norm
-        const auto clip = [&](Vector& g, float norm) {
-            if (norm > config_.max_grad_norm) g *= config_.max_grad_norm / (norm + 1e-6f);
+        const auto scale = [&](double squared) {
+            const float norm = static_cast<float>(std::sqrt(squared));
+            return norm > config_.max_grad_norm ? config_.max_grad_norm / (norm + 1e-6f) : 1.0f;
         };
-        if (config_.clip_grad_per_network) {
-            clip(actor_g, std::sqrt(actor_sq));
-            clip(critic_g, std::sqrt(critic_sq));
-        } else {
-            const float norm = std::sqrt(actor_sq + critic_sq);
-            clip(actor_g, norm);
-            clip(critic_g, norm);
-        }
+        const float actor_scale = scale(config_.clip_grad_per_network ? actor_sq
+                                                                      : actor_sq + critic_sq);
+        const float critic_scale = scale(config_.clip_grad_per_network ? critic_sq
+                                                                       : actor_sq + critic_sq);
         const AdamConfig adam{.eps = config_.adam_eps};
-        adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam);
-        adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam);
+        adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam, actor_scale,
+                  team_.get());
+        adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam, critic_scale,
+                  team_.get());
     }
 
     float explained_variance() const {
@@ -512,6 +542,7 @@ private:
     VecEnv<E> envs_;
     ActorCritic policy_;
     Rng rng_;
+    std::unique_ptr<ThreadTeam> team_;  // products and optimiser; size config_.matmul_threads
     AdamState actor_adam_, critic_adam_;
     long long total_steps_ = 0;
     long long iterations_ = 0;
@@ -533,7 +564,7 @@ private:
     std::vector<int> mb_actions_;
     Vector column_scratch_ = Vector::Zero(action_count);
 
-    MlpWorkspace actor_ws_, critic_ws_, bootstrap_ws_;
+    MlpWorkspace actor_ws_, critic_ws_, bootstrap_ws_, value_ws_;
     MaskedCategorical dist_;
 };
 
