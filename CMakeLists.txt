@@ -10,7 +10,7 @@ option(MASKRL_BUILD_EXAMPLES "Build the maskrl examples (maskrl-nav)" ${PROJECT_
 option(MASKRL_BUILD_BENCHMARKS "Build the maskrl benchmarks (maskrl-bench)" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_INSTALL "Generate maskrl's install rules" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_NATIVE "Build our examples and benchmarks with -march=native (never the library)" ON)
-option(MASKRL_OPENMP "Let examples and benchmarks use OpenMP (multithreaded Eigen products)" ON)
+option(MASKRL_OPENMP "Link our programs with OpenMP (Eigen's own threading; off: maskrl's ThreadTeam threads the products)" OFF)
 option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MASKRL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 

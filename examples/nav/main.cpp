@@ -154,9 +154,9 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1LL, 1LL << 40));
     int matmul_threads = 1;
     train_cmd->add_option("--matmul-threads", matmul_threads,
-                          "threads for Eigen's matrix products (1 is fastest for small nets)")
-        ->check(CLI::Range(1, 64))
-        ->capture_default_str();
+                          "threads for the network products and Adam (default: the preset's, "
+                          "1 for quick, every core for paper; results do not depend on it)")
+        ->check(CLI::Range(1, 256));
     train_cmd->add_flag("--force", force, "overwrite an existing agent in --out");
     train_cmd->add_option("--progress", progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))
@@ -244,12 +244,15 @@ int main(int argc, char** argv) {
                 if (train_cmd->count("--mask") > 0) settings->mask = parse_mask_option(mask_name);
                 if (steps > 0) scale_curriculum(*settings, steps);
             }
+            // the thread count never changes the result, so it may differ on --resume
+            if (train_cmd->count("--matmul-threads") > 0)
+                settings->ppo.matmul_threads = matmul_threads;
             const fs::path out(out_dir);
             if (!control.resume && fs::exists(out / "agent.mrl") && !force)
                 throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
                                  "--force to overwrite it, or --resume to continue it");
             require_writable_dir(out);
-            Eigen::setNbThreads(matmul_threads);
+            Eigen::setNbThreads(1);  // the trainer's ThreadTeam does the threading
             const auto t0 = std::chrono::steady_clock::now();
             train(*settings, out, progress, control);
             const double secs =

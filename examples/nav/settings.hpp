@@ -2,6 +2,7 @@
 // Training settings of maskrl-nav: the two presets, JSON overrides with strict validation, and
 // the JSON record of every setting actually used.
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
@@ -10,6 +11,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <maskrl/envs/nav/map.hpp>
@@ -65,6 +67,9 @@ inline TrainSettings paper_preset() {
     TrainSettings s;
     s.preset = "paper";
     s.ppo = maskrl::PpoConfig::paper(maskrl::nav::training_curriculum_steps);
+    // the paper's networks are large enough for every core to pay (the result is the same)
+    s.ppo.matmul_threads =
+        static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
     s.lr_plan = LrPlan::per_stage;
     s.curriculum.assign(maskrl::nav::training_curriculum.begin(),
                         maskrl::nav::training_curriculum.end());
@@ -298,6 +303,8 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         r.number("reward_scale", 0, 1e6, true, p.reward_scale);
         r.number("adam_eps", 0, 1, true, p.adam_eps);
         r.integer("env_threads", 1, 64, p.env_threads);
+        r.integer("matmul_threads", 1, 256, p.matmul_threads);
+        r.boolean("flush_denormals", p.flush_denormals);
         r.finish();
     });
     top.visit("network", [&](const json& v, const std::string& n) {
@@ -383,7 +390,8 @@ inline json to_json(const TrainSettings& s) {
           {"clip_grad_per_network", p.clip_grad_per_network},
           {"learning_rate", p.learning_rate}, {"target_kl", opt(p.target_kl)},
           {"normalize_advantage", p.normalize_advantage}, {"reward_scale", p.reward_scale}, {"adam_eps", p.adam_eps},
-          {"env_threads", p.env_threads}}},
+          {"env_threads", p.env_threads}, {"matmul_threads", p.matmul_threads},
+          {"flush_denormals", p.flush_denormals}}},
         {"network",
          {{"actor", p.network.actor_hidden},
           {"critic", p.network.critic_hidden},
