@@ -4,3 +4,4 @@ target_link_libraries(maskrl-demo PRIVATE maskrl::maskrl maskrl_program_flags)
 add_executable(maskrl-nav nav/main.cpp)
 target_link_libraries(maskrl-nav PRIVATE maskrl::maskrl maskrl_program_flags CLI11::CLI11
     nlohmann_json::nlohmann_json)
+target_compile_definitions(maskrl-nav PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -9,6 +9,7 @@
 #include <maskrl/envs/nav/svg.hpp>
 
 #include "evaluate.hpp"
+#include "search.hpp"
 #include "settings.hpp"
 #include "train.hpp"
 
@@ -67,6 +68,17 @@ LoadedAgent load_agent(const fs::path& path) {
         throw maskrl::CheckpointError(path.string() + ": bad metadata (" + e.what() + ")");
     }
     return a;
+}
+
+/// The shipped agent: models/nav-advanced.mrl from the working directory, else from the source
+/// tree this program was built from.
+std::string default_agent_path() {
+    const fs::path local = "models/nav-advanced.mrl";
+#ifdef MASKRL_SOURCE_DIR
+    if (!fs::exists(local) && fs::exists(fs::path(MASKRL_SOURCE_DIR) / local))
+        return (fs::path(MASKRL_SOURCE_DIR) / local).string();
+#endif
+    return local.string();
 }
 
 Denial parse_denial(const std::string& deny_ds, bool no_touch) {
@@ -214,6 +226,34 @@ int main(int argc, char** argv) {
     export_cmd->add_option("--agent", export_in, "trained agent (.mrl)")->required();
     export_cmd->add_option("--out", export_out, "output file")->required();
 
+    // ---- search ----
+    auto* search_cmd = app.add_subcommand(
+        "search", "find a rubber duck in unknown maps: the agent drives, an occupancy map from "
+                  "the sonars gives exploration targets, a camera finds the duck");
+    std::string search_agent = default_agent_path(), search_out, search_baseline = "none";
+    SearchOptions so;
+    search_cmd->add_option("--agent", search_agent, "trained agent (.mrl)")->capture_default_str();
+    search_cmd->add_option("--maps", so.maps, "random 25-obstacle maps to search")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
+    search_cmd->add_option("--seed", so.seed, "seed of the maps and of every search")->required();
+    search_cmd->add_option("--out", search_out, "output directory")->required();
+    search_cmd->add_option("--baseline", search_baseline,
+                           "none: frontier targets from the occupancy map; random: uniform "
+                           "random targets, no map (the baseline)")
+        ->capture_default_str();
+    search_cmd->add_option("--pictures", so.pictures, "draw map-<i>.svg for the first this many")
+        ->check(CLI::Range(0, 1000))
+        ->capture_default_str();
+    search_cmd->add_flag("--deterministic", so.deterministic, "take the most probable action");
+    search_cmd->add_option("--threads", so.threads, "searches run side by side")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    search_cmd->add_option("--progress", so.progress_seconds,
+                           "seconds between progress lines (0: none)")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -287,6 +327,48 @@ int main(int argc, char** argv) {
             write_text_file(out / "episodes.csv", episodes_csv(results));
             write_text_file(out / "eval.json", report.dump(2) + "\n");
             std::printf("%s", eval_table(report).c_str());
+        } else if (*search_cmd) {
+            if (search_baseline == "random")
+                so.targets = maskrl::nav::TargetSource::random;
+            else if (search_baseline != "none")
+                throw UsageError("--baseline: '" + search_baseline + "' is not none or random");
+            const LoadedAgent a = load_agent(search_agent);
+            if (a.mask != MaskKind::advanced)
+                std::fprintf(stderr, "maskrl-nav: note: %s was trained with the %s mask; the "
+                             "search drives with the advanced mask\n", search_agent.c_str(),
+                             std::string(maskrl::nav::to_string(a.mask)).c_str());
+            const fs::path out(search_out);
+            require_writable_dir(out);
+            Eigen::setNbThreads(1);
+            const auto runs = run_searches(a.policy, so);
+            json report = search_report(runs);
+            report["config"] = {{"agent", search_agent},
+                                {"seed", so.seed},
+                                {"maps", so.maps},
+                                {"baseline", search_baseline},
+                                {"deterministic", so.deterministic}};
+            const auto tasks = maskrl::nav::search_tasks(so.seed, so.maps);
+            for (std::size_t i = 0; i < runs.size(); ++i) {
+                if (!runs[i].trace) continue;
+                const auto& r = runs[i].result;
+                char title[256];
+                std::snprintf(title, sizeof title,
+                              "map %zu, seed %llu, %s targets: %s after %lld steps, %.0f %% explored",
+                              i, static_cast<unsigned long long>(so.seed),
+                              search_baseline == "random" ? "random" : "frontier",
+                              r.success ? "found the duck" : "not found", r.steps,
+                              100 * r.explored_fraction);
+                write_text_file(out / ("map-" + std::to_string(i) + ".svg"),
+                                maskrl::nav::render_search_svg(tasks[i], *runs[i].trace, title));
+            }
+            write_text_file(out / "search.json", report.dump(2) + "\n");
+            std::printf("search (%s targets) over %d maps: success %.1f %%, steps %.0f ± %.0f, "
+                        "explored %.1f %%, duck seen in %.1f %%\n",
+                        search_baseline == "random" ? "random" : "frontier", so.maps,
+                        100 * report["success_rate"].get<double>(),
+                        report["steps_mean"].get<double>(), report["steps_std"].get<double>(),
+                        100 * report["explored_fraction_mean"].get<double>(),
+                        100 * report["seen_rate"].get<double>());
         } else if (*export_cmd) {
             const LoadedAgent a = load_agent(export_in);
             maskrl::CheckpointSections sections;

@@ -53,6 +53,12 @@ constexpr std::string_view to_string(EpisodeOutcome outcome) {
     return names[static_cast<std::size_t>(outcome)];
 }
 
+/// How `NavEnv::set_target` treats the new target.
+enum class TargetUpdate : std::uint8_t {
+    fresh,    ///< a new target: distances are normalised by the distance to it now
+    refined,  ///< the same target, better located: the normalisation and minimum are kept
+};
+
 /// Statistics of the current episode; final once `outcome` is no longer `running`.
 struct EpisodeInfo {
     EpisodeOutcome outcome = EpisodeOutcome::running;  ///< how it ended
@@ -86,6 +92,10 @@ struct NavConfig {
     int random_denied_sonars = 0;
     /// Touch sensors always read 0.
     bool deny_touch = false;
+    /// Whether coming within 0.1 m of the target ends the episode (terminated, outcome
+    /// `reached_target`). Off for a driver that moves the target with `set_target` and decides
+    /// itself when a target is done (the search use case); the reach reward is still paid.
+    bool end_at_target = true;
 
     /// The authors' training setup (training weights, 16 384 steps, collision limit 4 096).
     static NavConfig training() { return {}; }
@@ -178,7 +188,7 @@ class NavEnv {
 
         StepResult result;
         result.reward = static_cast<float>(reward);
-        if (r.reached) {
+        if (r.reached && config_.end_at_target) {
             result.terminated = true;
             episode_.outcome = EpisodeOutcome::reached_target;
         } else if (config_.collision_step_limit > 0 &&
@@ -194,6 +204,38 @@ class NavEnv {
         write_observation(obs);
         mask_ = compute_mask();
         return result;
+    }
+
+    /// Moves the target of the running episode to `target` and rewrites `obs` (the current
+    /// observation) to match. A `fresh` target reaches the agent exactly as a target at the
+    /// start of a training episode: the distance it normalises by becomes the current distance
+    /// (d = 1 now) and the reward's minimum distance restarts from it. A `refined` target (the
+    /// same goal, better located) keeps both. Either way the (d, a) entries of the frames still
+    /// in the observation window are rewritten as measured from the poses the robot had then,
+    /// as if the target had stood there all along; sensor and action entries are kept. The mask
+    /// is recomputed with the new target angle from the latch flags it started from.
+    void set_target(Vec2 target, std::span<float> obs, TargetUpdate update = TargetUpdate::fresh) {
+        target_ = target;
+        const Vec2 to_target = target_ - pose_.position;
+        distance_ = length(to_target);
+        angle_ = wrap_angle(std::atan2(to_target.y, to_target.x) - pose_.yaw);
+        if (update == TargetUpdate::fresh) {
+            initial_distance_ = std::max(distance_, 1e-3);  // d stays finite for a target underfoot
+            min_distance_ = initial_min_distance(initial_distance_);
+        }
+        previous_angle_ = angle_;
+        const long long first = std::max(1LL, episode_.steps - frame_lag);
+        for (long long t = first; t <= episode_.steps; ++t) {
+            const Pose& then = pose_history_[static_cast<std::size_t>(t % history_frames)];
+            const Vec2 rel = target_ - then.position;
+            float* f = history_.data() + slot(t);
+            f[distance_index] = static_cast<float>(
+                std::clamp(length(rel) / initial_distance_, 0.0, 1.0));
+            f[angle_index] = static_cast<float>(
+                wrap_angle(std::atan2(rel.y, rel.x) - then.yaw) / std::numbers::pi);
+        }
+        if (episode_.steps > 0) write_observation(obs);
+        recompute_mask_for_target();
     }
 
     /// The actions allowed now, computed once after the last step or reset.
@@ -308,6 +350,7 @@ class NavEnv {
     }
 
     void write_frame(int action) {
+        pose_history_[static_cast<std::size_t>(episode_.steps % history_frames)] = pose_;
         float* f = history_.data() + slot(episode_.steps);
         f[distance_index] = static_cast<float>(std::clamp(distance_ / initial_distance_, 0.0, 1.0));
         f[angle_index] = static_cast<float>(angle_ / std::numbers::pi);
@@ -328,7 +371,15 @@ class NavEnv {
         std::copy(now, now + frame_size, obs.begin() + frame_size);
     }
 
+    // The mask again after a target change, from the flags as they were before this step's
+    // computation changed them (so asking twice gives the same mask).
+    void recompute_mask_for_target() {
+        flags_ = flags_before_mask_;
+        mask_ = compute_mask();
+    }
+
     Mask<action_count> compute_mask() {
+        flags_before_mask_ = flags_;
         MaskInputs in;
         in.readings = readings_;
         in.touch_left = touch_.left;
@@ -361,12 +412,13 @@ class NavEnv {
     std::array<bool, sonar_count> denied_{};
     double distance_ = 0.0, initial_distance_ = 1.0, min_distance_ = 0.0;
     double angle_ = 0.0, previous_angle_ = 0.0;
-    LatchFlags flags_;
+    LatchFlags flags_, flags_before_mask_;
     Mask<action_count> mask_;
     EpisodeInfo episode_;
     RewardTerms last_terms_;
     MoveResult last_move_;
     std::array<float, static_cast<std::size_t>(history_frames* frame_size)> history_{};
+    std::array<Pose, static_cast<std::size_t>(history_frames)> pose_history_{};  // per slot
 };
 
 static_assert(MaskedEnvironment<NavEnv>);

@@ -361,6 +361,21 @@ inline double sonar_value(double distance) {
     return sonar_table_at(distance, &SonarTableRow::value);
 }
 
+/// The echo distance (m) a noise-free sonar value (cm) stands for: the lookup table read
+/// backwards (its values increase strictly), held at its ends outside it. A value of 100 means
+/// "no echo" to the sensor, not "an echo at 1 m"; telling the two apart is the caller's job.
+inline double sonar_distance(double value) {
+    if (value <= sonar_table.front().value) return sonar_table.front().distance;
+    for (std::size_t k = 1; k < sonar_table.size(); ++k) {
+        if (value <= sonar_table[k].value) {
+            const SonarTableRow &a = sonar_table[k - 1], &b = sonar_table[k];
+            const double f = (value - a.value) / (b.value - a.value);
+            return a.distance + f * (b.distance - a.distance);
+        }
+    }
+    return sonar_table.back().distance;
+}
+
 /// Noise standard deviation, as a fraction of the value, at `distance` (m), interpolated along
 /// the table like the value.
 inline double sonar_noise_fraction(double distance) {

@@ -1,10 +1,13 @@
 #pragma once
 /// \file
 /// SVG pictures of the navigation task: the arena and its walls, obstacles coloured by kind,
-/// the target, the robot (footprint, wheels, bumpers, heading), optionally its sonar rays, and a
-/// trajectory. Returns the document as a string or writes it to a file.
+/// the target, the robot (footprint, wheels, bumpers, heading), optionally its sonar rays, a
+/// trajectory, an occupancy map under it all and markers over it (the search use case).
+/// Returns the document as a string or writes it to a file.
 
+#include <algorithm>
 #include <array>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +19,7 @@
 
 #include "maskrl/envs/nav/map.hpp"
 #include "maskrl/envs/nav/nav_env.hpp"
+#include "maskrl/envs/nav/occupancy.hpp"
 #include "maskrl/envs/nav/robot.hpp"
 
 namespace maskrl::nav {
@@ -28,12 +32,46 @@ struct SvgOptions {
     std::string title{};              ///< caption above the legend (empty: none)
 };
 
+/// How a marker is drawn.
+enum class MarkerShape : std::uint8_t { circle, square, ring };
+
+/// A point of interest drawn over the map (a search's targets, detections and estimates).
+struct SvgMarker {
+    Vec2 position;                          ///< where (m)
+    MarkerShape shape = MarkerShape::circle;  ///< how
+    double size = 0.04;                     ///< radius or half side (m)
+    std::string_view fill = "#7fd3ff";      ///< fill colour ("none" for none)
+    std::string_view stroke = "#1b5f8a";    ///< outline colour
+    std::string_view label{};               ///< legend entry (the first marker of a label)
+};
+
+/// A line drawn over the map (e.g. from a detection to its estimate).
+struct SvgSegment {
+    Vec2 from;                            ///< start (m)
+    Vec2 to;                              ///< end (m)
+    std::string_view stroke = "#b000b0";  ///< colour
+};
+
+/// Colours of the occupancy map's three states, as in the paper's Fig. 4 (black unknown,
+/// white free, red obstacle).
+inline constexpr std::string_view occupancy_unknown_colour = "#262626";
+inline constexpr std::string_view occupancy_free_colour = "#fbfbfb";
+inline constexpr std::string_view occupancy_obstacle_colour = "#e0302a";
+
 /// What to draw on top of a map.
 struct SvgLayers {
     std::optional<Pose> robot{};         ///< robot pose; the map's start pose when empty
     std::span<const Vec2> trajectory{};  ///< robot path, drawn as a polyline
     /// Sonar echoes at the robot pose: each sonar's axis drawn to its echo (or faint to 1 m).
     const std::array<SonarEcho, sonar_count>* sonar = nullptr;
+    /// An occupancy map drawn over the floor (obstacles then drawn as outlines only).
+    const OccupancyGrid* occupancy = nullptr;
+    /// Whether to draw the map's target (a search has no target of its own).
+    bool target = true;
+    /// Points of interest, drawn over the trajectory.
+    std::span<const SvgMarker> markers{};
+    /// Lines, drawn under the markers.
+    std::span<const SvgSegment> segments{};
 };
 
 /// Fill colour of an obstacle kind (distinct per kind).
@@ -53,6 +91,8 @@ class SvgWriter {
     double px(double x) const { return (x + margin_extent) * scale_; }
     double py(double y) const { return (margin_extent - y) * scale_; }
     double len(double d) const { return d * scale_; }
+    double metres_x(double px_x) const { return px_x / scale_ - margin_extent; }
+    double metres_y(double px_y) const { return margin_extent - px_y / scale_; }
 
     void raw(std::string_view s) { out_.append(s); }
 
@@ -116,6 +156,49 @@ class SvgWriter {
     std::string out_;
 };
 
+/// Draws marker `m` at `at` (its own position, or a legend slot).
+inline void draw_marker(SvgWriter& w, const SvgMarker& m, Vec2 at) {
+    switch (m.shape) {
+        case MarkerShape::circle:
+            w.circle(at, m.size, m.fill, m.stroke, 1.2);
+            break;
+        case MarkerShape::ring:
+            w.circle(at, m.size, "none", m.stroke, 2.0);
+            break;
+        case MarkerShape::square: {
+            const std::array<Vec2, 4> v = {Vec2{at.x - m.size, at.y - m.size},
+                                           Vec2{at.x + m.size, at.y - m.size},
+                                           Vec2{at.x + m.size, at.y + m.size},
+                                           Vec2{at.x - m.size, at.y + m.size}};
+            w.polygon(v.data(), 4, m.fill, m.stroke, 1.2);
+            break;
+        }
+    }
+}
+
+/// Draws the occupancy map: one rectangle per run of equal cells along a row.
+inline void draw_occupancy(SvgWriter& w, const OccupancyGrid& grid) {
+    const double h = grid.cell_size();
+    for (int row = 0; row < grid.size(); ++row) {
+        int col = 0;
+        while (col < grid.size()) {
+            const CellState state = grid.state(GridCell{col, row});
+            int end = col + 1;
+            while (end < grid.size() && grid.state(GridCell{end, row}) == state) ++end;
+            const std::string_view colour = state == CellState::unknown ? occupancy_unknown_colour
+                                            : state == CellState::free  ? occupancy_free_colour
+                                                                        : occupancy_obstacle_colour;
+            const Vec2 top_left = grid.center({col, row}) - Vec2{0.5 * h, -0.5 * h};
+            w.print(
+                "<rect x=\"%.2f\" y=\"%.2f\" width=\"%.2f\" height=\"%.2f\" "
+                "fill=\"%.*s\" shape-rendering=\"crispEdges\"/>\n",
+                w.px(top_left.x), w.py(top_left.y), w.len(h * (end - col)), w.len(h),
+                static_cast<int>(colour.size()), colour.data());
+            col = end;
+        }
+    }
+}
+
 }  // namespace detail
 
 /// An SVG picture of `map` with the given layers.
@@ -123,7 +206,15 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
                               const SvgOptions& options = {}) {
     detail::SvgWriter w(options.pixels_per_metre);
     const double side = w.len(2.0 * detail::SvgWriter::margin_extent);
-    const double legend_height = options.legend || !options.title.empty() ? 44.0 : 0.0;
+    std::vector<const SvgMarker*> marker_legend;
+    for (const SvgMarker& m : layers.markers) {
+        const bool listed = std::any_of(marker_legend.begin(), marker_legend.end(),
+                                        [&](const SvgMarker* l) { return l->label == m.label; });
+        if (!m.label.empty() && !listed) marker_legend.push_back(&m);
+    }
+    const double marker_legend_height = marker_legend.empty() ? 0.0 : 22.0;
+    const double legend_height =
+        (options.legend || !options.title.empty() ? 44.0 : 0.0) + marker_legend_height;
     w.print(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
         "viewBox=\"0 0 %.0f %.0f\" font-family=\"sans-serif\" font-size=\"12\">\n",
@@ -141,7 +232,8 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
             w.line({-1.75, g}, {1.75, g}, "#d8d2c4", 0.8, "stroke-dasharray=\"3,3\"");
         }
     }
-    // Walls and obstacles.
+    if (layers.occupancy) detail::draw_occupancy(w, *layers.occupancy);
+    // Walls and obstacles (outlines only over an occupancy map, which they would hide).
     const std::vector<Shape> shapes = map_shapes(map);
     for (const Shape& s : shapes)
         if (s.kind == ShapeKind::segment) w.shape(s, "none", "#444444");
@@ -149,12 +241,16 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
     for (const Obstacle& o : map.obstacles) {
         parts.clear();
         append_shapes(o, parts);
-        for (const Shape& s : parts) w.shape(s, obstacle_colour(o.kind), "#222222");
+        for (const Shape& s : parts)
+            w.shape(s, layers.occupancy ? "none" : obstacle_colour(o.kind),
+                    layers.occupancy ? "#7fb2ff" : "#222222");
     }
     // Target: its cell centre and the 0.1 m reach circle.
-    const Vec2 target = map.target();
-    w.circle(target, 0.1, "none", "#c79a00", 1.5, "stroke-dasharray=\"4,3\"");
-    w.circle(target, 0.035, "#ffcc00", "#8a6a00", 1.0);
+    if (layers.target) {
+        const Vec2 target = map.target();
+        w.circle(target, 0.1, "none", "#c79a00", 1.5, "stroke-dasharray=\"4,3\"");
+        w.circle(target, 0.035, "#ffcc00", "#8a6a00", 1.0);
+    }
     // Trajectory.
     if (!layers.trajectory.empty()) {
         w.raw(
@@ -163,6 +259,9 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
         for (Vec2 p : layers.trajectory) w.print("%.2f,%.2f ", w.px(p.x), w.py(p.y));
         w.raw("\"/>\n");
     }
+    for (const SvgSegment& seg : layers.segments)
+        w.line(seg.from, seg.to, seg.stroke, 1.5, "stroke-dasharray=\"5,3\"");
+    for (const SvgMarker& m : layers.markers) detail::draw_marker(w, m, m.position);
     // Robot.
     const Pose pose = layers.robot.value_or(map.robot_pose());
     const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
@@ -209,13 +308,26 @@ inline std::string render_svg(const Map& map, const SvgLayers& layers = {},
                     static_cast<int>(name.size()), name.data());
             x += 26.0 + 7.0 * static_cast<double>(name.size());
         }
-        w.print(
-            "<circle cx=\"%.0f\" cy=\"%.0f\" r=\"5\" fill=\"#ffcc00\" stroke=\"#8a6a00\"/>"
-            "<text x=\"%.0f\" y=\"%.0f\">target</text>\n",
-            x + 6.0, y + 6.0, x + 16.0, y + 10.5);
+        if (layers.target)
+            w.print(
+                "<circle cx=\"%.0f\" cy=\"%.0f\" r=\"5\" fill=\"#ffcc00\" "
+                "stroke=\"#8a6a00\"/><text x=\"%.0f\" y=\"%.0f\">target</text>\n",
+                x + 6.0, y + 6.0, x + 16.0, y + 10.5);
+    }
+    if (!marker_legend.empty()) {
+        double x = 10.0;
+        const double y = side + (options.legend ? 30.0 : 8.0);
+        for (const SvgMarker* m : marker_legend) {
+            SvgMarker icon = *m;
+            icon.size = std::min(m->size, 0.035);
+            detail::draw_marker(w, icon, {w.metres_x(x + 6.0), w.metres_y(y + 6.0)});
+            w.print("<text x=\"%.0f\" y=\"%.0f\">%.*s</text>\n", x + 16.0, y + 10.5,
+                    static_cast<int>(m->label.size()), m->label.data());
+            x += 30.0 + 7.0 * static_cast<double>(m->label.size());
+        }
     }
     if (!options.title.empty()) {
-        w.print("<text x=\"10\" y=\"%.0f\">", side + 36.0);
+        w.print("<text x=\"10\" y=\"%.0f\">", side + 36.0 + marker_legend_height);
         for (char ch : options.title) {
             if (ch == '<')
                 w.raw("&lt;");
@@ -241,6 +353,31 @@ inline std::string render_svg(const NavEnv& env, std::span<const Vec2> trajector
     layers.trajectory = trajectory;
     layers.sonar = &env.sonar_echoes();
     return render_svg(env.map(), layers, options);
+}
+
+/// Several SVG documents of the same height (from render_svg) side by side in one document,
+/// each `width` pixels wide.
+inline std::string svg_side_by_side(std::span<const std::string> documents, double width,
+                                    double height) {
+    std::string out;
+    char head[256];
+    std::snprintf(head, sizeof head,
+                  "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
+                  "viewBox=\"0 0 %.0f %.0f\">\n",
+                  width * static_cast<double>(documents.size()), height,
+                  width * static_cast<double>(documents.size()), height);
+    out += head;
+    for (std::size_t k = 0; k < documents.size(); ++k) {
+        const std::string& doc = documents[k];
+        const std::size_t open = doc.find("<svg ");
+        if (open == std::string::npos) continue;
+        std::snprintf(head, sizeof head, "<svg x=\"%.0f\" y=\"0\" ", width * static_cast<double>(k));
+        out.append(doc, 0, open);
+        out += head;
+        out.append(doc, open + 5, std::string::npos);
+    }
+    out += "</svg>\n";
+    return out;
 }
 
 /// Writes `svg` to `path` (creating parent folders); returns whether it succeeded.
