@@ -33,7 +33,11 @@ struct ExplorationConfig {
     long long check_steps = 64;       ///< how often the current target is checked on the map
     double unknown_radius = 0.1;      ///< a frontier target is used up once no unknown cell
                                       ///< lies within this of it (m)
-    double abandoned_radius = 0.25;   ///< frontier cells near an abandoned target are skipped
+    double abandoned_radius = 0.4;    ///< frontier cells near an abandoned target are skipped
+    double target_clearance = 0.15;   ///< a target cell has no obstacle cell within this (m)
+    double escape_radius = 0.15;      ///< free cells this near the robot are traversable even
+                                      ///< inside the inflation, so a robot hugging an obstacle
+                                      ///< can still plan its way out (m)
 };
 
 /// What a breadth-first search over the map found, from the robot's cell.
@@ -63,11 +67,17 @@ inline std::vector<std::uint8_t> traversable_cells(const OccupancyGrid& grid, do
     return ok;
 }
 
-/// Which traversable cells the robot at `robot` can reach (8-connected BFS; the robot's own
-/// cell counts as a start even when the inflation covers it, so that it can drive away).
-inline Reachability reachability(const OccupancyGrid& grid, Vec2 robot, double inflation) {
+/// Which traversable cells the robot at `robot` can reach (8-connected BFS). Free cells within
+/// `escape_radius` of the robot count as traversable even inside the inflation, and the robot's
+/// own cell is always a start, so that a robot beside an obstacle can drive away.
+inline Reachability reachability(const OccupancyGrid& grid, Vec2 robot, double inflation,
+                                 double escape_radius = 0.0) {
     Reachability r;
     r.traversable = traversable_cells(grid, inflation);
+    for (int i = 0; i < grid.cell_count(); ++i)
+        if (grid.state(i) == CellState::free &&
+            length_squared(grid.center(grid.cell(i)) - robot) <= escape_radius * escape_radius)
+            r.traversable[static_cast<std::size_t>(i)] = 1;
     r.steps.assign(static_cast<std::size_t>(grid.cell_count()), -1);
     std::vector<int> queue;
     queue.reserve(static_cast<std::size_t>(grid.cell_count()));
@@ -119,9 +129,24 @@ struct FrontierCluster {
     int steps = 0;           ///< BFS steps from the robot to `target`
 };
 
-/// The reachable frontier cells of `grid`, grouped into 8-connected clusters.
+/// Whether no obstacle cell's centre lies within `radius` of `p`.
+inline bool clear_of_obstacles(const OccupancyGrid& grid, Vec2 p, double radius) {
+    const GridCell lo = grid.cell_of({p.x - radius, p.y + radius});
+    const GridCell hi = grid.cell_of({p.x + radius, p.y - radius});
+    for (int row = lo.row; row <= hi.row; ++row)
+        for (int col = lo.col; col <= hi.col; ++col)
+            if (grid.state(GridCell{col, row}) == CellState::obstacle &&
+                length_squared(grid.center({col, row}) - p) <= radius * radius)
+                return false;
+    return true;
+}
+
+/// The reachable frontier cells of `grid`, grouped into 8-connected clusters. A cluster's
+/// target is its cell nearest the centroid among those clear of obstacles by `clearance`;
+/// clusters with no such cell are left out.
 inline std::vector<FrontierCluster> frontier_clusters(const OccupancyGrid& grid,
-                                                      const Reachability& reach) {
+                                                      const Reachability& reach,
+                                                      double clearance = 0.0) {
     const auto n = static_cast<std::size_t>(grid.cell_count());
     std::vector<std::uint8_t> frontier(n, 0), seen(n, 0);
     for (std::size_t i = 0; i < n; ++i)
@@ -152,11 +177,15 @@ inline std::vector<FrontierCluster> frontier_clusters(const OccupancyGrid& grid,
         Vec2 centroid;
         for (int k : cluster.cells) centroid = centroid + grid.center(grid.cell(k));
         centroid = (1.0 / static_cast<double>(cluster.cells.size())) * centroid;
-        int best = cluster.cells.front();
-        for (int k : cluster.cells)
-            if (length_squared(grid.center(grid.cell(k)) - centroid) <
-                length_squared(grid.center(grid.cell(best)) - centroid))
+        int best = -1;
+        for (int k : cluster.cells) {
+            const Vec2 p = grid.center(grid.cell(k));
+            if ((best < 0 || length_squared(p - centroid) <
+                                 length_squared(grid.center(grid.cell(best)) - centroid)) &&
+                clear_of_obstacles(grid, p, clearance))
                 best = k;
+        }
+        if (best < 0) continue;
         cluster.target = grid.center(grid.cell(best));
         cluster.steps = reach.steps[static_cast<std::size_t>(best)];
         clusters.push_back(std::move(cluster));
@@ -171,11 +200,11 @@ inline std::vector<FrontierCluster> frontier_clusters(const OccupancyGrid& grid,
 inline std::optional<Vec2> choose_frontier_target(const OccupancyGrid& grid, Vec2 robot,
                                                   const ExplorationConfig& config,
                                                   std::span<const Vec2> abandoned = {}) {
-    const Reachability reach = reachability(grid, robot, config.inflation);
+    const Reachability reach = reachability(grid, robot, config.inflation, config.escape_radius);
     std::optional<Vec2> best;
     int best_steps = 0;
     const double skip2 = config.abandoned_radius * config.abandoned_radius;
-    for (const FrontierCluster& c : frontier_clusters(grid, reach)) {
+    for (const FrontierCluster& c : frontier_clusters(grid, reach, config.target_clearance)) {
         if (static_cast<int>(c.cells.size()) < config.min_cluster_cells) continue;
         if (length(c.target - robot) < config.min_target_distance) continue;
         const bool near_abandoned = std::any_of(c.cells.begin(), c.cells.end(), [&](int k) {
@@ -195,8 +224,10 @@ inline std::optional<Vec2> choose_frontier_target(const OccupancyGrid& grid, Vec
 /// A uniformly random reachable traversable cell at least `min_distance` from the robot (for
 /// looking around once nothing is left to explore); none if there is no such cell.
 inline std::optional<Vec2> choose_patrol_target(const OccupancyGrid& grid, Vec2 robot,
-                                                double inflation, double min_distance, Rng& rng) {
-    const Reachability reach = reachability(grid, robot, inflation);
+                                                const ExplorationConfig& config,
+                                                double min_distance, Rng& rng) {
+    const Reachability reach =
+        reachability(grid, robot, config.inflation, config.escape_radius);
     std::vector<int> cells;
     for (int i = 0; i < grid.cell_count(); ++i)
         if (reach.steps[static_cast<std::size_t>(i)] > 0 &&
@@ -277,7 +308,7 @@ class FrontierExplorer {
         }
         if (!unknown_near(grid, target_->position, config_.unknown_radius))
             return choose(grid, robot, step, TargetReason::explored);
-        const Reachability reach = reachability(grid, robot, config_.inflation);
+        const Reachability reach = reachability(grid, robot, config_.inflation, config_.escape_radius);
         if (reach.steps[static_cast<std::size_t>(grid.index(grid.cell_of(target_->position)))] < 0)
             return choose(grid, robot, step, TargetReason::unreachable);
         return std::nullopt;
@@ -299,8 +330,7 @@ class FrontierExplorer {
         exhausted_ = !f;
         if (f) return set({*f, reason, true}, robot, step);
         std::optional<Vec2> p =
-            choose_patrol_target(grid, robot, config_.inflation, 2 * config_.min_target_distance,
-                                 rng_);
+            choose_patrol_target(grid, robot, config_, 2 * config_.min_target_distance, rng_);
         if (!p) p = random_arena_point(rng_);
         return set({*p, reason, false}, robot, step);
     }
