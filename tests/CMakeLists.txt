@@ -26,9 +26,12 @@ add_test(NAME maskrl-packaging
 
 # The maskrl-nav example: its parts (settings, train, evaluate) and its command line.
 if(MASKRL_BUILD_EXAMPLES)
-    add_executable(maskrl-nav-tests nav-example/unit-nav-example.cpp)
+    add_executable(maskrl-nav-tests nav-example/unit-nav-example.cpp
+        nav-example/unit-nav-search-example.cpp)
     target_link_libraries(maskrl-nav-tests PRIVATE maskrl::maskrl doctest::doctest
         nlohmann_json::nlohmann_json)
+    target_compile_definitions(maskrl-nav-tests PRIVATE
+        MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
     target_compile_options(maskrl-nav-tests PRIVATE -Wall -Wextra $<$<CONFIG:Release>:-O2>)
     add_test(NAME maskrl-nav-tests COMMAND maskrl-nav-tests)
     add_test(NAME maskrl-nav-cli

@@ -66,6 +66,20 @@ expect_error "--mask: 'x'" eval --policy random --mask x --seed 1 --out "$work/e
 expect_error "--set" render --set 9 --seed 1 --out "$work/r.svg"
 expect_error "--seed" eval --policy random --out "$work/e"
 
+expect_error "cannot open (missing or unreadable)" \
+    search --agent "$work/missing.mrl" --seed 1 --out "$work/s"
+expect_error "truncated" search --agent "$work/truncated.mrl" --seed 1 --out "$work/s"
+expect_error "--maps" search --agent "$good" --maps 0 --seed 1 --out "$work/s"
+expect_error "--maps" search --agent "$good" --maps 100001 --seed 1 --out "$work/s"
+expect_error "--maps" search --agent "$good" --maps many --seed 1 --out "$work/s"
+expect_error "--baseline: 'clever' is not none or random" \
+    search --agent "$good" --baseline clever --seed 1 --out "$work/s"
+expect_error "cannot create the directory" \
+    search --agent "$good" --maps 1 --seed 1 --out /proc/maskrl-cannot-write
+expect_error "--seed" search --agent "$good" --maps 1 --out "$work/s"
+expect_error "--out" search --agent "$good" --maps 1 --seed 1
+expect_error "--threads" search --agent "$good" --maps 1 --seed 1 --threads 0 --out "$work/s"
+
 expect_error "exactly one of --out DIR or --resume DIR" train
 expect_error "--seed cannot be combined with --resume" train --resume "$work/good" --seed 4
 expect_error "training already finished" train --resume "$work/good"
@@ -112,6 +126,19 @@ for key in overall sets episodes success_rate reward_mean reward_std length_mean
     collision_steps_mean; do
     grep -q "\"$key\"" "$work/e/eval.json" || { echo "FAIL: eval.json lacks $key"; failures=$((failures + 1)); }
 done
+# A short search with the shipped agent (the default), twice: the same seed, the same file.
+for run in s1 s2; do
+    "$nav" search --maps 2 --seed 7 --out "$work/$run" --progress 0 --pictures 1 >/dev/null ||
+        { echo "FAIL: search with the shipped agent"; failures=$((failures + 1)); }
+done
+cmp -s "$work/s1/search.json" "$work/s2/search.json" ||
+    { echo "FAIL: the same seed gave different search.json"; failures=$((failures + 1)); }
+for key in episodes success_rate steps_mean steps_std explored_fraction_mean; do
+    grep -q "\"$key\"" "$work/s1/search.json" ||
+        { echo "FAIL: search.json lacks $key"; failures=$((failures + 1)); }
+done
+[ -s "$work/s1/map-0.svg" ] && [ ! -e "$work/s1/map-1.svg" ] ||
+    { echo "FAIL: search --pictures 1 should draw map-0.svg only"; failures=$((failures + 1)); }
 if [ $failures -gt 0 ]; then
     echo "$failures CLI check(s) failed"
     exit 1

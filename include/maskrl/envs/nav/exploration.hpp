@@ -141,16 +141,24 @@ inline bool clear_of_obstacles(const OccupancyGrid& grid, Vec2 p, double radius)
     return true;
 }
 
-/// The reachable frontier cells of `grid`, grouped into 8-connected clusters. A cluster's
-/// target is its cell nearest the centroid among those clear of obstacles by `clearance`;
-/// clusters with no such cell are left out.
+/// The reachable frontier cells of `grid` for a robot at `robot`, less those within
+/// `abandoned_radius` of a `skip` point, grouped into 8-connected clusters. A cluster's target
+/// is its cell nearest the centroid among those clear of obstacles by `target_clearance` and at
+/// least `min_target_distance` from the robot; clusters with no such cell are left out.
 inline std::vector<FrontierCluster> frontier_clusters(const OccupancyGrid& grid,
-                                                      const Reachability& reach,
-                                                      double clearance = 0.0) {
+                                                      const Reachability& reach, Vec2 robot,
+                                                      const ExplorationConfig& config,
+                                                      std::span<const Vec2> skip = {}) {
+    const double skip_radius = config.abandoned_radius;
     const auto n = static_cast<std::size_t>(grid.cell_count());
     std::vector<std::uint8_t> frontier(n, 0), seen(n, 0);
-    for (std::size_t i = 0; i < n; ++i)
-        frontier[i] = reach.steps[i] >= 0 && next_to_unknown(grid, grid.cell(static_cast<int>(i)));
+    for (std::size_t i = 0; i < n; ++i) {
+        const GridCell c = grid.cell(static_cast<int>(i));
+        frontier[i] = reach.steps[i] >= 0 && next_to_unknown(grid, c) &&
+                      std::none_of(skip.begin(), skip.end(), [&](Vec2 p) {
+                          return length_squared(grid.center(c) - p) <= skip_radius * skip_radius;
+                      });
+    }
     std::vector<FrontierCluster> clusters;
     std::vector<int> stack;
     for (std::size_t i = 0; i < n; ++i) {
@@ -182,7 +190,8 @@ inline std::vector<FrontierCluster> frontier_clusters(const OccupancyGrid& grid,
             const Vec2 p = grid.center(grid.cell(k));
             if ((best < 0 || length_squared(p - centroid) <
                                  length_squared(grid.center(grid.cell(best)) - centroid)) &&
-                clear_of_obstacles(grid, p, clearance))
+                length(p - robot) >= config.min_target_distance &&
+                clear_of_obstacles(grid, p, config.target_clearance))
                 best = k;
         }
         if (best < 0) continue;
@@ -195,7 +204,7 @@ inline std::vector<FrontierCluster> frontier_clusters(const OccupancyGrid& grid,
 
 /// The exploration target for a robot at `robot`: the target of the reachable frontier
 /// cluster of at least `min_cluster_cells` cells with the shortest BFS path, skipping targets
-/// nearer than `min_target_distance` and clusters with a cell within `abandoned_radius` of an
+/// nearer than `min_target_distance` and the frontier cells within `abandoned_radius` of an
 /// `abandoned` point. None when no such cluster exists (all reachable space is explored).
 inline std::optional<Vec2> choose_frontier_target(const OccupancyGrid& grid, Vec2 robot,
                                                   const ExplorationConfig& config,
@@ -203,16 +212,8 @@ inline std::optional<Vec2> choose_frontier_target(const OccupancyGrid& grid, Vec
     const Reachability reach = reachability(grid, robot, config.inflation, config.escape_radius);
     std::optional<Vec2> best;
     int best_steps = 0;
-    const double skip2 = config.abandoned_radius * config.abandoned_radius;
-    for (const FrontierCluster& c : frontier_clusters(grid, reach, config.target_clearance)) {
+    for (const FrontierCluster& c : frontier_clusters(grid, reach, robot, config, abandoned)) {
         if (static_cast<int>(c.cells.size()) < config.min_cluster_cells) continue;
-        if (length(c.target - robot) < config.min_target_distance) continue;
-        const bool near_abandoned = std::any_of(c.cells.begin(), c.cells.end(), [&](int k) {
-            return std::any_of(abandoned.begin(), abandoned.end(), [&](Vec2 a) {
-                return length_squared(grid.center(grid.cell(k)) - a) <= skip2;
-            });
-        });
-        if (near_abandoned) continue;
         if (!best || c.steps < best_steps) {
             best = c.target;
             best_steps = c.steps;
