@@ -48,8 +48,8 @@ void paint(OccupancyGrid& g, Vec2 lo, Vec2 hi, CellState state) {
 }  // namespace
 
 TEST_CASE("occupancy: the sonar table read backwards") {
-    for (double d : {0.015, 0.1, 0.25, 0.4, 0.5, 0.8, 1.0}) CHECK(sonar_distance(sonar_value(d)) ==
-                                                                  doctest::Approx(d).epsilon(1e-12));
+    for (double d : {0.015, 0.1, 0.25, 0.4, 0.5, 0.8, 1.0})
+        CHECK(sonar_distance(sonar_value(d)) == doctest::Approx(d).epsilon(1e-12));
     CHECK(sonar_distance(-5.0) == doctest::Approx(0.015));
     CHECK(sonar_distance(120.0) == doctest::Approx(1.0));
 }
@@ -178,7 +178,7 @@ TEST_CASE("exploration: small specks and abandoned places are skipped; the neare
     auto t = choose_frontier_target(g, robot, config);
     REQUIRE(t);
     CHECK(length(*t - Vec2{0.5, 0.0}) < 0.15);  // the nearer cluster
-    config.min_cluster_cells = 20;             // only the big block's frontier is big enough
+    config.min_cluster_cells = 20;              // only the big block's frontier is big enough
     t = choose_frontier_target(g, robot, config);
     REQUIRE(t);
     CHECK(t->x < -1.1);
@@ -364,8 +364,10 @@ TEST_CASE("search: a scripted driver finds a duck in the open, the same way ever
         int wanted = no_action;
         if (std::abs(angle) > 0.3f) {  // turn in place at half speed
             const float turn = right - left;
-            if (angle > 0 ? turn < 0.5f : turn > -0.5f) wanted = angle > 0 ? turn_left : turn_right;
-            else if (left + right > 0.1f) wanted = backward;
+            if (angle > 0 ? turn < 0.5f : turn > -0.5f)
+                wanted = angle > 0 ? turn_left : turn_right;
+            else if (left + right > 0.1f)
+                wanted = backward;
         } else if (left != right) {
             wanted = left < right ? turn_right : turn_left;
         } else if (left < 1.0f) {

@@ -353,7 +353,8 @@ int main(int argc, char** argv) {
                 const auto& r = runs[i].result;
                 char title[256];
                 std::snprintf(title, sizeof title,
-                              "map %zu, seed %llu, %s targets: %s after %lld steps, %.0f %% explored",
+                              "map %zu, seed %llu, %s targets: %s after %lld steps, "
+                              "%.0f %% explored",
                               i, static_cast<unsigned long long>(so.seed),
                               search_baseline == "random" ? "random" : "frontier",
                               r.success ? "found the duck" : "not found", r.steps,

@@ -6,13 +6,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <optional>
-#include <string>
-#include <vector>
-
 #include <maskrl/detail/worker_pool.hpp>
 #include <maskrl/envs/nav/search.hpp>
 #include <maskrl/maskrl.hpp>
+#include <optional>
+#include <string>
+#include <vector>
 
 #include "settings.hpp"
 
@@ -20,13 +19,13 @@ namespace nav_example {
 
 /// What to search.
 struct SearchOptions {
-    std::uint64_t seed = 0;   ///< fixes the maps and every search's noise
-    int maps = 100;           ///< how many maps
+    std::uint64_t seed = 0;  ///< fixes the maps and every search's noise
+    int maps = 100;          ///< how many maps
     maskrl::nav::TargetSource targets = maskrl::nav::TargetSource::frontier;
-    bool deterministic = false;  ///< most probable action instead of sampling
-    int threads = 2;             ///< searches run side by side
-    int pictures = 3;            ///< traces kept (and drawn) for the first this many maps
-    double progress_seconds = 5; ///< seconds between progress lines (0: none)
+    bool deterministic = false;   ///< most probable action instead of sampling
+    int threads = 2;              ///< searches run side by side
+    int pictures = 3;             ///< traces kept (and drawn) for the first this many maps
+    double progress_seconds = 5;  ///< seconds between progress lines (0: none)
 };
 
 /// The trained actor as a search policy: one forward pass per step, sampled (as the authors
@@ -34,8 +33,11 @@ struct SearchOptions {
 class ActorPolicy {
   public:
     ActorPolicy(const maskrl::ActorCritic& agent, std::uint64_t seed, bool deterministic)
-        : agent_(&agent), rng_(seed), deterministic_(deterministic),
-          obs_(maskrl::nav::NavEnv::observation_size, 1), mask_(maskrl::nav::action_count, 1) {}
+        : agent_(&agent),
+          rng_(seed),
+          deterministic_(deterministic),
+          obs_(maskrl::nav::NavEnv::observation_size, 1),
+          mask_(maskrl::nav::action_count, 1) {}
 
     int operator()(std::span<const float> obs, maskrl::Mask<maskrl::nav::action_count> m) {
         for (int k = 0; k < maskrl::nav::NavEnv::observation_size; ++k) obs_(k, 0) = obs[k];

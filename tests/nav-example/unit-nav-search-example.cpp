@@ -23,7 +23,7 @@ maskrl::ActorCritic shipped_agent() {
 TEST_CASE("search example: the shipped agent finds the duck on a fixed seed") {
     const maskrl::ActorCritic agent = shipped_agent();
     SearchOptions o;
-    o.seed = 7;  // both maps of this seed are found in under 4 000 steps
+    o.seed = 7;  // both maps of this seed are found, in 3 277 and 12 532 steps
     o.maps = 2;
     o.threads = 1;
     o.pictures = 1;
@@ -43,8 +43,8 @@ TEST_CASE("search example: the shipped agent finds the duck on a fixed seed") {
     CHECK_FALSE(runs[1].trace);
     const json report = search_report(runs);
     CHECK(report["success_rate"].get<double>() == 1.0);
-    for (const char* key : {"episodes", "success_rate", "steps_mean", "steps_std",
-                            "explored_fraction_mean"})
+    for (const char* key :
+         {"episodes", "success_rate", "steps_mean", "steps_std", "explored_fraction_mean"})
         CHECK(report.contains(key));
 
     // The same seed gives the same report, with two threads as with one.

@@ -32,10 +32,10 @@ struct CameraConfig {
 
 /// Why the object is or is not recognised.
 enum class Visibility : std::uint8_t {
-    visible,         ///< in view, in range, line of sight clear
-    outside_view,    ///< its centre is outside the field of view
-    too_far,         ///< beyond `max_distance`
-    occluded,        ///< an obstacle or wall stands between camera and object
+    visible,       ///< in view, in range, line of sight clear
+    outside_view,  ///< its centre is outside the field of view
+    too_far,       ///< beyond `max_distance`
+    occluded,      ///< an obstacle or wall stands between camera and object
 };
 
 /// One detection: what the camera measured and the position that implies.
@@ -64,8 +64,7 @@ inline Visibility object_visibility(const Pose& pose, Vec2 object, const World& 
         if (std::abs(bearing) > 0.5 * camera.field_of_view) return Visibility::outside_view;
     }
     if (d > camera.max_distance) return Visibility::too_far;
-    if (d > 0.0 && world.raycast(eye, (1.0 / d) * to_object, d).hit())
-        return Visibility::occluded;
+    if (d > 0.0 && world.raycast(eye, (1.0 / d) * to_object, d).hit()) return Visibility::occluded;
     return Visibility::visible;
 }
 
@@ -83,8 +82,8 @@ inline std::optional<Detection> detect(const Pose& pose, Vec2 object, const Worl
     const double true_bearing = wrap_angle(std::atan2(to_object.y, to_object.x) - pose.yaw);
     det.bearing = true_bearing + camera.bearing_noise * rng.normal();
     const double size_factor = std::clamp(1.0 + camera.size_noise * rng.normal(), 0.5, 1.5);
-    det.apparent_size = std::min(2.0 * std::asin(camera.object_radius / d) * size_factor,
-                                 std::numbers::pi);
+    det.apparent_size =
+        std::min(2.0 * std::asin(camera.object_radius / d) * size_factor, std::numbers::pi);
     det.distance = camera.object_radius / std::sin(0.5 * det.apparent_size);
     det.position = det.camera + det.distance * unit(pose.yaw + det.bearing);
     return det;

@@ -23,21 +23,21 @@ namespace maskrl::nav {
 
 /// How exploration targets are chosen and renewed.
 struct ExplorationConfig {
-    double inflation = 0.1;           ///< cells within this of an obstacle cell are not
-                                      ///< traversable (m): about the robot's reach, 0.0885
-    int min_cluster_cells = 4;        ///< smaller frontier clusters are sonar specks, skipped
+    double inflation = 0.1;             ///< cells within this of an obstacle cell are not
+                                        ///< traversable (m): about the robot's reach, 0.0885
+    int min_cluster_cells = 4;          ///< smaller frontier clusters are sonar specks, skipped
     double min_target_distance = 0.25;  ///< frontier targets nearer the robot are skipped (m)
-    double reach_distance = 0.1;      ///< a target is reached within this (m), as in training
-    long long stale_steps = 2'048;    ///< steps without progress that abandon a target
-    double progress = 0.05;           ///< a new closest approach by this much is progress (m)
-    long long check_steps = 64;       ///< how often the current target is checked on the map
-    double unknown_radius = 0.1;      ///< a frontier target is used up once no unknown cell
-                                      ///< lies within this of it (m)
-    double abandoned_radius = 0.4;    ///< frontier cells near an abandoned target are skipped
-    double target_clearance = 0.15;   ///< a target cell has no obstacle cell within this (m)
-    double escape_radius = 0.15;      ///< free cells this near the robot are traversable even
-                                      ///< inside the inflation, so a robot hugging an obstacle
-                                      ///< can still plan its way out (m)
+    double reach_distance = 0.1;        ///< a target is reached within this (m), as in training
+    long long stale_steps = 2'048;      ///< steps without progress that abandon a target
+    double progress = 0.05;             ///< a new closest approach by this much is progress (m)
+    long long check_steps = 64;         ///< how often the current target is checked on the map
+    double unknown_radius = 0.1;        ///< a frontier target is used up once no unknown cell
+                                        ///< lies within this of it (m)
+    double abandoned_radius = 0.4;      ///< frontier cells near an abandoned target are skipped
+    double target_clearance = 0.15;     ///< a target cell has no obstacle cell within this (m)
+    double escape_radius = 0.15;        ///< free cells this near the robot are traversable even
+                                        ///< inside the inflation, so a robot hugging an obstacle
+                                        ///< can still plan its way out (m)
 };
 
 /// What a breadth-first search over the map found, from the robot's cell.
@@ -50,8 +50,8 @@ struct Reachability {
 inline std::vector<std::uint8_t> traversable_cells(const OccupancyGrid& grid, double inflation) {
     const int n = grid.size();
     std::vector<std::uint8_t> ok(static_cast<std::size_t>(grid.cell_count()), 0);
-    for (int i = 0; i < grid.cell_count(); ++i) ok[static_cast<std::size_t>(i)] =
-        grid.state(i) == CellState::free;
+    for (int i = 0; i < grid.cell_count(); ++i)
+        ok[static_cast<std::size_t>(i)] = grid.state(i) == CellState::free;
     const int reach = static_cast<int>(std::floor(inflation / grid.cell_size()));
     const double r2 = (inflation / grid.cell_size()) * (inflation / grid.cell_size());
     for (int i = 0; i < grid.cell_count(); ++i) {
@@ -227,8 +227,7 @@ inline std::optional<Vec2> choose_frontier_target(const OccupancyGrid& grid, Vec
 inline std::optional<Vec2> choose_patrol_target(const OccupancyGrid& grid, Vec2 robot,
                                                 const ExplorationConfig& config,
                                                 double min_distance, Rng& rng) {
-    const Reachability reach =
-        reachability(grid, robot, config.inflation, config.escape_radius);
+    const Reachability reach = reachability(grid, robot, config.inflation, config.escape_radius);
     std::vector<int> cells;
     for (int i = 0; i < grid.cell_count(); ++i)
         if (reach.steps[static_cast<std::size_t>(i)] > 0 &&
@@ -286,8 +285,7 @@ class FrontierExplorer {
 
     /// Checks the current target against the robot at `robot` and the map after step `step`;
     /// returns the new target when it chose one.
-    std::optional<ExplorationTarget> update(const OccupancyGrid& grid, Vec2 robot,
-                                            long long step) {
+    std::optional<ExplorationTarget> update(const OccupancyGrid& grid, Vec2 robot, long long step) {
         if (!target_) return choose(grid, robot, step, TargetReason::first);
         const double d = length(target_->position - robot);
         if (d < best_distance_ - config_.progress) {
@@ -309,7 +307,8 @@ class FrontierExplorer {
         }
         if (!unknown_near(grid, target_->position, config_.unknown_radius))
             return choose(grid, robot, step, TargetReason::explored);
-        const Reachability reach = reachability(grid, robot, config_.inflation, config_.escape_radius);
+        const Reachability reach =
+            reachability(grid, robot, config_.inflation, config_.escape_radius);
         if (reach.steps[static_cast<std::size_t>(grid.index(grid.cell_of(target_->position)))] < 0)
             return choose(grid, robot, step, TargetReason::unreachable);
         return std::nullopt;
@@ -320,8 +319,8 @@ class FrontierExplorer {
     void clear() { target_.reset(); }
 
   private:
-    std::optional<ExplorationTarget> choose(const OccupancyGrid& grid, Vec2 robot,
-                                            long long step, TargetReason reason) {
+    std::optional<ExplorationTarget> choose(const OccupancyGrid& grid, Vec2 robot, long long step,
+                                            TargetReason reason) {
         std::optional<Vec2> f = choose_frontier_target(grid, robot, config_, abandoned_);
         if (!f && !abandoned_.empty()) {
             // Nothing else left: the abandoned places may be reachable from here.

@@ -25,16 +25,16 @@ enum class CellState : std::uint8_t { unknown, free, obstacle };
 
 /// The sensor model of the occupancy map (log-odds increments and thresholds).
 struct OccupancyConfig {
-    double cell_size = 0.05;   ///< side of a cell (m); the arena must hold a whole number
-    double hit = 0.9;          ///< added to the cell an echo comes from
-    double pass = -0.4;        ///< added to the cells an echoing ray crossed before its echo
-    double miss = -0.2;        ///< added along a ray without echo, up to `miss_range`
-    double miss_range = 0.4;   ///< how far (m) a missing echo clears
-    double log_odds_min = -4;  ///< clamp: a cell never becomes so sure it cannot change again
-    double log_odds_max = 4;   ///< clamp
-    double free_below = -0.3;  ///< log-odds at or below this: free (one pass, or two misses)
-    double obstacle_above = 0.6;  ///< log-odds at or above this: obstacle (one hit)
-    double no_echo_reading = 99.5;  ///< readings (cm) at or above this count as no echo
+    double cell_size = 0.05;         ///< side of a cell (m); the arena must hold a whole number
+    double hit = 0.9;                ///< added to the cell an echo comes from
+    double pass = -0.4;              ///< added to the cells an echoing ray crossed before its echo
+    double miss = -0.2;              ///< added along a ray without echo, up to `miss_range`
+    double miss_range = 0.4;         ///< how far (m) a missing echo clears
+    double log_odds_min = -4;        ///< clamp: a cell never becomes so sure it cannot change again
+    double log_odds_max = 4;         ///< clamp
+    double free_below = -0.3;        ///< log-odds at or below this: free (one pass, or two misses)
+    double obstacle_above = 0.6;     ///< log-odds at or above this: obstacle (one hit)
+    double no_echo_reading = 99.5;   ///< readings (cm) at or above this count as no echo
     double footprint_radius = 0.06;  ///< cells within this of the robot origin are free (m)
 };
 

@@ -43,11 +43,11 @@ enum class TargetSource : std::uint8_t {
 
 /// Everything a search is run with.
 struct SearchConfig {
-    long long step_limit = search_step_limit;  ///< the search fails at this many steps
+    long long step_limit = search_step_limit;       ///< the search fails at this many steps
     TargetSource targets = TargetSource::frontier;  ///< exploration targets
-    OccupancyConfig occupancy{};                ///< the map's sensor model
-    ExplorationConfig exploration{};            ///< target choice and renewal
-    CameraConfig camera{};                      ///< camera and recognition
+    OccupancyConfig occupancy{};                    ///< the map's sensor model
+    ExplorationConfig exploration{};                ///< target choice and renewal
+    CameraConfig camera{};                          ///< camera and recognition
     double success_distance = 0.1;  ///< the duck is found when the robot origin is this close
     /// Reaching the estimate (this close) without finding the duck drops the estimate.
     double estimate_reached = 0.1;
@@ -59,8 +59,8 @@ struct SearchConfig {
 
 /// One search: the map (its target cell holds the duck) and the duck's position.
 struct SearchTask {
-    Map map;   ///< obstacles and the robot's start; `map.target()` is the duck
-    Vec2 duck; ///< true position of the duck (m): only the camera model sees it
+    Map map;    ///< obstacles and the robot's start; `map.target()` is the duck
+    Vec2 duck;  ///< true position of the duck (m): only the camera model sees it
 };
 
 /// The search tasks of a run: `count` maps drawn in order from one generator seeded with `seed`.
@@ -77,37 +77,37 @@ inline std::vector<SearchTask> search_tasks(std::uint64_t seed, int count) {
 
 /// How a search went.
 struct SearchResult {
-    bool success = false;             ///< the robot came within `success_distance` of the duck
-    long long steps = 0;              ///< steps taken
-    double explored_fraction = 0.0;   ///< of the truly free cells, those the map knows at the end
+    bool success = false;            ///< the robot came within `success_distance` of the duck
+    long long steps = 0;             ///< steps taken
+    double explored_fraction = 0.0;  ///< of the truly free cells, those the map knows at the end
     long long first_detection_step = -1;  ///< step of the first detection; -1 never seen
-    long long detections = 0;         ///< steps in which the camera recognised the duck
-    int exploration_targets = 0;      ///< exploration targets given
-    int dropped_estimates = 0;        ///< estimates reached without finding the duck
-    double estimate_error = -1.0;     ///< final estimate to true duck (m); -1 when none
-    bool explored_all = false;        ///< the frontier ran out (all reachable space known)
-    long long collision_steps = 0;    ///< steps with a touch sensor at 1
+    long long detections = 0;             ///< steps in which the camera recognised the duck
+    int exploration_targets = 0;          ///< exploration targets given
+    int dropped_estimates = 0;            ///< estimates reached without finding the duck
+    double estimate_error = -1.0;         ///< final estimate to true duck (m); -1 when none
+    bool explored_all = false;            ///< the frontier ran out (all reachable space known)
+    long long collision_steps = 0;        ///< steps with a touch sensor at 1
 };
 
 /// What a search looked like, for pictures.
 struct SearchTrace {
     /// An exploration target and the step it was given.
     struct Target {
-        long long step = 0;          ///< when
-        ExplorationTarget target;    ///< what and why
+        long long step = 0;        ///< when
+        ExplorationTarget target;  ///< what and why
     };
     /// The first detection: where the robot was and what the camera saw.
     struct FirstDetection {
-        long long step = 0;  ///< when
-        Pose robot;          ///< the robot's pose then
-        Detection detection; ///< the detection (with its single-frame estimate)
+        long long step = 0;   ///< when
+        Pose robot;           ///< the robot's pose then
+        Detection detection;  ///< the detection (with its single-frame estimate)
     };
-    std::vector<Vec2> path;                 ///< robot positions, one per `path_every` steps
-    std::vector<Target> targets;            ///< exploration targets in order
+    std::vector<Vec2> path;                         ///< robot positions, one per `path_every` steps
+    std::vector<Target> targets;                    ///< exploration targets in order
     std::optional<FirstDetection> first_detection;  ///< the detection moment
-    std::optional<Vec2> estimate;           ///< the fused duck estimate at the end
-    Pose final_pose;                        ///< where the robot ended
-    OccupancyGrid occupancy;                ///< the map as the robot built it, at the end
+    std::optional<Vec2> estimate;                   ///< the fused duck estimate at the end
+    Pose final_pose;                                ///< where the robot ended
+    OccupancyGrid occupancy;                        ///< the map as the robot built it, at the end
 };
 
 /// A policy for the search: an action from the 48-value observation and the allowed actions.
@@ -171,7 +171,7 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
 
         env.step(policy(std::span<const float>(obs), env.action_mask()), obs);
         grid.update(env.pose(), env.sonar_readings());
-        if (trace && env.episode().steps % config.path_every == 0)
+        if (trace && config.path_every > 0 && env.episode().steps % config.path_every == 0)
             trace->path.push_back(env.pose().position);
 
         if (length(env.pose().position - task.duck) < config.success_distance) {
@@ -188,8 +188,8 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
     result.steps = env.episode().steps;
     result.collision_steps = env.episode().collision_steps;
     result.explored_fraction = explored_fraction(grid, env.world());
-    if constexpr (std::same_as<Explorer, FrontierExplorer>) result.explored_all =
-        explorer.exhausted();
+    if constexpr (std::same_as<Explorer, FrontierExplorer>)
+        result.explored_all = explorer.exhausted();
     if (duck.known()) result.estimate_error = length(duck.position() - task.duck);
     if (trace) {
         trace->path.push_back(env.pose().position);
@@ -230,13 +230,13 @@ inline std::string render_search_svg(const SearchTask& task, const SearchTrace& 
     if (trace.first_detection) {
         const SearchTrace::FirstDetection& d = *trace.first_detection;
         segments.push_back({d.detection.camera, d.detection.position, "#b000b0"});
-        markers.push_back({d.robot.position, MarkerShape::ring, 0.09, "none", "#12a04a",
-                           "first detection"});
+        markers.push_back(
+            {d.robot.position, MarkerShape::ring, 0.09, "none", "#12a04a", "first detection"});
     }
     markers.push_back({task.duck, MarkerShape::circle, 0.04, "#ffd21f", "#8a6a00", "duck"});
     if (trace.estimate)
-        markers.push_back({*trace.estimate, MarkerShape::square, 0.035, "none", "#b000b0",
-                           "estimate"});
+        markers.push_back(
+            {*trace.estimate, MarkerShape::square, 0.035, "none", "#b000b0", "estimate"});
     SvgLayers layers;
     layers.robot = trace.final_pose;
     layers.trajectory = trace.path;
@@ -250,8 +250,9 @@ inline std::string render_search_svg(const SearchTask& task, const SearchTrace& 
     const std::string built = render_svg(task.map, layers, options);
     // Both panels have the same size; read it from the first document's header.
     double width = 0.0, height = 0.0;
-    std::sscanf(truth.c_str(), "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%lf\" height=\"%lf\"",
-                &width, &height);
+    std::sscanf(truth.c_str(),
+                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%lf\" height=\"%lf\"", &width,
+                &height);
     const std::array<std::string, 2> panels = {truth, built};
     return svg_side_by_side(panels, width, height);
 }

@@ -371,7 +371,8 @@ inline std::string svg_side_by_side(std::span<const std::string> documents, doub
         const std::string& doc = documents[k];
         const std::size_t open = doc.find("<svg ");
         if (open == std::string::npos) continue;
-        std::snprintf(head, sizeof head, "<svg x=\"%.0f\" y=\"0\" ", width * static_cast<double>(k));
+        std::snprintf(head, sizeof head, "<svg x=\"%.0f\" y=\"0\" ",
+                      width * static_cast<double>(k));
         out.append(doc, 0, open);
         out += head;
         out.append(doc, open + 5, std::string::npos);
