@@ -337,11 +337,18 @@ TEST_CASE("nav env: set_target gives the agent a target as at the start of an ep
     CHECK(obs[NavEnv::angle_index] ==
           doctest::Approx(wrap_angle(std::atan2(rel.y, rel.x) - then.yaw) / std::numbers::pi)
               .epsilon(1e-6));
-    // The mask now looks at the new target angle, and asking again changes nothing.
-    CHECK(env.action_mask().bits() == env.action_mask().bits());
     // A refined target keeps the normalisation.
     env.set_target(goal + Vec2{0.02, 0.0}, obs, TargetUpdate::refined);
     CHECK(env.initial_distance() == doctest::Approx(d0));
+    // The advanced mask is recomputed for the new target angle. Nothing is within sonar range
+    // here, so a target straight ahead forbids both turns, and one to the left forbids right.
+    const Pose p = env.pose();
+    env.set_target(p.position + 1.0 * unit(p.yaw), obs);
+    CHECK_FALSE(env.action_mask()[turn_left]);
+    CHECK_FALSE(env.action_mask()[turn_right]);
+    env.set_target(p.position + 1.0 * unit(p.yaw + 1.5), obs);
+    CHECK(env.action_mask()[turn_left]);
+    CHECK_FALSE(env.action_mask()[turn_right]);
     // Without end_at_target, driving onto the target does not end the episode.
     env.set_target(env.pose().position + 0.05 * unit(env.pose().yaw), obs);
     env.step(no_action, obs);
