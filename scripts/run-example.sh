@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up, builds and runs the flagship job: the shipped advanced-mask agent on the paper's
 # 600-map evaluation (fixed evaluation seed), the mask-only baseline beside it, and pictures
-# of one map with the agent's trajectory. Results go to out/.
+# of one map with the agent's trajectory, and the search use case (the agent looking for a
+# rubber duck, with frontier targets and with the random-target baseline). Results go to out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -21,4 +22,10 @@ for set in 1 5; do
         --out "out/trajectory-set$set.svg"
 done
 echo
-echo "results: out/eval-advanced/eval.json, out/eval-mask-only/eval.json; pictures: out/*.svg"
+echo "== search: find the duck on 100 random 25-obstacle maps (docs/SEARCH.md) =="
+"$nav" search --agent models/nav-advanced.mrl --maps 100 --seed "$seed" --out out/search
+"$nav" search --agent models/nav-advanced.mrl --maps 100 --seed "$seed" --baseline random \
+    --out out/search-random
+echo
+echo "results: out/eval-advanced/eval.json, out/eval-mask-only/eval.json, out/search*/search.json;"
+echo "pictures: out/*.svg, out/search*/map-*.svg"
