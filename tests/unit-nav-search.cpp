@@ -226,6 +226,28 @@ TEST_CASE("exploration: targets are renewed when reached, explored or stale") {
     CHECK(done.exhausted());
 }
 
+TEST_CASE("exploration: a target the map cuts off is renewed as unreachable") {
+    OccupancyGrid g;
+    paint(g, {-1.0, -1.0}, {1.0, 1.0}, CellState::free);
+    ExplorationConfig config;
+    FrontierExplorer explorer(config, 4);
+    const Vec2 robot{0.0, 0.0};
+    const auto first = explorer.update(g, robot, 0);
+    REQUIRE(first);
+    REQUIRE(first->frontier);
+    // A ring of obstacle cells 0.2 to 0.3 m around the target: the unknown next to it stays,
+    // but no path leads there any more.
+    for (int i = 0; i < g.cell_count(); ++i) {
+        const double d = length(g.center(g.cell(i)) - first->position);
+        if (d >= 0.2 && d <= 0.3) g.add(g.cell(i), 4.0);
+    }
+    CHECK_FALSE(explorer.update(g, robot, config.check_steps - 1));  // not checked yet
+    const auto second = explorer.update(g, robot, config.check_steps);
+    REQUIRE(second);
+    CHECK(second->reason == TargetReason::unreachable);
+    CHECK(length(second->position - first->position) > 0.3);
+}
+
 TEST_CASE("exploration: the random baseline ignores the map") {
     RandomExplorer a(ExplorationConfig{}, 9), b(ExplorationConfig{}, 9);
     const auto ta = a.update(OccupancyGrid{}, {0.0, 0.0}, 0);
