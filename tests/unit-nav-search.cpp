@@ -45,6 +45,13 @@ void paint(OccupancyGrid& g, Vec2 lo, Vec2 hi, CellState state) {
     }
 }
 
+// A known free 2 x 2 m room in the middle of an unknown arena.
+OccupancyGrid free_room() {
+    OccupancyGrid g;
+    paint(g, {-1.0, -1.0}, {1.0, 1.0}, CellState::free);
+    return g;
+}
+
 }  // namespace
 
 TEST_CASE("occupancy: the sonar table read backwards") {
@@ -190,9 +197,8 @@ TEST_CASE("exploration: small specks and abandoned places are skipped; the neare
 }
 
 TEST_CASE("exploration: targets are renewed when reached, explored or stale") {
-    OccupancyGrid g;
-    paint(g, {-1.0, -1.0}, {1.0, 1.0}, CellState::free);
-    ExplorationConfig config;
+    OccupancyGrid g = free_room();
+    const ExplorationConfig config;
     FrontierExplorer explorer(config, 3);
     const Vec2 start{0.0, 0.0};
     auto first = explorer.update(g, start, 0);
@@ -227,22 +233,21 @@ TEST_CASE("exploration: targets are renewed when reached, explored or stale") {
 }
 
 TEST_CASE("exploration: a target the map cuts off is renewed as unreachable") {
-    OccupancyGrid g;
-    paint(g, {-1.0, -1.0}, {1.0, 1.0}, CellState::free);
-    ExplorationConfig config;
-    FrontierExplorer explorer(config, 4);
+    OccupancyGrid g = free_room();
+    FrontierExplorer explorer({}, 4);
     const Vec2 robot{0.0, 0.0};
     const auto first = explorer.update(g, robot, 0);
     REQUIRE(first);
     REQUIRE(first->frontier);
+    const long long check_steps = ExplorationConfig{}.check_steps;
     // A ring of obstacle cells 0.2 to 0.3 m around the target: the unknown next to it stays,
     // but no path leads there any more.
     for (int i = 0; i < g.cell_count(); ++i) {
         const double d = length(g.center(g.cell(i)) - first->position);
         if (d >= 0.2 && d <= 0.3) g.add(g.cell(i), 4.0);
     }
-    CHECK_FALSE(explorer.update(g, robot, config.check_steps - 1));  // not checked yet
-    const auto second = explorer.update(g, robot, config.check_steps);
+    CHECK_FALSE(explorer.update(g, robot, check_steps - 1));  // not checked yet
+    const auto second = explorer.update(g, robot, check_steps);
     REQUIRE(second);
     CHECK(second->reason == TargetReason::unreachable);
     CHECK(length(second->position - first->position) > 0.3);

@@ -110,16 +110,21 @@ inline bool next_to_unknown(const OccupancyGrid& grid, GridCell c) {
     return false;
 }
 
-/// Whether some unknown cell's centre lies within `radius` of `p`.
-inline bool unknown_near(const OccupancyGrid& grid, Vec2 p, double radius) {
+/// Whether some cell in `state` has its centre within `radius` of `p`.
+inline bool any_cell_within(const OccupancyGrid& grid, Vec2 p, double radius, CellState state) {
     const GridCell lo = grid.cell_of({p.x - radius, p.y + radius});
     const GridCell hi = grid.cell_of({p.x + radius, p.y - radius});
     for (int row = lo.row; row <= hi.row; ++row)
         for (int col = lo.col; col <= hi.col; ++col)
-            if (grid.state(GridCell{col, row}) == CellState::unknown &&
+            if (grid.state(GridCell{col, row}) == state &&
                 length_squared(grid.center({col, row}) - p) <= radius * radius)
                 return true;
     return false;
+}
+
+/// Whether some unknown cell's centre lies within `radius` of `p`.
+inline bool unknown_near(const OccupancyGrid& grid, Vec2 p, double radius) {
+    return any_cell_within(grid, p, radius, CellState::unknown);
 }
 
 /// A frontier cluster: 8-connected reachable frontier cells.
@@ -131,14 +136,7 @@ struct FrontierCluster {
 
 /// Whether no obstacle cell's centre lies within `radius` of `p`.
 inline bool clear_of_obstacles(const OccupancyGrid& grid, Vec2 p, double radius) {
-    const GridCell lo = grid.cell_of({p.x - radius, p.y + radius});
-    const GridCell hi = grid.cell_of({p.x + radius, p.y - radius});
-    for (int row = lo.row; row <= hi.row; ++row)
-        for (int col = lo.col; col <= hi.col; ++col)
-            if (grid.state(GridCell{col, row}) == CellState::obstacle &&
-                length_squared(grid.center({col, row}) - p) <= radius * radius)
-                return false;
-    return true;
+    return !any_cell_within(grid, p, radius, CellState::obstacle);
 }
 
 /// The reachable frontier cells of `grid` for a robot at `robot`, less those within
