@@ -3,7 +3,9 @@
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <maskrl/maskrl.hpp>
+#include <thread>
 
 using namespace maskrl;
 
@@ -28,6 +30,8 @@ Mlp paper_net(const std::vector<int>& hidden, int outputs) {
     net.init_orthogonal(rng, std::sqrt(2.0f), 1.0f);
     return net;
 }
+
+int all_cores() { return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 256u)); }
 
 void sample_batch(MaskedCategorical& dist, const Matrix& logits, const MaskMatrix& mask, Rng& rng,
                   std::vector<int>& out) {
@@ -97,5 +101,70 @@ TEST_CASE("gemm/ceiling") {
     BENCHMARK("gemm/ceiling") {
         y.noalias() = w * x;
         return y(0, 0);
+    };
+}
+
+// The same passes with a ThreadTeam of every core (maskrl's own threading: each product split
+// into row or column blocks), and the ceiling measured the same way.
+
+TEST_CASE("mlp/forward/paper-critic-team") {
+    const Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    ThreadTeam team(all_cores());
+    MlpWorkspace ws;
+    ws.team = &team;
+    BENCHMARK("mlp/forward/paper-critic-team") { return net.forward(x, ws)(0, 0); };
+}
+
+TEST_CASE("mlp/backward/paper-critic-team") {
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    const Matrix d_out = random_matrix(1, batch, 5);
+    ThreadTeam team(all_cores());
+    MlpWorkspace ws;
+    ws.team = &team;
+    net.forward(x, ws);
+    BENCHMARK("mlp/backward/paper-critic-team") {
+        net.backward(d_out, ws, GradientMode::overwrite);
+        return net.gradients()(0);
+    };
+}
+
+TEST_CASE("gemm/ceiling-team") {
+    const Matrix w = random_matrix(1024, 2048, 6);
+    const Matrix x = random_matrix(2048, batch, 7);
+    Matrix y(1024, batch);
+    ThreadTeam team(all_cores());
+    const int parts = 2 * team.size();
+    BENCHMARK("gemm/ceiling-team") {
+        team.parallel_for(parts, [&](int c) {
+            const Eigen::Index r0 = 1024 * c / parts, r1 = 1024 * (c + 1) / parts;
+            y.middleRows(r0, r1 - r0).noalias() = w.middleRows(r0, r1 - r0) * x;
+        });
+        return y(0, 0);
+    };
+}
+
+TEST_CASE("adam/paper-critic") {
+    // one Adam step over the critic's 2.7 M parameters (memory-bound: seven float streams)
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    net.gradients().setConstant(1e-3f);
+    AdamState state;
+    state.reset(net.parameters().size());
+    BENCHMARK("adam/paper-critic") {
+        adam_step(net.parameters(), net.gradients(), state, 1e-6f, AdamConfig{}, 0.5f);
+        return net.parameters()(0);
+    };
+}
+
+TEST_CASE("adam/paper-critic-team") {
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    net.gradients().setConstant(1e-3f);
+    AdamState state;
+    state.reset(net.parameters().size());
+    ThreadTeam team(all_cores());
+    BENCHMARK("adam/paper-critic-team") {
+        adam_step(net.parameters(), net.gradients(), state, 1e-6f, AdamConfig{}, 0.5f, &team);
+        return net.parameters()(0);
     };
 }
