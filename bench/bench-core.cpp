@@ -168,3 +168,24 @@ TEST_CASE("adam/paper-critic-team") {
         return net.parameters()(0);
     };
 }
+
+// One action for one observation from [64, 64] networks, as a deployed agent calls it (sb3's
+// `predict`, with and without a mask).
+namespace {
+void bench_act(const char* name, bool masked) {
+    ActorCritic policy(nav_observation_size, 5, {{64, 64}, {64, 64}, Activation::relu});
+    Rng rng(8);
+    policy.init(rng);
+    const Matrix obs = random_matrix(nav_observation_size, 1, 9);
+    MaskMatrix mask = MaskMatrix::Constant(5, 1, true);
+    if (masked) mask(2, 0) = false;
+    std::vector<int> action;
+    BENCHMARK(name) {
+        policy.act(obs, mask, rng, false, action);
+        return action[0];
+    };
+}
+}  // namespace
+
+TEST_CASE("policy/act/masked-small") { bench_act("policy/act/masked-small", true); }
+TEST_CASE("policy/act/unmasked-small") { bench_act("policy/act/unmasked-small", false); }

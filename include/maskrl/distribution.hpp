@@ -39,35 +39,38 @@ public:
             probs_.resize(actions, batch);
         }
         mask_ = mask;
+        // Branch-free on the mask (selects, not jumps): a random pattern of masked actions
+        // would otherwise cost a mispredicted branch per logit, and masking would not be free.
+        constexpr float minus_inf = -std::numeric_limits<float>::infinity();
         for (Eigen::Index b = 0; b < batch; ++b) {
-            float max_logit = -std::numeric_limits<float>::infinity();
-            for (Eigen::Index a = 0; a < actions; ++a)
-                if (mask(a, b)) max_logit = std::max(max_logit, logits(a, b));
+            float max_logit = minus_inf;
             bool finite = true;
-            for (Eigen::Index a = 0; a < actions; ++a)
-                if (mask(a, b) && !std::isfinite(logits(a, b))) finite = false;
+            for (Eigen::Index a = 0; a < actions; ++a) {
+                const bool allowed = mask(a, b);
+                const float z = logits(a, b);
+                max_logit = std::max(max_logit, allowed ? z : minus_inf);
+                finite &= !allowed | std::isfinite(z);
+            }
             if (!finite)
                 throw std::domain_error("MaskedCategorical: sample " + std::to_string(b) +
                                         " has a non-finite logit (NaN or infinite): the network "
                                         "or its input diverged");
-            if (max_logit == -std::numeric_limits<float>::infinity())
+            if (max_logit == minus_inf)
                 throw std::invalid_argument("MaskedCategorical: sample " + std::to_string(b) +
                                             " has every action masked");
             float sum = 0.0f;
             for (Eigen::Index a = 0; a < actions; ++a) {
-                const float p = mask(a, b) ? std::exp(logits(a, b) - max_logit) : 0.0f;
+                // exp(-inf) = 0 exactly for a masked action, whatever its logit
+                const float p = std::exp(mask(a, b) ? logits(a, b) - max_logit : minus_inf);
                 probs_(a, b) = p;
                 sum += p;
             }
             const float log_sum = std::log(sum);
             const float inv_sum = 1.0f / sum;
             for (Eigen::Index a = 0; a < actions; ++a) {
-                if (mask(a, b)) {
-                    log_probs_(a, b) = logits(a, b) - max_logit - log_sum;
-                    probs_(a, b) *= inv_sum;
-                } else {
-                    log_probs_(a, b) = masked_logit;
-                }
+                const bool allowed = mask(a, b);
+                log_probs_(a, b) = allowed ? logits(a, b) - max_logit - log_sum : masked_logit;
+                probs_(a, b) *= inv_sum;
             }
         }
     }
@@ -84,7 +87,7 @@ public:
     float entropy(Eigen::Index b) const {
         float h = 0.0f;
         for (Eigen::Index a = 0; a < probs_.rows(); ++a)
-            if (mask_(a, b)) h -= probs_(a, b) * log_probs_(a, b);
+            h -= mask_(a, b) ? probs_(a, b) * log_probs_(a, b) : 0.0f;
         return h;
     }
 
@@ -94,8 +97,8 @@ public:
         float cumulative = 0.0f;
         int last_allowed = -1;
         for (Eigen::Index a = 0; a < probs_.rows(); ++a) {
-            if (!mask_(a, b)) continue;
-            last_allowed = static_cast<int>(a);
+            // a masked action adds exactly 0, so it can never be the one u falls into
+            last_allowed = mask_(a, b) ? static_cast<int>(a) : last_allowed;
             cumulative += probs_(a, b);
             if (u < cumulative) return last_allowed;
         }

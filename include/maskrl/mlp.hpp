@@ -125,7 +125,7 @@ public:
             const Matrix& in = ws.activations[l];
             Matrix& out = ws.activations[l + 1];
             const bool hidden = l + 1 < layer_count();
-            const Blocks blocks(rows(l), work(l, batch));
+            const Blocks blocks(rows(l), work(l, batch), batch);
             const auto block = [&](int c) {
                 const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
                 auto z = out.middleRows(r0, n);
@@ -162,7 +162,7 @@ public:
             if (l == 0) {
                 // no input gradient: split the weight gradient by rows instead (the first
                 // layer has few inputs and many outputs)
-                const Blocks blocks(rows(l), work(l, batch));
+                const Blocks blocks(rows(l), work(l, batch), batch);
                 const auto block = [&](int c) {
                     const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
                     auto g = gradient_weight(l).middleRows(r0, n);
@@ -175,7 +175,7 @@ public:
                 break;
             }
             Matrix* prev = &ws.deltas[l - 1];
-            const Blocks blocks(cols(l), 2 * work(l, batch));
+            const Blocks blocks(cols(l), 2 * work(l, batch), batch);
             const auto block = [&](int c) {
                 const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
                 auto g = gradient_weight(l).middleCols(k0, n);
@@ -202,11 +202,14 @@ public:
 
 private:
     // Row (or column) blocks of a layer: a multiple of 16 entries each (one AVX-512 register
-    // of floats), as many as chunk_count() allows for the layer's work.
+    // of floats), as many as chunk_count() allows for the layer's work. A product with a few
+    // columns is bound by reading the weights, not by arithmetic, so it is split from far less
+    // work: then each core reads (and keeps in its cache) only its share of the weights.
     struct Blocks {
-        Blocks(Eigen::Index extent, double work) : extent(extent) {
+        Blocks(Eigen::Index extent, double work, Eigen::Index batch) : extent(extent) {
             const Eigen::Index most = std::max<Eigen::Index>(1, extent / 64);
-            count = static_cast<int>(std::min<Eigen::Index>(chunk_count(work), most));
+            const double min_work = batch <= 8 ? double{1 << 16} : double{1 << 20};
+            count = static_cast<int>(std::min<Eigen::Index>(chunk_count(work, min_work), most));
             step = (extent + count - 1) / count;
             step = (step + 15) / 16 * 16;
             count = static_cast<int>((extent + step - 1) / step);
