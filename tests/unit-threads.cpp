@@ -91,8 +91,14 @@ TEST_CASE("mlp: forward and backward with a team give the same bits as without")
         net.gradients().setConstant(7.0f);  // overwrite must not read what was there
         net.backward(d, ws, GradientMode::overwrite);
         CHECK(net.gradients() == grad_serial);
+        // the norm the backward pass took block by block: team-independent, and the plain
+        // norm up to float rounding
+        CHECK(net.gradient_squared_norm(ws) == net.gradient_squared_norm(serial));
+        CHECK(net.gradient_squared_norm(ws) ==
+              doctest::Approx(grad_serial.cast<double>().squaredNorm()).epsilon(1e-5));
         net.backward(d, ws, GradientMode::accumulate);
         CHECK(net.gradients().isApprox(2.0f * grad_serial));
+        CHECK_THROWS_AS(net.gradient_squared_norm(ws), std::logic_error);
     }
 }
 

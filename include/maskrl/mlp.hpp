@@ -32,6 +32,9 @@ struct MlpWorkspace {
     std::vector<Matrix> activations;  ///< activations[0] = input, activations[l] = layer l output
     std::vector<Matrix> deltas;       ///< d_loss_d_preactivation of each layer, same shapes
     ThreadTeam* team = nullptr;       ///< threads for the products (none: the caller's only)
+    /// Squared norms of the gradient's blocks, left by backward() in GradientMode::overwrite
+    /// (see Mlp::gradient_squared_norm); empty when the last backward accumulated.
+    std::vector<double> gradient_norm_parts;
 };
 
 /// Whether backward() adds into the gradient vector or replaces its contents.
@@ -149,16 +152,23 @@ public:
         check_output_gradient(d_loss_d_output, ws);
         const int last = layer_count() - 1;
         const bool overwrite = mode == GradientMode::overwrite;
+        if (overwrite)
+            ws.gradient_norm_parts.assign(static_cast<std::size_t>(layer_count() * (max_blocks + 1)),
+                                          0.0);
+        else
+            ws.gradient_norm_parts.clear();
         ws.deltas[last] = d_loss_d_output;
         const Eigen::Index batch = d_loss_d_output.cols();
         for (int l = last; l >= 0; --l) {
             const Matrix& delta = ws.deltas[l];
             const Matrix& in = ws.activations[l];
             // z = W a + b  =>  dL/dW = delta a^T, dL/db = sum over the batch of delta
-            if (overwrite)
+            if (overwrite) {
                 gradient_bias(l) = delta.rowwise().sum();
-            else
+                ws.gradient_norm_parts[part(l, max_blocks)] = gradient_bias(l).squaredNorm();
+            } else {
                 gradient_bias(l) += delta.rowwise().sum();
+            }
             if (l == 0) {
                 // no input gradient: split the weight gradient by rows instead (the first
                 // layer has few inputs and many outputs)
@@ -166,10 +176,12 @@ public:
                 const auto block = [&](int c) {
                     const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
                     auto g = gradient_weight(l).middleRows(r0, n);
-                    if (overwrite)
+                    if (overwrite) {
                         g.noalias() = delta.middleRows(r0, n) * in.transpose();
-                    else
+                        ws.gradient_norm_parts[part(l, c)] = g.squaredNorm();
+                    } else {
                         g.noalias() += delta.middleRows(r0, n) * in.transpose();
+                    }
                 };
                 run(ws, blocks.count, block);
                 break;
@@ -179,10 +191,13 @@ public:
             const auto block = [&](int c) {
                 const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
                 auto g = gradient_weight(l).middleCols(k0, n);
-                if (overwrite)
+                if (overwrite) {
                     g.noalias() = delta * in.middleRows(k0, n).transpose();
-                else
+                    // the block is still in cache: its norm now saves a pass over memory
+                    ws.gradient_norm_parts[part(l, c)] = g.squaredNorm();
+                } else {
                     g.noalias() += delta * in.middleRows(k0, n).transpose();
+                }
                 // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
                 auto d = prev->middleRows(k0, n);
                 d.noalias() = weight(l).middleCols(k0, n).transpose() * delta;
@@ -190,6 +205,19 @@ public:
             };
             run(ws, blocks.count, block);
         }
+    }
+
+    /// Squared norm of gradients() as the last backward() in GradientMode::overwrite on `ws`
+    /// wrote it, summed from the blocks' norms that pass took while each block was in cache
+    /// (float within a block, double across blocks, in a fixed order). Throws
+    /// std::logic_error when the last backward on `ws` accumulated instead.
+    double gradient_squared_norm(const MlpWorkspace& ws) const {
+        if (ws.gradient_norm_parts.size() != static_cast<std::size_t>(layer_count() * (max_blocks + 1)))
+            throw std::logic_error("Mlp::gradient_squared_norm: the last backward() on this "
+                                   "workspace did not use GradientMode::overwrite");
+        double sum = 0;
+        for (double part : ws.gradient_norm_parts) sum += part;
+        return sum;
     }
 
     /// Sets the gradient accumulator to zero.
@@ -227,6 +255,11 @@ private:
                 "Mlp::backward: output gradient is " + std::to_string(d.rows()) + " x " +
                 std::to_string(d.cols()) + ", expected " + std::to_string(output_size()) +
                 " x the batch of the last forward() on this workspace");
+    }
+
+    static constexpr int max_blocks = 8;  // chunk_count()'s default maximum
+    static std::size_t part(int layer, int block) {
+        return static_cast<std::size_t>(layer * (max_blocks + 1) + block);
     }
 
     double work(int l, Eigen::Index batch) const {

@@ -492,13 +492,14 @@ private:
         return r;
     }
 
-    // Clips the gradient norm and takes the Adam steps; the clip's scale is applied inside the
-    // Adam pass, so the gradients are read once more, not written again.
+    // Clips the gradient norm and takes the Adam steps. The norm comes from the backward pass
+    // (each block's norm taken while it was in cache) and the clip's scale is applied inside
+    // the Adam pass, so after the backward the gradients are read only once.
     void clip_and_step(float lr) {
         const Vector& actor_g = policy_.actor().gradients();
         const Vector& critic_g = policy_.critic().gradients();
-        const double actor_sq = squared_norm(actor_g, team_.get());
-        const double critic_sq = squared_norm(critic_g, team_.get());
+        const double actor_sq = policy_.actor().gradient_squared_norm(actor_ws_);
+        const double critic_sq = policy_.critic().gradient_squared_norm(critic_ws_);
         if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
             throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
                                      ": non-finite gradient (" +

@@ -6,7 +6,7 @@
 /// Work is described as chunks whose boundaries depend only on the problem's shape, never on
 /// the number of threads, and each chunk is computed the same way whoever runs it; so a team of
 /// any size gives bit-identical results. Workers spin briefly after a job (the next job of a
-/// training loop usually follows within microseconds), then sleep on a futex.
+/// training loop usually follows within microseconds, 200 µs at most), then sleep on a futex.
 ///
 /// Workers compute under the caller's floating-point mode (see float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <exception>
 #include <mutex>
 #include <stdexcept>
@@ -74,13 +75,18 @@ public:
         generation_.fetch_add(1, std::memory_order_release);
         generation_.notify_all();
         run_share(0);
-        for (int spins = 0; pending_.load(std::memory_order_acquire) != 0; ++spins)
-            if (spins > spin_limit) std::this_thread::yield();
+        const auto start = std::chrono::steady_clock::now();
+        for (unsigned polls = 1; pending_.load(std::memory_order_acquire) != 0; ++polls)
+            if (polls % 128 == 0 && std::chrono::steady_clock::now() - start > spin_time)
+                std::this_thread::yield();
         if (error_) std::rethrow_exception(error_);
     }
 
 private:
-    static constexpr int spin_limit = 20000;  // polls before a waiting thread gives up its core
+    // How long a waiting thread polls before it gives up its core: longer than the serial
+    // stretches of a training loop between two products (tens of microseconds), so the
+    // workers are awake when the next job comes, without a futex wake-up.
+    static constexpr std::chrono::microseconds spin_time{200};
 
     void run_share(int t) {
         const int begin = chunks_ * t / size_, end = chunks_ * (t + 1) / size_;
@@ -96,8 +102,12 @@ private:
         unsigned long long seen = 0;
         for (;;) {
             unsigned long long now = generation_.load(std::memory_order_acquire);
-            for (int spins = 0; now == seen && spins < spin_limit; ++spins)
+            const auto start = std::chrono::steady_clock::now();
+            for (unsigned polls = 1; now == seen; ++polls) {
+                if (polls % 128 == 0 && std::chrono::steady_clock::now() - start > spin_time)
+                    break;
                 now = generation_.load(std::memory_order_acquire);
+            }
             if (now == seen) {
                 generation_.wait(seen, std::memory_order_acquire);
                 continue;
