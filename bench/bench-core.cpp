@@ -189,3 +189,18 @@ void bench_act(const char* name, bool masked) {
 
 TEST_CASE("policy/act/masked-small") { bench_act("policy/act/masked-small", true); }
 TEST_CASE("policy/act/unmasked-small") { bench_act("policy/act/unmasked-small", false); }
+
+TEST_CASE("gemm/ceiling-eigen-threads") {
+    // The same product with Eigen's own threading over every core. It only threads in a build
+    // with OpenMP (cmake -DMASKRL_OPENMP=ON); otherwise it equals gemm/ceiling.
+    const Matrix w = random_matrix(1024, 2048, 6);
+    const Matrix x = random_matrix(2048, batch, 7);
+    Matrix y(1024, batch);
+    const int saved = Eigen::nbThreads();
+    Eigen::setNbThreads(all_cores());
+    BENCHMARK("gemm/ceiling-eigen-threads") {
+        y.noalias() = w * x;
+        return y(0, 0);
+    };
+    Eigen::setNbThreads(saved);
+}

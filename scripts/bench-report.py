@@ -40,6 +40,7 @@ RATIOS = [
     ("one action masked / unmasked ([64, 64])", "policy/act/masked-small", "policy/act/unmasked-small"),
     ("ppo/train/paper: 1 thread / every core", "ppo/train/paper-1thread", "ppo/train/paper"),
     ("gemm ceiling: 1 thread / every core", "gemm/ceiling", "gemm/ceiling-team"),
+    ("gemm ceiling: Eigen's threads / maskrl's team", "gemm/ceiling-eigen-threads", "gemm/ceiling-team"),
     ("Adam: 1 thread / every core", "adam/paper-critic", "adam/paper-critic-team"),
 ]
 
@@ -124,6 +125,8 @@ def main():
             if name in med:
                 rate = flop / med[name]
                 derived[name] = f"{flop / 1e6:.0f} MFLOP: {rate:.0f} GFLOP/s, {100 * rate / ceiling:.0f} % of the ceiling"
+    if "gemm/ceiling-eigen-threads" in med:
+        derived["gemm/ceiling-eigen-threads"] = f"{GEMM_FLOP / med['gemm/ceiling-eigen-threads']:.0f} GFLOP/s"
     if "gemm/ceiling-team" in med:
         team_ceiling = GEMM_FLOP / med["gemm/ceiling-team"]
         derived["gemm/ceiling-team"] = f"{team_ceiling:.0f} GFLOP/s"
