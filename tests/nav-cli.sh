@@ -40,6 +40,10 @@ expect_error "--mask: 'clever' is not none, simple or advanced" \
 expect_error "--preset: 'slow' is not quick or paper" train --preset slow --out "$work/x"
 expect_error "--steps" train --steps 0 --out "$work/x"
 expect_error "--steps" train --steps -5 --out "$work/x"
+expect_error "seed '-1' is not a whole number" train --seed -1 --out "$work/x"
+expect_error "seed '1.5' is not a whole number" eval --policy random --seed 1.5 --out "$work/e"
+expect_error "seed '18446744073709551616' is not a whole number" \
+    search --seed 18446744073709551616 --maps 1 --out "$work/s"
 expect_error "already holds agent.mrl" train --out "$work/good"
 expect_error "cannot create the directory" train --out /proc/maskrl-cannot-write
 expect_error "--config $work/none.json: cannot open" train --config "$work/none.json" --out "$work/x"

@@ -1,5 +1,7 @@
 // maskrl-nav: train, evaluate and draw the paper's robot-navigation agent.
 #include <CLI/CLI.hpp>
+#include <charconv>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -17,6 +19,18 @@ namespace fs = std::filesystem;
 using namespace nav_example;
 
 namespace {
+
+/// Seeds are whole numbers in 0 .. 2^64 - 1. (CLI11 alone would wrap "-1" round to 2^64 - 1.)
+const CLI::Validator seed_value(
+    [](std::string& text) -> std::string {
+        std::uint64_t value = 0;
+        const char* end = text.data() + text.size();
+        const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+        if (text.empty() || text[0] == '-' || text[0] == '+' || ec != std::errc() || ptr != end)
+            return "seed '" + text + "' is not a whole number in 0..18446744073709551615";
+        return {};
+    },
+    "SEED");
 
 /// A user error: printed as one line, exit status 1.
 struct UsageError : std::runtime_error {
@@ -151,7 +165,7 @@ int main(int argc, char** argv) {
         ->capture_default_str();
     train_cmd->add_option("--preset", preset_name, "quick (ours) or paper (the authors')")
         ->capture_default_str();
-    train_cmd->add_option("--seed", seed, "training seed")->capture_default_str();
+    train_cmd->add_option("--seed", seed, "training seed")->check(seed_value)->capture_default_str();
     train_cmd->add_option("--out", out_dir, "output directory");
     std::string resume_dir;
     int stop_after = 0;
@@ -185,7 +199,7 @@ int main(int argc, char** argv) {
                                             "allowed actions (the paper's mask-only ablation)");
     agent_opt->excludes(policy_opt);
     eval_cmd->add_option("--mask", eval_mask, "mask (default: the agent's own; random: advanced)");
-    eval_cmd->add_option("--seed", eval_seed, "evaluation seed (fixes the 600 maps)")->required();
+    eval_cmd->add_option("--seed", eval_seed, "evaluation seed (fixes the 600 maps)")->required()->check(seed_value);
     eval_cmd->add_option("--episodes-per-set", per_set, "episodes per set (6 sets)")
         ->check(CLI::Range(1, 100000))
         ->capture_default_str();
@@ -213,7 +227,7 @@ int main(int argc, char** argv) {
     render_cmd->add_option("--index", render_index, "map within the set (of the default 100)")
         ->check(CLI::Range(0, 99))
         ->capture_default_str();
-    render_cmd->add_option("--seed", render_seed, "evaluation seed")->required();
+    render_cmd->add_option("--seed", render_seed, "evaluation seed")->required()->check(seed_value);
     render_cmd->add_option("--agent", render_agent, "trained agent: draw its trajectory");
     render_cmd->add_option("--mask", render_mask, "mask (default: the agent's own)");
     render_cmd->add_flag("--deterministic", render_deterministic, "most probable actions");
@@ -236,7 +250,7 @@ int main(int argc, char** argv) {
     search_cmd->add_option("--maps", so.maps, "random 25-obstacle maps to search")
         ->check(CLI::Range(1, 100000))
         ->capture_default_str();
-    search_cmd->add_option("--seed", so.seed, "seed of the maps and of every search")->required();
+    search_cmd->add_option("--seed", so.seed, "seed of the maps and of every search")->required()->check(seed_value);
     search_cmd->add_option("--out", search_out, "output directory")->required();
     search_cmd->add_option("--baseline", search_baseline,
                            "none: frontier targets from the occupancy map; random: uniform "
