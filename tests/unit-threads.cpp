@@ -131,14 +131,40 @@ TEST_CASE("adam: the gradient scale equals scaling the gradient; a team changes 
     }
     CHECK(teamed == scaled);
     CHECK(team_state.first_moment == scaled_state.first_moment);
-    // the scale is folded into the coefficients, so the two orders round differently
-    CHECK((scaled - plain).cwiseAbs().maxCoeff() < 1e-6f);
+    // the scale multiplies the gradient first, exactly as scaling it beforehand
+    CHECK(scaled == plain);
+    CHECK(scaled_state.second_moment == plain_state.second_moment);
     CHECK(scaled_state.steps == 3);
 
     // squared_norm: chunked, team-independent, equal to the plain norm up to rounding
     const double serial_norm = squared_norm(g);
     CHECK(squared_norm(g, &team) == serial_norm);
     CHECK(serial_norm == doctest::Approx(g.cast<double>().squaredNorm()).epsilon(1e-6));
+}
+
+TEST_CASE("adam: a clipped huge gradient keeps its second moment under flush-to-zero") {
+    // A gradient norm of about 1e17 clipped to 0.5 gives a scale near 1e-18: its square
+    // underflows float, but the scaled gradient itself does not.
+    const FlushDenormals flush;
+    const Eigen::Index n = 1000;
+    Vector g(n), p = Vector::Zero(n);
+    for (Eigen::Index i = 0; i < n; ++i) g(i) = i % 2 ? 1e16f : -1e16f;
+    const float scale = 0.5f / static_cast<float>(g.cast<double>().norm());
+    AdamState state;
+    state.reset(n);
+    adam_step(p, g, state, 3e-4f, AdamConfig{.eps = 1e-5f}, scale);
+    CHECK(state.second_moment.minCoeff() > 0.0f);
+    // the first Adam step moves every parameter by about the learning rate, no more
+    CHECK(p.cwiseAbs().maxCoeff() == doctest::Approx(3e-4).epsilon(0.01));
+}
+
+TEST_CASE("thread team: a second job while one runs is refused, not run wrong") {
+    ThreadTeam team(2);
+    CHECK_THROWS_AS(team.parallel_for(2, [&](int) { team.parallel_for(2, [](int) {}); }),
+                    std::logic_error);
+    std::atomic<int> sum = 0;
+    team.parallel_for(4, [&](int c) { sum += c; });  // still usable afterwards
+    CHECK(sum.load() == 6);
 }
 
 TEST_CASE("ppo: matmul_threads changes no bit of the trained parameters") {

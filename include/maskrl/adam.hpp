@@ -61,35 +61,37 @@ inline double squared_norm(const Vector& v, ThreadTeam* team = nullptr) {
 /// The constants of one Adam step (bias corrections, gradient scale), shared by its blocks.
 struct AdamStep {
     float beta1, beta2, eps;
-    float g1, g2;       // (1 - beta1) * scale and (1 - beta2) * scale^2
+    float grad_scale;   // applied to each gradient before it enters the moments
     float step_size;    // lr / (1 - beta1^t)
     float sqrt_bias2;   // sqrt(1 - beta2^t)
 
     /// Starts step t + 1 of `state` (counts it) with learning rate `lr` and gradient scale.
-    AdamStep(AdamState& state, float lr, const AdamConfig& config, float grad_scale) {
+    AdamStep(AdamState& state, float lr, const AdamConfig& config, float scale) {
         ++state.steps;
         const double t = static_cast<double>(state.steps);
         beta1 = config.beta1;
         beta2 = config.beta2;
         eps = config.eps;
-        g1 = (1.0f - beta1) * grad_scale;
-        g2 = (1.0f - beta2) * grad_scale * grad_scale;
+        grad_scale = scale;
         step_size = lr / static_cast<float>(1.0 - std::pow(double{beta1}, t));
         sqrt_bias2 = static_cast<float>(std::sqrt(1.0 - std::pow(double{beta2}, t)));
     }
 
     /// Updates one block: parameters p, its gradient g (unscaled), moments m and v. Works in
-    /// pieces small enough for the L1 cache, so each array passes through memory once.
+    /// pieces small enough for the L1 cache, so each array passes through memory once. The
+    /// scale multiplies the gradient first (not folded into (1 - beta2) * scale^2, which
+    /// underflows for a strongly clipped huge gradient), so scaling here gives the same bits
+    /// as scaling the gradient beforehand.
     template <class P, class G, class M, class V>
     void apply(P&& p, const G& g, M&& m, V&& v) const {
         constexpr Eigen::Index piece = 2048;
         for (Eigen::Index i = 0; i < p.size(); i += piece) {
             const Eigen::Index n = std::min(piece, p.size() - i);
-            auto gi = g.segment(i, n).array();
+            const auto gi = grad_scale * g.segment(i, n).array();
             auto mi = m.segment(i, n).array();
             auto vi = v.segment(i, n).array();
-            mi = beta1 * mi + g1 * gi;
-            vi = beta2 * vi + g2 * gi.square();
+            mi = beta1 * mi + (1.0f - beta1) * gi;
+            vi = beta2 * vi + (1.0f - beta2) * gi.square();
             p.segment(i, n).array() -= step_size * mi / (vi.sqrt() / sqrt_bias2 + eps);
         }
     }

@@ -97,12 +97,13 @@ public:
         float cumulative = 0.0f;
         int last_allowed = -1;
         for (Eigen::Index a = 0; a < probs_.rows(); ++a) {
-            // a masked action adds exactly 0, so it can never be the one u falls into
-            last_allowed = mask_(a, b) ? static_cast<int>(a) : last_allowed;
+            // a masked action adds exactly 0, so it can never be the one u falls into; the
+            // fallback below keeps to actions of nonzero probability (never masked ones)
+            last_allowed = probs_(a, b) > 0.0f ? static_cast<int>(a) : last_allowed;
             cumulative += probs_(a, b);
             if (u < cumulative) return last_allowed;
         }
-        return last_allowed;  // u fell beyond the float sum's rounding: the last allowed action
+        return last_allowed;  // u fell beyond the float sum's rounding: the last possible action
     }
 
     /// The most probable allowed action of sample b (lowest index on ties).

@@ -17,19 +17,20 @@
 
 namespace maskrl {
 
-/// The calling thread's floating-point control word (0 where there is none).
+/// The calling thread's floating-point control bits (MXCSR without its sticky exception
+/// flags; 0 where there is none).
 inline unsigned float_mode() {
 #if MASKRL_HAS_MXCSR
-    return _mm_getcsr();
+    return _mm_getcsr() & ~0x3Fu;
 #else
     return 0;
 #endif
 }
 
-/// Sets the calling thread's floating-point control word.
+/// Sets the calling thread's floating-point control bits; its exception flags stay as they are.
 inline void set_float_mode([[maybe_unused]] unsigned mode) {
 #if MASKRL_HAS_MXCSR
-    _mm_setcsr(mode);
+    _mm_setcsr((_mm_getcsr() & 0x3Fu) | (mode & ~0x3Fu));
 #endif
 }
 

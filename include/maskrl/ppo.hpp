@@ -387,6 +387,7 @@ private:
     static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
 
     float value_of(const Eigen::Ref<const Matrix>& observation) {
+        const FlushDenormals flush(config_.flush_denormals);  // as for every other value
         return policy_.critic().forward(observation, bootstrap_ws_)(0, 0);
     }
 

@@ -41,30 +41,37 @@ public:
         size_ = threads;
         if (threads > 1) Eigen::setNbThreads(1);
         workers_.reserve(static_cast<std::size_t>(threads - 1));
-        for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
+        try {
+            for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
+        } catch (...) {  // a thread failed to start: stop the ones that did, then report it
+            stop_workers();
+            throw;
+        }
     }
     ThreadTeam(const ThreadTeam&) = delete;
     ThreadTeam& operator=(const ThreadTeam&) = delete;
-    ~ThreadTeam() {
-        stopping_.store(true, std::memory_order_relaxed);
-        generation_.fetch_add(1, std::memory_order_release);
-        generation_.notify_all();
-        for (auto& w : workers_) w.join();
-    }
+    ~ThreadTeam() { stop_workers(); }
 
     /// Number of threads, the caller included.
     int size() const { return size_; }
 
     /// Calls `f(c)` for every chunk c in [0, chunks): thread t runs the contiguous range
     /// [chunks * t / size, chunks * (t + 1) / size). Returns when all calls are done and
-    /// rethrows the first exception one of them raised. Not reentrant: `f` must not call
-    /// parallel_for on the same team.
+    /// rethrows the first exception one of them raised. One caller at a time: a call from a
+    /// second thread, or from inside `f`, while a job runs throws std::logic_error.
     template <class F>
     void parallel_for(int chunks, F&& f) {
         if (size_ == 1 || chunks <= 1) {
             for (int c = 0; c < chunks; ++c) f(c);
             return;
         }
+        if (busy_.exchange(true, std::memory_order_acquire))
+            throw std::logic_error("ThreadTeam::parallel_for: the team is already running a job "
+                                   "(called from a second thread, or from inside a job)");
+        struct Release {
+            std::atomic<bool>& busy;
+            ~Release() { busy.store(false, std::memory_order_release); }
+        } release{busy_};
         using Job = std::remove_reference_t<F>;
         job_ = const_cast<void*>(static_cast<const void*>(&f));
         invoke_ = [](void* job, int c) { (*static_cast<Job*>(job))(c); };
@@ -87,6 +94,14 @@ private:
     // stretches of a training loop between two products (tens of microseconds), so the
     // workers are awake when the next job comes, without a futex wake-up.
     static constexpr std::chrono::microseconds spin_time{200};
+
+    void stop_workers() {
+        stopping_.store(true, std::memory_order_relaxed);
+        generation_.fetch_add(1, std::memory_order_release);
+        generation_.notify_all();
+        for (auto& w : workers_) w.join();
+        workers_.clear();
+    }
 
     void run_share(int t) {
         const int begin = chunks_ * t / size_, end = chunks_ * (t + 1) / size_;
@@ -125,6 +140,7 @@ private:
     std::atomic<unsigned long long> generation_{0};
     std::atomic<int> pending_{0};
     std::atomic<bool> stopping_{false};
+    std::atomic<bool> busy_{false};  // a job is running
     void* job_ = nullptr;
     void (*invoke_)(void*, int) = nullptr;
     int chunks_ = 0;
