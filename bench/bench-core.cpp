@@ -3,9 +3,9 @@
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
 
-#include <algorithm>
 #include <maskrl/maskrl.hpp>
-#include <thread>
+
+#include "bench_threads.hpp"
 
 using namespace maskrl;
 
@@ -30,8 +30,6 @@ Mlp paper_net(const std::vector<int>& hidden, int outputs) {
     net.init_orthogonal(rng, std::sqrt(2.0f), 1.0f);
     return net;
 }
-
-int all_cores() { return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 256u)); }
 
 void sample_batch(MaskedCategorical& dist, const Matrix& logits, const MaskMatrix& mask, Rng& rng,
                   std::vector<int>& out) {
@@ -110,7 +108,7 @@ TEST_CASE("gemm/ceiling") {
 TEST_CASE("mlp/forward/paper-critic-team") {
     const Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
-    ThreadTeam team(all_cores());
+    ThreadTeam team(bench_threads());
     MlpWorkspace ws;
     ws.team = &team;
     BENCHMARK("mlp/forward/paper-critic-team") { return net.forward(x, ws)(0, 0); };
@@ -120,7 +118,7 @@ TEST_CASE("mlp/backward/paper-critic-team") {
     Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     const Matrix d_out = random_matrix(1, batch, 5);
-    ThreadTeam team(all_cores());
+    ThreadTeam team(bench_threads());
     MlpWorkspace ws;
     ws.team = &team;
     net.forward(x, ws);
@@ -134,7 +132,7 @@ TEST_CASE("gemm/ceiling-team") {
     const Matrix w = random_matrix(1024, 2048, 6);
     const Matrix x = random_matrix(2048, batch, 7);
     Matrix y(1024, batch);
-    ThreadTeam team(all_cores());
+    ThreadTeam team(bench_threads());
     const int parts = 2 * team.size();
     BENCHMARK("gemm/ceiling-team") {
         team.parallel_for(parts, [&](int c) {
@@ -162,7 +160,7 @@ TEST_CASE("adam/paper-critic-team") {
     net.gradients().setConstant(1e-3f);
     AdamState state;
     state.reset(net.parameters().size());
-    ThreadTeam team(all_cores());
+    ThreadTeam team(bench_threads());
     BENCHMARK("adam/paper-critic-team") {
         adam_step(net.parameters(), net.gradients(), state, 1e-6f, AdamConfig{}, 0.5f, &team);
         return net.parameters()(0);
@@ -197,7 +195,7 @@ TEST_CASE("gemm/ceiling-eigen-threads") {
     const Matrix x = random_matrix(2048, batch, 7);
     Matrix y(1024, batch);
     const int saved = Eigen::nbThreads();
-    Eigen::setNbThreads(all_cores());
+    Eigen::setNbThreads(bench_threads());
     BENCHMARK("gemm/ceiling-eigen-threads") {
         y.noalias() = w * x;
         return y(0, 0);

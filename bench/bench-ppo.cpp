@@ -3,28 +3,15 @@
 // whole training iteration (collection + update) with the paper's and the quick settings.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
-#include <algorithm>
-#include <cstdio>
-#include <cstdlib>
-#include <thread>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/maskrl.hpp>
+
+#include "bench_threads.hpp"
 
 using namespace maskrl;
 using namespace maskrl::nav;
 
 namespace {
-
-/// Threads for the products and the optimiser: MASKRL_BENCH_THREADS, else every core.
-int bench_threads() {
-    if (const char* s = std::getenv("MASKRL_BENCH_THREADS")) {
-        const int n = std::atoi(s);
-        if (n >= 1 && n <= 256) return n;
-        std::fprintf(stderr, "MASKRL_BENCH_THREADS=%s is out of range 1..256; using 1\n", s);
-        return 1;
-    }
-    return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 256u));
-}
 
 PpoConfig update_config(bool paper_networks) {
     PpoConfig c = PpoConfig::paper(training_curriculum_steps);

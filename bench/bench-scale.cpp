@@ -2,12 +2,12 @@
 // copies and the steps per iteration. Each case holds several benchmarks named
 // scale/<what>/<value>; `maskrl-bench 'scale/width'` runs one series.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
-#include <algorithm>
 #include <catch2/catch.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/maskrl.hpp>
+
+#include "bench_threads.hpp"
 #include <string>
-#include <thread>
 
 using namespace maskrl;
 using namespace maskrl::nav;
@@ -16,8 +16,7 @@ namespace {
 
 int threads_for(int width) {
     // the team pays from a few hundred units (docs/BENCHMARKS.md)
-    return width >= 256 ? static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 256u))
-                        : 1;
+    return width >= 256 ? bench_threads() : 1;
 }
 
 void bench_iteration(const std::string& name, PpoConfig c) {

@@ -49,10 +49,7 @@ inline double squared_norm(const Vector& v, ThreadTeam* team = nullptr) {
         partial[static_cast<std::size_t>(c)] =
             v.segment(begin, std::min(optimiser_chunk, n - begin)).squaredNorm();
     };
-    if (team)
-        team->parallel_for(chunks, chunk);
-    else
-        for (int c = 0; c < chunks; ++c) chunk(c);
+    run_chunks(team, chunks, chunk);
     double sum = 0;
     for (double p : partial) sum += p;
     return sum;
@@ -113,10 +110,7 @@ inline void adam_step(Vector& parameters, const Vector& gradients, AdamState& st
                    state.first_moment.segment(begin, size),
                    state.second_moment.segment(begin, size));
     };
-    if (team)
-        team->parallel_for(chunks, chunk);
-    else
-        for (int c = 0; c < chunks; ++c) chunk(c);
+    run_chunks(team, chunks, chunk);
 }
 
 }  // namespace maskrl

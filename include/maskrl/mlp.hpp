@@ -136,7 +136,7 @@ public:
                 z.colwise() += bias(l).segment(r0, n);
                 if (hidden) apply_activation(z);
             };
-            run(ws, blocks.count, block);
+            run_chunks(ws.team, blocks.count, block);
         }
         return ws.activations.back();
     }
@@ -159,6 +159,16 @@ public:
             ws.gradient_norm_parts.clear();
         ws.deltas[last] = d_loss_d_output;
         const Eigen::Index batch = d_loss_d_output.cols();
+        // writes (or adds) one block of a weight gradient; on overwrite also its norm, taken
+        // while the block is still in cache, which saves a pass over memory
+        const auto store = [&](auto g, const auto& product, std::size_t slot) {
+            if (overwrite) {
+                g.noalias() = product;
+                ws.gradient_norm_parts[slot] = g.squaredNorm();
+            } else {
+                g.noalias() += product;
+            }
+        };
         for (int l = last; l >= 0; --l) {
             const Matrix& delta = ws.deltas[l];
             const Matrix& in = ws.activations[l];
@@ -175,35 +185,24 @@ public:
                 const Blocks blocks(rows(l), work(l, batch), batch);
                 const auto block = [&](int c) {
                     const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
-                    auto g = gradient_weight(l).middleRows(r0, n);
-                    if (overwrite) {
-                        g.noalias() = delta.middleRows(r0, n) * in.transpose();
-                        ws.gradient_norm_parts[part(l, c)] = g.squaredNorm();
-                    } else {
-                        g.noalias() += delta.middleRows(r0, n) * in.transpose();
-                    }
+                    store(gradient_weight(l).middleRows(r0, n),
+                          delta.middleRows(r0, n) * in.transpose(), part(l, c));
                 };
-                run(ws, blocks.count, block);
+                run_chunks(ws.team, blocks.count, block);
                 break;
             }
-            Matrix* prev = &ws.deltas[l - 1];
+            Matrix& prev = ws.deltas[l - 1];
             const Blocks blocks(cols(l), 2 * work(l, batch), batch);
             const auto block = [&](int c) {
                 const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
-                auto g = gradient_weight(l).middleCols(k0, n);
-                if (overwrite) {
-                    g.noalias() = delta * in.middleRows(k0, n).transpose();
-                    // the block is still in cache: its norm now saves a pass over memory
-                    ws.gradient_norm_parts[part(l, c)] = g.squaredNorm();
-                } else {
-                    g.noalias() += delta * in.middleRows(k0, n).transpose();
-                }
+                store(gradient_weight(l).middleCols(k0, n),
+                      delta * in.middleRows(k0, n).transpose(), part(l, c));
                 // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
-                auto d = prev->middleRows(k0, n);
+                auto d = prev.middleRows(k0, n);
                 d.noalias() = weight(l).middleCols(k0, n).transpose() * delta;
                 apply_activation_derivative(in.middleRows(k0, n), d);
             };
-            run(ws, blocks.count, block);
+            run_chunks(ws.team, blocks.count, block);
         }
     }
 
@@ -265,14 +264,6 @@ private:
     double work(int l, Eigen::Index batch) const {
         return static_cast<double>(rows(l)) * static_cast<double>(cols(l)) *
                static_cast<double>(batch);
-    }
-
-    template <class F>
-    static void run(MlpWorkspace& ws, int count, const F& block) {
-        if (ws.team)
-            ws.team->parallel_for(count, block);
-        else
-            for (int c = 0; c < count; ++c) block(c);
     }
 
     Eigen::Index rows(int l) const { return sizes_[l + 1]; }

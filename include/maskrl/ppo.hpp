@@ -322,9 +322,6 @@ public:
         iterations_ = iterations;
     }
 
-    /// Phase 1 alone: fills the rollout buffer with n_steps transitions from every copy.
-    /// (iterate() runs all phases; the split serves benchmarks and custom loops.)
-    void collect_rollout() { collect(); }
 
     /// Phases 2 and 3 alone on the current rollout buffer: advantages, then the update.
     void update_policy(IterationStats& stats) {
@@ -334,9 +331,9 @@ public:
         update(stats);
     }
 
-private:
-    // ---- Phase 1: collect n_steps transitions from every copy ---------------------------
-    void collect() {
+    /// Phase 1 alone: fills the rollout buffer with n_steps transitions from every copy.
+    /// (iterate() runs all phases; the split serves benchmarks and custom loops.)
+    void collect_rollout() {
         const int n_envs = config_.n_envs;
         for (int t = 0; t < config_.n_steps; ++t) {
             const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
@@ -384,6 +381,7 @@ private:
         }
     }
 
+private:
     static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
 
     float value_of(const Eigen::Ref<const Matrix>& observation) {

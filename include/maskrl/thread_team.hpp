@@ -149,6 +149,15 @@ private:
     std::exception_ptr error_;
 };
 
+/// Runs `f(c)` for every chunk c in [0, chunks): on `team` when there is one, else inline.
+template <class F>
+void run_chunks(ThreadTeam* team, int chunks, F&& f) {
+    if (team)
+        team->parallel_for(chunks, f);
+    else
+        for (int c = 0; c < chunks; ++c) f(c);
+}
+
 /// Chunk count for splitting `work` multiply-adds into pieces of at least `min_chunk_work`,
 /// at most `max_chunks`, a power of two (so a team of 2 or 4 threads gets equal shares). It
 /// depends on the shape only, never on the team.
