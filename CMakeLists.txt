@@ -32,11 +32,13 @@ target_include_directories(maskrl INTERFACE
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 
-# Flags for our own programs (examples, benchmarks), never for the INTERFACE target.
-add_library(maskrl_program_flags INTERFACE)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+# A build type of our own only when maskrl is the top-level project (never leaked into a parent).
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
     set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
+
+# Flags for our own programs (examples, benchmarks), never for the INTERFACE target.
+add_library(maskrl_program_flags INTERFACE)
 target_compile_options(maskrl_program_flags INTERFACE $<$<CONFIG:Release>:-O3>)
 if(MASKRL_NATIVE)
     target_compile_options(maskrl_program_flags INTERFACE -march=native)

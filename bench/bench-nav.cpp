@@ -6,7 +6,7 @@
 #include <maskrl/envs/nav/nav_env.hpp>
 
 using namespace maskrl;
-using namespace maskrl::nav;
+using namespace maskrl::envs::nav;
 
 namespace {
 

@@ -9,14 +9,14 @@
 #include "bench_threads.hpp"
 
 using namespace maskrl;
-using namespace maskrl::nav;
+using namespace maskrl::envs::nav;
 
 namespace {
 
 PpoConfig update_config(bool paper_networks) {
     PpoConfig c = PpoConfig::paper(training_curriculum_steps);
     if (!paper_networks) c.network = {{64, 64}, {64, 64}, Activation::relu};
-    c.matmul_threads = paper_networks ? bench_threads() : 1;
+    c.learner_threads = paper_networks ? bench_threads() : 1;
     return c;
 }
 
@@ -45,7 +45,7 @@ TEST_CASE("ppo/update/unmasked-small") {
 TEST_CASE("ppo/train/paper") {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
     PpoConfig c = PpoConfig::paper(training_curriculum_steps);
-    c.matmul_threads = bench_threads();
+    c.learner_threads = bench_threads();
     Ppo<NavEnv> trainer(env, c, 4);
     BENCHMARK("ppo/train/paper") { return trainer.iterate().total_steps; };
 }

@@ -10,7 +10,7 @@
 #include <string>
 
 using namespace maskrl;
-using namespace maskrl::nav;
+using namespace maskrl::envs::nav;
 
 namespace {
 
@@ -32,7 +32,7 @@ TEST_CASE("scale/width") {
     for (int width : {64, 128, 256, 512, 1024}) {
         PpoConfig c = PpoConfig::paper(training_curriculum_steps);
         c.network = {{width, width}, {width, width}, Activation::relu};
-        c.matmul_threads = threads_for(width);
+        c.learner_threads = threads_for(width);
         bench_iteration("scale/width/" + std::to_string(width), c);
     }
 }

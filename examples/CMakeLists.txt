@@ -1,7 +1,10 @@
 add_executable(maskrl-demo demo/masked_grid.cpp)
 target_link_libraries(maskrl-demo PRIVATE maskrl::maskrl maskrl_program_flags)
 
-add_executable(maskrl-nav nav/main.cpp)
+# maskrl-nav: main.cpp wires up one file per subcommand (nav/commands/).
+add_executable(maskrl-nav nav/main.cpp nav/commands/train.cpp nav/commands/eval.cpp
+    nav/commands/render.cpp nav/commands/export.cpp nav/commands/search.cpp)
+target_include_directories(maskrl-nav PRIVATE nav)
 target_link_libraries(maskrl-nav PRIVATE maskrl::maskrl maskrl_program_flags CLI11::CLI11
     nlohmann_json::nlohmann_json)
 target_compile_definitions(maskrl-nav PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

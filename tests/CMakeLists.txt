@@ -1,39 +1,54 @@
 maskrl_require(doctest doctest-dev)
+include(${doctest_DIR}/doctest.cmake)
 
-# One file per topic (unit-<topic>.cpp) sharing one doctest main.
-file(GLOB MASKRL_UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit-*.cpp)
-add_executable(maskrl-tests main.cpp ${MASKRL_UNIT_SOURCES})
-target_link_libraries(maskrl-tests PRIVATE maskrl::maskrl doctest::doctest)
-# designated initialisers that leave fields at their defaults are the intended way to
-# configure (PpoConfig); g++ warns about them under -Wextra
-target_compile_options(maskrl-tests PRIVATE -Wall -Wextra -Wpedantic
-    -Wno-missing-field-initializers $<$<CONFIG:Release>:-O2>)
-target_compile_definitions(maskrl-tests PRIVATE
-    MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-if(MASKRL_SANITIZE)
-    target_compile_options(maskrl-tests PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
-        -fno-sanitize-recover=all)
-    target_link_options(maskrl-tests PRIVATE -fsanitize=address,undefined)
-endif()
+# Warnings for every test program; designated initialisers that leave fields at their
+# defaults are the intended way to configure (PpoConfig), and g++ warns about them under
+# -Wextra.
+function(maskrl_test_program target)
+    target_link_libraries(${target} PRIVATE maskrl::maskrl doctest::doctest)
+    target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
+        -Wno-missing-field-initializers $<$<CONFIG:Release>:-O2>)
+    if(MASKRL_SANITIZE)
+        target_compile_options(${target} PRIVATE -fsanitize=address,undefined
+            -fno-omit-frame-pointer -fno-sanitize-recover=all)
+        target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+    endif()
+endfunction()
 
-include(${doctest_DIR}/doctest.cmake OPTIONAL RESULT_VARIABLE MASKRL_DOCTEST_CMAKE)
-add_test(NAME maskrl-tests COMMAND maskrl-tests)
+# One binary per part, one file per topic (unit-<topic>.cpp) sharing one doctest main; every
+# doctest case is its own ctest test (so `ctest -R adam` runs the Adam cases).
+#  - core/: the generic library (environment concept, masks, VecEnv, networks, PPO, ...);
+#  - nav/: the navigation environment under include/maskrl/envs/nav/;
+#  - nav-example/: the maskrl-nav application (settings, training, evaluation, search, SVG).
+file(GLOB MASKRL_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/unit-*.cpp)
+add_executable(maskrl-core-tests main.cpp ${MASKRL_CORE_TESTS})
+maskrl_test_program(maskrl-core-tests)
+doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/")
+
+file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/unit-*.cpp)
+add_executable(maskrl-env-tests main.cpp ${MASKRL_NAV_TESTS})
+maskrl_test_program(maskrl-env-tests)
+target_compile_definitions(maskrl-env-tests PRIVATE
+    MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
+doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
 
 # The packaging itself: an outside project consumes maskrl three ways.
 add_test(NAME maskrl-packaging
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/packaging)
 
-# The maskrl-nav example: its parts (settings, train, evaluate) and its command line.
+# The maskrl-nav example: its parts and its command line.
 if(MASKRL_BUILD_EXAMPLES)
-    add_executable(maskrl-nav-tests nav-example/unit-nav-example.cpp
-        nav-example/unit-nav-search-example.cpp)
-    target_link_libraries(maskrl-nav-tests PRIVATE maskrl::maskrl doctest::doctest
-        nlohmann_json::nlohmann_json)
+    file(GLOB MASKRL_EXAMPLE_TESTS CONFIGURE_DEPENDS
+        ${CMAKE_CURRENT_SOURCE_DIR}/nav-example/unit-*.cpp)
+    add_executable(maskrl-nav-tests main.cpp ${MASKRL_EXAMPLE_TESTS})
+    maskrl_test_program(maskrl-nav-tests)
+    target_include_directories(maskrl-nav-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
+    target_link_libraries(maskrl-nav-tests PRIVATE nlohmann_json::nlohmann_json)
     target_compile_definitions(maskrl-nav-tests PRIVATE
-        MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
-    target_compile_options(maskrl-nav-tests PRIVATE -Wall -Wextra $<$<CONFIG:Release>:-O2>)
-    add_test(NAME maskrl-nav-tests COMMAND maskrl-nav-tests)
+        MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
+        MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    doctest_discover_tests(maskrl-nav-tests TEST_PREFIX "example/")
     add_test(NAME maskrl-nav-cli
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)

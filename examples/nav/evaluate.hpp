@@ -1,19 +1,29 @@
 #pragma once
 // `maskrl-nav eval`: the 600-map evaluation protocol, stepped as one batch.
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
-#include <maskrl/detail/worker_pool.hpp>
+#include <maskrl/envs/nav/map.hpp>
+#include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
-#include <maskrl/maskrl.hpp>
-
-#include "settings.hpp"
+#include <maskrl/mask.hpp>
+#include <maskrl/matrix.hpp>
+#include <maskrl/policy.hpp>
+#include <maskrl/random.hpp>
+#include <maskrl/thread_team.hpp>
 
 namespace nav_example {
+
+using maskrl::envs::nav::MaskKind;
+using nlohmann::json;
 
 /// How the evaluated robot is handicapped (the paper's Table 2).
 struct Denial {
@@ -34,34 +44,40 @@ struct EvalOptions {
     double progress_seconds = 5;
 };
 
-/// One evaluation episode.
-struct EpisodeResult {
-    int set = 0, index = 0;
-    maskrl::nav::EpisodeInfo info;
+/// The episodes of an evaluation, each as the environment accounts for it (EpisodeInfo:
+/// outcome, steps, reward, steps in contact), in plan order: map k of set s is
+/// `episodes[s * episodes_per_set + k]`.
+struct Evaluation {
+    int episodes_per_set = 100;                              ///< maps per set
+    std::vector<maskrl::envs::nav::EpisodeInfo> episodes;    ///< every episode, in plan order
+
+    /// The set episode i belongs to, and its map within the set.
+    int set_of(std::size_t i) const { return static_cast<int>(i) / episodes_per_set; }
+    int map_of(std::size_t i) const { return static_cast<int>(i) % episodes_per_set; }
 };
 
 /// The evaluation maps: K per set, drawn in set order from one generator seeded with `seed`
-/// (with K = 100 exactly maskrl::nav::evaluation_maps(seed)).
-inline std::vector<std::pair<int, maskrl::nav::Map>> evaluation_plan(std::uint64_t seed, int k) {
+/// (with K = 100 exactly maskrl::envs::nav::evaluation_maps(seed)).
+inline std::vector<std::pair<int, maskrl::envs::nav::Map>> evaluation_plan(std::uint64_t seed, int k) {
     maskrl::Rng rng(seed);
-    std::vector<std::pair<int, maskrl::nav::Map>> plan;
-    for (std::size_t s = 0; s < maskrl::nav::evaluation_sets.size(); ++s)
+    std::vector<std::pair<int, maskrl::envs::nav::Map>> plan;
+    for (std::size_t s = 0; s < maskrl::envs::nav::evaluation_sets.size(); ++s)
         for (int e = 0; e < k; ++e)
             plan.emplace_back(static_cast<int>(s),
-                              maskrl::nav::make_map(maskrl::nav::evaluation_sets[s].difficulty, rng));
+                              maskrl::envs::nav::make_map(maskrl::envs::nav::evaluation_sets[s].difficulty, rng));
     return plan;
 }
 
 /// The evaluation environment configuration for `o`.
-inline maskrl::nav::NavConfig evaluation_config(const EvalOptions& o) {
-    maskrl::nav::NavConfig c = maskrl::nav::NavConfig::evaluation();
+inline maskrl::envs::nav::NavConfig evaluation_config(const EvalOptions& o) {
+    maskrl::envs::nav::NavConfig c = maskrl::envs::nav::NavConfig::evaluation();
     c.mask = o.mask;
     c.deny_touch = o.denial.touch;
     if (o.denial.all_sonars)
-        for (int i = 0; i < maskrl::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
+        for (int i = 0; i < maskrl::envs::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
     else
         c.denied_sonars = o.denial.sonars;
-    if (o.denial.random_half) c.random_denied_sonars = maskrl::nav::random_half_of_sonars;
+    if (o.denial.random_half) c.random_denied_sonars = maskrl::envs::nav::random_half_of_sonars;
     return c;
 }
 
@@ -74,39 +90,37 @@ inline std::vector<maskrl::Rng> episode_rngs(std::uint64_t seed, int n) {
 }
 
 /// Picks an action uniformly among the allowed ones.
-inline int uniform_allowed(maskrl::Mask<maskrl::nav::action_count> mask, maskrl::Rng& rng) {
+inline int uniform_allowed(maskrl::Mask<maskrl::envs::nav::action_count> mask, maskrl::Rng& rng) {
     int pick = static_cast<int>(rng.below(static_cast<std::uint64_t>(mask.count())));
-    for (int a = 0; a < maskrl::nav::action_count; ++a)
+    for (int a = 0; a < maskrl::envs::nav::action_count; ++a)
         if (mask.allowed(a) && pick-- == 0) return a;
-    return maskrl::nav::no_action;
+    return maskrl::envs::nav::no_action;
 }
 
 /// Runs episode `index` of the plan alone (as evaluate() runs it, one sample at a time) and
 /// returns the robot's path; `env` is left at the episode's end.
-inline std::vector<maskrl::nav::Vec2> run_single_episode(std::optional<maskrl::ActorCritic>& policy,
-                                                         const EvalOptions& o, int index,
-                                                         maskrl::nav::NavEnv& env) {
-    using maskrl::nav::NavEnv;
+inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
+    const std::optional<maskrl::ActorCritic>& policy, const EvalOptions& o, int index,
+    maskrl::envs::nav::NavEnv& env) {
+    using maskrl::envs::nav::NavEnv;
     const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
     auto rngs = episode_rngs(o.seed, static_cast<int>(plan.size()));
-    maskrl::Rng& rng = rngs[static_cast<std::size_t>(index)];
+    maskrl::Rng* const rng = &rngs[static_cast<std::size_t>(index)];
     env = NavEnv(evaluation_config(o));
     maskrl::Matrix obs(NavEnv::observation_size, 1);
     maskrl::MaskMatrix mask(NavEnv::action_count, 1);
     std::span<float> obs_span{obs.data(), static_cast<std::size_t>(NavEnv::observation_size)};
-    env.reset(plan[static_cast<std::size_t>(index)].second, rng.split(), obs_span);
-    maskrl::MlpWorkspace ws;
-    maskrl::MaskedCategorical dist;
-    std::vector<maskrl::nav::Vec2> path{env.pose().position};
+    env.reset(plan[static_cast<std::size_t>(index)].second, rng->split(), obs_span);
+    maskrl::ActWorkspace ws;
+    std::vector<maskrl::envs::nav::Vec2> path{env.pose().position};
     while (!env.episode().done()) {
         const auto m = env.action_mask();
         int action = 0;
         if (policy) {
             for (int a = 0; a < NavEnv::action_count; ++a) mask(a, 0) = m.allowed(a);
-            dist.compute(policy->actor().forward(obs, ws), mask);
-            action = o.deterministic ? dist.argmax(0) : dist.sample(0, rng);
+            policy->act(obs, mask, {&rng, 1}, o.deterministic, {&action, 1}, ws);
         } else {
-            action = uniform_allowed(m, rng);
+            action = uniform_allowed(m, *rng);
         }
         env.step(action, obs_span);
         path.push_back(env.pose().position);
@@ -116,27 +130,29 @@ inline std::vector<maskrl::nav::Vec2> run_single_episode(std::optional<maskrl::A
 
 /// Runs every episode of the plan; `policy` empty means uniform over allowed actions. All
 /// episodes advance in lockstep so the networks see one batch per step; each episode has its
-/// own generator, so its actions do not depend on the others.
-inline std::vector<EpisodeResult> evaluate(std::optional<maskrl::ActorCritic> policy,
-                                           const EvalOptions& o) {
-    using maskrl::nav::NavEnv;
+/// own generator, so its actions do not depend on the others, and `o.threads` step the
+/// environments without changing a result.
+inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy,
+                           const EvalOptions& o) {
+    using maskrl::envs::nav::NavEnv;
     const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
     const int n = static_cast<int>(plan.size());
     std::vector<NavEnv> envs(n, NavEnv(evaluation_config(o)));
     std::vector<maskrl::Rng> rngs = episode_rngs(o.seed, n);
     maskrl::Matrix all_obs(NavEnv::observation_size, n);
-    for (int i = 0; i < n; ++i) {
-        envs[i].reset(plan[i].second, rngs[i].split(),
-                      {all_obs.col(i).data(), static_cast<std::size_t>(NavEnv::observation_size)});
-    }
+    const auto obs_of = [&](int i) {
+        return std::span<float>{all_obs.col(i).data(),
+                                static_cast<std::size_t>(NavEnv::observation_size)};
+    };
+    for (int i = 0; i < n; ++i) envs[i].reset(plan[i].second, rngs[i].split(), obs_of(i));
     std::vector<int> active(n);
     for (int i = 0; i < n; ++i) active[i] = i;
     std::vector<int> actions(n);
+    std::vector<maskrl::Rng*> active_rngs;
     maskrl::Matrix obs;
     maskrl::MaskMatrix masks;
-    maskrl::MlpWorkspace ws;
-    maskrl::MaskedCategorical dist;
-    maskrl::detail::WorkerPool pool(o.threads);
+    maskrl::ActWorkspace ws;
+    maskrl::ThreadTeam team(o.threads);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     long long steps = 0;
@@ -144,25 +160,21 @@ inline std::vector<EpisodeResult> evaluate(std::optional<maskrl::ActorCritic> po
         const int m = static_cast<int>(active.size());
         obs.resize(NavEnv::observation_size, m);
         masks.resize(NavEnv::action_count, m);
+        active_rngs.resize(static_cast<std::size_t>(m));
         for (int b = 0; b < m; ++b) {
             obs.col(b) = all_obs.col(active[b]);
             const auto mask = envs[active[b]].action_mask();
             for (int a = 0; a < NavEnv::action_count; ++a) masks(a, b) = mask.allowed(a);
+            active_rngs[static_cast<std::size_t>(b)] = &rngs[active[b]];
         }
         if (policy) {
-            dist.compute(policy->actor().forward(obs, ws), masks);
-            for (int b = 0; b < m; ++b)
-                actions[b] = o.deterministic ? dist.argmax(b) : dist.sample(b, rngs[active[b]]);
+            policy->act(obs, masks, active_rngs, o.deterministic,
+                        std::span<int>(actions.data(), static_cast<std::size_t>(m)), ws);
         } else {
             for (int b = 0; b < m; ++b)
                 actions[b] = uniform_allowed(envs[active[b]].action_mask(), rngs[active[b]]);
         }
-        auto step_one = [&](int b) {
-            const int i = active[b];
-            envs[i].step(actions[b], {all_obs.col(i).data(),
-                                      static_cast<std::size_t>(NavEnv::observation_size)});
-        };
-        pool.run(m, step_one);
+        team.parallel_for(m, [&](int b) { envs[active[b]].step(actions[b], obs_of(active[b])); });
         steps += m;
         std::erase_if(active, [&](int i) { return envs[i].episode().done(); });
         const auto now = std::chrono::steady_clock::now();
@@ -174,25 +186,22 @@ inline std::vector<EpisodeResult> evaluate(std::optional<maskrl::ActorCritic> po
                          static_cast<int>(active.size()), n, steps, steps / t);
         }
     }
-    std::vector<EpisodeResult> results;
-    for (int i = 0; i < n; ++i) {
-        const int set = plan[i].first;
-        results.push_back({set, i - set * o.episodes_per_set, envs[i].episode()});
-    }
-    return results;
+    Evaluation result{o.episodes_per_set, {}};
+    for (const NavEnv& env : envs) result.episodes.push_back(env.episode());
+    return result;
 }
 
 /// The summary object of eval.json for a group of episodes.
-inline json summarise(const std::vector<const EpisodeResult*>& group) {
+inline json summarise(const std::vector<const maskrl::envs::nav::EpisodeInfo*>& group) {
     const double n = static_cast<double>(group.size());
     double ok = 0, r = 0, r2 = 0, l = 0, l2 = 0, c = 0;
     for (const auto* e : group) {
-        ok += e->info.outcome == maskrl::nav::EpisodeOutcome::reached_target;
-        r += e->info.total_reward;
-        r2 += e->info.total_reward * e->info.total_reward;
-        l += e->info.steps;
-        l2 += static_cast<double>(e->info.steps) * e->info.steps;
-        c += e->info.collision_steps;
+        ok += e->outcome == maskrl::envs::nav::EpisodeOutcome::reached_target;
+        r += e->total_reward;
+        r2 += e->total_reward * e->total_reward;
+        l += e->steps;
+        l2 += static_cast<double>(e->steps) * e->steps;
+        c += e->collision_steps;
     }
     const auto stdev = [n](double s, double s2) {
         return std::sqrt(std::max(0.0, s2 / n - (s / n) * (s / n)));
@@ -204,33 +213,34 @@ inline json summarise(const std::vector<const EpisodeResult*>& group) {
 }
 
 /// eval.json: overall and per-set summaries.
-inline json eval_report(const std::vector<EpisodeResult>& results) {
-    std::vector<const EpisodeResult*> all;
+inline json eval_report(const Evaluation& results) {
+    std::vector<const maskrl::envs::nav::EpisodeInfo*> all;
     json sets = json::array();
-    for (std::size_t s = 0; s < maskrl::nav::evaluation_sets.size(); ++s) {
-        std::vector<const EpisodeResult*> group;
-        for (const auto& e : results)
-            if (e.set == static_cast<int>(s)) group.push_back(&e);
-        const auto& d = maskrl::nav::evaluation_sets[s].difficulty;
+    for (std::size_t s = 0; s < maskrl::envs::nav::evaluation_sets.size(); ++s) {
+        std::vector<const maskrl::envs::nav::EpisodeInfo*> group;
+        for (std::size_t i = 0; i < results.episodes.size(); ++i)
+            if (results.set_of(i) == static_cast<int>(s)) group.push_back(&results.episodes[i]);
+        const auto& d = maskrl::envs::nav::evaluation_sets[s].difficulty;
         json j = summarise(group);
-        j["name"] = "set " + std::to_string(s) + ": " + std::string(maskrl::nav::to_string(d.kind)) +
+        j["name"] = "set " + std::to_string(s) + ": " + std::string(maskrl::envs::nav::to_string(d.kind)) +
                     ", " + std::to_string(d.obstacles) + " obstacles, target " +
                     std::to_string(d.target_min) + ".." + std::to_string(d.target_max);
         sets.push_back(j);
     }
-    for (const auto& e : results) all.push_back(&e);
+    for (const auto& e : results.episodes) all.push_back(&e);
     return {{"overall", summarise(all)}, {"sets", sets}};
 }
 
 /// One CSV row per episode.
-inline std::string episodes_csv(const std::vector<EpisodeResult>& results) {
+inline std::string episodes_csv(const Evaluation& results) {
     std::string out = "set,index,outcome,success,steps,reward,collision_steps\n";
     char row[256];
-    for (const auto& e : results) {
-        std::snprintf(row, sizeof row, "%d,%d,%s,%d,%lld,%.6f,%lld\n", e.set, e.index,
-                      std::string(maskrl::nav::to_string(e.info.outcome)).c_str(),
-                      e.info.outcome == maskrl::nav::EpisodeOutcome::reached_target ? 1 : 0,
-                      e.info.steps, e.info.total_reward, e.info.collision_steps);
+    for (std::size_t i = 0; i < results.episodes.size(); ++i) {
+        const auto& e = results.episodes[i];
+        std::snprintf(row, sizeof row, "%d,%d,%s,%d,%lld,%.6f,%lld\n", results.set_of(i),
+                      results.map_of(i), std::string(maskrl::envs::nav::to_string(e.outcome)).c_str(),
+                      e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target ? 1 : 0,
+                      e.steps, e.total_reward, e.collision_steps);
         out += row;
     }
     return out;

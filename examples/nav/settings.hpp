@@ -11,20 +11,22 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/reward.hpp>
-#include <maskrl/ppo.hpp>
+#include <maskrl/ppo_config.hpp>
 
 namespace nav_example {
 
 using nlohmann::json;
-using maskrl::nav::Difficulty;
-using maskrl::nav::MapKind;
-using maskrl::nav::MaskKind;
+using maskrl::envs::nav::Difficulty;
+using maskrl::envs::nav::MapKind;
+using maskrl::envs::nav::MaskKind;
 
 /// A bad setting: the message names the source, the key, the value and what was expected.
 class SettingsError : public std::runtime_error {
@@ -46,9 +48,9 @@ struct TrainSettings {
     std::uint64_t seed = 1;
     maskrl::PpoConfig ppo;
     LrPlan lr_plan = LrPlan::per_stage;
-    std::vector<maskrl::nav::CurriculumStage> curriculum;
+    std::vector<maskrl::envs::nav::CurriculumStage> curriculum;
     bool sonar_noise = true;
-    maskrl::nav::RewardWeights reward = maskrl::nav::RewardWeights::training();
+    maskrl::envs::nav::RewardWeights reward = maskrl::envs::nav::RewardWeights::training();
     int rolling_window = 100;  ///< episodes in the rolling success / reward / length means
 
     long long total_steps() const {
@@ -62,24 +64,48 @@ inline std::string to_string(LrPlan p) {
     return p == LrPlan::constant ? "constant" : p == LrPlan::linear ? "linear" : "per-stage";
 }
 
+/// The first total step count at or past which stage k (from 0) is done.
+inline long long stage_end(const TrainSettings& s, std::size_t k) {
+    long long end = 0;
+    for (std::size_t i = 0; i <= k && i < s.curriculum.size(); ++i) end += s.curriculum[i].steps;
+    return end;
+}
+
+/// The learning-rate schedule as PpoConfig expresses it, for the training of stage k: this
+/// and lr_horizon() are the only place where `lr_plan` becomes a schedule.
+inline maskrl::LrSchedule lr_schedule(const TrainSettings& s) {
+    return s.lr_plan == LrPlan::constant ? maskrl::LrSchedule::constant
+                                         : maskrl::LrSchedule::linear;
+}
+/// The schedule's horizon during stage k: the curriculum's end, or with the per-stage plan the
+/// stage's own end (the rate falls to 0 at each stage's end, then starts again).
+inline long long lr_horizon(const TrainSettings& s, std::size_t k) {
+    return s.lr_plan == LrPlan::per_stage ? stage_end(s, k) : std::max(1LL, s.total_steps());
+}
+
+/// Rounds `steps` down to whole rollouts of `rollout` steps, at least one.
+inline long long whole_rollouts(long long steps, long long rollout) {
+    return std::max(rollout, steps / rollout * rollout);
+}
+
 /// The authors' protocol: their curriculum, MaskablePPO settings and networks, one environment.
 inline TrainSettings paper_preset() {
     TrainSettings s;
     s.preset = "paper";
-    s.ppo = maskrl::PpoConfig::paper(maskrl::nav::training_curriculum_steps);
+    s.ppo = maskrl::PpoConfig::paper(maskrl::envs::nav::training_curriculum_steps);
     // the paper's networks are large enough for every core to pay (the result is the same)
-    s.ppo.matmul_threads =
+    s.ppo.learner_threads =
         static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
     s.lr_plan = LrPlan::per_stage;
-    s.curriculum.assign(maskrl::nav::training_curriculum.begin(),
-                        maskrl::nav::training_curriculum.end());
+    s.curriculum.assign(maskrl::envs::nav::training_curriculum.begin(),
+                        maskrl::envs::nav::training_curriculum.end());
     return s;
 }
 
-/// Ours: the authors' curriculum scaled to 0.25 M steps, 16 environment copies, small networks
-/// and large minibatches, and a collision weight of 10 instead of 100 in the training reward
+/// Ours: the authors' curriculum scaled to 0.25 M steps, each stage rounded down to whole
+/// rollouts of 8 192 steps (221 184 steps in all), 16 environment copies, small networks and
+/// large minibatches, and a collision weight of 10 instead of 100 in the training reward
 /// (docs/RESULTS.md shows why: in our simulator the authors' weight makes PPO stop moving).
-/// Trains an advanced-mask agent in about a minute on two cores.
 inline TrainSettings quick_preset() {
     TrainSettings s;
     s.preset = "quick";
@@ -94,13 +120,12 @@ inline TrainSettings quick_preset() {
     s.ppo.network = {{128, 128}, {128, 128}, maskrl::Activation::tanh};
     s.reward.collision = 10.0;
     s.lr_plan = LrPlan::linear;
-    s.curriculum.assign(maskrl::nav::training_curriculum.begin(),
-                        maskrl::nav::training_curriculum.end());
+    s.curriculum.assign(maskrl::envs::nav::training_curriculum.begin(),
+                        maskrl::envs::nav::training_curriculum.end());
     const long long rollout = static_cast<long long>(s.ppo.n_steps) * s.ppo.n_envs;
     for (auto& stage : s.curriculum)
-        stage.steps = std::max(rollout, stage.steps * 250'000 /
-                                            maskrl::nav::training_curriculum_steps / rollout *
-                                            rollout);
+        stage.steps = whole_rollouts(
+            stage.steps * 250'000 / maskrl::envs::nav::training_curriculum_steps, rollout);
     return s;
 }
 
@@ -115,10 +140,8 @@ inline std::optional<TrainSettings> preset_by_name(const std::string& name) {
 inline void scale_curriculum(TrainSettings& s, long long steps) {
     const double factor = static_cast<double>(steps) / static_cast<double>(s.total_steps());
     const long long rollout = static_cast<long long>(s.ppo.n_steps) * s.ppo.n_envs;
-    for (auto& stage : s.curriculum) {
-        const auto scaled = static_cast<long long>(std::llround(stage.steps * factor));
-        stage.steps = std::max(rollout, scaled / rollout * rollout);
-    }
+    for (auto& stage : s.curriculum)
+        stage.steps = whole_rollouts(std::llround(stage.steps * factor), rollout);
 }
 
 namespace detail {
@@ -142,24 +165,40 @@ public:
         f(j_.at(key), name(key));
     }
 
-    void integer(const std::string& key, long long lo, long long hi, auto& out) {
+    /// A whole number in `range` (whose ends must fit a long long).
+    void integer(const std::string& key, const maskrl::SettingRange& range, auto& out) {
         visit(key, [&](const json& v, const std::string& n) {
             if (!v.is_number_integer()) fail(n, "an integer", v);
-            if (v.is_number_unsigned() && v.get<std::uint64_t>() > static_cast<std::uint64_t>(hi))
-                fail(n, range(lo, hi), v);
+            if (v.is_number_unsigned() &&
+                v.get<std::uint64_t>() > static_cast<std::uint64_t>(range.hi))
+                fail(n, range.describe(), v);
             const long long x = v.get<long long>();
-            if (x < lo || x > hi) fail(n, range(lo, hi), v);
+            if (!range.contains(static_cast<double>(x))) fail(n, range.describe(), v);
             out = static_cast<std::remove_reference_t<decltype(out)>>(x);
         });
     }
 
-    void number(const std::string& key, double lo, double hi, bool lo_open, float& out) {
+    /// A number in `range`, stored as a float.
+    void number(const std::string& key, const maskrl::SettingRange& range, float& out) {
         visit(key, [&](const json& v, const std::string& n) {
             if (!v.is_number()) fail(n, "a number", v);
             const double x = v.get<double>();
-            if (!(x <= hi) || (lo_open ? !(x > lo) : !(x >= lo)))
-                fail(n, std::string(lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + "]", v);
+            if (!range.contains(x)) fail(n, range.describe(), v);
             out = static_cast<float>(x);
+        });
+    }
+
+    /// null (off) or a number in `range`.
+    void optional_number(const std::string& key, const maskrl::SettingRange& range,
+                         std::optional<float>& out) {
+        visit(key, [&](const json& v, const std::string& n) {
+            if (v.is_null()) {
+                out.reset();
+                return;
+            }
+            if (!v.is_number() || !range.contains(v.get<double>()))
+                fail(n, "null or a number in " + range.describe(), v);
+            out = v.get<float>();
         });
     }
 
@@ -196,32 +235,34 @@ public:
     const std::string& origin() const { return origin_; }
 
 private:
-    static std::string fmt(double x) {
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%g", x);
-        return buf;
-    }
-    static std::string range(long long lo, long long hi) {
-        return "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
-    }
     const json& j_;
     std::string path_, origin_;
     std::set<std::string> seen_;
 };
 
+/// Hidden layer sizes, in PpoConfig's limits.
 inline std::vector<int> read_layers(const json& v, const std::string& n, ObjectReader& r) {
-    if (!v.is_array() || v.empty() || v.size() > 16)
-        r.fail(n, "a list of 1 to 16 layer sizes", v);
+    const auto& sizes = maskrl::PpoConfig::hidden_size_range;
+    if (!v.is_array() || v.size() > maskrl::PpoConfig::max_hidden_layers)
+        r.fail(n, "a list of 0 to " + std::to_string(maskrl::PpoConfig::max_hidden_layers) +
+                      " layer sizes",
+               v);
     std::vector<int> out;
     for (const auto& x : v) {
-        if (!x.is_number_integer() || x.get<long long>() < 1 || x.get<long long>() > 8192)
-            r.fail(n, "layer sizes that are integers in [1, 8192]", v);
+        if (!x.is_number_integer() || !sizes.contains(x.get<double>()))
+            r.fail(n, "layer sizes, each " + sizes.describe(), v);
         out.push_back(x.get<int>());
     }
     return out;
 }
 
 }  // namespace detail
+
+/// PpoConfig fields that `lr_plan` sets (lr_schedule(), lr_horizon()); config files do not
+/// carry them.
+inline bool owned_by_lr_plan(std::string_view field) {
+    return field == "lr_schedule" || field == "lr_horizon";
+}
 
 /// Applies the JSON object `j` (from `origin`, e.g. a file name) on top of `s`.
 inline void apply_json(const json& j, const std::string& origin, TrainSettings& s) {
@@ -232,7 +273,7 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         s.preset = v.get<std::string>();
     });
     top.visit("mask", [&](const json& v, const std::string& n) {
-        const auto kind = v.is_string() ? maskrl::nav::parse_mask_kind(v.get<std::string>())
+        const auto kind = v.is_string() ? maskrl::envs::nav::parse_mask_kind(v.get<std::string>())
                                         : std::nullopt;
         if (!kind) top.fail(n, detail::mask_names(), v);
         s.mask = *kind;
@@ -244,12 +285,12 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         s.seed = v.get<std::uint64_t>();
     });
     top.boolean("sonar_noise", s.sonar_noise);
-    top.integer("rolling_window", 1, 100000, s.rolling_window);
+    top.integer("rolling_window", maskrl::SettingRange::integers(1, 100000), s.rolling_window);
     top.visit("reward", [&](const json& v, const std::string& n) {
         detail::ObjectReader r(v, n, origin);
         auto weight = [&](const char* key, double& out) {
             float w = static_cast<float>(out);
-            r.number(key, -1e6, 1e6, false, w);
+            r.number(key, maskrl::SettingRange::reals(-1e6, false, 1e6, false), w);
             out = w;
         };
         weight("distance", s.reward.distance);
@@ -268,43 +309,23 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     });
     top.visit("ppo", [&](const json& v, const std::string& n) {
         detail::ObjectReader r(v, n, origin);
-        auto& p = s.ppo;
-        r.integer("n_envs", 1, 1024, p.n_envs);
-        r.integer("n_steps", 1, 1 << 20, p.n_steps);
-        r.integer("batch_size", 2, 1 << 24, p.batch_size);
-        r.integer("n_epochs", 1, 100, p.n_epochs);
-        r.number("gamma", 0, 1, true, p.gamma);
-        r.number("gae_lambda", 0, 1, false, p.gae_lambda);
-        r.number("clip_range", 0, 10, true, p.clip_range);
-        r.visit("clip_range_vf", [&](const json& x, const std::string& k) {
-            if (x.is_null()) {
-                p.clip_range_vf.reset();
-                return;
-            }
-            if (!x.is_number() || !(x.get<double>() > 0) || x.get<double>() > 1e6)
-                r.fail(k, "null or a number in (0, 1e6]", x);
-            p.clip_range_vf = x.get<float>();
+        maskrl::PpoConfig::for_each_field(s.ppo, [&](const maskrl::PpoField& f, auto& member) {
+            using T = std::remove_cvref_t<decltype(member)>;
+            const std::string key(f.name);
+            if (owned_by_lr_plan(f.name)) return;
+            if (f.name == "learner_threads")  // its name in runs recorded before the rename
+                r.integer("matmul_threads", f.range, member);
+            if constexpr (std::is_same_v<T, bool>)
+                r.boolean(key, member);
+            else if constexpr (std::is_same_v<T, float>)
+                r.number(key, f.range, member);
+            else if constexpr (std::is_same_v<T, std::optional<float>>)
+                r.optional_number(key, f.range, member);
+            else if constexpr (std::is_integral_v<T>)
+                r.integer(key, f.range, member);
+            else  // the schedule's kind, which lr_plan sets
+                static_assert(std::is_same_v<T, maskrl::LrSchedule>, "a field type to read");
         });
-        r.number("ent_coef", 0, 100, false, p.ent_coef);
-        r.number("vf_coef", 0, 100, false, p.vf_coef);
-        r.number("max_grad_norm", 0, 1e6, true, p.max_grad_norm);
-        r.boolean("clip_grad_per_network", p.clip_grad_per_network);
-        r.number("learning_rate", 0, 1, true, p.learning_rate);
-        r.visit("target_kl", [&](const json& x, const std::string& k) {
-            if (x.is_null()) {
-                p.target_kl.reset();
-                return;
-            }
-            if (!x.is_number() || !(x.get<double>() > 0) || x.get<double>() > 100)
-                r.fail(k, "null or a number in (0, 100]", x);
-            p.target_kl = x.get<float>();
-        });
-        r.boolean("normalize_advantage", p.normalize_advantage);
-        r.number("reward_scale", 0, 1e6, true, p.reward_scale);
-        r.number("adam_eps", 0, 1, true, p.adam_eps);
-        r.integer("env_threads", 1, 64, p.env_threads);
-        r.integer("matmul_threads", 1, 256, p.matmul_threads);
-        r.boolean("flush_denormals", p.flush_denormals);
         r.finish();
     });
     top.visit("network", [&](const json& v, const std::string& n) {
@@ -325,20 +346,21 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     });
     top.visit("curriculum", [&](const json& v, const std::string& n) {
         if (!v.is_array() || v.empty() || v.size() > 64) top.fail(n, "a list of 1 to 64 stages", v);
-        std::vector<maskrl::nav::CurriculumStage> stages;
+        std::vector<maskrl::envs::nav::CurriculumStage> stages;
         for (std::size_t i = 0; i < v.size(); ++i) {
             detail::ObjectReader r(v[i], n + "[" + std::to_string(i) + "]", origin);
-            maskrl::nav::CurriculumStage st;
+            maskrl::envs::nav::CurriculumStage st;
             r.visit("map", [&](const json& x, const std::string& k) {
                 const std::string m = x.is_string() ? x.get<std::string>() : "";
                 if (m == "random") st.difficulty.kind = MapKind::random;
                 else if (m == "corridor") st.difficulty.kind = MapKind::corridor;
                 else r.fail(k, "random or corridor", x);
             });
-            r.integer("obstacles", 0, 25, st.difficulty.obstacles);
-            r.integer("target_min", 1, 12, st.difficulty.target_min);
-            r.integer("target_max", 1, 12, st.difficulty.target_max);
-            r.integer("steps", 1, 1LL << 40, st.steps);
+            using R = maskrl::SettingRange;
+            r.integer("obstacles", R::integers(0, 25), st.difficulty.obstacles);
+            r.integer("target_min", R::integers(1, 12), st.difficulty.target_min);
+            r.integer("target_max", R::integers(1, 12), st.difficulty.target_max);
+            r.integer("steps", R::integers(1, 0x1p40), st.steps);
             r.finish();
             const int limit = st.difficulty.kind == MapKind::corridor ? 6 : 12;
             if (st.difficulty.target_min > st.difficulty.target_max ||
@@ -352,8 +374,8 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     });
     top.finish();
     try {
-        s.ppo.lr_schedule = maskrl::LrSchedule::linear;
-        s.ppo.lr_horizon = std::max(1LL, s.total_steps());
+        s.ppo.lr_schedule = lr_schedule(s);
+        s.ppo.lr_horizon = lr_horizon(s, 0);
         s.ppo.validate();
     } catch (const std::invalid_argument& e) {
         throw SettingsError(origin + ": " + e.what());
@@ -363,17 +385,25 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
 /// Every setting as JSON (what config.json records, and what apply_json reads back).
 inline json to_json(const TrainSettings& s) {
     const auto& p = s.ppo;
+    json ppo = json::object();
+    maskrl::PpoConfig::for_each_field(p, [&](const maskrl::PpoField& f, const auto& member) {
+        using T = std::remove_cvref_t<decltype(member)>;
+        if (owned_by_lr_plan(f.name)) return;
+        if constexpr (std::is_same_v<T, std::optional<float>>)
+            ppo[std::string(f.name)] = member ? json(*member) : json(nullptr);
+        else if constexpr (!std::is_enum_v<T>)  // the schedule's kind, which lr_plan sets
+            ppo[std::string(f.name)] = member;
+    });
     json curriculum = json::array();
     for (const auto& st : s.curriculum)
-        curriculum.push_back({{"map", std::string(maskrl::nav::to_string(st.difficulty.kind))},
+        curriculum.push_back({{"map", std::string(maskrl::envs::nav::to_string(st.difficulty.kind))},
                               {"obstacles", st.difficulty.obstacles},
                               {"target_min", st.difficulty.target_min},
                               {"target_max", st.difficulty.target_max},
                               {"steps", st.steps}});
-    const auto opt = [](const std::optional<float>& x) { return x ? json(*x) : json(nullptr); };
     return {
         {"preset", s.preset},
-        {"mask", std::string(maskrl::nav::to_string(s.mask))},
+        {"mask", std::string(maskrl::envs::nav::to_string(s.mask))},
         {"seed", s.seed},
         {"sonar_noise", s.sonar_noise},
         {"rolling_window", s.rolling_window},
@@ -382,16 +412,7 @@ inline json to_json(const TrainSettings& s) {
           {"sensors", s.reward.sensors}, {"reach", s.reward.reach},
           {"collision", s.reward.collision}}},
         {"lr_plan", to_string(s.lr_plan)},
-        {"ppo",
-         {{"n_envs", p.n_envs}, {"n_steps", p.n_steps}, {"batch_size", p.batch_size},
-          {"n_epochs", p.n_epochs}, {"gamma", p.gamma}, {"gae_lambda", p.gae_lambda},
-          {"clip_range", p.clip_range}, {"clip_range_vf", opt(p.clip_range_vf)},
-          {"ent_coef", p.ent_coef}, {"vf_coef", p.vf_coef}, {"max_grad_norm", p.max_grad_norm},
-          {"clip_grad_per_network", p.clip_grad_per_network},
-          {"learning_rate", p.learning_rate}, {"target_kl", opt(p.target_kl)},
-          {"normalize_advantage", p.normalize_advantage}, {"reward_scale", p.reward_scale}, {"adam_eps", p.adam_eps},
-          {"env_threads", p.env_threads}, {"matmul_threads", p.matmul_threads},
-          {"flush_denormals", p.flush_denormals}}},
+        {"ppo", ppo},
         {"network",
          {{"actor", p.network.actor_hidden},
           {"critic", p.network.critic_hidden},

@@ -2,37 +2,35 @@
 // `maskrl-nav train`: PPO through the curriculum, with checkpoints, CSV log, curves, progress.
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <filesystem>
 #include <fstream>
-#include <numeric>
 #include <string>
 
+#include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
-#include <maskrl/maskrl.hpp>
+#include <maskrl/ppo.hpp>
+#include <maskrl/training_state.hpp>
 
-#include "plots.hpp"
+#include "draw/curves_svg.hpp"
+#include "files.hpp"
 #include "settings.hpp"
 
 namespace nav_example {
 
 namespace fs = std::filesystem;
-using maskrl::nav::NavEnv;
+using maskrl::envs::nav::NavEnv;
 
 /// The checkpoint's metadata section: what an evaluator needs to know about the agent.
 inline json agent_metadata(const TrainSettings& s, int stages_done, long long steps) {
     return {{"format", "maskrl-nav agent"},
-            {"mask", std::string(maskrl::nav::to_string(s.mask))},
+            {"mask", std::string(maskrl::envs::nav::to_string(s.mask))},
             {"observation_size", NavEnv::observation_size},
             {"stages_done", stages_done},
             {"total_steps", steps},
             {"settings", to_json(s)}};
-}
-
-/// Writes `text` to `path` through a temporary file, so a crash never leaves half a file.
-inline void write_text_file(const fs::path& path, const std::string& text) {
-    maskrl::write_file_atomically(path, text);
 }
 
 /// Rolling means over the last `window` finished episodes.
@@ -110,10 +108,9 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     if (!control.resume) write_text_file(out / "config.json", to_json(s).dump(2) + "\n");
     maskrl::PpoConfig ppo = s.ppo;
     const long long total = s.total_steps();
-    ppo.lr_schedule = s.lr_plan == LrPlan::constant ? maskrl::LrSchedule::constant
-                                                    : maskrl::LrSchedule::linear;
-    ppo.lr_horizon = s.lr_plan == LrPlan::per_stage ? s.curriculum.front().steps : total;
-    maskrl::nav::NavConfig env_config = maskrl::nav::NavConfig::training();
+    ppo.lr_schedule = lr_schedule(s);
+    ppo.lr_horizon = lr_horizon(s, 0);
+    maskrl::envs::nav::NavConfig env_config = maskrl::envs::nav::NavConfig::training();
     env_config.mask = s.mask;
     env_config.sonar_noise = s.sonar_noise;
     env_config.reward = s.reward;
@@ -162,16 +159,13 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     const long long start_steps = trainer.total_steps();
-    long long stage_end = 0;
-    for (std::size_t k = 0; k < first_stage; ++k) stage_end += s.curriculum[k].steps;
     for (std::size_t k = first_stage; k < s.curriculum.size(); ++k) {
         const auto& stage = s.curriculum[k];
-        stage_end += stage.steps;
         for (int i = 0; i < trainer.envs().size(); ++i)
             trainer.envs().env(i).set_difficulty(stage.difficulty);
         trainer.envs().reset();
-        if (s.lr_plan == LrPlan::per_stage) trainer.set_lr_horizon(stage_end);
-        while (trainer.total_steps() < stage_end) {
+        trainer.set_lr_horizon(lr_horizon(s, k));
+        while (trainer.total_steps() < stage_end(s, k)) {
             const maskrl::IterationStats st = trainer.iterate();
             for (const auto& e : st.episodes) window.add(e);
             const double elapsed =
@@ -228,7 +222,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                                  {"mean episode reward", {reward}},
                                  {"mean episode length (steps)", {length}}},
                                 "maskrl-nav training: " +
-                                    std::string(maskrl::nav::to_string(s.mask)) + " mask, " +
+                                    std::string(maskrl::envs::nav::to_string(s.mask)) + " mask, " +
                                     s.preset + " preset, seed " + std::to_string(s.seed)));
 }
 

@@ -2,11 +2,12 @@
 /// \file
 /// The Adam optimiser over a flat parameter vector (PyTorch's formulation and defaults).
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
-#include "maskrl/mlp.hpp"
+#include "maskrl/matrix.hpp"
 #include "maskrl/thread_team.hpp"
 
 namespace maskrl {

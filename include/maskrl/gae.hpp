@@ -2,10 +2,9 @@
 /// \file
 /// Generalised advantage estimation with terminations and truncations kept apart.
 
+#include <cstddef>
 #include <span>
 #include <stdexcept>
-
-#include "maskrl/mlp.hpp"
 
 namespace maskrl {
 

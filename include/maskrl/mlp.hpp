@@ -1,19 +1,25 @@
 #pragma once
 /// \file
 /// A multilayer perceptron with runtime layer sizes, batched forward and backward passes on
-/// Eigen `float` matrices, and orthogonal initialisation.
+/// Eigen matrices, and orthogonal initialisation.
 ///
 /// Layout: a batch is a matrix with one *column* per sample (features x batch), so every layer
 /// is one matrix product `W * A` with no transposes. All parameters live in one flat vector
 /// (weights then bias, layer by layer), so an optimiser or a checkpoint treats them as one block.
+///
+/// `BasicMlp<T>` computes in `T`; PPO trains `Mlp` (float), and the tests check gradients in
+/// double. Being a class template, its products and QR are compiled only in the translation
+/// units that call them, not in every one that includes this header.
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "maskrl/matrix.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
 
@@ -22,18 +28,16 @@ namespace maskrl {
 /// Hidden-layer nonlinearity. The output layer is always linear.
 enum class Activation : int { relu = 0, tanh = 1 };
 
-using Matrix = Eigen::MatrixXf;  ///< column-major float matrix, features x batch
-using Vector = Eigen::VectorXf;  ///< float column vector
-
 /// Buffers of one forward/backward pass; reused between calls so the hot loop allocates only
 /// when the batch size changes. `team`, when set, splits the larger products over its threads
 /// (results are the same bits with or without it).
-struct MlpWorkspace {
-    std::vector<Matrix> activations;  ///< activations[0] = input, activations[l] = layer l output
-    std::vector<Matrix> deltas;       ///< d_loss_d_preactivation of each layer, same shapes
+template <class T>
+struct BasicMlpWorkspace {
+    std::vector<MatrixOf<T>> activations;  ///< [0] = input, [l] = layer l output
+    std::vector<MatrixOf<T>> deltas;       ///< d_loss_d_preactivation of each layer, same shapes
     ThreadTeam* team = nullptr;       ///< threads for the products (none: the caller's only)
     /// Squared norms of the gradient's blocks, left by backward() in GradientMode::overwrite
-    /// (see Mlp::gradient_squared_norm); empty when the last backward accumulated.
+    /// (see BasicMlp::gradient_squared_norm); empty when the last backward accumulated.
     std::vector<double> gradient_norm_parts;
 };
 
@@ -43,13 +47,19 @@ enum class GradientMode : int {
     overwrite = 1,   ///< gradients() = this batch's gradient (no zero_gradients() needed)
 };
 
-/// A fully connected network: `sizes = {inputs, hidden..., outputs}`.
-class Mlp {
+/// A fully connected network computing in `T`: `sizes = {inputs, hidden..., outputs}`.
+template <class T>
+class BasicMlp {
 public:
-    Mlp() = default;
+    using Scalar = T;                          ///< the arithmetic type
+    using Matrix = MatrixOf<T>;                ///< features x batch
+    using Vector = VectorOf<T>;                ///< flat parameters, gradients
+    using Workspace = BasicMlpWorkspace<T>;    ///< buffers of forward() and backward()
+
+    BasicMlp() = default;
 
     /// Builds a network with the given layer sizes (at least input and output) and zeros.
-    Mlp(std::vector<int> sizes, Activation hidden_activation)
+    BasicMlp(std::vector<int> sizes, Activation hidden_activation)
         : sizes_(std::move(sizes)), activation_(hidden_activation) {
         if (sizes_.size() < 2)
             throw std::invalid_argument("Mlp needs at least an input and an output size");
@@ -68,9 +78,9 @@ public:
     /// Orthogonal initialisation (as in PPO implementations): each weight matrix is a random
     /// orthogonal matrix scaled by `hidden_gain` (hidden layers) or `output_gain` (last
     /// layer); biases are zero.
-    void init_orthogonal(Rng& rng, float hidden_gain, float output_gain) {
+    void init_orthogonal(Rng& rng, T hidden_gain, T output_gain) {
         for (int l = 0; l < layer_count(); ++l) {
-            const float gain = l + 1 == layer_count() ? output_gain : hidden_gain;
+            const T gain = l + 1 == layer_count() ? output_gain : hidden_gain;
             weight(l) = random_orthogonal(rows(l), cols(l), rng) * gain;
             bias(l).setZero();
         }
@@ -117,7 +127,7 @@ public:
     ///
     /// Each layer's product, bias and nonlinearity run in row blocks whose boundaries depend on
     /// the layer's shape only; a workspace team computes the blocks in parallel.
-    const Matrix& forward(const Eigen::Ref<const Matrix>& input, MlpWorkspace& ws) const {
+    const Matrix& forward(const Eigen::Ref<const Matrix>& input, Workspace& ws) const {
         if (input.rows() != input_size())
             throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) +
                                         " rows, network expects " + std::to_string(input_size()));
@@ -147,7 +157,7 @@ public:
     ///
     /// Per layer, the weight gradient (columns) and the input gradient (rows) are split over
     /// the same blocks of the layer's inputs, computed in parallel with a workspace team.
-    void backward(const Eigen::Ref<const Matrix>& d_loss_d_output, MlpWorkspace& ws,
+    void backward(const Eigen::Ref<const Matrix>& d_loss_d_output, Workspace& ws,
                   GradientMode mode = GradientMode::accumulate) {
         check_output_gradient(d_loss_d_output, ws);
         const int last = layer_count() - 1;
@@ -208,9 +218,9 @@ public:
 
     /// Squared norm of gradients() as the last backward() in GradientMode::overwrite on `ws`
     /// wrote it, summed from the blocks' norms that pass took while each block was in cache
-    /// (float within a block, double across blocks, in a fixed order). Throws
+    /// (T within a block, double across blocks, in a fixed order). Throws
     /// std::logic_error when the last backward on `ws` accumulated instead.
-    double gradient_squared_norm(const MlpWorkspace& ws) const {
+    double gradient_squared_norm(const Workspace& ws) const {
         if (ws.gradient_norm_parts.size() != static_cast<std::size_t>(layer_count() * (max_blocks + 1)))
             throw std::logic_error("Mlp::gradient_squared_norm: the last backward() on this "
                                    "workspace did not use GradientMode::overwrite");
@@ -223,7 +233,7 @@ public:
     void zero_gradients() { gradients_.setZero(); }
 
     /// Whether two networks have the same shape and activation.
-    bool same_shape(const Mlp& other) const {
+    bool same_shape(const BasicMlp& other) const {
         return sizes_ == other.sizes_ && activation_ == other.activation_;
     }
 
@@ -247,7 +257,7 @@ private:
         int count = 1;
     };
 
-    void check_output_gradient(const Eigen::Ref<const Matrix>& d, const MlpWorkspace& ws) const {
+    void check_output_gradient(const Eigen::Ref<const Matrix>& d, const Workspace& ws) const {
         if (ws.activations.size() != sizes_.size() || d.rows() != output_size() ||
             d.cols() != ws.activations.back().cols())
             throw std::invalid_argument(
@@ -276,7 +286,7 @@ private:
         return {gradients_.data() + bias_offset(l), rows(l)};
     }
 
-    void prepare(MlpWorkspace& ws, Eigen::Index batch) const {
+    void prepare(Workspace& ws, Eigen::Index batch) const {
         const std::size_t n = sizes_.size();
         if (ws.activations.size() != n) ws.activations.resize(n);
         if (ws.deltas.size() != n - 1) ws.deltas.resize(n - 1);
@@ -291,7 +301,7 @@ private:
     template <class Z>
     void apply_activation(Z&& z) const {
         if (activation_ == Activation::relu)
-            z = z.cwiseMax(0.0f);
+            z = z.cwiseMax(T(0));
         else
             z = z.array().tanh().matrix();
     }
@@ -300,9 +310,9 @@ private:
     template <class A, class D>
     void apply_activation_derivative(const A& a, D&& d) const {
         if (activation_ == Activation::relu)
-            d = (a.array() > 0.0f).select(d, 0.0f);
+            d = (a.array() > T(0)).select(d, T(0));
         else
-            d.array() *= 1.0f - a.array().square();  // tanh' = 1 - tanh^2
+            d.array() *= T(1) - a.array().square();  // tanh' = 1 - tanh^2
     }
 
     static Matrix random_orthogonal(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
@@ -311,12 +321,12 @@ private:
         const Eigen::Index big = std::max(rows, cols), small = std::min(rows, cols);
         Matrix g(big, small);
         for (Eigen::Index j = 0; j < small; ++j)
-            for (Eigen::Index i = 0; i < big; ++i) g(i, j) = static_cast<float>(rng.normal());
+            for (Eigen::Index i = 0; i < big; ++i) g(i, j) = static_cast<T>(rng.normal());
         Eigen::HouseholderQR<Matrix> qr(g);
         Matrix q = qr.householderQ() * Matrix::Identity(big, small);
         const Matrix r = qr.matrixQR().topLeftCorner(small, small);
         for (Eigen::Index j = 0; j < small; ++j)
-            if (r(j, j) < 0) q.col(j) *= -1.0f;
+            if (r(j, j) < 0) q.col(j) *= T(-1);
         if (rows >= cols) return q;
         return q.transpose();
     }
@@ -327,5 +337,10 @@ private:
     Vector parameters_;
     Vector gradients_;
 };
+
+/// The float network PPO trains.
+using Mlp = BasicMlp<float>;
+/// Buffers of an Mlp's passes.
+using MlpWorkspace = BasicMlpWorkspace<float>;
 
 }  // namespace maskrl

@@ -2,16 +2,18 @@
 /// \file
 /// Proximal Policy Optimisation with invalid-action masking (Maskable PPO).
 ///
-/// One call to Ppo::iterate() runs one iteration in three phases: collect n_steps transitions
-/// from every environment copy (sampling from the masked policy), compute GAE advantages, then
-/// update actor and critic for n_epochs over shuffled minibatches, re-applying the stored masks
-/// when log-probabilities are recomputed. The hyperparameters carry their usual names.
+/// One call to Ppo::iterate() runs one iteration in three phases, written below in the order
+/// they run: (1) collect n_steps transitions from every environment copy, sampling from the
+/// masked policy and storing each step's mask; (2) compute GAE advantages; (3) update actor and
+/// critic for n_epochs over shuffled minibatches, re-applying the stored masks when
+/// log-probabilities are recomputed. The settings (PpoConfig) carry their usual names.
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
-#include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -19,111 +21,18 @@
 #include "maskrl/adam.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
+#include "maskrl/errors.hpp"
 #include "maskrl/float_mode.hpp"
 #include "maskrl/gae.hpp"
+#include "maskrl/matrix.hpp"
+#include "maskrl/mlp.hpp"
 #include "maskrl/policy.hpp"
+#include "maskrl/ppo_config.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
 #include "maskrl/vec_env.hpp"
 
 namespace maskrl {
-
-/// Learning-rate schedule.
-enum class LrSchedule : int {
-    constant = 0,  ///< learning_rate throughout
-    linear = 1,    ///< learning_rate * (1 - steps / lr_horizon), floored at 0
-};
-
-/// PPO settings; names and defaults follow stable-baselines3.
-struct PpoConfig {
-    int n_envs = 1;                       ///< environment copies stepped in lockstep
-    int n_steps = 2048;                   ///< steps per copy per iteration
-    int batch_size = 64;                  ///< minibatch size
-    int n_epochs = 10;                    ///< passes over the rollout per iteration
-    float gamma = 0.99f;                  ///< discount factor
-    float gae_lambda = 0.95f;             ///< GAE bias/variance trade-off
-    float clip_range = 0.2f;              ///< policy ratio clip
-    std::optional<float> clip_range_vf;   ///< value clip around the old value (off if empty)
-    float ent_coef = 0.0f;                ///< entropy bonus weight
-    float vf_coef = 0.5f;                 ///< value loss weight
-    float max_grad_norm = 0.5f;           ///< gradient-norm clip
-    /// Clip each network's gradient norm on its own instead of the joint norm of both (sb3
-    /// clips the joint norm; then a large value loss shrinks the actor's step to nothing).
-    bool clip_grad_per_network = false;
-    float learning_rate = 3e-4f;          ///< Adam step size (start of the schedule)
-    LrSchedule lr_schedule = LrSchedule::constant;  ///< constant or linear decay
-    long long lr_horizon = 0;             ///< linear: total steps at which the rate reaches 0
-    std::optional<float> target_kl;       ///< stop the epochs early past 1.5 * target_kl
-    bool normalize_advantage = true;      ///< normalise advantages per minibatch
-    /// Rewards are multiplied by this before GAE (the critic learns scaled returns; episode
-    /// returns are reported unscaled). 1 = off.
-    float reward_scale = 1.0f;
-    float adam_eps = 1e-5f;               ///< Adam epsilon
-    NetworkConfig network;                ///< actor and critic layer sizes
-    int env_threads = 1;                  ///< threads stepping the environment copies
-    /// Threads for the network products and the optimiser (a ThreadTeam); results are the same
-    /// bits for any value. Pays off from networks of a few hundred units; keep Eigen's own
-    /// threading at 1 (the default without OpenMP) when this is above 1.
-    int matmul_threads = 1;
-    /// Flush denormal floats to zero in the network and optimiser arithmetic (FlushDenormals;
-    /// x86 only). Without it an update slows down two to four times once tiny gradients appear.
-    bool flush_denormals = true;
-
-    /// Throws std::invalid_argument naming the first field out of range.
-    void validate() const {
-        auto require = [](bool ok, const char* field, double value, const char* range) {
-            if (!ok)
-                throw std::invalid_argument(std::string("PpoConfig.") + field + " = " +
-                                            std::to_string(value) + " is out of range: expected " +
-                                            range);
-        };
-        require(n_envs >= 1 && n_envs <= 4096, "n_envs", n_envs, "1..4096");
-        require(n_steps >= 1 && n_steps <= (1 << 24), "n_steps", n_steps, "1..16777216");
-        require(batch_size >= 2 && batch_size <= static_cast<long long>(n_steps) * n_envs,
-                "batch_size", batch_size, "2..n_steps*n_envs");
-        require(n_epochs >= 1 && n_epochs <= 1000, "n_epochs", n_epochs, "1..1000");
-        require(gamma > 0.0f && gamma <= 1.0f, "gamma", gamma, "(0, 1]");
-        require(gae_lambda >= 0.0f && gae_lambda <= 1.0f, "gae_lambda", gae_lambda, "[0, 1]");
-        require(clip_range > 0.0f && clip_range < 10.0f, "clip_range", clip_range, "(0, 10)");
-        if (clip_range_vf)
-            require(*clip_range_vf > 0.0f && std::isfinite(*clip_range_vf), "clip_range_vf",
-                    *clip_range_vf, "> 0");
-        require(ent_coef >= 0.0f && ent_coef < 1e3f, "ent_coef", ent_coef, "[0, 1000)");
-        require(vf_coef >= 0.0f && vf_coef < 1e3f, "vf_coef", vf_coef, "[0, 1000)");
-        require(max_grad_norm > 0.0f && std::isfinite(max_grad_norm), "max_grad_norm",
-                max_grad_norm, "> 0");
-        require(learning_rate > 0.0f && learning_rate < 1.0f, "learning_rate", learning_rate,
-                "(0, 1)");
-        if (lr_schedule == LrSchedule::linear)
-            require(lr_horizon > 0, "lr_horizon", static_cast<double>(lr_horizon),
-                    "> 0 with the linear schedule");
-        if (target_kl)
-            require(*target_kl > 0.0f && std::isfinite(*target_kl), "target_kl", *target_kl,
-                    "> 0");
-        require(reward_scale > 0.0f && reward_scale <= 1e6f, "reward_scale", reward_scale,
-                "(0, 1e6]");
-        require(adam_eps > 0.0f && adam_eps < 1.0f, "adam_eps", adam_eps, "(0, 1)");
-        require(env_threads >= 1 && env_threads <= 256, "env_threads", env_threads, "1..256");
-        require(matmul_threads >= 1 && matmul_threads <= 256, "matmul_threads", matmul_threads,
-                "1..256");
-        for (int s : network.actor_hidden)
-            require(s >= 1 && s <= 65536, "network.actor_hidden[]", s, "1..65536");
-        for (int s : network.critic_hidden)
-            require(s >= 1 && s <= 65536, "network.critic_hidden[]", s, "1..65536");
-    }
-
-    /// The paper's learner (sb3-contrib MaskablePPO as the authors set it up): paper networks,
-    /// gamma 0.999, entropy 0.001, linear learning rate to 0 over `lr_horizon` steps.
-    static PpoConfig paper(long long lr_horizon) {
-        PpoConfig c;
-        c.gamma = 0.999f;
-        c.ent_coef = 0.001f;
-        c.lr_schedule = LrSchedule::linear;
-        c.lr_horizon = lr_horizon;
-        c.network = NetworkConfig::paper();
-        return c;
-    }
-};
 
 /// What one iteration reports (fixed names, as the usual PPO logs).
 struct IterationStats {
@@ -142,11 +51,235 @@ struct IterationStats {
     std::vector<EpisodeRecord> episodes;  ///< episodes finished during the collection
 };
 
-/// Thrown when a loss or gradient becomes NaN or infinite.
-class NonFiniteLossError : public std::runtime_error {
+struct MinibatchLoss;  // the loss of one minibatch, defined with phase 3 below
+
+/// Maskable PPO on copies of environment `E`.
+template <Environment E>
+class Ppo {
 public:
-    using std::runtime_error::runtime_error;
+    static constexpr int observation_size = E::observation_size;
+    static constexpr int action_count = E::action_count;
+
+    /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
+    /// seeds, action sampling and minibatch order.
+    Ppo(const E& prototype, PpoConfig config, std::uint64_t seed);
+
+    /// Runs one iteration (collect, advantages, update) and returns its statistics.
+    IterationStats iterate();
+
+    /// Phase 1 alone: fills the rollout buffer with n_steps transitions from every copy.
+    /// (iterate() runs all phases; the split serves benchmarks and custom loops.)
+    void collect_rollout();
+    /// Phases 2 and 3 alone on the current rollout buffer: advantages, then the update.
+    void update_policy(IterationStats& stats);
+
+    // ---- Settings and state ---------------------------------------------------------------
+
+    /// Steps collected per iteration (all copies).
+    long long rollout_size() const {
+        return static_cast<long long>(config_.n_steps) * config_.n_envs;
+    }
+    /// Learning rate at the current step count (the update uses it after collecting, at the
+    /// step count it has then, as sb3 does).
+    float current_learning_rate() const {
+        if (config_.lr_schedule == LrSchedule::constant) return config_.learning_rate;
+        const double remaining = 1.0 - static_cast<double>(total_steps_) /
+                                           static_cast<double>(config_.lr_horizon);
+        return static_cast<float>(config_.learning_rate * std::max(0.0, remaining));
+    }
+
+    const PpoConfig& config() const { return config_; }
+    /// Changes the linear schedule's horizon (e.g. per curriculum stage); a rejected value
+    /// leaves the configuration as it was.
+    void set_lr_horizon(long long horizon) {
+        PpoConfig c = config_;
+        c.lr_horizon = horizon;
+        c.validate();
+        config_ = std::move(c);
+    }
+    /// Changes the schedule's starting rate; a rejected value leaves the configuration as it was.
+    void set_learning_rate(float lr) {
+        PpoConfig c = config_;
+        c.learning_rate = lr;
+        c.validate();
+        config_ = std::move(c);
+    }
+
+    ActorCritic& policy() { return policy_; }
+    const ActorCritic& policy() const { return policy_; }
+    VecEnv<E>& envs() { return envs_; }
+    AdamState& actor_optimizer() { return actor_adam_; }
+    AdamState& critic_optimizer() { return critic_adam_; }
+    /// The trainer's generator (sampling, shuffling), for checkpoints.
+    Rng& rng() { return rng_; }
+    long long total_steps() const { return total_steps_; }
+    long long iterations() const { return iterations_; }
+    /// Restores counters when resuming from a checkpoint.
+    void set_progress(long long total_steps, long long iterations) {
+        total_steps_ = total_steps;
+        iterations_ = iterations;
+    }
+
+private:
+    static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
+
+    float value_of(const Eigen::Ref<const Matrix>& observation);
+    void compute_advantages();
+    void update(IterationStats& stats);
+    void shuffle();
+    void gather(Eigen::Index start, Eigen::Index size);
+    MinibatchLoss minibatch_gradients(Eigen::Index size);
+    void clip_and_step(float lr);
+    float explained_variance() const;
+
+    PpoConfig config_;
+    VecEnv<E> envs_;
+    ActorCritic policy_;
+    Rng rng_;
+    std::unique_ptr<ThreadTeam> team_;  // products and optimiser; size config_.learner_threads
+    AdamState actor_adam_, critic_adam_;
+    long long total_steps_ = 0;
+    long long iterations_ = 0;
+
+    // rollout buffer, step-major (index t * n_envs + e)
+    Matrix rollout_observations_;  // observation_size x rollout
+    MaskMatrix rollout_masks_;     // action_count x rollout
+    std::vector<int> actions_;
+    std::vector<float> log_probs_, values_, rewards_, bootstrap_values_, advantages_, returns_;
+    std::vector<StepEnd> ends_;
+    std::vector<float> last_values_;
+    std::vector<int> step_actions_;
+
+    // minibatch scratch
+    std::vector<Eigen::Index> permutation_, mb_indices_;
+    Matrix mb_observations_, mb_d_logits_, mb_d_values_;
+    MaskMatrix mb_masks_;
+    Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
+    std::vector<int> mb_actions_;
+    Vector column_scratch_ = Vector::Zero(action_count);
+
+    MlpWorkspace actor_ws_, critic_ws_, bootstrap_ws_, value_ws_;
+    MaskedCategorical dist_;
 };
+
+template <Environment E>
+Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
+    : config_((config.validate(), std::move(config))),
+      envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
+      policy_(observation_size, action_count, config_.network),
+      rng_(seed),
+      team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
+    policy_.init(rng_);
+    for (MlpWorkspace* ws : {&actor_ws_, &critic_ws_, &bootstrap_ws_, &value_ws_})
+        ws->team = team_.get();
+    actor_adam_.reset(policy_.actor().parameters().size());
+    critic_adam_.reset(policy_.critic().parameters().size());
+    const Eigen::Index n = rollout_size();
+    rollout_observations_.resize(observation_size, n);
+    rollout_masks_.resize(action_count, n);
+    actions_.assign(n, 0);
+    log_probs_.assign(n, 0.0f);
+    values_.assign(n, 0.0f);
+    rewards_.assign(n, 0.0f);
+    ends_.assign(n, StepEnd::none);
+    bootstrap_values_.assign(n, 0.0f);
+    advantages_.assign(n, 0.0f);
+    returns_.assign(n, 0.0f);
+    last_values_.assign(config_.n_envs, 0.0f);
+    permutation_.resize(n);
+    step_actions_.assign(config_.n_envs, 0);
+    envs_.reset();
+}
+
+template <Environment E>
+IterationStats Ppo<E>::iterate() {
+    IterationStats stats;
+    const auto t0 = std::chrono::steady_clock::now();
+    collect_rollout();
+    const auto t1 = std::chrono::steady_clock::now();
+    update_policy(stats);
+    const auto t2 = std::chrono::steady_clock::now();
+    ++iterations_;
+    stats.total_steps = total_steps_;
+    stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
+    stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
+    stats.episodes = envs_.take_finished_episodes();
+    return stats;
+}
+
+// ---- Phase 1: collect n_steps transitions from every copy --------------------------------
+
+template <Environment E>
+void Ppo<E>::collect_rollout() {
+    const int n_envs = config_.n_envs;
+    for (int t = 0; t < config_.n_steps; ++t) {
+        const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
+        const Matrix& obs = envs_.observations();  // observation_size x n_envs
+        rollout_observations_.middleCols(base, n_envs) = obs;
+        rollout_masks_.middleCols(base, n_envs) = envs_.masks();
+        {
+            const FlushDenormals flush(config_.flush_denormals);
+            dist_.compute(policy_.actor().forward(obs, actor_ws_), envs_.masks());
+            for (int e = 0; e < n_envs; ++e) {
+                const int a = dist_.sample(e, rng_);
+                step_actions_[e] = a;
+                actions_[base + e] = a;
+                log_probs_[base + e] = dist_.log_prob(e, a);
+            }
+        }
+        try {
+            envs_.step(step_actions_);
+        } catch (const NonFiniteError& err) {
+            throw NonFiniteError("PPO update " + std::to_string(iterations_ + 1) +
+                                 " (collection): " + err.what());
+        }
+        for (int e = 0; e < n_envs; ++e) {
+            rewards_[base + e] = envs_.rewards()(e) * config_.reward_scale;
+            ends_[base + e] = envs_.terminated(e)   ? StepEnd::terminated
+                              : envs_.truncated(e) ? StepEnd::truncated
+                                                   : StepEnd::none;
+            if (ends_[base + e] == StepEnd::truncated)
+                bootstrap_values_[base + e] = value_of(envs_.final_observations().col(e));
+        }
+        total_steps_ += n_envs;
+    }
+    const FlushDenormals flush(config_.flush_denormals);
+    const Matrix& last = policy_.critic().forward(envs_.observations(), critic_ws_);
+    for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
+    // The values do not steer the collection, so the critic runs once over the whole rollout
+    // in large batches (a matrix product) instead of once per step (a matrix-vector product
+    // that reads every weight for one column).
+    const Eigen::Index n = rollout_size();
+    for (Eigen::Index start = 0; start < n; start += value_batch) {
+        const Eigen::Index size = std::min(value_batch, n - start);
+        const Matrix& values =
+            policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
+        for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
+    }
+}
+
+template <Environment E>
+float Ppo<E>::value_of(const Eigen::Ref<const Matrix>& observation) {
+    const FlushDenormals flush(config_.flush_denormals);  // as for every other value
+    return policy_.critic().forward(observation, bootstrap_ws_)(0, 0);
+}
+
+// ---- Phase 2: advantages ------------------------------------------------------------------
+
+template <Environment E>
+void Ppo<E>::update_policy(IterationStats& stats) {
+    compute_advantages();
+    stats.learning_rate = current_learning_rate();
+    update(stats);
+}
+
+template <Environment E>
+void Ppo<E>::compute_advantages() {
+    compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
+                config_.gamma, config_.gae_lambda, advantages_, returns_);
+}
+
+// ---- Phase 3: n_epochs of minibatch updates -----------------------------------------------
 
 /// The PPO loss of one minibatch and its parts.
 struct MinibatchLoss {
@@ -223,349 +356,164 @@ inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<co
     return r;
 }
 
-/// Maskable PPO on copies of environment `E`.
 template <Environment E>
-class Ppo {
-public:
-    static constexpr int observation_size = E::observation_size;
-    static constexpr int action_count = E::action_count;
-
-    /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
-    /// seeds, action sampling and minibatch order.
-    Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
-        : config_((config.validate(), std::move(config))),
-          envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(),
-                config_.env_threads),
-          policy_(observation_size, action_count, config_.network),
-          rng_(seed),
-          team_(std::make_unique<ThreadTeam>(config_.matmul_threads)) {
-        policy_.init(rng_);
-        for (MlpWorkspace* ws : {&actor_ws_, &critic_ws_, &bootstrap_ws_, &value_ws_})
-            ws->team = team_.get();
-        actor_adam_.reset(policy_.actor().parameters().size());
-        critic_adam_.reset(policy_.critic().parameters().size());
-        const Eigen::Index n = rollout_size();
-        rollout_observations_.resize(observation_size, n);
-        rollout_masks_.resize(action_count, n);
-        actions_.assign(n, 0);
-        log_probs_.assign(n, 0.0f);
-        values_.assign(n, 0.0f);
-        rewards_.assign(n, 0.0f);
-        ends_.assign(n, StepEnd::none);
-        bootstrap_values_.assign(n, 0.0f);
-        advantages_.assign(n, 0.0f);
-        returns_.assign(n, 0.0f);
-        last_values_.assign(config_.n_envs, 0.0f);
-        permutation_.resize(n);
-        step_actions_.assign(config_.n_envs, 0);
-        envs_.reset();
-    }
-
-    /// Runs one iteration (collect, advantages, update) and returns its statistics.
-    IterationStats iterate() {
-        IterationStats stats;
-        const auto t0 = std::chrono::steady_clock::now();
-        collect_rollout();
-        const auto t1 = std::chrono::steady_clock::now();
-        update_policy(stats);
-        const auto t2 = std::chrono::steady_clock::now();
-        ++iterations_;
-        stats.total_steps = total_steps_;
-        stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
-        stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
-        stats.episodes = envs_.take_finished_episodes();
-        return stats;
-    }
-
-    /// Steps collected per iteration (all copies).
-    long long rollout_size() const {
-        return static_cast<long long>(config_.n_steps) * config_.n_envs;
-    }
-    /// Learning rate at the current step count (the update uses it after collecting, at the
-    /// step count it has then, as sb3 does).
-    float current_learning_rate() const {
-        if (config_.lr_schedule == LrSchedule::constant) return config_.learning_rate;
-        const double remaining = 1.0 - static_cast<double>(total_steps_) /
-                                           static_cast<double>(config_.lr_horizon);
-        return static_cast<float>(config_.learning_rate * std::max(0.0, remaining));
-    }
-
-    const PpoConfig& config() const { return config_; }
-    /// Changes the linear schedule's horizon (e.g. per curriculum stage); a rejected value
-    /// leaves the configuration as it was.
-    void set_lr_horizon(long long horizon) {
-        PpoConfig c = config_;
-        c.lr_horizon = horizon;
-        c.validate();
-        config_ = std::move(c);
-    }
-    /// Changes the schedule's starting rate; a rejected value leaves the configuration as it was.
-    void set_learning_rate(float lr) {
-        PpoConfig c = config_;
-        c.learning_rate = lr;
-        c.validate();
-        config_ = std::move(c);
-    }
-
-    ActorCritic& policy() { return policy_; }
-    const ActorCritic& policy() const { return policy_; }
-    VecEnv<E>& envs() { return envs_; }
-    AdamState& actor_optimizer() { return actor_adam_; }
-    AdamState& critic_optimizer() { return critic_adam_; }
-    /// The trainer's generator (sampling, shuffling), for checkpoints.
-    Rng& rng() { return rng_; }
-    long long total_steps() const { return total_steps_; }
-    long long iterations() const { return iterations_; }
-    /// Restores counters when resuming from a checkpoint.
-    void set_progress(long long total_steps, long long iterations) {
-        total_steps_ = total_steps;
-        iterations_ = iterations;
-    }
-
-
-    /// Phases 2 and 3 alone on the current rollout buffer: advantages, then the update.
-    void update_policy(IterationStats& stats) {
-        compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
-                    config_.gamma, config_.gae_lambda, advantages_, returns_);
-        stats.learning_rate = current_learning_rate();
-        update(stats);
-    }
-
-    /// Phase 1 alone: fills the rollout buffer with n_steps transitions from every copy.
-    /// (iterate() runs all phases; the split serves benchmarks and custom loops.)
-    void collect_rollout() {
-        const int n_envs = config_.n_envs;
-        for (int t = 0; t < config_.n_steps; ++t) {
-            const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
-            const Matrix& obs = envs_.observations();  // observation_size x n_envs
-            rollout_observations_.middleCols(base, n_envs) = obs;
-            rollout_masks_.middleCols(base, n_envs) = envs_.masks();
-            {
-                const FlushDenormals flush(config_.flush_denormals);
-                dist_.compute(policy_.actor().forward(obs, actor_ws_), envs_.masks());
-                for (int e = 0; e < n_envs; ++e) {
-                    const int a = dist_.sample(e, rng_);
-                    step_actions_[e] = a;
-                    actions_[base + e] = a;
-                    log_probs_[base + e] = dist_.log_prob(e, a);
-                }
+void Ppo<E>::update(IterationStats& stats) {
+    const FlushDenormals flush(config_.flush_denormals);
+    const Eigen::Index n = rollout_size();
+    const float lr = stats.learning_rate;
+    for (Eigen::Index i = 0; i < n; ++i) permutation_[i] = i;
+    double policy_loss_sum = 0, value_loss_sum = 0, entropy_sum = 0, clip_sum = 0;
+    long long minibatches = 0, samples = 0;
+    bool keep_training = true;
+    for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
+        shuffle();
+        double kl_sum = 0;
+        long long kl_count = 0;
+        for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
+            const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
+            gather(start, size);
+            const MinibatchLoss r = minibatch_gradients(size);
+            kl_sum += r.approx_kl;
+            ++kl_count;
+            if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
+                keep_training = false;
+                break;
             }
-            try {
-                envs_.step(step_actions_);
-            } catch (const NonFiniteError& err) {
-                throw NonFiniteError("PPO update " + std::to_string(iterations_ + 1) +
-                                     " (collection): " + err.what());
-            }
-            for (int e = 0; e < n_envs; ++e) {
-                rewards_[base + e] = envs_.rewards()(e) * config_.reward_scale;
-                ends_[base + e] = envs_.terminated(e)   ? StepEnd::terminated
-                                  : envs_.truncated(e) ? StepEnd::truncated
-                                                       : StepEnd::none;
-                if (ends_[base + e] == StepEnd::truncated)
-                    bootstrap_values_[base + e] = value_of(envs_.final_observations().col(e));
-            }
-            total_steps_ += n_envs;
+            clip_and_step(lr);
+            policy_loss_sum += r.policy_loss;
+            value_loss_sum += r.value_loss;
+            entropy_sum += r.entropy * size;
+            clip_sum += r.clipped;
+            samples += size;
+            ++minibatches;
         }
-        const FlushDenormals flush(config_.flush_denormals);
-        const Matrix& last = policy_.critic().forward(envs_.observations(), critic_ws_);
-        for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
-        // The values do not steer the collection, so the critic runs once over the whole
-        // rollout in large batches (a matrix product) instead of once per step (a
-        // matrix-vector product that reads every weight for one column).
-        const Eigen::Index n = rollout_size();
-        for (Eigen::Index start = 0; start < n; start += value_batch) {
-            const Eigen::Index size = std::min(value_batch, n - start);
-            const Matrix& values =
-                policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
-            for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
-        }
+        stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
+        if (keep_training) ++stats.epochs_run;
+    }
+    if (minibatches > 0) {
+        stats.policy_loss = static_cast<float>(policy_loss_sum / minibatches);
+        stats.value_loss = static_cast<float>(value_loss_sum / minibatches);
+        stats.entropy = static_cast<float>(entropy_sum / samples);
+        stats.entropy_loss = -stats.entropy;
+        stats.clip_fraction = static_cast<float>(clip_sum / samples);
+    }
+    stats.explained_variance = explained_variance();
+
+}
+
+template <Environment E>
+void Ppo<E>::shuffle() {
+    for (Eigen::Index i = static_cast<Eigen::Index>(permutation_.size()) - 1; i > 0; --i)
+        std::swap(permutation_[i], permutation_[rng_.below(static_cast<std::uint64_t>(i) + 1)]);
+
+}
+
+template <Environment E>
+void Ppo<E>::gather(Eigen::Index start, Eigen::Index size) {
+    if (mb_observations_.cols() != size) {
+        mb_observations_.resize(observation_size, size);
+        mb_masks_.resize(action_count, size);
+        mb_d_logits_.resize(action_count, size);
+        mb_d_values_.resize(1, size);
+        mb_advantages_.resize(size);
+        mb_old_log_probs_.resize(size);
+        mb_old_values_.resize(size);
+        mb_returns_.resize(size);
+        mb_actions_.resize(size);
+    }
+    mb_indices_.resize(size);
+    for (Eigen::Index b = 0; b < size; ++b) {
+        const Eigen::Index i = permutation_[start + b];
+        mb_indices_[b] = i;
+        mb_observations_.col(b) = rollout_observations_.col(i);
+        mb_masks_.col(b) = rollout_masks_.col(i);
+        mb_advantages_(b) = advantages_[i];
+    }
+    if (config_.normalize_advantage && size > 1) {
+        const float mean = mb_advantages_.mean();
+        // unbiased standard deviation, as torch.std
+        const float var = (mb_advantages_.array() - mean).square().sum() /
+                          static_cast<float>(size - 1);
+        mb_advantages_.array() = (mb_advantages_.array() - mean) / (std::sqrt(var) + 1e-8f);
     }
 
-private:
-    static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
+}
 
-    float value_of(const Eigen::Ref<const Matrix>& observation) {
-        const FlushDenormals flush(config_.flush_denormals);  // as for every other value
-        return policy_.critic().forward(observation, bootstrap_ws_)(0, 0);
+template <Environment E>
+MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size) {
+    dist_.compute(policy_.actor().forward(mb_observations_, actor_ws_), mb_masks_);
+    const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
+    for (Eigen::Index b = 0; b < size; ++b) {
+        const Eigen::Index i = mb_indices_[b];
+        mb_actions_[b] = actions_[i];
+        mb_old_log_probs_(b) = log_probs_[i];
+        mb_old_values_(b) = values_[i];
+        mb_returns_(b) = returns_[i];
     }
+    const MinibatchLoss r = ppo_loss(dist_, values, mb_actions_, mb_old_log_probs_,
+                                     mb_advantages_, mb_returns_, mb_old_values_, config_,
+                                     mb_d_logits_, mb_d_values_, column_scratch_);
+    if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
+        !std::isfinite(r.entropy))
+        throw NonFiniteLossError(
+            "PPO update " + std::to_string(iterations_ + 1) + ": non-finite loss (policy " +
+            std::to_string(r.policy_loss) + ", value " + std::to_string(r.value_loss) +
+            ", entropy " + std::to_string(r.entropy) + ")");
+    policy_.actor().backward(mb_d_logits_, actor_ws_, GradientMode::overwrite);
+    policy_.critic().backward(mb_d_values_, critic_ws_, GradientMode::overwrite);
+    return r;
 
-    // ---- Phase 3: n_epochs of minibatch updates ------------------------------------------
-    void update(IterationStats& stats) {
-        const FlushDenormals flush(config_.flush_denormals);
-        const Eigen::Index n = rollout_size();
-        const float lr = stats.learning_rate;
-        for (Eigen::Index i = 0; i < n; ++i) permutation_[i] = i;
-        double policy_loss_sum = 0, value_loss_sum = 0, entropy_sum = 0, clip_sum = 0;
-        long long minibatches = 0, samples = 0;
-        bool keep_training = true;
-        for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
-            shuffle();
-            double kl_sum = 0;
-            long long kl_count = 0;
-            for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
-                const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
-                gather(start, size);
-                const MinibatchLoss r = minibatch_gradients(size);
-                kl_sum += r.approx_kl;
-                ++kl_count;
-                if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
-                    keep_training = false;
-                    break;
-                }
-                clip_and_step(lr);
-                policy_loss_sum += r.policy_loss;
-                value_loss_sum += r.value_loss;
-                entropy_sum += r.entropy * size;
-                clip_sum += r.clipped;
-                samples += size;
-                ++minibatches;
-            }
-            stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
-            if (keep_training) ++stats.epochs_run;
-        }
-        if (minibatches > 0) {
-            stats.policy_loss = static_cast<float>(policy_loss_sum / minibatches);
-            stats.value_loss = static_cast<float>(value_loss_sum / minibatches);
-            stats.entropy = static_cast<float>(entropy_sum / samples);
-            stats.entropy_loss = -stats.entropy;
-            stats.clip_fraction = static_cast<float>(clip_sum / samples);
-        }
-        stats.explained_variance = explained_variance();
+}
+
+// Clips the gradient norm and takes the Adam steps. The norm comes from the backward pass (each
+// block's norm taken while it was in cache) and the clip's scale is applied inside the Adam
+// pass, so after the backward the gradients are read only once.
+template <Environment E>
+void Ppo<E>::clip_and_step(float lr) {
+    const Vector& actor_g = policy_.actor().gradients();
+    const Vector& critic_g = policy_.critic().gradients();
+    const double actor_sq = policy_.actor().gradient_squared_norm(actor_ws_);
+    const double critic_sq = policy_.critic().gradient_squared_norm(critic_ws_);
+    if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
+        throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
+                                 ": non-finite gradient (" +
+                                 (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
+    // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6) when norm > max_norm
+    const auto scale = [&](double squared) {
+        const float norm = static_cast<float>(std::sqrt(squared));
+        return norm > config_.max_grad_norm ? config_.max_grad_norm / (norm + 1e-6f) : 1.0f;
+    };
+    const float actor_scale = scale(config_.clip_grad_per_network ? actor_sq
+                                                                  : actor_sq + critic_sq);
+    const float critic_scale = scale(config_.clip_grad_per_network ? critic_sq
+                                                                   : actor_sq + critic_sq);
+    const AdamConfig adam{.eps = config_.adam_eps};
+    adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam, actor_scale,
+              team_.get());
+    adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam, critic_scale,
+              team_.get());
+
+}
+
+template <Environment E>
+float Ppo<E>::explained_variance() const {
+    const Eigen::Index n = rollout_size();
+    double mean_r = 0, mean_d = 0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+        mean_r += returns_[i];
+        mean_d += returns_[i] - values_[i];
     }
-
-    void shuffle() {
-        for (Eigen::Index i = static_cast<Eigen::Index>(permutation_.size()) - 1; i > 0; --i)
-            std::swap(permutation_[i], permutation_[rng_.below(static_cast<std::uint64_t>(i) + 1)]);
+    mean_r /= n;
+    mean_d /= n;
+    double var_r = 0, var_d = 0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+        var_r += (returns_[i] - mean_r) * (returns_[i] - mean_r);
+        const double d = returns_[i] - values_[i] - mean_d;
+        var_d += d * d;
     }
+    if (var_r == 0) return std::numeric_limits<float>::quiet_NaN();
+    return static_cast<float>(1.0 - var_d / var_r);
 
-    void gather(Eigen::Index start, Eigen::Index size) {
-        if (mb_observations_.cols() != size) {
-            mb_observations_.resize(observation_size, size);
-            mb_masks_.resize(action_count, size);
-            mb_d_logits_.resize(action_count, size);
-            mb_d_values_.resize(1, size);
-            mb_advantages_.resize(size);
-            mb_old_log_probs_.resize(size);
-            mb_old_values_.resize(size);
-            mb_returns_.resize(size);
-            mb_actions_.resize(size);
-        }
-        mb_indices_.resize(size);
-        for (Eigen::Index b = 0; b < size; ++b) {
-            const Eigen::Index i = permutation_[start + b];
-            mb_indices_[b] = i;
-            mb_observations_.col(b) = rollout_observations_.col(i);
-            mb_masks_.col(b) = rollout_masks_.col(i);
-            mb_advantages_(b) = advantages_[i];
-        }
-        if (config_.normalize_advantage && size > 1) {
-            const float mean = mb_advantages_.mean();
-            // unbiased standard deviation, as torch.std
-            const float var = (mb_advantages_.array() - mean).square().sum() /
-                              static_cast<float>(size - 1);
-            mb_advantages_.array() = (mb_advantages_.array() - mean) / (std::sqrt(var) + 1e-8f);
-        }
-    }
-
-    MinibatchLoss minibatch_gradients(Eigen::Index size) {
-        dist_.compute(policy_.actor().forward(mb_observations_, actor_ws_), mb_masks_);
-        const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
-        for (Eigen::Index b = 0; b < size; ++b) {
-            const Eigen::Index i = mb_indices_[b];
-            mb_actions_[b] = actions_[i];
-            mb_old_log_probs_(b) = log_probs_[i];
-            mb_old_values_(b) = values_[i];
-            mb_returns_(b) = returns_[i];
-        }
-        const MinibatchLoss r = ppo_loss(dist_, values, mb_actions_, mb_old_log_probs_,
-                                         mb_advantages_, mb_returns_, mb_old_values_, config_,
-                                         mb_d_logits_, mb_d_values_, column_scratch_);
-        if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
-            !std::isfinite(r.entropy))
-            throw NonFiniteLossError(
-                "PPO update " + std::to_string(iterations_ + 1) + ": non-finite loss (policy " +
-                std::to_string(r.policy_loss) + ", value " + std::to_string(r.value_loss) +
-                ", entropy " + std::to_string(r.entropy) + ")");
-        policy_.actor().backward(mb_d_logits_, actor_ws_, GradientMode::overwrite);
-        policy_.critic().backward(mb_d_values_, critic_ws_, GradientMode::overwrite);
-        return r;
-    }
-
-    // Clips the gradient norm and takes the Adam steps. The norm comes from the backward pass
-    // (each block's norm taken while it was in cache) and the clip's scale is applied inside
-    // the Adam pass, so after the backward the gradients are read only once.
-    void clip_and_step(float lr) {
-        const Vector& actor_g = policy_.actor().gradients();
-        const Vector& critic_g = policy_.critic().gradients();
-        const double actor_sq = policy_.actor().gradient_squared_norm(actor_ws_);
-        const double critic_sq = policy_.critic().gradient_squared_norm(critic_ws_);
-        if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
-            throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
-                                     ": non-finite gradient (" +
-                                     (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
-        // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6) when norm > max_norm
-        const auto scale = [&](double squared) {
-            const float norm = static_cast<float>(std::sqrt(squared));
-            return norm > config_.max_grad_norm ? config_.max_grad_norm / (norm + 1e-6f) : 1.0f;
-        };
-        const float actor_scale = scale(config_.clip_grad_per_network ? actor_sq
-                                                                      : actor_sq + critic_sq);
-        const float critic_scale = scale(config_.clip_grad_per_network ? critic_sq
-                                                                       : actor_sq + critic_sq);
-        const AdamConfig adam{.eps = config_.adam_eps};
-        adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam, actor_scale,
-                  team_.get());
-        adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam, critic_scale,
-                  team_.get());
-    }
-
-    float explained_variance() const {
-        const Eigen::Index n = rollout_size();
-        double mean_r = 0, mean_d = 0;
-        for (Eigen::Index i = 0; i < n; ++i) {
-            mean_r += returns_[i];
-            mean_d += returns_[i] - values_[i];
-        }
-        mean_r /= n;
-        mean_d /= n;
-        double var_r = 0, var_d = 0;
-        for (Eigen::Index i = 0; i < n; ++i) {
-            var_r += (returns_[i] - mean_r) * (returns_[i] - mean_r);
-            const double d = returns_[i] - values_[i] - mean_d;
-            var_d += d * d;
-        }
-        if (var_r == 0) return std::numeric_limits<float>::quiet_NaN();
-        return static_cast<float>(1.0 - var_d / var_r);
-    }
-
-    PpoConfig config_;
-    VecEnv<E> envs_;
-    ActorCritic policy_;
-    Rng rng_;
-    std::unique_ptr<ThreadTeam> team_;  // products and optimiser; size config_.matmul_threads
-    AdamState actor_adam_, critic_adam_;
-    long long total_steps_ = 0;
-    long long iterations_ = 0;
-
-    // rollout buffer, step-major (index t * n_envs + e)
-    Matrix rollout_observations_;  // observation_size x rollout
-    MaskMatrix rollout_masks_;     // action_count x rollout
-    std::vector<int> actions_;
-    std::vector<float> log_probs_, values_, rewards_, bootstrap_values_, advantages_, returns_;
-    std::vector<StepEnd> ends_;
-    std::vector<float> last_values_;
-    std::vector<int> step_actions_;
-
-    // minibatch scratch
-    std::vector<Eigen::Index> permutation_, mb_indices_;
-    Matrix mb_observations_, mb_d_logits_, mb_d_values_;
-    MaskMatrix mb_masks_;
-    Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
-    std::vector<int> mb_actions_;
-    Vector column_scratch_ = Vector::Zero(action_count);
-
-    MlpWorkspace actor_ws_, critic_ws_, bootstrap_ws_, value_ws_;
-    MaskedCategorical dist_;
-};
+}
 
 }  // namespace maskrl

@@ -12,11 +12,11 @@
 #include <utility>
 #include <vector>
 
-#include "maskrl/detail/worker_pool.hpp"
-#include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
-#include "maskrl/mlp.hpp"
+#include "maskrl/errors.hpp"
+#include "maskrl/matrix.hpp"
 #include "maskrl/random.hpp"
+#include "maskrl/thread_team.hpp"
 
 namespace maskrl {
 
@@ -29,12 +29,6 @@ struct EpisodeRecord {
     int env_index = 0;            ///< which copy ran it
 };
 
-/// Thrown when an environment produces a NaN or infinite observation or reward.
-class NonFiniteError : public std::runtime_error {
-public:
-    using std::runtime_error::runtime_error;
-};
-
 /// N environment copies in lockstep. When a copy's episode ends, its final observation is kept
 /// in final_observations() and the copy is reset at once, so observations() always holds the
 /// observation the policy acts on next.
@@ -45,9 +39,11 @@ public:
     static constexpr int action_count = E::action_count;
 
     /// Takes the copies; `seed` fixes every episode's seed; `threads` > 1 steps copies in
-    /// parallel (only worth it for costly environments). Results do not depend on `threads`.
+    /// parallel on a ThreadTeam (only worth it for costly environments). Results do not depend
+    /// on `threads`. A NaN or infinite observation or reward raises NonFiniteError naming the
+    /// copy and the episode step.
     VecEnv(std::vector<E> envs, std::uint64_t seed, int threads = 1)
-        : envs_(std::move(envs)), pool_(std::make_unique<detail::WorkerPool>(threads)) {
+        : envs_(std::move(envs)), team_(std::make_unique<ThreadTeam>(threads)) {
         if (envs_.empty()) throw std::invalid_argument("VecEnv needs at least one environment");
         const int n = size();
         Rng master(seed);
@@ -80,8 +76,7 @@ public:
             throw std::invalid_argument("VecEnv::step: got " + std::to_string(actions.size()) +
                                         " actions for " + std::to_string(size()) +
                                         " environments");
-        auto one = [&](int i) { step_one(i, actions[i]); };
-        pool_->run(size(), one);
+        team_->parallel_for(size(), [&](int i) { step_one(i, actions[i]); });
         for (int i = 0; i < size(); ++i)
             if (terminated_[i] || truncated_[i]) record_end(i);
     }
@@ -170,7 +165,7 @@ private:
     }
 
     std::vector<E> envs_;
-    std::unique_ptr<detail::WorkerPool> pool_;
+    std::unique_ptr<ThreadTeam> team_;  // steps the copies; size `threads`
     std::vector<Rng> rngs_;
     Matrix observations_, final_observations_;
     MaskMatrix masks_;

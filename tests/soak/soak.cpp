@@ -23,7 +23,7 @@ long resident_kib() {
 
 int main(int argc, char** argv) {
     using namespace maskrl;
-    using namespace maskrl::nav;
+    using namespace maskrl::envs::nav;
     const long long drive_steps = argc > 1 ? std::atoll(argv[1]) : 2'000'000;
     const int iterations = argc > 2 ? std::atoi(argv[2]) : 200;
 

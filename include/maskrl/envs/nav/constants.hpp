@@ -6,7 +6,7 @@
 
 #include <array>
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// Number of ultrasonic distance sensors; index 0 points left (+90 deg), 6 ahead, 12 right.
 inline constexpr int sonar_count = 13;
@@ -31,4 +31,4 @@ inline constexpr int action_count = 5;
 /// Maximum sonar value (cm): what a sensor reads with no echo, and what a denied sensor reads.
 inline constexpr float sonar_max_reading = 100.0f;
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

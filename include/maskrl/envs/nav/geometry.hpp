@@ -15,7 +15,7 @@
 #include <span>
 #include <vector>
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// A 2-D vector or point (metres).
 struct Vec2 {
@@ -496,4 +496,4 @@ class World {
     std::vector<int> cell_items_;
 };
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

@@ -16,7 +16,7 @@
 #include "maskrl/envs/nav/robot.hpp"
 #include "maskrl/random.hpp"
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// Half side of the square arena (m): walls along x = +-1.8 and y = +-1.8.
 inline constexpr double arena_half = 1.8;
@@ -351,4 +351,4 @@ inline std::vector<Map> evaluation_maps(std::uint64_t seed) {
     return maps;
 }
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

@@ -16,7 +16,7 @@
 #include "maskrl/envs/nav/constants.hpp"
 #include "maskrl/mask.hpp"
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// What the masks look at in one step.
 struct MaskInputs {
@@ -179,4 +179,4 @@ constexpr std::optional<MaskKind> parse_mask_kind(std::string_view name) {
     return std::nullopt;
 }
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

@@ -27,7 +27,7 @@
 #include "maskrl/mask.hpp"
 #include "maskrl/random.hpp"
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// Training step limit (truncation).
 inline constexpr long long training_step_limit = 16'384;
@@ -424,4 +424,4 @@ class NavEnv {
 static_assert(MaskedEnvironment<NavEnv>);
 static_assert(ReportsSuccess<NavEnv>);
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

@@ -16,7 +16,7 @@
 
 #include "maskrl/envs/nav/constants.hpp"
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// Weights of the five reward terms.
 struct RewardWeights {
@@ -157,4 +157,4 @@ inline RewardResult step_reward(const RewardInputs& in, double min_distance_befo
     return result;
 }
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

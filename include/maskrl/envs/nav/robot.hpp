@@ -15,7 +15,7 @@
 #include "maskrl/envs/nav/geometry.hpp"
 #include "maskrl/random.hpp"
 
-namespace maskrl::nav {
+namespace maskrl::envs::nav {
 
 /// Control step (s): Webots' default basic time step.
 inline constexpr double step_seconds = 0.032;
@@ -502,4 +502,4 @@ class SonarArray {
     double min_cos_incidence_ = std::cos(sonar_max_incidence);
 };
 
-}  // namespace maskrl::nav
+}  // namespace maskrl::envs::nav

@@ -1,0 +1,53 @@
+#pragma once
+// Option parsing shared by maskrl-nav's subcommands: seeds, masks, and an agent with its mask.
+
+#include <CLI/CLI.hpp>
+#include <charconv>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include <maskrl/envs/nav/masks.hpp>
+#include <maskrl/policy.hpp>
+
+#include "agent.hpp"
+#include "evaluate.hpp"
+#include "files.hpp"
+
+namespace nav_example {
+
+/// Seeds are whole numbers in 0 .. 2^64 - 1. (CLI11 alone would wrap "-1" round to 2^64 - 1.)
+inline const CLI::Validator seed_value(
+    [](std::string& text) -> std::string {
+        std::uint64_t value = 0;
+        const char* end = text.data() + text.size();
+        const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+        if (text.empty() || text[0] == '-' || text[0] == '+' || ec != std::errc() || ptr != end)
+            return "seed '" + text + "' is not a whole number in 0..18446744073709551615";
+        return {};
+    },
+    "SEED");
+
+/// The mask named by `--mask`.
+inline maskrl::envs::nav::MaskKind parse_mask_option(const std::string& name) {
+    const auto m = maskrl::envs::nav::parse_mask_kind(name);
+    if (!m) throw UsageError("--mask: '" + name + "' is not none, simple or advanced");
+    return *m;
+}
+
+/// The agent's policy (none for an empty path) and the mask to evaluate with: `mask_option`
+/// if given, else the agent's own, else the advanced mask.
+inline std::optional<maskrl::ActorCritic> policy_and_mask(const std::string& agent_path,
+                                                          const std::string& mask_option,
+                                                          EvalOptions& o) {
+    std::optional<maskrl::ActorCritic> policy;
+    if (!agent_path.empty()) {
+        LoadedAgent a = load_agent(agent_path);
+        policy = std::move(a.policy);
+        o.mask = a.mask;
+    }
+    if (!mask_option.empty()) o.mask = parse_mask_option(mask_option);
+    return policy;
+}
+
+}  // namespace nav_example

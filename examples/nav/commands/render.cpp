@@ -1,0 +1,79 @@
+// maskrl-nav render: one evaluation map as SVG, with an agent's trajectory on it.
+
+#include <CLI/CLI.hpp>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <maskrl/envs/nav/nav_env.hpp>
+
+#include "commands/commands.hpp"
+#include "commands/options.hpp"
+#include "draw/map_svg.hpp"
+#include "evaluate.hpp"
+#include "files.hpp"
+
+namespace nav_example {
+
+namespace {
+
+struct RenderOptions {
+    int set = 0, index = 0;
+    std::uint64_t seed = 0;
+    std::string agent, out, mask;
+    bool deterministic = false;
+};
+
+void run_render(const RenderOptions& r) {
+    EvalOptions o;
+    o.seed = r.seed;
+    o.episodes_per_set = 100;
+    o.deterministic = r.deterministic;
+    const std::optional<maskrl::ActorCritic> policy = policy_and_mask(r.agent, r.mask, o);
+    const fs::path out(r.out);
+    require_writable_parent(out);
+    const int index = r.set * o.episodes_per_set + r.index;
+    SvgOptions svg;
+    if (policy) {
+        maskrl::envs::nav::NavEnv env;
+        const std::vector<maskrl::envs::nav::Vec2> path =
+            run_single_episode(policy, o, index, env);
+        const auto& info = env.episode();
+        char title[256];
+        std::snprintf(title, sizeof title,
+                      "set %d map %d, seed %llu: %s after %lld steps, %lld in contact", r.set,
+                      r.index, static_cast<unsigned long long>(r.seed),
+                      std::string(maskrl::envs::nav::to_string(info.outcome)).c_str(),
+                      info.steps, info.collision_steps);
+        svg.title = title;
+        write_text_file(out, render_svg(env, path, svg));
+    } else {
+        const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
+        svg.title = "set " + std::to_string(r.set) + " map " + std::to_string(r.index) +
+                    ", seed " + std::to_string(r.seed);
+        write_text_file(out, render_svg(plan[static_cast<std::size_t>(index)].second, {}, svg));
+    }
+    std::printf("wrote %s\n", out.c_str());
+}
+
+}  // namespace
+
+void setup_render(CLI::App& app) {
+    auto o = std::make_shared<RenderOptions>();
+    auto* cmd = app.add_subcommand("render", "draw one evaluation map (and a trajectory)");
+    cmd->add_option("--set", o->set, "evaluation set 0..5")->required()->check(CLI::Range(0, 5));
+    cmd->add_option("--index", o->index, "map within the set (of the default 100)")
+        ->check(CLI::Range(0, 99))
+        ->capture_default_str();
+    cmd->add_option("--seed", o->seed, "evaluation seed")->required()->check(seed_value);
+    cmd->add_option("--agent", o->agent, "trained agent: draw its trajectory");
+    cmd->add_option("--mask", o->mask, "mask (default: the agent's own)");
+    cmd->add_flag("--deterministic", o->deterministic, "most probable actions");
+    cmd->add_option("--out", o->out, "output SVG file")->required();
+    cmd->callback([o] { run_render(*o); });
+}
+
+}  // namespace nav_example

@@ -1,0 +1,101 @@
+// maskrl-nav search: find a rubber duck in unknown maps (the paper's section 3.4).
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "agent.hpp"
+#include "commands/commands.hpp"
+#include "commands/options.hpp"
+#include "draw/search_svg.hpp"
+#include "files.hpp"
+#include "search/run_searches.hpp"
+
+namespace nav_example {
+
+namespace {
+
+struct SearchCommandOptions {
+    std::string agent = default_agent_path(), out, baseline = "none";
+    SearchOptions search;
+};
+
+void run_search_command(SearchCommandOptions c) {
+    SearchOptions& so = c.search;
+    if (c.baseline == "random")
+        so.targets = TargetSource::random;
+    else if (c.baseline != "none")
+        throw UsageError("--baseline: '" + c.baseline + "' is not none or random");
+    const LoadedAgent a = load_agent(c.agent);
+    if (a.mask != maskrl::envs::nav::MaskKind::advanced)
+        std::fprintf(stderr,
+                     "maskrl-nav: note: %s was trained with the %s mask; the search drives with "
+                     "the advanced mask\n",
+                     c.agent.c_str(), std::string(maskrl::envs::nav::to_string(a.mask)).c_str());
+    const fs::path out(c.out);
+    require_writable_dir(out);
+    const auto runs = run_searches(a.policy, so);
+    json report = search_report(runs);
+    report["config"] = {{"agent", c.agent},
+                        {"seed", so.seed},
+                        {"maps", so.maps},
+                        {"baseline", c.baseline},
+                        {"deterministic", so.deterministic}};
+    const char* targets = c.baseline == "random" ? "random" : "frontier";
+    const auto tasks = search_tasks(so.seed, so.maps);
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+        if (!runs[i].trace) continue;
+        const auto& r = runs[i].result;
+        char title[256];
+        std::snprintf(title, sizeof title,
+                      "map %zu, seed %llu, %s targets: %s after %lld steps, %.0f %% explored", i,
+                      static_cast<unsigned long long>(so.seed), targets,
+                      r.success ? "found the duck" : "not found", r.steps,
+                      100 * r.explored_fraction);
+        write_text_file(out / ("map-" + std::to_string(i) + ".svg"),
+                        render_search_svg(tasks[i], *runs[i].trace, title));
+    }
+    write_text_file(out / "search.json", report.dump(2) + "\n");
+    std::printf("search (%s targets) over %d maps: success %.1f %%, steps %.0f ± %.0f, "
+                "explored %.1f %%, duck seen in %.1f %%\n",
+                targets, so.maps, 100 * report["success_rate"].get<double>(),
+                report["steps_mean"].get<double>(), report["steps_std"].get<double>(),
+                100 * report["explored_fraction_mean"].get<double>(),
+                100 * report["seen_rate"].get<double>());
+}
+
+}  // namespace
+
+void setup_search(CLI::App& app) {
+    auto o = std::make_shared<SearchCommandOptions>();
+    SearchOptions& so = o->search;
+    auto* cmd = app.add_subcommand(
+        "search", "find a rubber duck in unknown maps: the agent drives, an occupancy map from "
+                  "the sonars gives exploration targets, a camera finds the duck");
+    cmd->add_option("--agent", o->agent, "trained agent (.mrl)")->capture_default_str();
+    cmd->add_option("--maps", so.maps, "random 25-obstacle maps to search")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
+    cmd->add_option("--seed", so.seed, "seed of the maps and of every search")
+        ->required()
+        ->check(seed_value);
+    cmd->add_option("--out", o->out, "output directory")->required();
+    cmd->add_option("--baseline", o->baseline,
+                    "none: frontier targets from the occupancy map; random: uniform random "
+                    "targets, no map (the baseline)")
+        ->capture_default_str();
+    cmd->add_option("--pictures", so.pictures, "draw map-<i>.svg for the first this many")
+        ->check(CLI::Range(0, 1000))
+        ->capture_default_str();
+    cmd->add_flag("--deterministic", so.deterministic, "take the most probable action");
+    cmd->add_option("--threads", so.threads, "searches run side by side")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    cmd->add_option("--progress", so.progress_seconds, "seconds between progress lines (0: none)")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
+    cmd->callback([o] { run_search_command(*o); });
+}
+
+}  // namespace nav_example

@@ -1,0 +1,127 @@
+// maskrl-nav train: PPO through the curriculum into an output folder, or --resume one.
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "commands/commands.hpp"
+#include "commands/options.hpp"
+#include "files.hpp"
+#include "settings.hpp"
+#include "train.hpp"
+
+namespace nav_example {
+
+namespace {
+
+struct TrainOptions {
+    std::string mask = "advanced", preset = "quick", config, out, resume;
+    std::uint64_t seed = 1;
+    long long steps = 0;
+    bool force = false, list_settings = false;
+    double progress = 10;
+    int stop_after = 0;
+    int learner_threads = 1;
+};
+
+/// Prints PpoConfig's table: each field's name, default, range and meaning.
+void list_settings() {
+    const maskrl::PpoConfig defaults;
+    std::printf("PpoConfig fields (the \"ppo\" object of --config; sb3's names):\n");
+    maskrl::PpoConfig::for_each_field(defaults, [](const maskrl::PpoField& f, const auto& v) {
+        using T = std::remove_cvref_t<decltype(v)>;
+        if (owned_by_lr_plan(f.name)) return;
+        std::string value;
+        if constexpr (std::is_same_v<T, std::optional<float>>)
+            value = v ? std::to_string(*v) : "null";
+        else if constexpr (std::is_same_v<T, bool>)
+            value = v ? "true" : "false";
+        else
+            value = nlohmann::json(v).dump();
+        const std::string range =
+            std::is_same_v<T, bool> ? "true or false" : f.range.describe();
+        std::printf("  %-22s default %-10s %s\n  %-22s %.*s\n", std::string(f.name).c_str(),
+                    value.c_str(), range.c_str(), "", static_cast<int>(f.help.size()),
+                    f.help.data());
+    });
+    std::printf("The learning-rate schedule comes from \"lr_plan\" (constant, linear or "
+                "per-stage) and the curriculum.\n");
+}
+
+void run_train(const TrainOptions& o, const CLI::App& cmd) {
+    if (o.list_settings) return list_settings();
+    if (o.resume.empty() == o.out.empty())
+        throw UsageError("train needs exactly one of --out DIR or --resume DIR");
+    std::optional<TrainSettings> settings;
+    const TrainControl control{.resume = !o.resume.empty(), .stop_after_stages = o.stop_after};
+    const fs::path out(control.resume ? o.resume : o.out);
+    if (control.resume) {
+        for (const auto* flag : {"--mask", "--preset", "--seed", "--config", "--steps"})
+            if (cmd.count(flag) > 0)
+                throw UsageError(std::string(flag) + " cannot be combined with --resume "
+                                 "(the run continues with its recorded settings)");
+        settings = settings_of_checkpoint(out / "agent.mrl");
+    } else {
+        settings = preset_by_name(o.preset);
+        if (!settings) throw UsageError("--preset: '" + o.preset + "' is not quick or paper");
+        if (!o.config.empty()) apply_json(read_json_file(o.config), o.config, *settings);
+        // flags given on the command line win over the config file
+        if (cmd.count("--seed") > 0) settings->seed = o.seed;
+        if (cmd.count("--mask") > 0) settings->mask = parse_mask_option(o.mask);
+        if (o.steps > 0) scale_curriculum(*settings, o.steps);
+    }
+    // the thread count never changes the result, so it may differ on --resume
+    if (cmd.count("--learner-threads") > 0) settings->ppo.learner_threads = o.learner_threads;
+    if (!control.resume && fs::exists(out / "agent.mrl") && !o.force)
+        throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
+                         "--force to overwrite it, or --resume to continue it");
+    require_writable_dir(out);
+    const auto t0 = std::chrono::steady_clock::now();
+    train(*settings, out, o.progress, control);
+    const double secs =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("trained %s-mask agent (%s preset, seed %llu) in %s: %s\n",
+                std::string(maskrl::envs::nav::to_string(settings->mask)).c_str(),
+                settings->preset.c_str(), static_cast<unsigned long long>(settings->seed),
+                format_duration(secs).c_str(), (out / "agent.mrl").c_str());
+}
+
+}  // namespace
+
+void setup_train(CLI::App& app) {
+    auto o = std::make_shared<TrainOptions>();
+    auto* cmd = app.add_subcommand("train", "train an agent through the curriculum");
+    cmd->add_option("--mask", o->mask, "action mask: none, simple or advanced")
+        ->capture_default_str();
+    cmd->add_option("--preset", o->preset, "quick (ours) or paper (the authors')")
+        ->capture_default_str();
+    cmd->add_option("--seed", o->seed, "training seed")->check(seed_value)->capture_default_str();
+    cmd->add_option("--out", o->out, "output directory");
+    cmd->add_option("--resume", o->resume,
+                    "continue the interrupted run in this directory from its last checkpoint "
+                    "(its recorded settings; other setting flags are refused)");
+    cmd->add_option("--stop-after-stages", o->stop_after,
+                    "stop after this many curriculum stages (continue with --resume)")
+        ->check(CLI::Range(1, 64));
+    cmd->add_option("--config", o->config, "JSON file overriding any setting");
+    cmd->add_option("--steps", o->steps, "total steps (the curriculum is scaled to it)")
+        ->check(CLI::Range(1LL, 1LL << 40));
+    cmd->add_option("--learner-threads,--matmul-threads", o->learner_threads,
+                    "threads for the network products and Adam (default: the preset's, 1 for "
+                    "quick, every core for paper; results do not depend on it)")
+        ->check(CLI::Range(1, 256));
+    cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
+    cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
+    cmd->add_flag("--list-settings", o->list_settings,
+                  "print every PPO setting of --config files (default, range, meaning) and exit");
+    cmd->callback([o, cmd] { run_train(*o, *cmd); });
+}
+
+}  // namespace nav_example

@@ -1,0 +1,232 @@
+#pragma once
+/// \file
+/// PPO's settings, with one table that lists every scalar field once: its name, its member,
+/// its range and its meaning. The table drives validation here and, in programs that read
+/// settings from files (the maskrl-nav example), reading and writing them, so a range cannot
+/// differ between the two.
+
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <type_traits>
+#include <vector>
+
+#include "maskrl/policy.hpp"
+
+namespace maskrl {
+
+/// Learning-rate schedule.
+enum class LrSchedule : int {
+    constant = 0,  ///< learning_rate throughout
+    linear = 1,    ///< learning_rate * (1 - steps / lr_horizon), floored at 0
+};
+
+/// The allowed values of a numeric setting: from `lo` to `hi`, each end open or closed.
+struct SettingRange {
+    double lo = 0, hi = 0;
+    bool lo_open = false, hi_open = false;
+    bool integer = false;  ///< whole numbers only
+
+    /// Whole numbers in [lo, hi].
+    static constexpr SettingRange integers(double lo, double hi) {
+        return {lo, hi, false, false, true};
+    }
+    /// Real numbers from lo to hi, each end open or closed.
+    static constexpr SettingRange reals(double lo, bool lo_open, double hi, bool hi_open) {
+        return {lo, hi, lo_open, hi_open, false};
+    }
+
+    /// Whether `x` is allowed (NaN never is).
+    bool contains(double x) const {
+        if (integer && x != std::floor(x)) return false;
+        return (lo_open ? x > lo : x >= lo) && (hi_open ? x < hi : x <= hi);
+    }
+    /// "an integer in [1, 4096]" or "(0, 1]".
+    std::string describe() const {
+        if (integer) return "an integer in [" + whole(lo) + ", " + whole(hi) + "]";
+        return std::string(lo_open ? "(" : "[") + real(lo) + ", " + real(hi) + (hi_open ? ")" : "]");
+    }
+
+private:
+    static std::string whole(double x) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.0f", x);
+        return buf;
+    }
+    static std::string real(double x) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%g", x);
+        return buf;
+    }
+};
+
+/// One scalar field of PpoConfig as the table lists it.
+struct PpoField {
+    std::string_view name;  ///< the member's name, also its key in config files and logs
+    SettingRange range;     ///< allowed values (unused for true/false fields)
+    std::string_view help;  ///< what it does, in one line
+};
+
+/// PPO settings; names and defaults follow stable-baselines3. Each field's meaning and range
+/// are in `for_each_field` below (and `maskrl-nav train --list-settings` prints them).
+struct PpoConfig {
+    int n_envs = 1;
+    int n_steps = 2048;
+    int batch_size = 64;
+    int n_epochs = 10;
+    float gamma = 0.99f;
+    float gae_lambda = 0.95f;
+    float clip_range = 0.2f;
+    std::optional<float> clip_range_vf;
+    float ent_coef = 0.0f;
+    float vf_coef = 0.5f;
+    float max_grad_norm = 0.5f;
+    bool clip_grad_per_network = false;
+    float learning_rate = 3e-4f;
+    LrSchedule lr_schedule = LrSchedule::constant;
+    long long lr_horizon = 0;
+    std::optional<float> target_kl;
+    bool normalize_advantage = true;
+    float reward_scale = 1.0f;
+    float adam_eps = 1e-5f;
+    int env_threads = 1;
+    int learner_threads = 1;
+    bool flush_denormals = true;
+    NetworkConfig network;  ///< actor and critic layer sizes (checked by validate())
+
+    /// Calls `f(field, member)` for every scalar field, in declaration order: `field` is a
+    /// PpoField, `member` a reference into `config` (const when `config` is).
+    template <class Config, class F>
+        requires std::is_same_v<std::remove_const_t<Config>, PpoConfig>
+    static void for_each_field(Config& config, F&& f) {
+        using R = SettingRange;
+        constexpr double big = 1 << 24;
+        f(PpoField{"n_envs", R::integers(1, 4096), "environment copies stepped in lockstep"},
+          config.n_envs);
+        f(PpoField{"n_steps", R::integers(1, big), "steps per copy per iteration"},
+          config.n_steps);
+        f(PpoField{"batch_size", R::integers(2, big),
+                   "minibatch size (at most n_steps * n_envs)"},
+          config.batch_size);
+        f(PpoField{"n_epochs", R::integers(1, 1000), "passes over the rollout per iteration"},
+          config.n_epochs);
+        f(PpoField{"gamma", R::reals(0, true, 1, false), "discount factor"}, config.gamma);
+        f(PpoField{"gae_lambda", R::reals(0, false, 1, false), "GAE bias/variance trade-off"},
+          config.gae_lambda);
+        f(PpoField{"clip_range", R::reals(0, true, 10, false), "policy ratio clip"},
+          config.clip_range);
+        f(PpoField{"clip_range_vf", R::reals(0, true, 1e6, false),
+                   "value clip around the old value (null: off)"},
+          config.clip_range_vf);
+        f(PpoField{"ent_coef", R::reals(0, false, 100, false), "entropy bonus weight"},
+          config.ent_coef);
+        f(PpoField{"vf_coef", R::reals(0, false, 100, false), "value loss weight"},
+          config.vf_coef);
+        f(PpoField{"max_grad_norm", R::reals(0, true, 1e6, false), "gradient-norm clip"},
+          config.max_grad_norm);
+        f(PpoField{"clip_grad_per_network", {},
+                   "clip each network's gradient norm on its own, not the joint norm (sb3 "
+                   "clips the joint norm; then a large value loss shrinks the actor's step)"},
+          config.clip_grad_per_network);
+        f(PpoField{"learning_rate", R::reals(0, true, 1, true),
+                   "Adam step size (start of the schedule)"},
+          config.learning_rate);
+        f(PpoField{"lr_schedule", {}, "constant, or linear decay to 0 at lr_horizon steps"},
+          config.lr_schedule);
+        f(PpoField{"lr_horizon", R::integers(0, 0x1p62),
+                   "linear schedule: total steps at which the rate reaches 0 (> 0 then)"},
+          config.lr_horizon);
+        f(PpoField{"target_kl", R::reals(0, true, 100, false),
+                   "stop the epochs early past 1.5 * target_kl (null: never)"},
+          config.target_kl);
+        f(PpoField{"normalize_advantage", {}, "normalise advantages per minibatch"},
+          config.normalize_advantage);
+        f(PpoField{"reward_scale", R::reals(0, true, 1e6, false),
+                   "rewards are multiplied by this before GAE (episode returns are reported "
+                   "unscaled); 1 = off"},
+          config.reward_scale);
+        f(PpoField{"adam_eps", R::reals(0, true, 1, true), "Adam epsilon"}, config.adam_eps);
+        f(PpoField{"env_threads", R::integers(1, 256), "threads stepping the environment copies"},
+          config.env_threads);
+        f(PpoField{"learner_threads", R::integers(1, 256),
+                   "threads for the learner: the network products and the optimiser (a "
+                   "ThreadTeam); the same bits for any value"},
+          config.learner_threads);
+        f(PpoField{"flush_denormals", {},
+                   "flush denormal floats to zero in the network and optimiser arithmetic "
+                   "(x86); without it an update slows down 2 to 4 times once tiny gradients "
+                   "appear"},
+          config.flush_denormals);
+    }
+
+    /// Throws std::invalid_argument naming the first field out of range.
+    void validate() const {
+        const auto fail = [](std::string_view field, const std::string& value,
+                             const std::string& expected) {
+            throw std::invalid_argument("PpoConfig." + std::string(field) + " = " + value +
+                                        " is out of range: expected " + expected);
+        };
+        for_each_field(*this, [&](const PpoField& field, const auto& member) {
+            using T = std::remove_cvref_t<decltype(member)>;
+            if constexpr (std::is_same_v<T, std::optional<float>>) {
+                if (member && !field.range.contains(*member))
+                    fail(field.name, number(*member), "null or " + field.range.describe());
+            } else if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+                if (!field.range.contains(static_cast<double>(member)))
+                    fail(field.name, number(member), field.range.describe());
+            } else if constexpr (std::is_same_v<T, LrSchedule>) {
+                if (member != LrSchedule::constant && member != LrSchedule::linear)
+                    fail(field.name, number(static_cast<int>(member)), "constant or linear");
+            }
+        });
+        if (static_cast<long long>(batch_size) > static_cast<long long>(n_steps) * n_envs)
+            fail("batch_size", number(batch_size),
+                 "at most n_steps * n_envs = " + number(static_cast<long long>(n_steps) * n_envs));
+        if (lr_schedule == LrSchedule::linear && lr_horizon <= 0)
+            fail("lr_horizon", number(lr_horizon), "> 0 with the linear schedule");
+        for (const auto* layers : {&network.actor_hidden, &network.critic_hidden}) {
+            const char* name = layers == &network.actor_hidden ? "network.actor_hidden"
+                                                               : "network.critic_hidden";
+            if (layers->size() > max_hidden_layers)
+                fail(name, std::to_string(layers->size()) + " layers",
+                     "at most " + std::to_string(max_hidden_layers));
+            for (int s : *layers)
+                if (!hidden_size_range.contains(s))
+                    fail(std::string(name) + "[]", number(s), hidden_size_range.describe());
+        }
+    }
+
+    /// Hidden layers per network, at most.
+    static constexpr std::size_t max_hidden_layers = 16;
+    /// Units per hidden layer.
+    static constexpr SettingRange hidden_size_range = SettingRange::integers(1, 65536);
+
+    /// The paper's learner (sb3-contrib MaskablePPO as the authors set it up): paper networks,
+    /// gamma 0.999, entropy 0.001, linear learning rate to 0 over `lr_horizon` steps.
+    static PpoConfig paper(long long lr_horizon) {
+        PpoConfig c;
+        c.gamma = 0.999f;
+        c.ent_coef = 0.001f;
+        c.lr_schedule = LrSchedule::linear;
+        c.lr_horizon = lr_horizon;
+        c.network = NetworkConfig::paper();
+        return c;
+    }
+
+private:
+    template <class T>
+    static std::string number(T x) {
+        if constexpr (std::is_integral_v<T>) {
+            return std::to_string(x);
+        } else {
+            char buf[32];
+            std::snprintf(buf, sizeof buf, "%g", static_cast<double>(x));
+            return buf;
+        }
+    }
+};
+
+}  // namespace maskrl

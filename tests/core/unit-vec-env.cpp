@@ -1,0 +1,113 @@
+// VecEnv: masks and non-finite values named by copy and step, auto reset, threaded stepping.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <span>
+
+#include "cartpole.hpp"
+#include "maskrl/mask.hpp"
+#include "maskrl/ppo.hpp"
+#include "maskrl/vec_env.hpp"
+
+using namespace maskrl;
+
+namespace {
+// An environment whose mask becomes empty at step 3.
+struct BrokenMaskEnv {
+    static constexpr int observation_size = 1;
+    static constexpr int action_count = 2;
+    int t = 0;
+    void reset(std::uint64_t, std::span<float> obs) {
+        t = 0;
+        obs[0] = 0;
+    }
+    StepResult step(int, std::span<float> obs) {
+        obs[0] = static_cast<float>(++t);
+        return {};
+    }
+    Mask<2> action_mask() const { return t == 3 ? Mask<2>::none() : Mask<2>::all(); }
+};
+struct NanEnv : BrokenMaskEnv {
+    StepResult step(int a, std::span<float> obs) {
+        BrokenMaskEnv::step(a, obs);
+        obs[0] = t == 2 ? std::nanf("") : obs[0];
+        return {};
+    }
+    Mask<2> action_mask() const { return Mask<2>::all(); }
+};
+}  // namespace
+
+TEST_CASE("vec env: an all-masked state names the environment and the step") {
+    VecEnv<BrokenMaskEnv> envs(std::vector<BrokenMaskEnv>(3), 1);
+    envs.reset();
+    const int actions[3] = {0, 0, 0};
+    envs.step(actions);
+    envs.step(actions);
+    try {
+        envs.step(actions);
+        FAIL("no error for an empty mask");
+    } catch (const AllMaskedError& e) {
+        CHECK(e.env_index() == 0);
+        CHECK(e.step() == 3);
+        CHECK(std::string(e.what()).find("environment 0 at step 3") != std::string::npos);
+    }
+}
+
+TEST_CASE("vec env: a NaN observation is refused with the environment and step") {
+    VecEnv<NanEnv> envs(std::vector<NanEnv>(2), 1);
+    envs.reset();
+    const int actions[2] = {0, 1};
+    envs.step(actions);
+    CHECK_THROWS_WITH_AS(envs.step(actions),
+                         doctest::Contains("non-finite observation (entry 0) at episode step 2"),
+                         NonFiniteError);
+}
+
+TEST_CASE("vec env: environments without a mask allow everything; auto reset keeps the end") {
+    VecEnv<testing::CartPole> envs(std::vector<testing::CartPole>(4), 9, 2);
+    envs.reset();
+    CHECK(envs.masks().all());
+    std::vector<int> actions(4, 1);  // always push right: the pole falls within ~10 steps
+    int ended = 0;
+    for (int t = 0; t < 100; ++t) {
+        envs.step(actions);
+        for (int i = 0; i < 4; ++i)
+            if (envs.terminated(i)) {
+                ++ended;
+                // the final observation is the failing state, the current one a fresh start
+                CHECK(std::abs(envs.final_observations()(2, i)) > 0.2f);
+                CHECK(std::abs(envs.observations()(2, i)) <= 0.05f);
+            }
+    }
+    CHECK(ended > 4);
+    const auto episodes = envs.take_finished_episodes();
+    CHECK(static_cast<int>(episodes.size()) == ended);
+    CHECK(envs.take_finished_episodes().empty());
+    CHECK_THROWS_AS(envs.step(std::vector<int>(3, 0)), std::invalid_argument);
+    CHECK_THROWS_AS(envs.step(std::vector<int>{0, 0, 5, 0}), std::invalid_argument);
+}
+
+TEST_CASE("vec env: threaded stepping gives the same trajectories as one thread") {
+    auto run = [](int threads) {
+        VecEnv<testing::CartPole> envs(std::vector<testing::CartPole>(5), 42, threads);
+        envs.reset();
+        Rng rng(3);
+        std::vector<int> actions(5);
+        Matrix trace(4, 0);
+        for (int t = 0; t < 300; ++t) {
+            for (auto& a : actions) a = static_cast<int>(rng.below(2));
+            envs.step(actions);
+        }
+        return Matrix(envs.observations());
+    };
+    CHECK(run(1) == run(2));
+}
+
+TEST_CASE("ppo: a NaN observation stops training naming the update, environment and step") {
+    PpoConfig config{.n_envs = 2, .n_steps = 4, .batch_size = 8};
+    Ppo<NanEnv> trainer(NanEnv{}, config, 1);
+    CHECK_THROWS_WITH_AS(trainer.iterate(),
+                         doctest::Contains("PPO update 1 (collection): environment 0 returned a "
+                                           "non-finite observation (entry 0) at episode step 2"),
+                         NonFiniteError);
+}

@@ -1,0 +1,392 @@
+// The navigation environment: observation layout and window, rewards, episode ends, masks,
+// sensor denial, reproducibility, a target given mid-episode (set_target).
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "maskrl/environment.hpp"
+#include "maskrl/envs/nav/nav_env.hpp"
+#include "maskrl/random.hpp"
+
+using namespace maskrl::envs::nav;
+
+static_assert(maskrl::MaskedEnvironment<NavEnv>);
+static_assert(maskrl::ReportsSuccess<NavEnv>);
+static_assert(NavEnv::observation_size == 48);
+static_assert(NavEnv::action_count == 5);
+
+namespace {
+
+using Obs = std::array<float, NavEnv::observation_size>;
+
+// An empty corridor map: the robot in (3, 6) heading `yaw`, the target `k` cells ahead.
+Map open_corridor(double yaw, int k = 1) {
+    Map m;
+    m.kind = MapKind::corridor;
+    m.difficulty = {MapKind::corridor, 0, k, k};
+    m.robot_cell = corridor_start;
+    m.robot_yaw = yaw;
+    m.target_cell = {3, corridor_start.row - k};
+    return m;
+}
+
+NavConfig quiet(NavConfig c = {}) {
+    c.sonar_noise = false;
+    return c;
+}
+
+MaskInputs inputs_of(const NavEnv& env) {
+    MaskInputs in;
+    in.readings = env.sonar_readings();
+    in.touch_left = env.touch().left;
+    in.touch_right = env.touch().right;
+    in.wheel_left = static_cast<float>(env.wheel_speeds().left);
+    in.wheel_right = static_cast<float>(env.wheel_speeds().right);
+    in.target_angle = static_cast<float>(env.target_angle());
+    return in;
+}
+
+int random_allowed(maskrl::Rng& rng, maskrl::Mask<5> mask) {
+    for (;;) {
+        const int a = static_cast<int>(rng.below(5));
+        if (mask[a]) return a;
+    }
+}
+
+}  // namespace
+
+TEST_CASE("nav env: the observation after reset is all zeros") {
+    NavEnv env(quiet());
+    Obs obs;
+    obs.fill(7.0f);
+    env.reset(5, obs);
+    for (float v : obs) CHECK(v == 0.0f);
+    CHECK(env.episode().steps == 0);
+    CHECK_FALSE(env.episode().done());
+    CHECK(env.wheel_speeds() == WheelSpeeds{});
+    CHECK(env.pose() == env.map().robot_pose());
+    CHECK(env.target() == env.map().target());
+    CHECK(env.initial_distance() == doctest::Approx(length(env.target() - env.pose().position)));
+    // Wheels at rest: the advanced mask forbids backward; "no action" is always allowed.
+    CHECK_FALSE(env.action_mask()[backward]);
+    CHECK(env.action_mask()[no_action]);
+}
+
+TEST_CASE("nav env: observation frame layout") {
+    NavEnv env(quiet({.mask = MaskKind::none}));
+    Obs obs;
+    env.reset(open_corridor(std::numbers::pi / 2, 4), 1, obs);
+    const maskrl::StepResult r = env.step(forward, obs);
+    CHECK(r.reward == 0.0f);  // first step
+    for (int i = 0; i < NavEnv::frame_size; ++i) CHECK(obs[static_cast<std::size_t>(i)] == 0.0f);
+    const float* f = obs.data() + NavEnv::frame_size;
+    CHECK(f[NavEnv::distance_index] ==
+          doctest::Approx(env.distance_to_target() / env.initial_distance()));
+    CHECK(f[NavEnv::distance_index] < 1.0f);
+    CHECK(f[NavEnv::angle_index] == doctest::Approx(env.target_angle() / std::numbers::pi));
+    CHECK(f[NavEnv::wheel_left_index] == 0.25f);
+    CHECK(f[NavEnv::wheel_right_index] == 0.25f);
+    CHECK(f[NavEnv::touch_left_index] == 0.0f);
+    CHECK(f[NavEnv::touch_right_index] == 0.0f);
+    for (int a = 0; a < 5; ++a) CHECK(f[NavEnv::action_index + a] == (a == forward ? 1.0f : 0.0f));
+    for (int i = 0; i < sonar_count; ++i)
+        CHECK(f[NavEnv::sonar_index + i] ==
+              doctest::Approx(1.0f - env.sonar_readings()[static_cast<std::size_t>(i)] / 100.0f));
+    // The corridor walls are 0.75 m to each side: sensors 0 and 12 see them at 90 deg.
+    CHECK(env.sonar_readings()[0] == doctest::Approx(100.0 * (0.75 - 0.0)).epsilon(1e-3));
+    CHECK(f[NavEnv::sonar_index + 6] == 0.0f);  // nothing within 1 m ahead
+    env.step(turn_left, obs);
+    CHECK(f[NavEnv::wheel_left_index] == 0.0f);
+    CHECK(f[NavEnv::wheel_right_index] == 0.5f);
+    CHECK(f[NavEnv::action_index + turn_left] == 1.0f);
+    CHECK(f[NavEnv::action_index + forward] == 0.0f);
+}
+
+TEST_CASE("nav env: the first half of the observation is the frame 31 steps back") {
+    NavEnv env;
+    Obs obs;
+    env.reset(11, obs);
+    std::vector<std::vector<float>> frames(1, std::vector<float>(NavEnv::frame_size, 0.0f));
+    maskrl::Rng rng(3);
+    for (int k = 1; k <= 120; ++k) {
+        env.step(random_allowed(rng, env.action_mask()), obs);
+        const auto now = env.current_frame();
+        frames.emplace_back(now.begin(), now.end());
+        for (int i = 0; i < NavEnv::frame_size; ++i) {
+            const auto u = static_cast<std::size_t>(i);
+            CHECK(obs[u + NavEnv::frame_size] == frames[static_cast<std::size_t>(k)][u]);
+            const float past = k > NavEnv::frame_lag
+                                   ? frames[static_cast<std::size_t>(k - NavEnv::frame_lag)][u]
+                                   : 0.0f;
+            CHECK(obs[u] == past);
+        }
+    }
+}
+
+TEST_CASE("nav env: same seed, same episode") {
+    NavEnv a, b;
+    Obs oa, ob;
+    a.reset(77, oa);
+    b.reset(77, ob);
+    maskrl::Rng rng(1);
+    for (int k = 0; k < 500; ++k) {
+        const int action = random_allowed(rng, a.action_mask());
+        REQUIRE(a.action_mask() == b.action_mask());
+        const maskrl::StepResult ra = a.step(action, oa), rb = b.step(action, ob);
+        REQUIRE(ra.reward == rb.reward);
+        REQUIRE(oa == ob);
+        REQUIRE(a.pose() == b.pose());
+    }
+    NavEnv c, d;
+    Obs oc;
+    c.reset(78, oc);
+    d.reset(77, oc);
+    CHECK_FALSE(c.pose() == d.pose());
+}
+
+TEST_CASE("nav env: reaching the target terminates with success") {
+    NavEnv env(quiet({.mask = MaskKind::none}));
+    Obs obs;
+    env.reset(open_corridor(std::numbers::pi / 2, 1), 1, obs);
+    for (int i = 0; i < 4; ++i) env.step(forward, obs);
+    maskrl::StepResult r;
+    int steps = 4;
+    while (!(r = env.step(no_action, obs)).terminated) {
+        REQUIRE_FALSE(r.truncated);
+        ++steps;
+        REQUIRE(steps < 1000);
+    }
+    ++steps;
+    CHECK(env.success());
+    CHECK(env.episode().outcome == EpisodeOutcome::reached_target);
+    CHECK(env.episode().steps == steps);
+    CHECK(env.distance_to_target() < 0.1);
+    CHECK(env.last_reward_terms().reach ==
+          doctest::Approx(1.0 - 0.5 * steps / static_cast<double>(training_step_limit)));
+    CHECK(r.reward > 900.0f);
+    CHECK(r.truncated == false);
+    CHECK(env.episode().collision_steps == 0);
+}
+
+TEST_CASE("nav env: the collision-step limit terminates, the step limit truncates") {
+    SUBCASE("training: 50 steps in contact end the episode (termination)") {
+        NavEnv env(quiet({.collision_step_limit = 50, .mask = MaskKind::none}));
+        Obs obs;
+        env.reset(open_corridor(0.0), 1, obs);  // facing the corridor wall at x = 0.75
+        for (int i = 0; i < 4; ++i) env.step(forward, obs);
+        maskrl::StepResult r;
+        int guard = 0;
+        while (!((r = env.step(no_action, obs)).terminated || r.truncated)) REQUIRE(++guard < 2000);
+        CHECK(r.terminated);
+        CHECK_FALSE(r.truncated);
+        CHECK_FALSE(env.success());
+        CHECK(env.episode().outcome == EpisodeOutcome::collision_limit);
+        CHECK(env.episode().collision_steps == 50);
+        CHECK(env.touch().left);
+        CHECK(env.touch().right);
+        CHECK(obs[NavEnv::frame_size + NavEnv::touch_left_index] == 1.0f);
+        CHECK(env.last_reward_terms().collision == -1.0);
+    }
+    SUBCASE("step limit: truncation, outcome timeout") {
+        NavEnv env(quiet({.step_limit = 100}));
+        Obs obs;
+        env.reset(open_corridor(std::numbers::pi / 2, 6), 1, obs);
+        for (int k = 1; k <= 100; ++k) {
+            const maskrl::StepResult r = env.step(no_action, obs);
+            CHECK_FALSE(r.terminated);
+            CHECK(r.truncated == (k == 100));
+        }
+        CHECK(env.episode().outcome == EpisodeOutcome::timeout);
+        CHECK_FALSE(env.success());
+    }
+    SUBCASE("evaluation: no ending on contact, 1 point lost per contact step") {
+        NavConfig c = quiet(NavConfig::evaluation());
+        c.mask = MaskKind::none;
+        c.step_limit = 1500;
+        NavEnv env(c);
+        Obs obs;
+        env.reset(open_corridor(0.0), 1, obs);
+        for (int i = 0; i < 4; ++i) env.step(forward, obs);
+        maskrl::StepResult r;
+        while (!((r = env.step(no_action, obs)).terminated || r.truncated)) {
+        }
+        CHECK(r.truncated);
+        CHECK(env.episode().outcome == EpisodeOutcome::timeout);
+        CHECK(env.episode().collision_steps > 500);
+        CHECK(env.episode().total_reward == doctest::Approx(-env.episode().collision_steps));
+    }
+}
+
+TEST_CASE("nav env: the mask is the selected mask of what the agent senses, once per step") {
+    for (MaskKind kind : {MaskKind::none, MaskKind::simple, MaskKind::advanced}) {
+        CAPTURE(to_string(kind));
+        NavEnv env({.difficulty = {MapKind::random, 25, 5, 12}, .mask = kind});
+        Obs obs;
+        maskrl::Rng rng(9);
+        env.reset(4, obs);
+        LatchFlags flags;
+        for (int k = 0; k < 3000; ++k) {
+            if (k > 0) {
+                const maskrl::StepResult r = env.step(random_allowed(rng, env.action_mask()), obs);
+                if (r.terminated || r.truncated) {
+                    env.reset(rng(), obs);
+                    flags = {};
+                }
+            }
+            const MaskInputs in = inputs_of(env);
+            maskrl::Mask<5> expected;
+            if (kind == MaskKind::simple) expected = simple_mask(in);
+            if (kind == MaskKind::advanced) expected = advanced_mask(in, flags);
+            REQUIRE(env.action_mask() == expected);
+            REQUIRE(env.action_mask() == expected);  // asking again changes nothing
+            if (kind == MaskKind::advanced) REQUIRE(env.latch_flags() == flags);
+        }
+    }
+}
+
+TEST_CASE("nav env: sensor denial") {
+    SUBCASE("every sonar denied reads 100, observed as 0") {
+        NavConfig c = quiet({.mask = MaskKind::none});
+        for (int i = 0; i < sonar_count; ++i) c.denied_sonars.push_back(i);
+        NavEnv env(c);
+        Obs obs;
+        env.reset(open_corridor(0.0), 1, obs);
+        for (int i = 0; i < 4; ++i) env.step(forward, obs);
+        for (int k = 0; k < 600; ++k) env.step(no_action, obs);  // pressed against the wall
+        CHECK(env.touch().left);
+        for (float v : env.sonar_readings()) CHECK(v == 100.0f);
+        for (int i = 0; i < sonar_count; ++i)
+            CHECK(obs[static_cast<std::size_t>(NavEnv::frame_size + NavEnv::sonar_index + i)] ==
+                  0.0f);
+        CHECK(env.sonar_echoes()[6].echo);  // the physics still saw the wall
+    }
+    SUBCASE("touch sensors off read 0 while pushing into a wall") {
+        NavEnv env(quiet({.mask = MaskKind::none, .deny_touch = true}));
+        Obs obs;
+        env.reset(open_corridor(0.0), 1, obs);
+        for (int i = 0; i < 4; ++i) env.step(forward, obs);
+        for (int k = 0; k < 600; ++k) env.step(no_action, obs);
+        CHECK(env.last_move().blocked);
+        CHECK_FALSE(env.touch().left);
+        CHECK_FALSE(env.touch().right);
+        CHECK(env.episode().collision_steps == 0);
+        CHECK(obs[NavEnv::frame_size + NavEnv::touch_left_index] == 0.0f);
+    }
+    SUBCASE("a random half, drawn anew each episode") {
+        NavEnv env({.denied_sonars = {0}, .random_denied_sonars = random_half_of_sonars});
+        Obs obs;
+        std::vector<std::array<bool, sonar_count>> seen;
+        for (std::uint64_t seed = 0; seed < 10; ++seed) {
+            env.reset(seed, obs);
+            const auto& denied = env.denied_sonars();
+            const int n = static_cast<int>(std::count(denied.begin(), denied.end(), true));
+            CHECK(n >= random_half_of_sonars);
+            CHECK(n <= random_half_of_sonars + 1);
+            CHECK(denied[0]);
+            for (int i = 0; i < sonar_count; ++i)
+                if (denied[static_cast<std::size_t>(i)])
+                    CHECK(env.sonar_readings()[static_cast<std::size_t>(i)] == 100.0f);
+            seen.push_back(denied);
+        }
+        std::sort(seen.begin(), seen.end());
+        CHECK(std::unique(seen.begin(), seen.end()) - seen.begin() > 5);
+    }
+}
+
+TEST_CASE("nav env: maps from the difficulty, a sampler, or a given list") {
+    NavEnv env;
+    Obs obs;
+    env.set_difficulty(training_curriculum[3].difficulty);
+    env.reset(1, obs);
+    CHECK(env.map().kind == MapKind::corridor);
+    CHECK(env.map().difficulty == training_curriculum[3].difficulty);
+
+    int calls = 0;
+    env.config().difficulty_sampler = [&](maskrl::Rng& rng) {
+        ++calls;
+        return evaluation_sets[static_cast<std::size_t>(rng.below(6))].difficulty;
+    };
+    for (std::uint64_t s = 0; s < 5; ++s) env.reset(s, obs);
+    CHECK(calls == 5);
+
+    const std::vector<Map> maps = evaluation_maps(2024);
+    env.reset(maps[250], 3, obs);
+    CHECK(env.map().robot_cell == maps[250].robot_cell);
+    CHECK(env.pose() == maps[250].robot_pose());
+    CHECK(env.target() == maps[250].target());
+    for (float v : obs) CHECK(v == 0.0f);
+}
+
+TEST_CASE("nav env: episode totals and reward bookkeeping") {
+    NavEnv env;
+    Obs obs;
+    env.reset(21, obs);
+    maskrl::Rng rng(21);
+    double total = 0.0;
+    for (int k = 0; k < 400; ++k) {
+        const maskrl::StepResult r = env.step(random_allowed(rng, env.action_mask()), obs);
+        if (k == 0) CHECK(r.reward == 0.0f);
+        total += r.reward;
+    }
+    CHECK(env.episode().steps == 400);
+    CHECK(env.episode().total_reward == doctest::Approx(total).epsilon(1e-4));
+    CHECK(env.min_distance() <= env.initial_distance());
+}
+
+TEST_CASE("nav env: set_target gives the agent a target as at the start of an episode") {
+    Map map;
+    map.robot_cell = {3, 3};
+    map.robot_yaw = 0.0;
+    map.target_cell = {3, 0};
+    NavConfig config = NavConfig::evaluation();
+    config.sonar_noise = false;
+    config.end_at_target = false;
+    NavEnv env(config);
+    std::array<float, NavEnv::observation_size> obs{};
+    env.reset(map, 1, obs);
+    std::vector<Pose> poses{env.pose()};
+    for (int k = 0; k < 40; ++k) {
+        env.step(k % 3 == 0 ? turn_left : forward, obs);
+        poses.push_back(env.pose());
+    }
+    const Vec2 goal{1.0, -0.5};
+    env.set_target(goal, obs);
+    const double d0 = length(goal - env.pose().position);
+    CHECK(env.initial_distance() == doctest::Approx(d0));
+    CHECK(env.target() == goal);
+    // Current frame: d = 1, a = the angle to the new target over pi.
+    const int now = NavEnv::frame_size;
+    CHECK(obs[now + NavEnv::distance_index] == doctest::Approx(1.0));
+    CHECK(obs[now + NavEnv::angle_index] ==
+          doctest::Approx(env.target_angle() / std::numbers::pi).epsilon(1e-6));
+    // The frame 31 steps back is measured from the pose the robot had then.
+    const Pose then = poses[40 - NavEnv::frame_lag];
+    const Vec2 rel = goal - then.position;
+    CHECK(obs[NavEnv::distance_index] ==
+          doctest::Approx(std::min(1.0, length(rel) / d0)).epsilon(1e-6));
+    CHECK(obs[NavEnv::angle_index] ==
+          doctest::Approx(wrap_angle(std::atan2(rel.y, rel.x) - then.yaw) / std::numbers::pi)
+              .epsilon(1e-6));
+    // A refined target keeps the normalisation.
+    env.set_target(goal + Vec2{0.02, 0.0}, obs, TargetUpdate::refined);
+    CHECK(env.initial_distance() == doctest::Approx(d0));
+    // The advanced mask is recomputed for the new target angle. Nothing is within sonar range
+    // here, so a target straight ahead forbids both turns, and one to the left forbids right.
+    const Pose p = env.pose();
+    env.set_target(p.position + 1.0 * unit(p.yaw), obs);
+    CHECK_FALSE(env.action_mask()[turn_left]);
+    CHECK_FALSE(env.action_mask()[turn_right]);
+    env.set_target(p.position + 1.0 * unit(p.yaw + 1.5), obs);
+    CHECK(env.action_mask()[turn_left]);
+    CHECK_FALSE(env.action_mask()[turn_right]);
+    // Without end_at_target, driving onto the target does not end the episode.
+    env.set_target(env.pose().position + 0.05 * unit(env.pose().yaw), obs);
+    env.step(no_action, obs);
+    CHECK(env.distance_to_target() < reach_distance);
+    CHECK_FALSE(env.episode().done());
+}
