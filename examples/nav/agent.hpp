@@ -2,13 +2,12 @@
 // A trained agent as maskrl-nav reads it back: the policy and the mask it was trained with.
 
 #include <filesystem>
-#include <nlohmann/json.hpp>
-#include <string>
-
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/policy.hpp>
+#include <nlohmann/json.hpp>
+#include <string>
 
 namespace nav_example {
 

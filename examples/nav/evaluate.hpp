@@ -4,13 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <nlohmann/json.hpp>
-#include <optional>
-#include <span>
-#include <string>
-#include <utility>
-#include <vector>
-
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
@@ -19,6 +12,12 @@
 #include <maskrl/policy.hpp>
 #include <maskrl/random.hpp>
 #include <maskrl/thread_team.hpp>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace nav_example {
 
@@ -27,10 +26,10 @@ using nlohmann::json;
 
 /// How the evaluated robot is handicapped (the paper's Table 2).
 struct Denial {
-    bool all_sonars = false;          ///< no distance sensors
-    bool random_half = false;         ///< a random half (6 of 13... see docs) each episode
-    std::vector<int> sonars;          ///< these sonars denied
-    bool touch = false;               ///< touch sensors read 0
+    bool all_sonars = false;   ///< no distance sensors
+    bool random_half = false;  ///< a random half (6 of 13... see docs) each episode
+    std::vector<int> sonars;   ///< these sonars denied
+    bool touch = false;        ///< touch sensors read 0
 };
 
 /// What to evaluate.
@@ -48,8 +47,8 @@ struct EvalOptions {
 /// outcome, steps, reward, steps in contact), in plan order: map k of set s is
 /// `episodes[s * episodes_per_set + k]`.
 struct Evaluation {
-    int episodes_per_set = 100;                              ///< maps per set
-    std::vector<maskrl::envs::nav::EpisodeInfo> episodes;    ///< every episode, in plan order
+    int episodes_per_set = 100;                            ///< maps per set
+    std::vector<maskrl::envs::nav::EpisodeInfo> episodes;  ///< every episode, in plan order
 
     /// The set episode i belongs to, and its map within the set.
     int set_of(std::size_t i) const { return static_cast<int>(i) / episodes_per_set; }
@@ -58,13 +57,15 @@ struct Evaluation {
 
 /// The evaluation maps: K per set, drawn in set order from one generator seeded with `seed`
 /// (with K = 100 exactly maskrl::envs::nav::evaluation_maps(seed)).
-inline std::vector<std::pair<int, maskrl::envs::nav::Map>> evaluation_plan(std::uint64_t seed, int k) {
+inline std::vector<std::pair<int, maskrl::envs::nav::Map>> evaluation_plan(std::uint64_t seed,
+                                                                           int k) {
     maskrl::Rng rng(seed);
     std::vector<std::pair<int, maskrl::envs::nav::Map>> plan;
     for (std::size_t s = 0; s < maskrl::envs::nav::evaluation_sets.size(); ++s)
         for (int e = 0; e < k; ++e)
-            plan.emplace_back(static_cast<int>(s),
-                              maskrl::envs::nav::make_map(maskrl::envs::nav::evaluation_sets[s].difficulty, rng));
+            plan.emplace_back(
+                static_cast<int>(s),
+                maskrl::envs::nav::make_map(maskrl::envs::nav::evaluation_sets[s].difficulty, rng));
     return plan;
 }
 
@@ -132,8 +133,7 @@ inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
 /// episodes advance in lockstep so the networks see one batch per step; each episode has its
 /// own generator, so its actions do not depend on the others, and `o.threads` step the
 /// environments without changing a result.
-inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy,
-                           const EvalOptions& o) {
+inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, const EvalOptions& o) {
     using maskrl::envs::nav::NavEnv;
     const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
     const int n = static_cast<int>(plan.size());
@@ -206,9 +206,8 @@ inline json summarise(const std::vector<const maskrl::envs::nav::EpisodeInfo*>& 
     const auto stdev = [n](double s, double s2) {
         return std::sqrt(std::max(0.0, s2 / n - (s / n) * (s / n)));
     };
-    return {{"episodes", group.size()},          {"success_rate", ok / n},
-            {"reward_mean", r / n},              {"reward_std", stdev(r, r2)},
-            {"length_mean", l / n},              {"length_std", stdev(l, l2)},
+    return {{"episodes", group.size()},     {"success_rate", ok / n}, {"reward_mean", r / n},
+            {"reward_std", stdev(r, r2)},   {"length_mean", l / n},   {"length_std", stdev(l, l2)},
             {"collision_steps_mean", c / n}};
 }
 
@@ -222,8 +221,9 @@ inline json eval_report(const Evaluation& results) {
             if (results.set_of(i) == static_cast<int>(s)) group.push_back(&results.episodes[i]);
         const auto& d = maskrl::envs::nav::evaluation_sets[s].difficulty;
         json j = summarise(group);
-        j["name"] = "set " + std::to_string(s) + ": " + std::string(maskrl::envs::nav::to_string(d.kind)) +
-                    ", " + std::to_string(d.obstacles) + " obstacles, target " +
+        j["name"] = "set " + std::to_string(s) + ": " +
+                    std::string(maskrl::envs::nav::to_string(d.kind)) + ", " +
+                    std::to_string(d.obstacles) + " obstacles, target " +
                     std::to_string(d.target_min) + ".." + std::to_string(d.target_max);
         sets.push_back(j);
     }
@@ -238,7 +238,8 @@ inline std::string episodes_csv(const Evaluation& results) {
     for (std::size_t i = 0; i < results.episodes.size(); ++i) {
         const auto& e = results.episodes[i];
         std::snprintf(row, sizeof row, "%d,%d,%s,%d,%lld,%.6f,%lld\n", results.set_of(i),
-                      results.map_of(i), std::string(maskrl::envs::nav::to_string(e.outcome)).c_str(),
+                      results.map_of(i),
+                      std::string(maskrl::envs::nav::to_string(e.outcome)).c_str(),
                       e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target ? 1 : 0,
                       e.steps, e.total_reward, e.collision_steps);
         out += row;
@@ -250,8 +251,8 @@ inline std::string episodes_csv(const Evaluation& results) {
 inline std::string eval_table(const json& report) {
     std::string out;
     char line[256];
-    std::snprintf(line, sizeof line, "%-44s %8s %9s %14s %14s %10s\n", "set", "episodes",
-                  "success", "reward", "length", "collisions");
+    std::snprintf(line, sizeof line, "%-44s %8s %9s %14s %14s %10s\n", "set", "episodes", "success",
+                  "reward", "length", "collisions");
     out += line;
     auto row = [&](const json& j, const std::string& name) {
         std::snprintf(line, sizeof line, "%-44s %8d %8.1f%% %7.1f ±%5.0f %7.0f ±%5.0f %10.1f\n",

@@ -3,12 +3,11 @@
 
 #include <filesystem>
 #include <fstream>
+#include <maskrl/checkpoint.hpp>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <system_error>
-
-#include <maskrl/checkpoint.hpp>
 
 namespace nav_example {
 
@@ -35,7 +34,8 @@ inline void require_writable_dir(const fs::path& dir, const std::string& flag = 
                          (ec ? " (" + ec.message() + ")" : ""));
     const fs::path probe = dir / ".maskrl-write-test";
     { std::ofstream(probe) << "x"; }
-    if (!fs::exists(probe)) throw UsageError(flag + " " + dir.string() + ": directory is not writable");
+    if (!fs::exists(probe))
+        throw UsageError(flag + " " + dir.string() + ": directory is not writable");
     fs::remove(probe, ec);
 }
 

@@ -6,6 +6,10 @@
 #include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <maskrl/envs/nav/map.hpp>
+#include <maskrl/envs/nav/masks.hpp>
+#include <maskrl/envs/nav/reward.hpp>
+#include <maskrl/ppo_config.hpp>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
@@ -16,21 +20,16 @@
 #include <type_traits>
 #include <vector>
 
-#include <maskrl/envs/nav/map.hpp>
-#include <maskrl/envs/nav/masks.hpp>
-#include <maskrl/envs/nav/reward.hpp>
-#include <maskrl/ppo_config.hpp>
-
 namespace nav_example {
 
-using nlohmann::json;
 using maskrl::envs::nav::Difficulty;
 using maskrl::envs::nav::MapKind;
 using maskrl::envs::nav::MaskKind;
+using nlohmann::json;
 
 /// A bad setting: the message names the source, the key, the value and what was expected.
 class SettingsError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
@@ -150,7 +149,7 @@ inline std::string mask_names() { return "none, simple or advanced"; }
 
 /// Strict reader over one JSON object: every key must be consumed, types and ranges checked.
 class ObjectReader {
-public:
+  public:
     ObjectReader(const json& j, std::string path, std::string origin)
         : j_(j), path_(std::move(path)), origin_(std::move(origin)) {
         if (!j_.is_object()) fail(path_.empty() ? "the top level" : path_, "an object", j_);
@@ -225,8 +224,7 @@ public:
 
     [[noreturn]] void fail(const std::string& key, const std::string& expected,
                            const json& got) const {
-        throw SettingsError(origin_ + ": '" + key + "' = " + got.dump() + ", expected " +
-                            expected);
+        throw SettingsError(origin_ + ": '" + key + "' = " + got.dump() + ", expected " + expected);
     }
 
     std::string name(const std::string& key) const {
@@ -234,7 +232,7 @@ public:
     }
     const std::string& origin() const { return origin_; }
 
-private:
+  private:
     const json& j_;
     std::string path_, origin_;
     std::set<std::string> seen_;
@@ -244,8 +242,9 @@ private:
 inline std::vector<int> read_layers(const json& v, const std::string& n, ObjectReader& r) {
     const auto& sizes = maskrl::PpoConfig::hidden_size_range;
     if (!v.is_array() || v.size() > maskrl::PpoConfig::max_hidden_layers)
-        r.fail(n, "a list of 0 to " + std::to_string(maskrl::PpoConfig::max_hidden_layers) +
-                      " layer sizes",
+        r.fail(n,
+               "a list of 0 to " + std::to_string(maskrl::PpoConfig::max_hidden_layers) +
+                   " layer sizes",
                v);
     std::vector<int> out;
     for (const auto& x : v) {
@@ -273,14 +272,14 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         s.preset = v.get<std::string>();
     });
     top.visit("mask", [&](const json& v, const std::string& n) {
-        const auto kind = v.is_string() ? maskrl::envs::nav::parse_mask_kind(v.get<std::string>())
-                                        : std::nullopt;
+        const auto kind =
+            v.is_string() ? maskrl::envs::nav::parse_mask_kind(v.get<std::string>()) : std::nullopt;
         if (!kind) top.fail(n, detail::mask_names(), v);
         s.mask = *kind;
     });
     top.visit("seed", [&](const json& v, const std::string& n) {
-        if (!v.is_number_integer() || (v.is_number_integer() && !v.is_number_unsigned() &&
-                                       v.get<long long>() < 0))
+        if (!v.is_number_integer() ||
+            (v.is_number_integer() && !v.is_number_unsigned() && v.get<long long>() < 0))
             top.fail(n, "an integer in [0, 2^64)", v);
         s.seed = v.get<std::uint64_t>();
     });
@@ -302,10 +301,14 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     });
     top.visit("lr_plan", [&](const json& v, const std::string& n) {
         const std::string p = v.is_string() ? v.get<std::string>() : "";
-        if (p == "constant") s.lr_plan = LrPlan::constant;
-        else if (p == "linear") s.lr_plan = LrPlan::linear;
-        else if (p == "per-stage") s.lr_plan = LrPlan::per_stage;
-        else top.fail(n, "constant, linear or per-stage", v);
+        if (p == "constant")
+            s.lr_plan = LrPlan::constant;
+        else if (p == "linear")
+            s.lr_plan = LrPlan::linear;
+        else if (p == "per-stage")
+            s.lr_plan = LrPlan::per_stage;
+        else
+            top.fail(n, "constant, linear or per-stage", v);
     });
     top.visit("ppo", [&](const json& v, const std::string& n) {
         detail::ObjectReader r(v, n, origin);
@@ -338,9 +341,12 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         });
         r.visit("activation", [&](const json& x, const std::string& k) {
             const std::string a = x.is_string() ? x.get<std::string>() : "";
-            if (a == "relu") s.ppo.network.activation = maskrl::Activation::relu;
-            else if (a == "tanh") s.ppo.network.activation = maskrl::Activation::tanh;
-            else r.fail(k, "relu or tanh", x);
+            if (a == "relu")
+                s.ppo.network.activation = maskrl::Activation::relu;
+            else if (a == "tanh")
+                s.ppo.network.activation = maskrl::Activation::tanh;
+            else
+                r.fail(k, "relu or tanh", x);
         });
         r.finish();
     });
@@ -352,9 +358,12 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
             maskrl::envs::nav::CurriculumStage st;
             r.visit("map", [&](const json& x, const std::string& k) {
                 const std::string m = x.is_string() ? x.get<std::string>() : "";
-                if (m == "random") st.difficulty.kind = MapKind::random;
-                else if (m == "corridor") st.difficulty.kind = MapKind::corridor;
-                else r.fail(k, "random or corridor", x);
+                if (m == "random")
+                    st.difficulty.kind = MapKind::random;
+                else if (m == "corridor")
+                    st.difficulty.kind = MapKind::corridor;
+                else
+                    r.fail(k, "random or corridor", x);
             });
             using R = maskrl::SettingRange;
             r.integer("obstacles", R::integers(0, 25), st.difficulty.obstacles);
@@ -396,11 +405,12 @@ inline json to_json(const TrainSettings& s) {
     });
     json curriculum = json::array();
     for (const auto& st : s.curriculum)
-        curriculum.push_back({{"map", std::string(maskrl::envs::nav::to_string(st.difficulty.kind))},
-                              {"obstacles", st.difficulty.obstacles},
-                              {"target_min", st.difficulty.target_min},
-                              {"target_max", st.difficulty.target_max},
-                              {"steps", st.steps}});
+        curriculum.push_back(
+            {{"map", std::string(maskrl::envs::nav::to_string(st.difficulty.kind))},
+             {"obstacles", st.difficulty.obstacles},
+             {"target_min", st.difficulty.target_min},
+             {"target_max", st.difficulty.target_max},
+             {"steps", st.steps}});
     return {
         {"preset", s.preset},
         {"mask", std::string(maskrl::envs::nav::to_string(s.mask))},
@@ -408,8 +418,10 @@ inline json to_json(const TrainSettings& s) {
         {"sonar_noise", s.sonar_noise},
         {"rolling_window", s.rolling_window},
         {"reward",
-         {{"distance", s.reward.distance}, {"angle", s.reward.angle},
-          {"sensors", s.reward.sensors}, {"reach", s.reward.reach},
+         {{"distance", s.reward.distance},
+          {"angle", s.reward.angle},
+          {"sensors", s.reward.sensors},
+          {"reach", s.reward.reach},
           {"collision", s.reward.collision}}},
         {"lr_plan", to_string(s.lr_plan)},
         {"ppo", ppo},

@@ -7,12 +7,11 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
 #include <maskrl/training_state.hpp>
+#include <string>
 
 #include "draw/curves_svg.hpp"
 #include "files.hpp"
@@ -35,7 +34,7 @@ inline json agent_metadata(const TrainSettings& s, int stages_done, long long st
 
 /// Rolling means over the last `window` finished episodes.
 class EpisodeWindow {
-public:
+  public:
     explicit EpisodeWindow(int window) : window_(window) {}
     void add(const maskrl::EpisodeRecord& e) {
         episodes_.push_back(e);
@@ -43,12 +42,18 @@ public:
         ++total_;
     }
     bool empty() const { return episodes_.empty(); }
-    double success_rate() const { return mean([](const auto& e) { return e.success ? 1.0 : 0.0; }); }
-    double reward_mean() const { return mean([](const auto& e) { return e.episode_return; }); }
-    double length_mean() const { return mean([](const auto& e) { return double(e.length); }); }
+    double success_rate() const {
+        return mean([](const auto& e) { return e.success ? 1.0 : 0.0; });
+    }
+    double reward_mean() const {
+        return mean([](const auto& e) { return e.episode_return; });
+    }
+    double length_mean() const {
+        return mean([](const auto& e) { return double(e.length); });
+    }
     long long total() const { return total_; }
 
-private:
+  private:
     template <class F>
     double mean(F f) const {
         if (episodes_.empty()) return std::nan("");
@@ -65,8 +70,10 @@ inline std::string format_duration(double seconds) {
     if (!std::isfinite(seconds) || seconds < 0) return "?";
     const long s = std::lround(seconds);
     char buf[32];
-    if (s >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
-    else std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
+    if (s >= 3600)
+        std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
+    else
+        std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
     return buf;
 }
 
@@ -80,8 +87,8 @@ inline std::string percent(double fraction) {
 
 /// How a training run starts and stops.
 struct TrainControl {
-    bool resume = false;       ///< continue from `out`/agent.mrl (its last finished stage)
-    int stop_after_stages = 0; ///< stop once this many stages are done (0 = run them all)
+    bool resume = false;        ///< continue from `out`/agent.mrl (its last finished stage)
+    int stop_after_stages = 0;  ///< stop once this many stages are done (0 = run them all)
 };
 
 /// Reads the settings recorded in a checkpoint's metadata (for --resume).
@@ -117,8 +124,8 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     env_config.difficulty = s.curriculum.front().difficulty;
     maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
 
-    Series success{"success rate", "#1b9e77", {}, {}}, reward{"mean episode reward", "#d95f02",
-                                                              {}, {}};
+    Series success{"success rate", "#1b9e77", {}, {}},
+        reward{"mean episode reward", "#d95f02", {}, {}};
     Series length{"mean episode length", "#7570b3", {}, {}};
     std::size_t first_stage = 0;
     const fs::path csv_path = out / "train.csv";
@@ -175,9 +182,9 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             std::snprintf(row, sizeof row,
                           "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f\n",
                           st.total_steps, k, window.total(), window.success_rate(),
-                          window.reward_mean(), window.length_mean(), st.policy_loss,
-                          st.value_loss, st.entropy, st.approx_kl, st.clip_fraction,
-                          st.explained_variance, st.learning_rate, rate);
+                          window.reward_mean(), window.length_mean(), st.policy_loss, st.value_loss,
+                          st.entropy, st.approx_kl, st.clip_fraction, st.explained_variance,
+                          st.learning_rate, rate);
             csv << row;
             success.x.push_back(st.total_steps);
             success.y.push_back(window.success_rate());
@@ -203,11 +210,11 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         maskrl::store_training(sections, trainer);
         sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
         maskrl::write_checkpoint_file(out / "agent.mrl", sections);
-        std::fprintf(stderr, "stage %zu done at %lld steps: success %s over the last %d "
-                             "episodes; checkpoint %s\n",
+        std::fprintf(stderr,
+                     "stage %zu done at %lld steps: success %s over the last %d "
+                     "episodes; checkpoint %s\n",
                      k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
-                     s.rolling_window,
-                     (out / "agent.mrl").c_str());
+                     s.rolling_window, (out / "agent.mrl").c_str());
         if (control.stop_after_stages > 0 &&
             k + 1 == static_cast<std::size_t>(control.stop_after_stages) &&
             k + 1 < s.curriculum.size())
@@ -215,15 +222,14 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     }
     csv.close();
     fs::rename(csv_path.string() + ".part", csv_path);
-    write_text_file(out / "curves.svg",
-                    plot_panels({{"success rate (rolling " + std::to_string(s.rolling_window) +
-                                      " episodes)",
-                                  {success}},
-                                 {"mean episode reward", {reward}},
-                                 {"mean episode length (steps)", {length}}},
-                                "maskrl-nav training: " +
-                                    std::string(maskrl::envs::nav::to_string(s.mask)) + " mask, " +
-                                    s.preset + " preset, seed " + std::to_string(s.seed)));
+    write_text_file(
+        out / "curves.svg",
+        plot_panels({{"success rate (rolling " + std::to_string(s.rolling_window) + " episodes)",
+                      {success}},
+                     {"mean episode reward", {reward}},
+                     {"mean episode length (steps)", {length}}},
+                    "maskrl-nav training: " + std::string(maskrl::envs::nav::to_string(s.mask)) +
+                        " mask, " + s.preset + " preset, seed " + std::to_string(s.seed)));
 }
 
 }  // namespace nav_example

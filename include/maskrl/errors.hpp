@@ -12,13 +12,13 @@ namespace maskrl {
 
 /// A NaN or infinite value where a finite one is required.
 class NonFiniteError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
 /// A NaN or infinite loss or gradient in a PPO update (a NonFiniteError).
 class NonFiniteLossError : public NonFiniteError {
-public:
+  public:
     using NonFiniteError::NonFiniteError;
 };
 

@@ -31,7 +31,7 @@ public:
     static constexpr Mask all() { return Mask(); }
     /// No action allowed (useful as the start of an explicit allow list).
     static constexpr Mask none() { return from_bits(0); }
-    /// Only the listed actions allowed.
+    /// Only the listed actions allowed; an action outside [0, N) throws std::out_of_range.
     static constexpr Mask only(std::initializer_list<int> actions) {
         Mask m = none();
         for (int a : actions) m.allow(a);
@@ -44,13 +44,14 @@ public:
         return m;
     }
 
-    /// Whether action `a` is allowed.
-    constexpr bool allowed(int a) const { return (bits_ >> a) & 1u; }
+    /// Whether action `a` is allowed. Here and below, an action outside [0, N) throws
+    /// std::out_of_range.
+    constexpr bool allowed(int a) const { return (bits_ >> checked(a)) & 1u; }
     constexpr bool operator[](int a) const { return allowed(a); }
     /// Allows action `a`.
-    constexpr void allow(int a) { bits_ |= bit(a); }
+    constexpr void allow(int a) { bits_ |= bit(checked(a)); }
     /// Forbids action `a`.
-    constexpr void forbid(int a) { bits_ &= ~bit(a); }
+    constexpr void forbid(int a) { bits_ &= ~bit(checked(a)); }
     /// Sets whether action `a` is allowed.
     constexpr void set(int a, bool is_allowed) { is_allowed ? allow(a) : forbid(a); }
 
@@ -74,6 +75,13 @@ private:
         return N == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << N) - 1;
     }
     static constexpr std::uint64_t bit(int a) { return std::uint64_t{1} << a; }
+    static constexpr int checked(int a) {
+        if (a < 0 || a >= N)
+            throw std::out_of_range("maskrl::Mask<" + std::to_string(N) + ">: action " +
+                                    std::to_string(a) + " is outside [0, " +
+                                    std::to_string(N) + ")");
+        return a;
+    }
 
     std::uint64_t bits_;
 };

@@ -23,26 +23,24 @@ struct NetworkConfig {
     Activation activation = Activation::tanh;   ///< hidden nonlinearity (sb3's default: tanh)
 
     /// The paper's networks: actor [1024, 512, 256], critic [2048, 1024, 512], ReLU.
-    static NetworkConfig paper() {
-        return {{1024, 512, 256}, {2048, 1024, 512}, Activation::relu};
-    }
+    static NetworkConfig paper() { return {{1024, 512, 256}, {2048, 1024, 512}, Activation::relu}; }
 };
 
 /// Scratch of BasicActorCritic::act: keep one per thread, so acting allocates only when the
 /// batch size changes.
 template <class T>
 struct BasicActWorkspace {
-    BasicMlpWorkspace<T> network;             ///< the actor's forward pass
-    BasicMaskedCategorical<T> distribution;   ///< the masked distributions of the batch
+    BasicMlpWorkspace<T> network;            ///< the actor's forward pass
+    BasicMaskedCategorical<T> distribution;  ///< the masked distributions of the batch
 };
 
 /// Actor and critic MLPs over the same observation, computing in `T` (PPO: `ActorCritic`).
 template <class T>
 class BasicActorCritic {
-public:
-    using Matrix = MatrixOf<T>;                ///< observations x batch
-    using Network = BasicMlp<T>;               ///< the actor's and the critic's type
-    using Workspace = BasicActWorkspace<T>;    ///< scratch of act()
+  public:
+    using Matrix = MatrixOf<T>;              ///< observations x batch
+    using Network = BasicMlp<T>;             ///< the actor's and the critic's type
+    using Workspace = BasicActWorkspace<T>;  ///< scratch of act()
 
     BasicActorCritic() = default;
 
@@ -72,29 +70,30 @@ public:
     /// `masks` (actions x batch) into `actions` (batch): the most probable allowed action when
     /// `deterministic`, else a draw for sample b from `*rngs[b]` (`rngs` may be empty when
     /// deterministic). Const, with the caller's scratch, so threads can share one policy.
-    void act(const Eigen::Ref<const Matrix>& observations, const Eigen::Ref<const MaskMatrix>& masks,
-             std::span<Rng* const> rngs, bool deterministic, std::span<int> actions,
-             Workspace& ws) const {
+    void act(const Eigen::Ref<const Matrix>& observations,
+             const Eigen::Ref<const MaskMatrix>& masks, std::span<Rng* const> rngs,
+             bool deterministic, std::span<int> actions, Workspace& ws) const {
         const auto batch = static_cast<std::size_t>(observations.cols());
         if (actions.size() != batch || (!deterministic && rngs.size() != batch))
-            throw std::invalid_argument(
-                "ActorCritic::act: " + std::to_string(batch) + " observations but " +
-                std::to_string(actions.size()) + " action slots and " +
-                std::to_string(rngs.size()) + " generators");
+            throw std::invalid_argument("ActorCritic::act: " + std::to_string(batch) +
+                                        " observations but " + std::to_string(actions.size()) +
+                                        " action slots and " + std::to_string(rngs.size()) +
+                                        " generators");
         choose(observations, masks, deterministic, actions, ws,
                [&](std::size_t b) -> Rng& { return *rngs[b]; });
     }
 
     /// As above with one generator drawing for the samples in column order, the scratch kept
     /// in this object.
-    void act(const Eigen::Ref<const Matrix>& observations, const Eigen::Ref<const MaskMatrix>& masks,
-             Rng& rng, bool deterministic, std::vector<int>& actions) {
+    void act(const Eigen::Ref<const Matrix>& observations,
+             const Eigen::Ref<const MaskMatrix>& masks, Rng& rng, bool deterministic,
+             std::vector<int>& actions) {
         actions.resize(static_cast<std::size_t>(observations.cols()));
         choose(observations, masks, deterministic, actions, ws_,
                [&](std::size_t) -> Rng& { return rng; });
     }
 
-private:
+  private:
     template <class RngOf>
     void choose(const Eigen::Ref<const Matrix>& observations,
                 const Eigen::Ref<const MaskMatrix>& masks, bool deterministic,

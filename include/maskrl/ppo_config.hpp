@@ -47,10 +47,11 @@ struct SettingRange {
     /// "an integer in [1, 4096]" or "(0, 1]".
     std::string describe() const {
         if (integer) return "an integer in [" + whole(lo) + ", " + whole(hi) + "]";
-        return std::string(lo_open ? "(" : "[") + real(lo) + ", " + real(hi) + (hi_open ? ")" : "]");
+        return std::string(lo_open ? "(" : "[") + real(lo) + ", " + real(hi) +
+               (hi_open ? ")" : "]");
     }
 
-private:
+  private:
     static std::string whole(double x) {
         char buf[32];
         std::snprintf(buf, sizeof buf, "%.0f", x);
@@ -100,16 +101,14 @@ struct PpoConfig {
     /// Calls `f(field, member)` for every scalar field, in declaration order: `field` is a
     /// PpoField, `member` a reference into `config` (const when `config` is).
     template <class Config, class F>
-        requires std::is_same_v<std::remove_const_t<Config>, PpoConfig>
+    requires std::is_same_v<std::remove_const_t<Config>, PpoConfig>
     static void for_each_field(Config& config, F&& f) {
         using R = SettingRange;
         constexpr double big = 1 << 24;
         f(PpoField{"n_envs", R::integers(1, 4096), "environment copies stepped in lockstep"},
           config.n_envs);
-        f(PpoField{"n_steps", R::integers(1, big), "steps per copy per iteration"},
-          config.n_steps);
-        f(PpoField{"batch_size", R::integers(2, big),
-                   "minibatch size (at most n_steps * n_envs)"},
+        f(PpoField{"n_steps", R::integers(1, big), "steps per copy per iteration"}, config.n_steps);
+        f(PpoField{"batch_size", R::integers(2, big), "minibatch size (at most n_steps * n_envs)"},
           config.batch_size);
         f(PpoField{"n_epochs", R::integers(1, 1000), "passes over the rollout per iteration"},
           config.n_epochs);
@@ -123,11 +122,11 @@ struct PpoConfig {
           config.clip_range_vf);
         f(PpoField{"ent_coef", R::reals(0, false, 100, false), "entropy bonus weight"},
           config.ent_coef);
-        f(PpoField{"vf_coef", R::reals(0, false, 100, false), "value loss weight"},
-          config.vf_coef);
+        f(PpoField{"vf_coef", R::reals(0, false, 100, false), "value loss weight"}, config.vf_coef);
         f(PpoField{"max_grad_norm", R::reals(0, true, 1e6, false), "gradient-norm clip"},
           config.max_grad_norm);
-        f(PpoField{"clip_grad_per_network", {},
+        f(PpoField{"clip_grad_per_network",
+                   {},
                    "clip each network's gradient norm on its own, not the joint norm (sb3 "
                    "clips the joint norm; then a large value loss shrinks the actor's step)"},
           config.clip_grad_per_network);
@@ -155,7 +154,8 @@ struct PpoConfig {
                    "threads for the learner: the network products and the optimiser (a "
                    "ThreadTeam); the same bits for any value"},
           config.learner_threads);
-        f(PpoField{"flush_denormals", {},
+        f(PpoField{"flush_denormals",
+                   {},
                    "flush denormal floats to zero in the network and optimiser arithmetic "
                    "(x86); without it an update slows down 2 to 4 times once tiny gradients "
                    "appear"},
@@ -188,8 +188,8 @@ struct PpoConfig {
         if (lr_schedule == LrSchedule::linear && lr_horizon <= 0)
             fail("lr_horizon", number(lr_horizon), "> 0 with the linear schedule");
         for (const auto* layers : {&network.actor_hidden, &network.critic_hidden}) {
-            const char* name = layers == &network.actor_hidden ? "network.actor_hidden"
-                                                               : "network.critic_hidden";
+            const char* name =
+                layers == &network.actor_hidden ? "network.actor_hidden" : "network.critic_hidden";
             if (layers->size() > max_hidden_layers)
                 fail(name, std::to_string(layers->size()) + " layers",
                      "at most " + std::to_string(max_hidden_layers));
@@ -216,7 +216,7 @@ struct PpoConfig {
         return c;
     }
 
-private:
+  private:
     template <class T>
     static std::string number(T x) {
         if constexpr (std::is_integral_v<T>) {

@@ -20,7 +20,8 @@
 
 namespace maskrl {
 
-/// One finished episode.
+/// One finished episode, as VecEnv reports it for any environment (an environment may keep a
+/// richer account of its own, as the navigation task's EpisodeInfo).
 struct EpisodeRecord {
     double episode_return = 0.0;  ///< sum of rewards
     long long length = 0;         ///< steps

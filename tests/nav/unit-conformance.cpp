@@ -1,8 +1,10 @@
 // Conformance with the authors' own code: every row of the recorded cases of their advanced
-// mask and their step reward (spec/conformance/README.md) must come out the same here.
+// mask and their step reward (tests/nav/data/README.md says what the tables hold) must come
+// out the same here.
 //
 // The files are read from the paths in the environment variables MASKRL_MASK_CASES and
-// MASKRL_REWARD_CASES when set, else from the copies in tests/data. Columns are found by name.
+// MASKRL_REWARD_CASES when set, else from the copies in tests/nav/data. Columns are found by
+// name.
 
 #include <doctest/doctest.h>
 

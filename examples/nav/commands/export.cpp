@@ -2,10 +2,9 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <maskrl/checkpoint.hpp>
 #include <memory>
 #include <string>
-
-#include <maskrl/checkpoint.hpp>
 
 #include "agent.hpp"
 #include "commands/commands.hpp"
@@ -34,8 +33,9 @@ void run_export(const ExportOptions& o) {
 
 void setup_export(CLI::App& app) {
     auto o = std::make_shared<ExportOptions>();
-    auto* cmd = app.add_subcommand("export", "write a checkpoint's policy alone (small file for "
-                                             "shipping; no optimiser state)");
+    auto* cmd = app.add_subcommand("export",
+                                   "write a checkpoint's policy alone (small file for "
+                                   "shipping; no optimiser state)");
     cmd->add_option("--agent", o->agent, "trained agent (.mrl)")->required();
     cmd->add_option("--out", o->out, "output file")->required();
     cmd->callback([o] { run_export(*o); });

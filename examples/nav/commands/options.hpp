@@ -4,11 +4,10 @@
 #include <CLI/CLI.hpp>
 #include <charconv>
 #include <cstdint>
-#include <optional>
-#include <string>
-
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/policy.hpp>
+#include <optional>
+#include <string>
 
 #include "agent.hpp"
 #include "evaluate.hpp"

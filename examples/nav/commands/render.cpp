@@ -3,12 +3,11 @@
 #include <CLI/CLI.hpp>
 #include <cstdint>
 #include <cstdio>
+#include <maskrl/envs/nav/nav_env.hpp>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <maskrl/envs/nav/nav_env.hpp>
 
 #include "commands/commands.hpp"
 #include "commands/options.hpp"
@@ -39,21 +38,20 @@ void run_render(const RenderOptions& r) {
     SvgOptions svg;
     if (policy) {
         maskrl::envs::nav::NavEnv env;
-        const std::vector<maskrl::envs::nav::Vec2> path =
-            run_single_episode(policy, o, index, env);
+        const std::vector<maskrl::envs::nav::Vec2> path = run_single_episode(policy, o, index, env);
         const auto& info = env.episode();
         char title[256];
         std::snprintf(title, sizeof title,
                       "set %d map %d, seed %llu: %s after %lld steps, %lld in contact", r.set,
                       r.index, static_cast<unsigned long long>(r.seed),
-                      std::string(maskrl::envs::nav::to_string(info.outcome)).c_str(),
-                      info.steps, info.collision_steps);
+                      std::string(maskrl::envs::nav::to_string(info.outcome)).c_str(), info.steps,
+                      info.collision_steps);
         svg.title = title;
         write_text_file(out, render_svg(env, path, svg));
     } else {
         const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
-        svg.title = "set " + std::to_string(r.set) + " map " + std::to_string(r.index) +
-                    ", seed " + std::to_string(r.seed);
+        svg.title = "set " + std::to_string(r.set) + " map " + std::to_string(r.index) + ", seed " +
+                    std::to_string(r.seed);
         write_text_file(out, render_svg(plan[static_cast<std::size_t>(index)].second, {}, svg));
     }
     std::printf("wrote %s\n", out.c_str());

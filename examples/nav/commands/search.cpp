@@ -57,12 +57,13 @@ void run_search_command(SearchCommandOptions c) {
                         render_search_svg(tasks[i], *runs[i].trace, title));
     }
     write_text_file(out / "search.json", report.dump(2) + "\n");
-    std::printf("search (%s targets) over %d maps: success %.1f %%, steps %.0f ± %.0f, "
-                "explored %.1f %%, duck seen in %.1f %%\n",
-                targets, so.maps, 100 * report["success_rate"].get<double>(),
-                report["steps_mean"].get<double>(), report["steps_std"].get<double>(),
-                100 * report["explored_fraction_mean"].get<double>(),
-                100 * report["seen_rate"].get<double>());
+    std::printf(
+        "search (%s targets) over %d maps: success %.1f %%, steps %.0f ± %.0f, "
+        "explored %.1f %%, duck seen in %.1f %%\n",
+        targets, so.maps, 100 * report["success_rate"].get<double>(),
+        report["steps_mean"].get<double>(), report["steps_std"].get<double>(),
+        100 * report["explored_fraction_mean"].get<double>(),
+        100 * report["seen_rate"].get<double>());
 }
 
 }  // namespace
@@ -71,8 +72,9 @@ void setup_search(CLI::App& app) {
     auto o = std::make_shared<SearchCommandOptions>();
     SearchOptions& so = o->search;
     auto* cmd = app.add_subcommand(
-        "search", "find a rubber duck in unknown maps: the agent drives, an occupancy map from "
-                  "the sonars gives exploration targets, a camera finds the duck");
+        "search",
+        "find a rubber duck in unknown maps: the agent drives, an occupancy map from "
+        "the sonars gives exploration targets, a camera finds the duck");
     cmd->add_option("--agent", o->agent, "trained agent (.mrl)")->capture_default_str();
     cmd->add_option("--maps", so.maps, "random 25-obstacle maps to search")
         ->check(CLI::Range(1, 100000))

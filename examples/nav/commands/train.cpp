@@ -1,5 +1,7 @@
 // maskrl-nav train: PPO through the curriculum into an output folder, or --resume one.
 
+#include "train.hpp"
+
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdint>
@@ -13,7 +15,6 @@
 #include "commands/options.hpp"
 #include "files.hpp"
 #include "settings.hpp"
-#include "train.hpp"
 
 namespace nav_example {
 
@@ -43,14 +44,14 @@ void list_settings() {
             value = v ? "true" : "false";
         else
             value = nlohmann::json(v).dump();
-        const std::string range =
-            std::is_same_v<T, bool> ? "true or false" : f.range.describe();
+        const std::string range = std::is_same_v<T, bool> ? "true or false" : f.range.describe();
         std::printf("  %-22s default %-10s %s\n  %-22s %.*s\n", std::string(f.name).c_str(),
                     value.c_str(), range.c_str(), "", static_cast<int>(f.help.size()),
                     f.help.data());
     });
-    std::printf("The learning-rate schedule comes from \"lr_plan\" (constant, linear or "
-                "per-stage) and the curriculum.\n");
+    std::printf(
+        "The learning-rate schedule comes from \"lr_plan\" (constant, linear or "
+        "per-stage) and the curriculum.\n");
 }
 
 void run_train(const TrainOptions& o, const CLI::App& cmd) {
@@ -63,7 +64,8 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     if (control.resume) {
         for (const auto* flag : {"--mask", "--preset", "--seed", "--config", "--steps"})
             if (cmd.count(flag) > 0)
-                throw UsageError(std::string(flag) + " cannot be combined with --resume "
+                throw UsageError(std::string(flag) +
+                                 " cannot be combined with --resume "
                                  "(the run continues with its recorded settings)");
         settings = settings_of_checkpoint(out / "agent.mrl");
     } else {

@@ -17,5 +17,10 @@ else()
     message(FATAL_ERROR "set MASKRL_VIA to subdirectory, fetchcontent or package")
 endif()
 
+# maskrl as a subproject must leave the parent's build type alone (the consumer sets none).
+if(NOT MASKRL_VIA STREQUAL "package" AND CMAKE_BUILD_TYPE)
+    message(FATAL_ERROR "maskrl set the parent project's CMAKE_BUILD_TYPE to '${CMAKE_BUILD_TYPE}'")
+endif()
+
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE maskrl::maskrl)

@@ -2,7 +2,7 @@
 /// \file
 /// The navigation task's two action masks (Tsampazis et al., Fig. 2, and the authors' deepworlds
 /// `find_and_avoid_v2` code): the paper's *simple* mask, written from its prose, and the
-/// *advanced* mask, which follows the authors' code step by step (docs: spec/nav-env.md, "Masks").
+/// *advanced* mask, which follows the authors' code step by step (docs/nav-env.md, "Masks").
 ///
 /// Both are pure functions of the robot's sensors; the advanced mask also carries two latched
 /// "touched an obstacle" flags from one step to the next, which the caller keeps (one `LatchFlags`

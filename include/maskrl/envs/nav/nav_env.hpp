@@ -59,7 +59,10 @@ enum class TargetUpdate : std::uint8_t {
     refined,  ///< the same target, better located: the normalisation and minimum are kept
 };
 
-/// Statistics of the current episode; final once `outcome` is no longer `running`.
+/// The navigation task's own account of the current episode (how it ended, steps in contact),
+/// final once `outcome` is no longer `running`. The library's maskrl::EpisodeRecord is what
+/// VecEnv reports for any environment (return, length, success, copy); this is what only this
+/// task knows, and what its evaluation counts.
 struct EpisodeInfo {
     EpisodeOutcome outcome = EpisodeOutcome::running;  ///< how it ended
     long long steps = 0;                               ///< steps taken
@@ -111,7 +114,7 @@ struct NavConfig {
 
 /// The navigation task as a maskrl environment: 48 observations (two 24-value frames: 31
 /// steps back, and now), 5 actions, rewards from `step_reward`, the selected action mask
-/// computed once per step. Steps allocate nothing.
+/// computed once per step.
 class NavEnv {
   public:
     /// Values in one observation frame.

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// The navigation task's reward (Tsampazis et al., section 3.2, as the authors' deepworlds
-/// `find_and_avoid_v2` code computes it; docs: spec/nav-env.md, "Reward"): five terms, each in
+/// `find_and_avoid_v2` code computes it; docs/nav-env.md, "Reward"): five terms, each in
 /// [-1, 1] before weighting,
 ///
 ///     R = w_distance·dr + w_angle·ar + w_sensors·dsr + w_reach·rtr + w_collision·cr.
