@@ -32,6 +32,36 @@ target_compile_definitions(maskrl-env-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
 doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
 
+# Compile-fail tests: a mask declared almost right must stop compilation with a message that
+# names the expected signature (tests/compile-fail/mask-mistakes.cpp); MISTAKE 0 and 8 are
+# correct declarations and must compile.
+get_target_property(MASKRL_EIGEN_INCLUDES Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
+list(TRANSFORM MASKRL_EIGEN_INCLUDES PREPEND -I)
+set(MASKRL_SYNTAX_CHECK ${CMAKE_CXX_COMPILER} -std=c++20 -fsyntax-only
+    -I${PROJECT_SOURCE_DIR}/include ${MASKRL_EIGEN_INCLUDES}
+    ${CMAKE_CURRENT_SOURCE_DIR}/compile-fail/mask-mistakes.cpp)
+set(MASKRL_MASK_MISTAKES
+    "1|sb3-contrib-name|has action_masks\\(\\) \\(sb3-contrib's name\\)"
+    "2|not-const|action_mask\\(\\) is not const"
+    "3|array-of-bool|does not return maskrl::Mask<action_count>"
+    "4|vector-of-bool|does not return maskrl::Mask<action_count>"
+    "5|mask-of-another-size|does not return maskrl::Mask<action_count>"
+    "6|get-action-mask|has get_action_mask\\(\\)"
+    "7|declared-but-missing|says has_action_mask = true")
+foreach(mistake IN LISTS MASKRL_MASK_MISTAKES)
+    string(REPLACE "|" ";" parts "${mistake}")
+    list(GET parts 0 number)
+    list(GET parts 1 name)
+    list(GET parts 2 message)
+    add_test(NAME compile-fail/mask-${name} COMMAND ${MASKRL_SYNTAX_CHECK} -DMISTAKE=${number}
+        COMMAND_EXPAND_LISTS)
+    set_tests_properties(compile-fail/mask-${name} PROPERTIES PASS_REGULAR_EXPRESSION "${message}")
+endforeach()
+add_test(NAME compile-fail/mask-correct-compiles COMMAND ${MASKRL_SYNTAX_CHECK} -DMISTAKE=0
+    COMMAND_EXPAND_LISTS)
+add_test(NAME compile-fail/mask-declared-absent-compiles COMMAND ${MASKRL_SYNTAX_CHECK}
+    -DMISTAKE=8 COMMAND_EXPAND_LISTS)
+
 # The packaging itself: an outside project consumes maskrl three ways.
 add_test(NAME maskrl-packaging
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}

@@ -214,7 +214,7 @@ void Ppo<E>::collect_rollout() {
     const int n_envs = config_.n_envs;
     for (int t = 0; t < config_.n_steps; ++t) {
         const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
-        const Matrix& obs = envs_.observations();  // observation_size x n_envs
+        const auto obs = envs_.observations();  // observation_size x n_envs
         rollout_observations_.middleCols(base, n_envs) = obs;
         rollout_masks_.middleCols(base, n_envs) = envs_.masks();
         {

@@ -3,6 +3,7 @@
 /// N copies of an environment stepped in lockstep, with automatic reset and batched
 /// observation and mask matrices.
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -35,6 +36,8 @@ struct EpisodeRecord {
 /// observation the policy acts on next.
 template <Environment E>
 class VecEnv {
+    static_assert(mask_declared_correctly<E>());
+
 public:
     static constexpr int observation_size = E::observation_size;
     static constexpr int action_count = E::action_count;
@@ -49,7 +52,9 @@ public:
         const int n = size();
         Rng master(seed);
         for (int i = 0; i < n; ++i) rngs_.emplace_back(master.split());
-        observations_.setZero(observation_size, n);
+        // one guard row under every copy's observation: a write past its span lands there
+        observations_.setZero(observation_size + 1, n);
+        observations_.row(observation_size).setConstant(guard_value());
         final_observations_.setZero(observation_size, n);
         masks_.setConstant(action_count, n, true);
         rewards_.setZero(n);
@@ -83,7 +88,9 @@ public:
     }
 
     /// Current observations: observation_size x size().
-    const Matrix& observations() const { return observations_; }
+    Eigen::Block<const Matrix> observations() const {
+        return observations_.topRows(observation_size);
+    }
     /// Current masks: action_count x size().
     const MaskMatrix& masks() const { return masks_; }
     /// Rewards of the last step.
@@ -101,14 +108,30 @@ public:
     std::vector<Rng>& episode_rngs() { return rngs_; }
 
 private:
-    std::span<float> observation_span(Matrix& m, int i) {
-        return {m.col(i).data(), static_cast<std::size_t>(observation_size)};
+    std::span<float> observation_span(int i) {
+        return {observations_.col(i).data(), static_cast<std::size_t>(observation_size)};
+    }
+
+    // A quiet NaN with a payload of its own: no observation is written as these bits.
+    static float guard_value() { return std::bit_cast<float>(std::uint32_t{0x7fa5f00d}); }
+
+    // The environment must write within its observation; the guard row catches a write of one
+    // value past it (which would otherwise land in the next copy's observation, silently).
+    void check_guard(int i, const char* call) {
+        float& guard = observations_(observation_size, i);
+        if (std::bit_cast<std::uint32_t>(guard) == std::bit_cast<std::uint32_t>(guard_value()))
+            return;
+        guard = guard_value();
+        throw std::out_of_range("environment " + std::to_string(i) + " wrote past its " +
+                                std::to_string(observation_size) + "-value observation in " +
+                                call + " at episode step " + std::to_string(episode_lengths_[i]));
     }
 
     void reset_one(int i) {
-        envs_[i].reset(rngs_[i].split(), observation_span(observations_, i));
         episode_returns_[i] = 0.0;
         episode_lengths_[i] = 0;
+        envs_[i].reset(rngs_[i].split(), observation_span(i));
+        check_guard(i, "reset()");
         check_finite(i, 0.0f);
         update_mask(i);
     }
@@ -118,15 +141,16 @@ private:
             throw std::invalid_argument("VecEnv::step: action " + std::to_string(action) +
                                         " for environment " + std::to_string(i) +
                                         " is outside [0, " + std::to_string(action_count) + ")");
-        const StepResult r = envs_[i].step(action, observation_span(observations_, i));
+        const StepResult r = envs_[i].step(action, observation_span(i));
+        ++episode_lengths_[i];
+        check_guard(i, "step()");
         rewards_(i) = r.reward;
         terminated_[i] = r.terminated;
         truncated_[i] = r.truncated && !r.terminated;
         episode_returns_[i] += r.reward;
-        ++episode_lengths_[i];
         check_finite(i, r.reward);
         if (r.terminated || r.truncated) {
-            final_observations_.col(i) = observations_.col(i);
+            final_observations_.col(i) = observations_.col(i).head(observation_size);
             record_pending(i);
             reset_one(i);
         } else {
@@ -168,7 +192,8 @@ private:
     std::vector<E> envs_;
     std::unique_ptr<ThreadTeam> team_;  // steps the copies; size `threads`
     std::vector<Rng> rngs_;
-    Matrix observations_, final_observations_;
+    Matrix observations_;  // observation_size + 1 (the guard) x size()
+    Matrix final_observations_;
     MaskMatrix masks_;
     Vector rewards_;
     std::vector<char> terminated_, truncated_;

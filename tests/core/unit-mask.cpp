@@ -40,3 +40,13 @@ TEST_CASE("mask functions compose: and, or, override") {
     CHECK(mask_or(task, safety)(p) == Mask<4>::only({0, 1, 2, 3}));
     CHECK(mask_override(mask_and(task, safety), emergency)(p) == Mask<4>::only({0, 1}));
 }
+
+TEST_CASE("mask: an action outside the mask's range is refused, naming it") {
+    CHECK_THROWS_WITH_AS(Mask<4>::only({4}), "maskrl::Mask<4>: action 4 is outside [0, 4)",
+                         std::out_of_range);
+    Mask<4> m;
+    CHECK_THROWS_AS(m.forbid(-1), std::out_of_range);
+    CHECK_THROWS_AS(m.allow(64), std::out_of_range);
+    CHECK_THROWS_AS((void)m.allowed(4), std::out_of_range);
+    static_assert(Mask<4>::only({0, 3}).count() == 2);  // still usable at compile time
+}

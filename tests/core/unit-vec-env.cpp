@@ -111,3 +111,34 @@ TEST_CASE("ppo: a NaN observation stops training naming the update, environment 
                                            "non-finite observation (entry 0) at episode step 2"),
                          NonFiniteError);
 }
+
+namespace {
+// Writes one value past its observation at step 2 (into the next copy's, without the guard).
+struct OverrunEnv {
+    static constexpr int observation_size = 3;
+    static constexpr int action_count = 2;
+    int t = 0;
+    void reset(std::uint64_t, std::span<float> obs) {
+        t = 0;
+        std::fill(obs.begin(), obs.end(), 0.0f);
+    }
+    StepResult step(int, std::span<float> obs) {
+        ++t;
+        float* p = obs.data();
+        for (int k = 0; k < (t == 2 ? 4 : 3); ++k) p[k] = static_cast<float>(t);
+        return {};
+    }
+};
+}  // namespace
+
+TEST_CASE("vec env: an observation written past its end is refused with the environment and step") {
+    VecEnv<OverrunEnv> envs(std::vector<OverrunEnv>(3), 5);
+    envs.reset();
+    const std::vector<int> actions(3, 0);
+    envs.step(actions);
+    CHECK_THROWS_WITH_AS(envs.step(actions),
+                         "environment 0 wrote past its 3-value observation in step() at episode "
+                         "step 2",
+                         std::out_of_range);
+    CHECK(envs.observations()(0, 1) == 1.0f);  // the next copy's observation was not touched
+}
