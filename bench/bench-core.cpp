@@ -188,6 +188,27 @@ void bench_act(const char* name, bool masked) {
 TEST_CASE("policy/act/masked-small") { bench_act("policy/act/masked-small", true); }
 TEST_CASE("policy/act/unmasked-small") { bench_act("policy/act/unmasked-small", false); }
 
+// The const one-observation call (ActorCritic::act_greedy): a deployed agent's decision, at
+// [64, 64] and at the paper's actor size.
+namespace {
+void bench_act_greedy(const char* name, NetworkConfig net) {
+    ActorCritic policy(nav_observation_size, 5, net);
+    Rng rng(8);
+    policy.init(rng);
+    const Matrix obs = random_matrix(nav_observation_size, 1, 9);
+    const std::vector<float> observation(obs.data(), obs.data() + obs.size());
+    const Mask<5> mask = Mask<5>::only({0, 1, 3, 4});
+    BENCHMARK(name) { return policy.act_greedy(observation, mask); };
+}
+}  // namespace
+
+TEST_CASE("policy/act-greedy/small") {
+    bench_act_greedy("policy/act-greedy/small", {{64, 64}, {64, 64}, Activation::relu});
+}
+TEST_CASE("policy/act-greedy/paper") {
+    bench_act_greedy("policy/act-greedy/paper", NetworkConfig::paper());
+}
+
 TEST_CASE("gemm/ceiling-eigen-threads") {
     // The same product with Eigen's own threading over every core. It only threads in a build
     // with OpenMP (cmake -DMASKRL_OPENMP=ON); otherwise it equals gemm/ceiling.

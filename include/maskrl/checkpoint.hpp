@@ -352,20 +352,79 @@ inline const std::string& require_section(const CheckpointSections& sections,
     return it->second;
 }
 
-/// Adds the policy's networks to `sections` ("actor", "critic").
+/// The spaces a policy was made for: its observation size and its action space.
+struct PolicySpaces {
+    int observation_size = 0;
+    ActionSpace actions;
+
+    bool operator==(const PolicySpaces&) const = default;
+};
+
+/// Serialises PolicySpaces ("space" section): observation size, the space's kind (0
+/// Discrete, 1 MultiDiscrete, 2 MultiBinary), its component count and sizes.
+inline std::string encode_spaces(const PolicySpaces& s) {
+    detail::ByteWriter w;
+    w.u32(static_cast<std::uint32_t>(s.observation_size));
+    w.u32(static_cast<std::uint32_t>(s.actions.kind));
+    w.u32(static_cast<std::uint32_t>(s.actions.nvec.size()));
+    for (int n : s.actions.nvec) w.i32(n);
+    return std::move(w.str());
+}
+
+/// Parses a "space" section; `what` names it in errors.
+inline PolicySpaces decode_spaces(std::string_view data, const std::string& what) {
+    detail::ByteReader r(data, what);
+    PolicySpaces s;
+    const std::uint32_t observation_size = r.u32();
+    if (observation_size < 1 || observation_size > (1u << 24))
+        r.fail("implausible observation size " + std::to_string(observation_size));
+    s.observation_size = static_cast<int>(observation_size);
+    const std::uint32_t kind = r.u32();
+    if (kind > 2) r.fail("unknown action space kind " + std::to_string(kind));
+    const std::uint32_t components = r.u32();
+    if (components < 1 || components > static_cast<std::uint32_t>(ActionSpace::max_components))
+        r.fail("implausible component count " + std::to_string(components));
+    r.need(4 * static_cast<std::size_t>(components));
+    s.actions.kind = static_cast<ActionSpace::Kind>(kind);
+    for (std::uint32_t c = 0; c < components; ++c) s.actions.nvec.push_back(r.i32());
+    try {
+        s.actions.validate();
+    } catch (const std::invalid_argument& e) {
+        r.fail(e.what());
+    }
+    if (r.remaining() != 0) r.fail("trailing bytes after the action space");
+    return s;
+}
+
+/// Adds the policy's networks ("actor", "critic") and the spaces they were made for ("space")
+/// to `sections`, so that a reader needs no shapes of its own.
 inline void store_policy(CheckpointSections& sections, const ActorCritic& policy) {
     sections["actor"] = encode_mlp(policy.actor());
     sections["critic"] = encode_mlp(policy.critic());
+    sections["space"] = encode_spaces({policy.observation_size(), policy.action_space()});
 }
 
-/// Reads the policy from `sections`, checking it fits `observation_size` and `action_count`
-/// (pass 0 to skip a check).
+/// Reads the policy from `sections` (its shapes come from the file), checking that it fits
+/// `observation_size` and `action_count` (pass 0 to skip a check). Files written before the
+/// "space" section existed are read from the networks' shapes alone.
 inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
-                               int observation_size, int action_count) {
+                               int observation_size = 0, int action_count = 0) {
     Mlp actor = decode_mlp(require_section(sections, "actor", origin), origin + " (actor)");
     Mlp critic = decode_mlp(require_section(sections, "critic", origin), origin + " (critic)");
     if (actor.input_size() != critic.input_size() || critic.output_size() != 1)
         throw CheckpointError(origin + ": actor and critic do not fit together");
+    ActionSpace space = ActionSpace::discrete(actor.output_size());
+    if (const auto it = sections.find("space"); it != sections.end()) {
+        const PolicySpaces spaces = decode_spaces(it->second, origin + " (space)");
+        if (spaces.observation_size != actor.input_size() ||
+            spaces.actions.size() != actor.output_size())
+            throw CheckpointError(origin + ": its space (" +
+                                  std::to_string(spaces.observation_size) + " observation values, " +
+                                  spaces.actions.describe() + ") does not fit its actor (" +
+                                  std::to_string(actor.input_size()) + " inputs, " +
+                                  std::to_string(actor.output_size()) + " outputs)");
+        space = spaces.actions;
+    }
     if (observation_size > 0 && actor.input_size() != observation_size)
         throw CheckpointError(origin + ": the policy takes " + std::to_string(actor.input_size()) +
                               " observation values, the environment gives " +
@@ -373,10 +432,7 @@ inline ActorCritic load_policy(const CheckpointSections& sections, const std::st
     if (action_count > 0 && actor.output_size() != action_count)
         throw CheckpointError(origin + ": the policy has " + std::to_string(actor.output_size()) +
                               " actions, the environment " + std::to_string(action_count));
-    ActorCritic policy;
-    policy.actor() = std::move(actor);
-    policy.critic() = std::move(critic);
-    return policy;
+    return ActorCritic(std::move(actor), std::move(critic), std::move(space));
 }
 
 }  // namespace maskrl

@@ -7,6 +7,7 @@
 /// functions from old ones, so a safety mask can be stacked on a task mask without either knowing
 /// of the other.
 
+#include <array>
 #include <bit>
 #include <cstdint>
 #include <initializer_list>
@@ -15,66 +16,111 @@
 
 namespace maskrl {
 
-/// The set of allowed actions among `N` (at most 64), stored as bits.
+/// The set of allowed actions among `N` (1 to 65 536), stored as bits (one 64-bit word for
+/// N up to 64, so the common small masks cost a register).
 template <int N>
 class Mask {
-    static_assert(N >= 1 && N <= 64, "maskrl::Mask supports 1 to 64 actions");
+    static_assert(N >= 1 && N <= 65536, "maskrl::Mask supports 1 to 65536 actions");
+    static constexpr int words = (N + 63) / 64;
 
 public:
     /// Number of actions the mask covers.
     static constexpr int size = N;
 
     /// Every action allowed (the default: an environment without a mask allows everything).
-    constexpr Mask() : bits_(full_bits()) {}
+    constexpr Mask() {
+        for (auto& w : bits_) w = ~std::uint64_t{0};
+        trim();
+    }
 
     /// Every action allowed.
     static constexpr Mask all() { return Mask(); }
     /// No action allowed (useful as the start of an explicit allow list).
-    static constexpr Mask none() { return from_bits(0); }
+    static constexpr Mask none() {
+        Mask m;
+        for (auto& w : m.bits_) w = 0;
+        return m;
+    }
     /// Only the listed actions allowed; an action outside [0, N) throws std::out_of_range.
     static constexpr Mask only(std::initializer_list<int> actions) {
         Mask m = none();
         for (int a : actions) m.allow(a);
         return m;
     }
-    /// From raw bits (bit a = action a); bits at or beyond N are dropped.
-    static constexpr Mask from_bits(std::uint64_t bits) {
+    /// From raw bits (bit a = action a); bits at or beyond N are dropped. (N up to 64.)
+    static constexpr Mask from_bits(std::uint64_t bits)
+        requires(N <= 64)
+    {
         Mask m;
-        m.bits_ = bits & full_bits();
+        m.bits_[0] = bits;
+        m.trim();
         return m;
     }
 
     /// Whether action `a` is allowed. Here and below, an action outside [0, N) throws
     /// std::out_of_range.
-    constexpr bool allowed(int a) const { return (bits_ >> checked(a)) & 1u; }
+    constexpr bool allowed(int a) const {
+        checked(a);
+        return (bits_[a / 64] >> (a % 64)) & 1u;
+    }
     constexpr bool operator[](int a) const { return allowed(a); }
     /// Allows action `a`.
-    constexpr void allow(int a) { bits_ |= bit(checked(a)); }
+    constexpr void allow(int a) {
+        checked(a);
+        bits_[a / 64] |= bit(a);
+    }
     /// Forbids action `a`.
-    constexpr void forbid(int a) { bits_ &= ~bit(checked(a)); }
+    constexpr void forbid(int a) {
+        checked(a);
+        bits_[a / 64] &= ~bit(a);
+    }
     /// Sets whether action `a` is allowed.
     constexpr void set(int a, bool is_allowed) { is_allowed ? allow(a) : forbid(a); }
 
     /// Number of allowed actions.
-    constexpr int count() const { return std::popcount(bits_); }
+    constexpr int count() const {
+        int n = 0;
+        for (auto w : bits_) n += std::popcount(w);
+        return n;
+    }
     /// Whether at least one action is allowed.
-    constexpr bool any() const { return bits_ != 0; }
-    /// Raw bits (bit a = action a).
-    constexpr std::uint64_t bits() const { return bits_; }
+    constexpr bool any() const {
+        for (auto w : bits_)
+            if (w != 0) return true;
+        return false;
+    }
+    /// Raw bits (bit a = action a). (N up to 64.)
+    constexpr std::uint64_t bits() const
+        requires(N <= 64)
+    {
+        return bits_[0];
+    }
 
     /// Allowed by both.
-    friend constexpr Mask operator&(Mask a, Mask b) { return from_bits(a.bits_ & b.bits_); }
+    friend constexpr Mask operator&(Mask a, Mask b) {
+        for (int w = 0; w < words; ++w) a.bits_[w] &= b.bits_[w];
+        return a;
+    }
     /// Allowed by either.
-    friend constexpr Mask operator|(Mask a, Mask b) { return from_bits(a.bits_ | b.bits_); }
+    friend constexpr Mask operator|(Mask a, Mask b) {
+        for (int w = 0; w < words; ++w) a.bits_[w] |= b.bits_[w];
+        return a;
+    }
     /// Allowed exactly where this one forbids.
-    constexpr Mask operator~() const { return from_bits(~bits_); }
+    constexpr Mask operator~() const {
+        Mask m = *this;
+        for (auto& w : m.bits_) w = ~w;
+        m.trim();
+        return m;
+    }
     constexpr bool operator==(const Mask&) const = default;
 
 private:
-    static constexpr std::uint64_t full_bits() {
-        return N == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << N) - 1;
+    // clears the bits at or beyond N in the last word
+    constexpr void trim() {
+        if constexpr (N % 64 != 0) bits_[words - 1] &= (std::uint64_t{1} << (N % 64)) - 1;
     }
-    static constexpr std::uint64_t bit(int a) { return std::uint64_t{1} << a; }
+    static constexpr std::uint64_t bit(int a) { return std::uint64_t{1} << (a % 64); }
     static constexpr int checked(int a) {
         if (a < 0 || a >= N)
             throw std::out_of_range("maskrl::Mask<" + std::to_string(N) + ">: action " +
@@ -83,7 +129,7 @@ private:
         return a;
     }
 
-    std::uint64_t bits_;
+    std::array<std::uint64_t, words> bits_{};
 };
 
 /// A partial decision about some actions: where `decided` is set, the action's fate is `value`;
@@ -130,23 +176,31 @@ constexpr auto mask_override(F base, G overrider) {
     return [base, overrider](const auto& env) { return apply_decision(base(env), overrider(env)); };
 }
 
-/// Thrown when a state allows no action at all: the policy would have nothing to choose from.
+/// Thrown when a state allows no action at all (or, in a space of several components, no
+/// choice of one component): the policy would have nothing to choose from.
 class AllMaskedError : public std::runtime_error {
 public:
-    AllMaskedError(int env_index, long long step)
-        : std::runtime_error("every action is masked in environment " + std::to_string(env_index) +
+    AllMaskedError(int env_index, long long step, int component = -1)
+        : std::runtime_error("every " +
+                             (component >= 0 ? "choice of component " + std::to_string(component)
+                                             : std::string("action")) +
+                             " is masked in environment " + std::to_string(env_index) +
                              " at step " + std::to_string(step) +
                              ": a mask must leave at least one action allowed"),
           env_index_(env_index),
-          step_(step) {}
+          step_(step),
+          component_(component) {}
     /// Index of the environment copy that produced the empty mask.
     int env_index() const { return env_index_; }
     /// Step (counted from the start of the episode) at which it happened.
     long long step() const { return step_; }
+    /// The component whose choices were all masked (-1: the whole action).
+    int component() const { return component_; }
 
 private:
     int env_index_;
     long long step_;
+    int component_;
 };
 
 /// Throws AllMaskedError if `mask` allows nothing.

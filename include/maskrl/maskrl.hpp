@@ -8,6 +8,7 @@
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
+#include "maskrl/evaluate.hpp"
 #include "maskrl/float_mode.hpp"
 #include "maskrl/gae.hpp"
 #include "maskrl/mask.hpp"

@@ -57,9 +57,6 @@ struct MinibatchLoss;  // the loss of one minibatch, defined with phase 3 below
 template <Environment E>
 class Ppo {
 public:
-    static constexpr int observation_size = E::observation_size;
-    static constexpr int action_count = E::action_count;
-
     /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
     /// seeds, action sampling and minibatch order.
     Ppo(const E& prototype, PpoConfig config, std::uint64_t seed);
@@ -74,6 +71,11 @@ public:
     void update_policy(IterationStats& stats);
 
     // ---- Settings and state ---------------------------------------------------------------
+
+    /// Observation values per copy.
+    int observation_size() const { return envs_.observation_size(); }
+    /// The environment's action space.
+    const ActionSpace& action_space() const { return envs_.action_space(); }
 
     /// Steps collected per iteration (all copies).
     long long rollout_size() const {
@@ -123,6 +125,8 @@ public:
 private:
     static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
 
+    int components() const { return action_space().components(); }
+    void sample_actions(const Eigen::Ref<const Matrix>& obs, Eigen::Index base);
     float value_of(const Eigen::Ref<const Matrix>& observation);
     void compute_advantages();
     void update(IterationStats& stats);
@@ -156,7 +160,7 @@ private:
     MaskMatrix mb_masks_;
     Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
     std::vector<int> mb_actions_;
-    Vector column_scratch_ = Vector::Zero(action_count);
+    Vector column_scratch_;
 
     MlpWorkspace actor_ws_, critic_ws_, bootstrap_ws_, value_ws_;
     MaskedCategorical dist_;
@@ -166,7 +170,7 @@ template <Environment E>
 Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
     : config_((config.validate(), std::move(config))),
       envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
-      policy_(observation_size, action_count, config_.network),
+      policy_(envs_.observation_size(), envs_.action_space(), config_.network),
       rng_(seed),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
     policy_.init(rng_);
@@ -175,9 +179,10 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
     actor_adam_.reset(policy_.actor().parameters().size());
     critic_adam_.reset(policy_.critic().parameters().size());
     const Eigen::Index n = rollout_size();
-    rollout_observations_.resize(observation_size, n);
-    rollout_masks_.resize(action_count, n);
-    actions_.assign(n, 0);
+    const Eigen::Index k = components();
+    rollout_observations_.resize(observation_size(), n);
+    rollout_masks_.resize(action_space().size(), n);
+    actions_.assign(n * k, 0);
     log_probs_.assign(n, 0.0f);
     values_.assign(n, 0.0f);
     rewards_.assign(n, 0.0f);
@@ -187,7 +192,8 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
     returns_.assign(n, 0.0f);
     last_values_.assign(config_.n_envs, 0.0f);
     permutation_.resize(n);
-    step_actions_.assign(config_.n_envs, 0);
+    step_actions_.assign(config_.n_envs * k, 0);
+    column_scratch_ = Vector::Zero(action_space().size());
     envs_.reset();
 }
 
@@ -216,17 +222,11 @@ void Ppo<E>::collect_rollout() {
         const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
         const auto obs = envs_.observations();  // observation_size x n_envs
         rollout_observations_.middleCols(base, n_envs) = obs;
-        rollout_masks_.middleCols(base, n_envs) = envs_.masks();
         {
             const FlushDenormals flush(config_.flush_denormals);
-            dist_.compute(policy_.actor().forward(obs, actor_ws_), envs_.masks());
-            for (int e = 0; e < n_envs; ++e) {
-                const int a = dist_.sample(e, rng_);
-                step_actions_[e] = a;
-                actions_[base + e] = a;
-                log_probs_[base + e] = dist_.log_prob(e, a);
-            }
+            sample_actions(obs, base);
         }
+        rollout_masks_.middleCols(base, n_envs) = envs_.masks();  // as the choices saw them
         try {
             envs_.step(step_actions_);
         } catch (const NonFiniteError& err) {
@@ -255,6 +255,35 @@ void Ppo<E>::collect_rollout() {
         const Matrix& values =
             policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
         for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
+    }
+}
+
+// Samples every copy's action for rollout step `base / n_envs`. With conditional masks each
+// component is sampled after its mask is known, the mask following the choices before it.
+template <Environment E>
+void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, Eigen::Index base) {
+    const int n_envs = config_.n_envs;
+    const std::size_t k = static_cast<std::size_t>(components());
+    const Matrix& logits = policy_.actor().forward(obs, actor_ws_);
+    const std::span<const int> nvec = action_space().nvec;
+    if constexpr (VecEnv<E>::conditional_masks) {
+        dist_.prepare(logits, envs_.masks(), nvec);
+        for (int c = 0; c < components(); ++c) {
+            for (int e = 0; e < n_envs; ++e)
+                envs_.component_mask(e, std::span<const int>(step_actions_).subspan(e * k, k), c);
+            dist_.compute_component(logits, envs_.masks(), c);
+            for (int e = 0; e < n_envs; ++e)
+                step_actions_[e * k + c] = dist_.sample_component(e, c, rng_);
+        }
+    } else {
+        dist_.compute(logits, envs_.masks(), nvec);
+        for (int e = 0; e < n_envs; ++e)
+            dist_.sample(e, rng_, std::span<int>(step_actions_).subspan(e * k, k));
+    }
+    for (int e = 0; e < n_envs; ++e) {
+        const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(e * k, k);
+        std::copy(chosen.begin(), chosen.end(), actions_.begin() + (base + e) * k);
+        log_probs_[base + e] = dist_.log_prob(e, chosen);
     }
 }
 
@@ -299,7 +328,8 @@ struct MinibatchLoss {
 /// for one minibatch of B samples and writes its gradients with respect to the actor's logits
 /// (`d_loss_d_logits`: actions x B) and the critic's outputs (`d_loss_d_values`: 1 x B).
 /// `dist` holds the current masked distributions, `values` the current values (1 x B); the
-/// other inputs are per sample; `scratch` is an `actions` vector.
+/// other inputs are per sample (`actions`: one choice per component, B x components);
+/// `scratch` is an `actions` vector.
 inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<const Matrix>& values,
                               std::span<const int> actions, const Vector& old_log_probs,
                               const Vector& advantages, const Vector& returns,
@@ -310,8 +340,9 @@ inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<co
     const float inv_b = 1.0f / static_cast<float>(size);
     const float clip = config.clip_range;
     double kl = 0, policy_loss = 0, value_loss = 0, entropy = 0;
+    const auto k = static_cast<std::size_t>(dist.components());
     for (Eigen::Index b = 0; b < size; ++b) {
-        const int action = actions[b];
+        const std::span<const int> action = actions.subspan(static_cast<std::size_t>(b) * k, k);
         const float advantage = advantages(b);
         const float log_ratio = dist.log_prob(b, action) - old_log_probs(b);
         const float ratio = std::exp(log_ratio);
@@ -411,15 +442,15 @@ void Ppo<E>::shuffle() {
 template <Environment E>
 void Ppo<E>::gather(Eigen::Index start, Eigen::Index size) {
     if (mb_observations_.cols() != size) {
-        mb_observations_.resize(observation_size, size);
-        mb_masks_.resize(action_count, size);
-        mb_d_logits_.resize(action_count, size);
+        mb_observations_.resize(observation_size(), size);
+        mb_masks_.resize(action_space().size(), size);
+        mb_d_logits_.resize(action_space().size(), size);
         mb_d_values_.resize(1, size);
         mb_advantages_.resize(size);
         mb_old_log_probs_.resize(size);
         mb_old_values_.resize(size);
         mb_returns_.resize(size);
-        mb_actions_.resize(size);
+        mb_actions_.resize(static_cast<std::size_t>(size * components()));
     }
     mb_indices_.resize(size);
     for (Eigen::Index b = 0; b < size; ++b) {
@@ -441,11 +472,13 @@ void Ppo<E>::gather(Eigen::Index start, Eigen::Index size) {
 
 template <Environment E>
 MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size) {
-    dist_.compute(policy_.actor().forward(mb_observations_, actor_ws_), mb_masks_);
+    dist_.compute(policy_.actor().forward(mb_observations_, actor_ws_), mb_masks_,
+                  action_space().nvec);
     const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
     for (Eigen::Index b = 0; b < size; ++b) {
         const Eigen::Index i = mb_indices_[b];
-        mb_actions_[b] = actions_[i];
+        const Eigen::Index k = components();
+        std::copy_n(actions_.begin() + i * k, k, mb_actions_.begin() + b * k);
         mb_old_log_probs_(b) = log_probs_[i];
         mb_old_values_(b) = values_[i];
         mb_returns_(b) = returns_[i];

@@ -3,17 +3,146 @@
 /// Saving and restoring a Ppo trainer's whole state (networks, optimiser, generators,
 /// counters) for resuming training.
 
+#include <charconv>
+#include <cstdio>
+#include <optional>
+#include <sstream>
 #include <string>
+#include <string_view>
+#include <type_traits>
+#include <vector>
 
 #include "maskrl/checkpoint.hpp"
 #include "maskrl/ppo.hpp"
+#include "maskrl/ppo_config.hpp"
 
 namespace maskrl {
 
-/// Adds the trainer's policy, optimiser state, generators and counters to `sections`.
+/// PpoConfig as text, one `name value` line per field of its table (floats to 9 significant
+/// digits, so they read back exactly), then the networks: the "ppo" section of a checkpoint.
+inline std::string encode_ppo_config(const PpoConfig& config) {
+    std::string out;
+    PpoConfig::for_each_field(config, [&](const PpoField& f, const auto& member) {
+        using T = std::remove_cvref_t<decltype(member)>;
+        char value[64];
+        if constexpr (std::is_same_v<T, std::optional<float>>) {
+            if (member)
+                std::snprintf(value, sizeof value, "%.9g", static_cast<double>(*member));
+            else
+                std::snprintf(value, sizeof value, "null");
+        } else if constexpr (std::is_floating_point_v<T>) {
+            std::snprintf(value, sizeof value, "%.9g", static_cast<double>(member));
+        } else {
+            std::snprintf(value, sizeof value, "%lld", static_cast<long long>(member));
+        }
+        out += std::string(f.name) + " " + value + "\n";
+    });
+    const auto layers = [](const std::vector<int>& sizes) {
+        std::string list;
+        for (std::size_t i = 0; i < sizes.size(); ++i)
+            list += (i ? "," : "") + std::to_string(sizes[i]);
+        return list.empty() ? std::string("-") : list;
+    };
+    out += "network.actor_hidden " + layers(config.network.actor_hidden) + "\n";
+    out += "network.critic_hidden " + layers(config.network.critic_hidden) + "\n";
+    out += "network.activation " + std::to_string(static_cast<int>(config.network.activation)) +
+           "\n";
+    return out;
+}
+
+/// Parses what encode_ppo_config wrote; every field must be present and in range. `what`
+/// names the section in errors.
+inline PpoConfig decode_ppo_config(std::string_view text, const std::string& what) {
+    std::vector<std::pair<std::string, std::string>> lines;
+    std::istringstream in{std::string(text)};
+    for (std::string line; std::getline(in, line);) {
+        const auto space = line.find(' ');
+        if (space == std::string::npos) throw CheckpointError(what + ": malformed line '" +
+                                                              line.substr(0, 80) + "'");
+        lines.emplace_back(line.substr(0, space), line.substr(space + 1));
+    }
+    const auto value_of = [&](std::string_view name) -> const std::string& {
+        for (const auto& [key, value] : lines)
+            if (key == name) return value;
+        throw CheckpointError(what + ": missing field '" + std::string(name) + "'");
+    };
+    const auto number = [&](std::string_view name, const std::string& text) {
+        double x = 0;
+        const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), x);
+        if (ec != std::errc() || end != text.data() + text.size())
+            throw CheckpointError(what + ": field '" + std::string(name) + "' = '" +
+                                  text.substr(0, 40) + "' is not a number");
+        return x;
+    };
+    PpoConfig c;
+    std::size_t known = 3;  // the network lines
+    PpoConfig::for_each_field(c, [&](const PpoField& f, auto& member) {
+        using T = std::remove_cvref_t<decltype(member)>;
+        const std::string& text = value_of(f.name);
+        ++known;
+        if constexpr (std::is_same_v<T, std::optional<float>>) {
+            if (text == "null")
+                member.reset();
+            else
+                member = static_cast<float>(number(f.name, text));
+        } else if constexpr (std::is_same_v<T, bool>) {
+            member = number(f.name, text) != 0;
+        } else {
+            member = static_cast<T>(number(f.name, text));
+        }
+    });
+    if (lines.size() != known)
+        throw CheckpointError(what + ": " + std::to_string(lines.size()) + " fields, expected " +
+                              std::to_string(known));
+    const auto layers = [&](std::string_view name) {
+        std::vector<int> sizes;
+        const std::string& list = value_of(name);
+        if (list == "-") return sizes;
+        std::istringstream items(list);
+        for (std::string item; std::getline(items, item, ',');)
+            sizes.push_back(static_cast<int>(number(name, item)));
+        return sizes;
+    };
+    c.network.actor_hidden = layers("network.actor_hidden");
+    c.network.critic_hidden = layers("network.critic_hidden");
+    const double activation = number("network.activation", value_of("network.activation"));
+    if (activation != 0 && activation != 1)
+        throw CheckpointError(what + ": unknown network.activation " + value_of("network.activation"));
+    c.network.activation = static_cast<Activation>(static_cast<int>(activation));
+    try {
+        c.validate();
+    } catch (const std::invalid_argument& e) {
+        throw CheckpointError(what + ": " + e.what());
+    }
+    return c;
+}
+
+/// The first field in which a checkpoint's settings differ from a trainer's where resuming
+/// would not mean the same run (every field but the thread counts and the learning-rate
+/// schedule, which a caller may change between stages); empty when none does.
+inline std::string resume_mismatch(const PpoConfig& saved, const PpoConfig& now) {
+    std::string mismatch;
+    const std::string saved_text = encode_ppo_config(saved), now_text = encode_ppo_config(now);
+    std::istringstream a(saved_text), b(now_text);
+    for (std::string x, y; mismatch.empty() && std::getline(a, x) && std::getline(b, y);) {
+        const std::string name = x.substr(0, x.find(' '));
+        if (name == "env_threads" || name == "learner_threads" || name == "learning_rate" ||
+            name == "lr_schedule" || name == "lr_horizon")
+            continue;
+        if (x != y)
+            mismatch = "PpoConfig." + name + " = " + x.substr(name.size() + 1) +
+                       " in the checkpoint, " + y.substr(name.size() + 1) + " in the trainer";
+    }
+    return mismatch;
+}
+
+/// Adds the trainer's policy (with its spaces), settings ("ppo"), optimiser state,
+/// generators and counters to `sections`. The environments' own state is not saved (see
+/// restore_training).
 template <Environment E>
 void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
     store_policy(sections, trainer.policy());
+    sections["ppo"] = encode_ppo_config(trainer.config());
     sections["adam.actor"] = encode_adam(trainer.actor_optimizer());
     sections["adam.critic"] = encode_adam(trainer.critic_optimizer());
     std::vector<Rng::State> rngs{trainer.rng().state()};
@@ -26,11 +155,27 @@ void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
 }
 
 /// Restores what store_training saved into a trainer built with the same configuration.
-/// Throws CheckpointError if a section is missing or its shapes differ from the trainer's.
+/// Throws CheckpointError if a section is missing, its shapes differ from the trainer's, or
+/// the saved settings differ from the trainer's (resume_mismatch names the field; files
+/// written before settings were saved skip that check). Environments are not saved: the
+/// trainer continues from the copies as it reset them, so the result is bit-identical to an
+/// uninterrupted run only where that run resets its copies at the same point (maskrl-nav
+/// checkpoints at curriculum stage ends, where it resets every copy).
 template <Environment E>
 void restore_training(const CheckpointSections& sections, const std::string& origin,
                       Ppo<E>& trainer) {
-    ActorCritic policy = load_policy(sections, origin, E::observation_size, E::action_count);
+    ActorCritic policy = load_policy(sections, origin, trainer.observation_size(),
+                                     trainer.action_space().size());
+    if (policy.action_space() != trainer.action_space() &&
+        sections.find("space") != sections.end())
+        throw CheckpointError(origin + ": its policy acts in " + policy.action_space().describe() +
+                              ", the trainer's environment in " +
+                              trainer.action_space().describe());
+    if (const auto it = sections.find("ppo"); it != sections.end()) {
+        const std::string mismatch =
+            resume_mismatch(decode_ppo_config(it->second, origin + " (ppo)"), trainer.config());
+        if (!mismatch.empty()) throw CheckpointError(origin + ": " + mismatch);
+    }
     if (!policy.actor().same_shape(trainer.policy().actor()) ||
         !policy.critic().same_shape(trainer.policy().critic()))
         throw CheckpointError(origin + ": its network shapes differ from the configured ones");

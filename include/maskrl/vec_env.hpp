@@ -39,8 +39,9 @@ class VecEnv {
     static_assert(mask_declared_correctly<E>());
 
 public:
-    static constexpr int observation_size = E::observation_size;
-    static constexpr int action_count = E::action_count;
+    /// Whether the copies' masks are decided one component at a time (set by the policy's
+    /// choices through component_mask(); masks() then holds them once they are set).
+    static constexpr bool conditional_masks = ConditionalMaskedEnvironment<E>;
 
     /// Takes the copies; `seed` fixes every episode's seed; `threads` > 1 steps copies in
     /// parallel on a ThreadTeam (only worth it for costly environments). Results do not depend
@@ -49,14 +50,26 @@ public:
     VecEnv(std::vector<E> envs, std::uint64_t seed, int threads = 1)
         : envs_(std::move(envs)), team_(std::make_unique<ThreadTeam>(threads)) {
         if (envs_.empty()) throw std::invalid_argument("VecEnv needs at least one environment");
+        observation_size_ = observation_size_of(envs_[0]);
+        space_ = action_space_of(envs_[0]);
+        space_.validate();
+        for (const E& e : envs_)
+            if (observation_size_of(e) != observation_size_ || action_space_of(e) != space_)
+                throw std::invalid_argument("VecEnv: the copies differ in observation size or "
+                                            "action space");
+        if (observation_size_ < 1)
+            throw std::invalid_argument("VecEnv: observation size " +
+                                        std::to_string(observation_size_) + ", expected >= 1");
         const int n = size();
         Rng master(seed);
         for (int i = 0; i < n; ++i) rngs_.emplace_back(master.split());
         // one guard row under every copy's observation: a write past its span lands there
-        observations_.setZero(observation_size + 1, n);
-        observations_.row(observation_size).setConstant(guard_value());
-        final_observations_.setZero(observation_size, n);
-        masks_.setConstant(action_count, n, true);
+        observations_.setZero(observation_size_ + 1, n);
+        observations_.row(observation_size_).setConstant(guard_value());
+        final_observations_.setZero(observation_size_, n);
+        masks_.setConstant(space_.size(), n, true);
+        offsets_.clear();
+        for (int c = 0; c < space_.components(); ++c) offsets_.push_back(space_.offset(c));
         rewards_.setZero(n);
         terminated_.assign(n, 0);
         truncated_.assign(n, 0);
@@ -76,23 +89,45 @@ public:
         for (int i = 0; i < size(); ++i) reset_one(i);
     }
 
-    /// Applies one action per copy (`actions`: size()); resets the copies whose episode ended.
+    /// Observation values per copy.
+    int observation_size() const { return observation_size_; }
+    /// The copies' action space.
+    const ActionSpace& action_space() const { return space_; }
+
+    /// Applies one action per copy (`actions`: size() x components, copy i's choices at
+    /// i * components); resets the copies whose episode ended.
     void step(std::span<const int> actions) {
-        if (static_cast<int>(actions.size()) != size())
+        const std::size_t k = static_cast<std::size_t>(space_.components());
+        if (actions.size() != static_cast<std::size_t>(size()) * k)
             throw std::invalid_argument("VecEnv::step: got " + std::to_string(actions.size()) +
-                                        " actions for " + std::to_string(size()) +
-                                        " environments");
-        team_->parallel_for(size(), [&](int i) { step_one(i, actions[i]); });
+                                        " choices for " + std::to_string(size()) +
+                                        " environments of " + space_.describe());
+        team_->parallel_for(size(), [&](int i) {
+            step_one(i, actions.subspan(static_cast<std::size_t>(i) * k, k));
+        });
         for (int i = 0; i < size(); ++i)
             if (terminated_[i] || truncated_[i]) record_end(i);
     }
 
-    /// Current observations: observation_size x size().
+    /// Current observations: observation_size() x size().
     Eigen::Block<const Matrix> observations() const {
-        return observations_.topRows(observation_size);
+        return observations_.topRows(observation_size_);
     }
-    /// Current masks: action_count x size().
+    /// Current masks: the flat mask (action_space().size() entries) x size().
     const MaskMatrix& masks() const { return masks_; }
+
+    /// For environments with conditional masks: asks copy i for component c's mask given the
+    /// choices `chosen` of the components before it, and writes it into masks().
+    void component_mask(int i, std::span<const int> chosen, int c)
+        requires conditional_masks
+    {
+        const Eigen::Index r0 = offsets_[c], n = space_.nvec[c];
+        auto column = masks_.col(i).segment(r0, n);
+        column.setConstant(true);
+        envs_[i].action_mask(chosen.first(static_cast<std::size_t>(c)), c,
+                             std::span<bool>(column.data(), static_cast<std::size_t>(n)));
+        if (!column.any()) throw AllMaskedError(i, episode_lengths_[i], c);
+    }
     /// Rewards of the last step.
     const Vector& rewards() const { return rewards_; }
     /// Whether copy i's episode ended in the last step by termination / truncation.
@@ -109,7 +144,7 @@ public:
 
 private:
     std::span<float> observation_span(int i) {
-        return {observations_.col(i).data(), static_cast<std::size_t>(observation_size)};
+        return {observations_.col(i).data(), static_cast<std::size_t>(observation_size_)};
     }
 
     // A quiet NaN with a payload of its own: no observation is written as these bits.
@@ -118,12 +153,12 @@ private:
     // The environment must write within its observation; the guard row catches a write of one
     // value past it (which would otherwise land in the next copy's observation, silently).
     void check_guard(int i, const char* call) {
-        float& guard = observations_(observation_size, i);
+        float& guard = observations_(observation_size_, i);
         if (std::bit_cast<std::uint32_t>(guard) == std::bit_cast<std::uint32_t>(guard_value()))
             return;
         guard = guard_value();
         throw std::out_of_range("environment " + std::to_string(i) + " wrote past its " +
-                                std::to_string(observation_size) + "-value observation in " +
+                                std::to_string(observation_size_) + "-value observation in " +
                                 call + " at episode step " + std::to_string(episode_lengths_[i]));
     }
 
@@ -136,12 +171,15 @@ private:
         update_mask(i);
     }
 
-    void step_one(int i, int action) {
-        if (action < 0 || action >= action_count)
-            throw std::invalid_argument("VecEnv::step: action " + std::to_string(action) +
-                                        " for environment " + std::to_string(i) +
-                                        " is outside [0, " + std::to_string(action_count) + ")");
-        const StepResult r = envs_[i].step(action, observation_span(i));
+    void step_one(int i, std::span<const int> action) {
+        for (int c = 0; c < space_.components(); ++c)
+            if (action[c] < 0 || action[c] >= space_.nvec[c])
+                throw std::invalid_argument(
+                    "VecEnv::step: action " + std::to_string(action[c]) +
+                    (space_.components() > 1 ? " (component " + std::to_string(c) + ")" : "") +
+                    " for environment " + std::to_string(i) + " is outside [0, " +
+                    std::to_string(space_.nvec[c]) + ")");
+        const StepResult r = step_of(envs_[i], action, observation_span(i));
         ++episode_lengths_[i];
         check_guard(i, "step()");
         rewards_(i) = r.reward;
@@ -150,7 +188,7 @@ private:
         episode_returns_[i] += r.reward;
         check_finite(i, r.reward);
         if (r.terminated || r.truncated) {
-            final_observations_.col(i) = observations_.col(i).head(observation_size);
+            final_observations_.col(i) = observations_.col(i).head(observation_size_);
             record_pending(i);
             reset_one(i);
         } else {
@@ -172,16 +210,28 @@ private:
     void record_end(int i) { finished_.push_back(pending_[i]); }
 
     void update_mask(int i) {
-        const Mask<action_count> mask = action_mask_of(envs_[i]);
-        require_any_allowed(mask, i, episode_lengths_[i]);
-        for (int a = 0; a < action_count; ++a) masks_(a, i) = mask.allowed(a);
+        if constexpr (StaticEnvironment<E>) {  // the compile-time path: one Mask<N> of bits
+            const Mask<E::action_count> mask = action_mask_of(envs_[i]);
+            require_any_allowed(mask, i, episode_lengths_[i]);
+            for (int a = 0; a < E::action_count; ++a) masks_(a, i) = mask.allowed(a);
+        } else if constexpr (conditional_masks) {
+            masks_.col(i).setConstant(true);  // filled one component at a time when acting
+        } else {
+            auto column = masks_.col(i);
+            write_mask_of(envs_[i], std::span<bool>(column.data(),
+                                                    static_cast<std::size_t>(column.size())));
+            for (int c = 0; c < space_.components(); ++c)
+                if (!column.segment(offsets_[c], space_.nvec[c]).any())
+                    throw AllMaskedError(i, episode_lengths_[i],
+                                         space_.components() > 1 ? c : -1);
+        }
     }
 
     void check_finite(int i, float reward) {
         if (!std::isfinite(reward))
             throw NonFiniteError("environment " + std::to_string(i) + " returned a non-finite " +
                                  "reward at episode step " + std::to_string(episode_lengths_[i]));
-        for (int k = 0; k < observation_size; ++k)
+        for (int k = 0; k < observation_size_; ++k)
             if (!std::isfinite(observations_(k, i)))
                 throw NonFiniteError("environment " + std::to_string(i) +
                                      " returned a non-finite observation (entry " +
@@ -190,6 +240,9 @@ private:
     }
 
     std::vector<E> envs_;
+    int observation_size_ = 0;
+    ActionSpace space_;
+    std::vector<Eigen::Index> offsets_;  // where each component's mask entries start
     std::unique_ptr<ThreadTeam> team_;  // steps the copies; size `threads`
     std::vector<Rng> rngs_;
     Matrix observations_;  // observation_size + 1 (the guard) x size()

@@ -157,3 +157,64 @@ TEST_CASE("checkpoint: a network claiming huge layers is refused before anything
     CHECK_THROWS_WITH_AS(decode_mlp(w.str(), "huge"), doctest::Contains("truncated"),
                          CheckpointError);
 }
+
+TEST_CASE("checkpoint: a policy file describes itself; its space must fit its networks") {
+    const ActorCritic p = small_policy(3);
+    CheckpointSections s;
+    store_policy(s, p);
+    REQUIRE(s.count("space") == 1);
+    const ActorCritic q = load_policy(s, "self");  // no shapes restated
+    CHECK(q.observation_size() == 4);
+    CHECK(q.action_count() == 2);
+    CHECK(q.actor().parameters() == p.actor().parameters());
+    s["space"] = encode_spaces({4, ActionSpace::discrete(3)});
+    CHECK_THROWS_WITH_AS(load_policy(s, "f.mrl"),
+                         doctest::Contains("f.mrl: its space (4 observation values, Discrete(3)) "
+                                           "does not fit its actor"),
+                         CheckpointError);
+    s["space"] = encode_spaces({4, ActionSpace{static_cast<ActionSpace::Kind>(7), {2}}});
+    CHECK_THROWS_WITH_AS(load_policy(s, "f.mrl"), doctest::Contains("unknown action space kind 7"),
+                         CheckpointError);
+    s.erase("space");  // a file from before the section existed still loads
+    CHECK_NOTHROW(load_policy(s, "old.mrl", 4, 2));
+}
+
+TEST_CASE("checkpoint: PpoConfig is saved field by field and read back exactly") {
+    PpoConfig c{.n_envs = 3, .n_steps = 64, .batch_size = 32, .gamma = 0.999f,
+                .clip_range_vf = 0.3f, .ent_coef = 1.0f / 3.0f};
+    c.network = {{7, 5}, {}, Activation::relu};
+    const std::string text = encode_ppo_config(c);
+    const PpoConfig d = decode_ppo_config(text, "ppo");
+    CHECK(encode_ppo_config(d) == text);
+    CHECK(d.ent_coef == c.ent_coef);  // exact, not rounded
+    CHECK(d.clip_range_vf == c.clip_range_vf);
+    CHECK(!d.target_kl);
+    CHECK(d.network.actor_hidden == std::vector<int>{7, 5});
+    CHECK(d.network.critic_hidden.empty());
+    std::string missing = text;
+    missing.erase(missing.find("gamma"), missing.find('\n', missing.find("gamma")) -
+                                             missing.find("gamma") + 1);
+    CHECK_THROWS_WITH_AS(decode_ppo_config(missing, "x.mrl (ppo)"),
+                         doctest::Contains("missing field 'gamma'"), CheckpointError);
+    std::string bad = text;
+    bad.replace(bad.find("n_envs 3"), 8, "n_envs 0");
+    CHECK_THROWS_WITH_AS(decode_ppo_config(bad, "x.mrl (ppo)"),
+                         doctest::Contains("PpoConfig.n_envs = 0 is out of range"),
+                         CheckpointError);
+}
+
+TEST_CASE("checkpoint: resuming into a trainer with other settings is refused by field") {
+    PpoConfig config{.n_envs = 2, .n_steps = 32, .batch_size = 32, .n_epochs = 2};
+    Ppo<testing::CartPole> trainer(testing::CartPole{}, config, 5);
+    trainer.iterate();
+    CheckpointSections s;
+    store_training(s, trainer);
+    config.learner_threads = 2;  // thread counts may change
+    Ppo<testing::CartPole> same(testing::CartPole{}, config, 5);
+    CHECK_NOTHROW(restore_training(s, "run.mrl", same));
+    config.n_epochs = 3;
+    Ppo<testing::CartPole> other(testing::CartPole{}, config, 5);
+    CHECK_THROWS_WITH_AS(restore_training(s, "run.mrl", other),
+                         "run.mrl: PpoConfig.n_epochs = 2 in the checkpoint, 3 in the trainer",
+                         CheckpointError);
+}

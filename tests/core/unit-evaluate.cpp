@@ -1,0 +1,85 @@
+// maskrl::evaluate (with and without the mask, invalid actions counted) and the one-observation
+// inference calls of ActorCritic.
+#include <doctest/doctest.h>
+
+#include <array>
+#include <span>
+#include <stdexcept>
+#include <vector>
+
+#include "maskrl/envs/lava_grid.hpp"
+#include "maskrl/evaluate.hpp"
+#include "maskrl/policy.hpp"
+#include "random_data.hpp"
+
+using namespace maskrl;
+using envs::LavaGrid;
+
+namespace {
+
+ActorCritic untrained_policy(std::uint64_t seed) {
+    ActorCritic p(LavaGrid::observation_size, LavaGrid::action_count, {});
+    Rng rng(seed);
+    p.init(rng);
+    return p;
+}
+
+}  // namespace
+
+TEST_CASE("evaluate: under the mask no forbidden action is taken; without it they are counted") {
+    const ActorCritic policy = untrained_policy(3);
+    EvaluateOptions o{.episodes = 20, .seed = 9, .deterministic = false};
+    const EvaluationResult masked = evaluate(policy, LavaGrid(true), o);
+    REQUIRE(masked.returns.size() == 20);
+    CHECK(masked.invalid_actions == 0);
+    // the mask keeps the agent off lava: every episode reaches the goal or runs out of time
+    for (std::size_t k = 0; k < masked.returns.size(); ++k)
+        CHECK((masked.successes[k] == 1 || masked.lengths[k] == LavaGrid::step_limit));
+    o.use_mask = false;
+    const EvaluationResult unmasked = evaluate(policy, LavaGrid(true), o);
+    // from the start only "down" is allowed, so a near-uniform policy picks a forbidden
+    // action at the first step of most episodes
+    CHECK(unmasked.invalid_actions >= 10);
+    CHECK(unmasked.mean_return() < masked.mean_return());
+    long long steps = 0;
+    for (long long l : unmasked.lengths) steps += l;
+    CHECK(unmasked.steps == steps);
+}
+
+TEST_CASE("evaluate: the same seed gives the same episodes; a policy of another shape is refused") {
+    const ActorCritic policy = untrained_policy(4);
+    const EvaluateOptions o{.episodes = 5, .seed = 1, .deterministic = false};
+    const EvaluationResult a = evaluate(policy, LavaGrid(true), o);
+    const EvaluationResult b = evaluate(policy, LavaGrid(true), o);
+    CHECK(a.returns == b.returns);
+    CHECK(a.lengths == b.lengths);
+    const ActorCritic wrong(LavaGrid::observation_size, 3, {});
+    CHECK_THROWS_AS(evaluate(wrong, LavaGrid(true), o), std::invalid_argument);
+    const EvaluationResult capped =
+        evaluate(policy, LavaGrid(true), {.episodes = 2, .max_episode_steps = 3});
+    CHECK(capped.lengths == std::vector<long long>{3, 3});
+    CHECK(capped.cut == std::vector<char>{1, 1});
+}
+
+TEST_CASE("inference: act_greedy is the batch argmax, needs no Eigen type, and checks sizes") {
+    const ActorCritic policy = untrained_policy(5);
+    Rng rng(2);
+    const Matrix obs = testing::random_matrix(LavaGrid::observation_size, 1, rng);
+    MaskMatrix masks = MaskMatrix::Constant(LavaGrid::action_count, 1, true);
+    masks(2, 0) = false;
+    ActWorkspace ws;
+    int batch_action = -1;
+    policy.act(obs, masks, {}, true, {&batch_action, 1}, ws);
+    std::vector<float> observation(obs.data(), obs.data() + obs.size());
+    const std::array<bool, 4> mask{true, true, false, true};
+    CHECK(policy.act_greedy(observation, mask) == batch_action);
+    CHECK(policy.act_greedy(observation, Mask<4>::only({0, 1, 3})) == batch_action);
+    CHECK(policy.act_greedy(observation, Mask<4>::only({2})) == 2);  // the only allowed one
+    Rng a(7), b(7);
+    CHECK(policy.act_sampled(observation, Mask<4>::only({1, 3}), a) ==
+          policy.act_sampled(observation, Mask<4>::only({1, 3}), b));
+    const std::array<bool, 3> short_mask{true, true, true};
+    CHECK_THROWS_AS((void)policy.act_greedy(observation, short_mask), std::invalid_argument);
+    CHECK_THROWS_AS((void)policy.act_greedy(observation, Mask<4>::none()),
+                    std::invalid_argument);
+}
