@@ -12,12 +12,18 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <numeric>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "maskrl/action_space.hpp"
+#include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
+#include "maskrl/matrix.hpp"
+#include "maskrl/mlp.hpp"
 #include "maskrl/mask.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/random.hpp"
@@ -39,7 +45,7 @@ struct EvaluationResult {
     std::vector<long long> lengths;    ///< steps
     std::vector<char> successes;       ///< the environment's success() (0 without it)
     std::vector<char> cut;             ///< ended by max_episode_steps, not by the environment
-    long long invalid_actions = 0;     ///< actions the mask forbade (only when use_mask = false)
+    long long invalid_actions = 0;     ///< actions with a choice the mask forbade (use_mask off)
     long long steps = 0;               ///< steps over all episodes
 
     /// Mean of the returns.
@@ -62,18 +68,31 @@ struct EvaluationResult {
 /// policy does not fit the environment or an option is out of range.
 template <Environment E>
 EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOptions& options = {}) {
-    constexpr int n_obs = E::observation_size, n_actions = E::action_count;
-    if (policy.observation_size() != n_obs || policy.action_count() != n_actions)
-        throw std::invalid_argument(
-            "maskrl::evaluate: the policy takes " + std::to_string(policy.observation_size()) +
-            " observation values and has " + std::to_string(policy.action_count()) +
-            " actions; the environment has " + std::to_string(n_obs) + " and " +
-            std::to_string(n_actions));
+    const int n_obs = observation_size_of(env);
+    const ActionSpace space = action_space_of(env);
+    if (policy.observation_size() != n_obs || policy.action_space() != space)
+        throw std::invalid_argument("maskrl::evaluate: the policy takes " +
+                                    std::to_string(policy.observation_size()) +
+                                    " observation values and acts in " +
+                                    policy.action_space().describe() + "; the environment has " +
+                                    std::to_string(n_obs) + " and " + space.describe());
     if (options.episodes < 0 || options.max_episode_steps < 1)
         throw std::invalid_argument("maskrl::evaluate: episodes must be >= 0 and "
                                     "max_episode_steps >= 1");
     Rng seeds(options.seed), sampler(options.seed ^ 0x6576616c75617465ULL);
-    std::array<float, n_obs> observation{};
+    std::vector<float> observation(static_cast<std::size_t>(n_obs));
+    const auto mask_size = static_cast<std::size_t>(space.size());
+    // bool arrays without std::vector<bool>'s packing, so they can be spans
+    const std::unique_ptr<bool[]> allowed(new bool[mask_size]), offered(new bool[mask_size]);
+    const std::span<bool> allowed_span(allowed.get(), mask_size), offered_span(offered.get(),
+                                                                                mask_size);
+    std::fill(offered_span.begin(), offered_span.end(), true);
+    std::vector<int> action(static_cast<std::size_t>(space.components()));
+    // conditional masks: the logits once, then each component under the mask its turn gives
+    Matrix obs_column(n_obs, 1);
+    MaskMatrix mask_column(space.size(), 1);
+    MlpWorkspace ws;
+    MaskedCategorical dist;
     EvaluationResult result;
     for (int k = 0; k < options.episodes; ++k) {
         env.reset(seeds.split(), observation);
@@ -81,14 +100,45 @@ EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOption
         long long length = 0;
         bool ended = false;
         while (!ended && length < options.max_episode_steps) {
-            const Mask<n_actions> allowed = action_mask_of(env);
-            require_any_allowed(allowed, 0, length);
-            const Mask<n_actions> offered = options.use_mask ? allowed : Mask<n_actions>::all();
-            const int action = options.deterministic
-                                   ? policy.act_greedy(observation, offered)
-                                   : policy.act_sampled(observation, offered, sampler);
-            if (!allowed.allowed(action)) ++result.invalid_actions;
-            const StepResult r = env.step(action, observation);
+            if constexpr (ConditionalMaskedEnvironment<E>) {
+                for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
+                const Matrix& logits = policy.actor().forward(obs_column, ws);
+                mask_column.setConstant(true);
+                dist.prepare(logits, mask_column, space.nvec);
+                for (int c = 0; c < space.components(); ++c) {
+                    const std::span<bool> part = allowed_span.subspan(
+                        static_cast<std::size_t>(space.offset(c)),
+                        static_cast<std::size_t>(space.nvec[c]));
+                    std::fill(part.begin(), part.end(), true);
+                    env.action_mask(std::span<const int>(action).first(c), c, part);
+                    if (std::none_of(part.begin(), part.end(), [](bool b) { return b; }))
+                        throw AllMaskedError(0, length, c);
+                    if (options.use_mask)
+                        for (int j = 0; j < space.nvec[c]; ++j)
+                            mask_column(space.offset(c) + j, 0) = part[j];
+                    dist.compute_component(logits, mask_column, c);
+                    action[c] = options.deterministic ? dist.argmax_component(0, c)
+                                                      : dist.sample_component(0, c, sampler);
+                }
+            } else {
+                write_mask_of(env, allowed_span);
+                for (int c = 0; c < space.components(); ++c) {
+                    const auto first = allowed_span.begin() + space.offset(c);
+                    if (std::none_of(first, first + space.nvec[c], [](bool b) { return b; }))
+                        throw AllMaskedError(0, length, space.components() > 1 ? c : -1);
+                }
+                const std::span<const bool> mask = options.use_mask ? allowed_span : offered_span;
+                if (options.deterministic)
+                    policy.act_greedy(observation, mask, action);
+                else
+                    policy.act_sampled(observation, mask, sampler, action);
+            }
+            for (int c = 0; c < space.components(); ++c)
+                if (!allowed_span[static_cast<std::size_t>(space.offset(c) + action[c])]) {
+                    ++result.invalid_actions;
+                    break;
+                }
+            const StepResult r = step_of(env, action, observation);
             episode_return += r.reward;
             ++length;
             ended = r.terminated || r.truncated;

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "maskrl/distribution.hpp"
 
@@ -106,4 +107,63 @@ TEST_CASE("masked categorical: non-finite logits are reported as such, not as a 
     mask(1, 0) = false;  // a NaN under a masked action does not matter
     CHECK_NOTHROW(d.compute(logits, mask));
     CHECK(d.probs()(1, 0) == 0.0f);
+}
+
+TEST_CASE("masked categorical by components: sums of log-probabilities and entropies, exact "
+          "gradients") {
+    // MultiDiscrete([3, 4, 2]) in double: one masked distribution per component.
+    using Dist = BasicMaskedCategorical<double>;
+    const std::vector<int> nvec{3, 4, 2};
+    Rng rng(12);
+    MatrixOf<double> logits(9, 2);
+    for (Eigen::Index i = 0; i < logits.size(); ++i) logits(i) = rng.normal();
+    MaskMatrix mask = MaskMatrix::Constant(9, 2, true);
+    // rows 0-2 are component 0, 3-6 component 1, 7-8 component 2
+    mask(1, 0) = mask(5, 0) = mask(7, 0) = false;  // one choice of each component masked
+    mask(7, 1) = false;                             // component 2 of sample 1 has one choice
+    Dist d;
+    d.compute(logits, mask, nvec);
+    REQUIRE(d.components() == 3);
+    const std::vector<int> action{2, 1, 1};  // component-relative choices, all allowed
+    for (Eigen::Index b = 0; b < 2; ++b) {
+        double sum_log = 0, sum_entropy = 0;
+        for (int c = 0, r0 = 0; c < 3; r0 += nvec[c], ++c) {
+            Dist one;  // the component alone
+            one.compute(logits.block(r0, b, nvec[c], 1), mask.block(r0, b, nvec[c], 1));
+            sum_log += one.log_prob(0, action[c]);
+            sum_entropy += one.entropy(0);
+        }
+        CHECK(d.log_prob(b, action) == doctest::Approx(sum_log).epsilon(1e-12));
+        CHECK(d.entropy(b) == doctest::Approx(sum_entropy).epsilon(1e-12));
+    }
+    CHECK(d.probs().block(3, 1, 4, 1).sum() == doctest::Approx(1.0));
+    CHECK(d.probs()(8, 1) == doctest::Approx(1.0));  // the only choice left
+    // Finite differences of log p(action) and of the entropy against the named gradients.
+    for (Eigen::Index b = 0; b < 2; ++b) {
+        VectorOf<double> d_logp(9), d_h(9);
+        d.d_log_prob_d_logits(b, action, d_logp);
+        d.d_entropy_d_logits(b, d_h);
+        for (Eigen::Index j = 0; j < 9; ++j) {
+            const double step = 1e-6;
+            MatrixOf<double> up = logits, down = logits;
+            up(j, b) += step;
+            down(j, b) -= step;
+            Dist du, dd;
+            du.compute(up, mask, nvec);
+            dd.compute(down, mask, nvec);
+            CHECK(d_logp(j) == doctest::Approx((du.log_prob(b, action) - dd.log_prob(b, action)) /
+                                               (2 * step))
+                                   .epsilon(1e-6));
+            CHECK(d_h(j) == doctest::Approx((du.entropy(b) - dd.entropy(b)) / (2 * step))
+                                .epsilon(1e-6));
+        }
+    }
+    Rng draws(5);
+    std::vector<int> sampled(3);
+    for (int k = 0; k < 1000; ++k) {
+        d.sample(0, draws, sampled);
+        CHECK(sampled[0] != 1);  // never a masked choice
+        CHECK(sampled[1] != 2);
+        CHECK(sampled[2] != 0);
+    }
 }
