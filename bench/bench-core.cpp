@@ -64,6 +64,51 @@ TEST_CASE("dist/sample/unmasked") {
     };
 }
 
+// Large spaces: a chess-sized Discrete(4672) with 50 legal moves per sample, and a
+// MultiDiscrete([16] x 8) head with half of each component's choices masked, against the same
+// shapes unmasked (batch of 64 samples, one action each).
+namespace {
+void bench_large(const char* name, std::vector<int> nvec, bool masked) {
+    int rows = 0;
+    for (int n : nvec) rows += n;
+    const Matrix logits = random_matrix(rows, batch, 2);
+    MaskMatrix mask = MaskMatrix::Constant(rows, batch, true);
+    if (masked) {
+        Rng pick(4);
+        for (int b = 0; b < batch; ++b) {
+            if (nvec.size() == 1) {  // 50 legal of the Discrete space
+                mask.col(b).setConstant(false);
+                while (mask.col(b).count() < 50) mask(static_cast<Eigen::Index>(pick.below(rows)), b) = true;
+            } else {  // every other choice of each component
+                for (int r = 0; r < rows; r += 2) mask(r + static_cast<int>(pick.below(2)), b) = false;
+            }
+        }
+    }
+    MaskedCategorical dist;
+    Rng rng(3);
+    std::vector<int> out(batch * nvec.size());
+    BENCHMARK(name) {
+        dist.compute(logits, mask, nvec);
+        for (int b = 0; b < batch; ++b)
+            dist.sample(b, rng, std::span<int>(out).subspan(b * nvec.size(), nvec.size()));
+        return out[0];
+    };
+}
+}  // namespace
+
+TEST_CASE("dist/sample/discrete-4672-masked") {
+    bench_large("dist/sample/discrete-4672-masked", {4672}, true);
+}
+TEST_CASE("dist/sample/discrete-4672-unmasked") {
+    bench_large("dist/sample/discrete-4672-unmasked", {4672}, false);
+}
+TEST_CASE("dist/sample/multidiscrete-16x8-masked") {
+    bench_large("dist/sample/multidiscrete-16x8-masked", std::vector<int>(8, 16), true);
+}
+TEST_CASE("dist/sample/multidiscrete-16x8-unmasked") {
+    bench_large("dist/sample/multidiscrete-16x8-unmasked", std::vector<int>(8, 16), false);
+}
+
 TEST_CASE("mlp/forward/paper-actor") {
     const Mlp net = paper_net(NetworkConfig::paper().actor_hidden, 5);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);

@@ -23,6 +23,8 @@ endfunction()
 file(GLOB MASKRL_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/unit-*.cpp)
 add_executable(maskrl-core-tests main.cpp ${MASKRL_CORE_TESTS})
 maskrl_test_program(maskrl-core-tests)
+# counts malloc calls for the allocation test (core/unit-inference-allocations.cpp)
+target_link_options(maskrl-core-tests PRIVATE -Wl,--wrap=malloc)
 doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/")
 
 file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/unit-*.cpp)

@@ -1,0 +1,59 @@
+// ActorCritic::act_greedy / act_sampled allocate nothing after a thread's first call. Counted
+// in this test program by replacing the global operator new (the standard library) and by
+// wrapping malloc (`-Wl,--wrap=malloc` in tests/CMakeLists.txt: Eigen's own allocations).
+#include <doctest/doctest.h>
+
+#include <array>
+#include <atomic>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+#include "maskrl/policy.hpp"
+
+namespace {
+std::atomic<long long> allocations{0};
+}  // namespace
+
+extern "C" void* __real_malloc(std::size_t size);
+extern "C" void* __wrap_malloc(std::size_t size) {
+    ++allocations;
+    return __real_malloc(size);
+}
+
+// A replaced operator new and delete pair on malloc and free (g++ 12 mistakes the pair for
+// a mismatch).
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t size) {
+    ++allocations;
+    if (void* p = __real_malloc(size == 0 ? 1 : size)) return p;  // counted once, here
+    throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+TEST_CASE("inference: act_greedy and act_sampled allocate nothing after the first call") {
+    using namespace maskrl;
+    ActorCritic policy(48, 5, {{64, 64}, {64, 64}, Activation::relu});
+    Rng rng(1);
+    policy.init(rng);
+    std::vector<float> observation(48);
+    for (float& v : observation) v = static_cast<float>(rng.normal());
+    const Mask<5> mask = Mask<5>::only({0, 2, 3});
+    int sum = policy.act_greedy(observation, mask) + policy.act_sampled(observation, mask, rng);
+    const long long before = allocations.load();
+    for (int k = 0; k < 1000; ++k) {
+        observation[static_cast<std::size_t>(k % 48)] += 0.01f;
+        sum += policy.act_greedy(observation, mask);
+        sum += policy.act_sampled(observation, mask, rng);
+    }
+    CHECK(allocations.load() == before);
+    CHECK(sum >= 0);
+    // the counters do see both kinds of allocation
+    const long long counted = allocations.load();
+    const Matrix eigen_buffer(100, 100);
+    CHECK(allocations.load() == counted + 1);
+    const std::vector<float> library_buffer(100);
+    CHECK(allocations.load() == counted + 2);
+    CHECK(eigen_buffer.size() + static_cast<Eigen::Index>(library_buffer.size()) > 0);
+}
