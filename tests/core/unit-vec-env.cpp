@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <span>
+#include <stdexcept>
 
 #include "cartpole.hpp"
 #include "maskrl/mask.hpp"
@@ -141,4 +142,39 @@ TEST_CASE("vec env: an observation written past its end is refused with the envi
                          "step 2",
                          std::out_of_range);
     CHECK(envs.observations()(0, 1) == 1.0f);  // the next copy's observation was not touched
+}
+
+namespace {
+// 65 536 actions fixed at compile time, 3 of them allowed (a Mask of 1 024 words).
+struct HugeDiscrete {
+    static constexpr int observation_size = 2;
+    static constexpr int action_count = 65536;
+    int t = 0;
+    void reset(std::uint64_t, std::span<float> obs) {
+        t = 0;
+        obs[0] = obs[1] = 0.0f;
+    }
+    StepResult step(int a, std::span<float> obs) {
+        if (!action_mask().allowed(a)) throw std::logic_error("a forbidden action was taken");
+        obs[0] = static_cast<float>(++t) / 10.0f;
+        obs[1] = static_cast<float>(a) / action_count;
+        return {.reward = a == 65535 ? 1.0f : 0.0f, .truncated = t >= 10};
+    }
+    Mask<action_count> action_mask() const { return Mask<action_count>::only({7, 40000, 65535}); }
+};
+}  // namespace
+
+TEST_CASE("vec env: 65 536 compile-time actions train under a mask without one forbidden move") {
+    Ppo<HugeDiscrete> trainer(HugeDiscrete{},
+                              {.n_envs = 2, .n_steps = 16, .batch_size = 32, .n_epochs = 1,
+                               .network = {{8}, {8}, Activation::tanh}},
+                              3);
+    static_assert(Mask<65536>::all().count() == 65536);
+    IterationStats s;
+    CHECK_NOTHROW(s = trainer.iterate());  // step() throws on a forbidden action
+    CHECK(s.total_steps == 32);
+    // the policy is a distribution over the three allowed actions only: entropy at most
+    // log 3, and near it for the untrained policy
+    CHECK(s.entropy <= doctest::Approx(std::log(3.0f)).epsilon(1e-4));
+    CHECK(s.entropy > 1.0f);
 }
