@@ -19,7 +19,7 @@ echo "== mask only: uniform over the actions the advanced mask allows =="
 "$nav" eval --policy random --mask advanced --seed "$seed" --out out/eval-mask-only
 for set in 1 5; do
     "$nav" render --set "$set" --seed "$seed" --agent models/nav-advanced.mrl \
-        --out "out/trajectory-set$set.svg"
+        --out "out/trajectory-set$set.svg" --force
 done
 echo
 echo "== search: find the duck on 100 random 25-obstacle maps (docs/SEARCH.md) =="

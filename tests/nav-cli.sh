@@ -119,6 +119,31 @@ grep -q '"seed": 7' "$work/seeded/config.json" && grep -q '"mask": "none"' "$wor
 grep -q '"seed": 9' "$work/seeded/config.json" ||
     { echo "FAIL: --seed did not override the config file"; failures=$((failures + 1)); }
 
+# Files that must not be replaced: an existing output without --force, the input itself, a
+# device, a planted link; JSON nested too deep; a huge wrong value is not echoed whole.
+"$nav" export --agent "$good" --out "$work/exported.mrl" >/dev/null ||
+    { echo "FAIL: export"; failures=$((failures + 1)); }
+expect_error "already exists; pass --force" export --agent "$good" --out "$work/exported.mrl"
+expect_error "is the input file itself" export --agent "$good" --out "$good" --force
+"$nav" render --set 0 --seed 1 --out "$work/map.svg" >/dev/null ||
+    { echo "FAIL: render"; failures=$((failures + 1)); }
+expect_error "already exists; pass --force" render --set 0 --seed 1 --out "$work/map.svg"
+expect_error "is a device" render --set 0 --seed 1 --out /dev/null --force
+[ -c /dev/null ] || { echo "FAIL: /dev/null was replaced"; failures=$((failures + 1)); }
+echo "victim" >"$work/victim.txt"
+ln -s "$work/victim.txt" "$work/planted.svg.tmp"
+"$nav" render --set 0 --seed 1 --out "$work/planted.svg" >/dev/null ||
+    { echo "FAIL: render beside a planted link"; failures=$((failures + 1)); }
+[ "$(cat "$work/victim.txt")" = "victim" ] ||
+    { echo "FAIL: a planted link redirected a write"; failures=$((failures + 1)); }
+python3 -c 'print("{\"ppo\": " + "[" * 100000 + "]" * 100000 + "}")' >"$work/deep.json"
+expect_error "nested more than 64 levels deep" train --config "$work/deep.json" --out "$work/x"
+python3 -c 'print("{\"ppo\": {\"gamma\": \"" + "x" * 1000000 + "\"}}")' >"$work/huge.json"
+out=$("$nav" train --config "$work/huge.json" --out "$work/x" 2>&1 >/dev/null)
+[ ${#out} -lt 400 ] || { echo "FAIL: a huge value was echoed (${#out} bytes)"; failures=$((failures + 1)); }
+expect_error "is a directory, not a regular file" eval --agent "$work" --seed 1 --out "$work/e2"
+expect_error "is a device, not a regular file" eval --agent /dev/zero --seed 1 --out "$work/e2"
+
 cmp -s "$good" "$work/good.copy" || {
     echo "FAIL: a failed command changed the earlier good agent"
     failures=$((failures + 1))

@@ -6,6 +6,8 @@
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/policy.hpp>
+
+#include "files.hpp"
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -28,7 +30,7 @@ inline LoadedAgent load_agent(const std::filesystem::path& path) {
     const auto it = sections.find("meta");
     if (it == sections.end()) throw maskrl::CheckpointError(path.string() + ": no 'meta' section");
     try {
-        a.meta = nlohmann::json::parse(it->second);
+        a.meta = parse_json_limited(it->second, path.string() + " (meta)");
         const auto mask = maskrl::envs::nav::parse_mask_kind(a.meta.at("mask").get<std::string>());
         if (!mask) throw std::runtime_error("unknown mask");
         a.mask = *mask;

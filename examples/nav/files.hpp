@@ -6,7 +6,9 @@
 #include <maskrl/checkpoint.hpp>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <cstdint>
 #include <string>
+#include <string_view>
 #include <system_error>
 
 namespace nav_example {
@@ -44,15 +46,66 @@ inline void require_writable_parent(const fs::path& file) {
     if (file.has_parent_path()) require_writable_dir(file.parent_path());
 }
 
-/// Parses the JSON file `path` (given as `--config`).
-inline json read_json_file(const fs::path& path) {
-    std::ifstream in(path);
-    if (!in) throw UsageError("--config " + path.string() + ": cannot open");
-    try {
-        return json::parse(in);
-    } catch (const json::parse_error& e) {
-        throw UsageError("--config " + path.string() + ": not valid JSON (" + e.what() + ")");
+/// Refuses to write `out` (given as `flag`) when it already exists, unless `force`, and
+/// always when it is the same file as `input` (an output never replaces its own input).
+inline void require_new_output(const fs::path& out, bool force, const std::string& flag,
+                               const fs::path& input = {}) {
+    std::error_code ec;
+    if (!input.empty() && fs::exists(out, ec) && fs::equivalent(out, input, ec))
+        throw UsageError(flag + " " + out.string() + ": is the input file itself");
+    if (fs::exists(fs::symlink_status(out, ec)) && !force)
+        throw UsageError(flag + " " + out.string() + ": already exists; pass --force to replace it");
+}
+
+/// Largest config file read, and deepest nesting of arrays and objects accepted in any JSON
+/// maskrl-nav reads (config files, checkpoint metadata): checked before parsing, so a hostile
+/// file cannot make anything recurse that deep.
+inline constexpr std::uint64_t max_config_bytes = std::uint64_t{16} << 20;
+inline constexpr int max_json_depth = 64;
+
+/// Parses `text` as JSON; `what` names its source in errors (cut to a readable length).
+inline json parse_json_limited(std::string_view text, const std::string& what) {
+    int depth = 0;
+    bool in_string = false, escaped = false;
+    for (const char c : text) {
+        if (in_string) {  // brackets inside strings do not nest
+            if (escaped)
+                escaped = false;
+            else if (c == '\\')
+                escaped = true;
+            else if (c == '"')
+                in_string = false;
+            continue;
+        }
+        if (c == '"') in_string = true;
+        else if (c == '[' || c == '{') {
+            if (++depth > max_json_depth)
+                throw UsageError(what + ": nested more than " + std::to_string(max_json_depth) +
+                                 " levels deep");
+        } else if (c == ']' || c == '}') {
+            --depth;
+        }
     }
+    try {
+        return json::parse(text);
+    } catch (const json::parse_error& e) {
+        std::string message = e.what();
+        if (message.size() > 200) message = message.substr(0, 200) + "...";
+        throw UsageError(what + ": not valid JSON (" + message + ")");
+    }
+}
+
+/// Parses the JSON file `path` (given as `--config`): a regular file or a pipe (`<(...)`), of
+/// at most max_config_bytes.
+inline json read_json_file(const fs::path& path) {
+    const std::string what = "--config " + path.string();
+    std::string text;
+    try {
+        text = maskrl::read_regular_file(path, max_config_bytes, what, /*allow_pipe=*/true);
+    } catch (const maskrl::CheckpointError& e) {
+        throw UsageError(e.what());
+    }
+    return parse_json_limited(text, what);
 }
 
 }  // namespace nav_example

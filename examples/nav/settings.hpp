@@ -219,12 +219,18 @@ class ObjectReader {
     void finish() const {
         for (const auto& [key, value] : j_.items())
             if (!seen_.count(key))
-                throw SettingsError(origin_ + ": unknown key '" + name(key) + "'");
+                throw SettingsError(origin_ + ": unknown key '" + cut(name(key)) + "'");
     }
 
     [[noreturn]] void fail(const std::string& key, const std::string& expected,
                            const json& got) const {
-        throw SettingsError(origin_ + ": '" + key + "' = " + got.dump() + ", expected " + expected);
+        throw SettingsError(origin_ + ": '" + cut(key) + "' = " + cut(got.dump()) +
+                            ", expected " + expected);
+    }
+
+    /// A huge key or value is cut in messages, not echoed whole.
+    static std::string cut(const std::string& text) {
+        return text.size() > 80 ? text.substr(0, 77) + "..." : text;
     }
 
     std::string name(const std::string& key) const {

@@ -95,7 +95,8 @@ struct TrainControl {
 inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
     const auto sections = maskrl::read_checkpoint_file(agent);
     try {
-        const json meta = json::parse(maskrl::require_section(sections, "meta", agent.string()));
+        const json meta = parse_json_limited(
+            maskrl::require_section(sections, "meta", agent.string()), agent.string() + " (meta)");
         const json& recorded = meta.at("settings");
         auto s = preset_by_name(recorded.at("preset").get<std::string>());
         if (!s) throw std::runtime_error("unknown preset");
@@ -135,7 +136,10 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         const fs::path agent = out / "agent.mrl";
         const auto sections = maskrl::read_checkpoint_file(agent);
         maskrl::restore_training(sections, agent.string(), trainer);
-        first_stage = json::parse(sections.at("meta")).at("stages_done").get<std::size_t>();
+        first_stage = parse_json_limited(maskrl::require_section(sections, "meta", agent.string()),
+                                         agent.string() + " (meta)")
+                          .at("stages_done")
+                          .get<std::size_t>();
         if (first_stage >= s.curriculum.size())
             throw std::runtime_error(agent.string() + ": training already finished");
         // keep the log rows up to the checkpoint, and redraw the curves from them

@@ -18,6 +18,8 @@
 /// names the file and the problem. Writing goes to a temporary file that is flushed, synced and
 /// renamed over the target, so a crash mid-save leaves the previous checkpoint intact.
 
+#include <atomic>
+#include <cerrno>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -29,7 +31,8 @@
 #include <string>
 #include <string_view>
 #include <vector>
-#if __has_include(<unistd.h>)
+#if __has_include(<unistd.h>) && __has_include(<fcntl.h>)
+#include <fcntl.h>
 #include <unistd.h>
 #endif
 
@@ -205,28 +208,94 @@ inline CheckpointSections decode_checkpoint(std::string_view bytes, const std::s
     return sections;
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it is written, flushed, synced
-/// and renamed over `path`.
+namespace detail {
+
+// What a path that is not a regular file is, for messages ("" when it is one or is absent).
+inline std::string special_file_kind(const std::filesystem::file_status& st) {
+    namespace fs = std::filesystem;
+    switch (st.type()) {
+        case fs::file_type::not_found:
+        case fs::file_type::regular: return "";
+        case fs::file_type::directory: return "a directory";
+        case fs::file_type::symlink: return "a symbolic link";
+        case fs::file_type::block:
+        case fs::file_type::character: return "a device";
+        case fs::file_type::fifo: return "a FIFO";
+        case fs::file_type::socket: return "a socket";
+        default: return "not a regular file";
+    }
+}
+
+}  // namespace detail
+
+/// Writes `bytes` to `path` atomically. `path` must be absent or a regular file (a directory,
+/// symbolic link, device, FIFO or socket is refused by name, never replaced). The bytes go to
+/// a temporary file of a unique name beside it, created exclusively and without following
+/// links (a planted link cannot redirect the write), then flushed, synced, renamed over `path`,
+/// and the folder synced; on any failure the temporary file is removed and `path` is as
+/// before.
 inline void write_file_atomically(const std::filesystem::path& path, std::string_view bytes) {
-    const std::filesystem::path tmp = path.string() + ".tmp";
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const std::string kind = detail::special_file_kind(fs::symlink_status(path, ec));
+    if (!kind.empty())
+        throw CheckpointError(path.string() + ": is " + kind +
+                              "; only a regular file or a new path is written");
+    const fs::path folder = path.has_parent_path() ? path.parent_path() : fs::path(".");
+#if __has_include(<unistd.h>) && __has_include(<fcntl.h>)
+    static std::atomic<unsigned> counter{0};
+    fs::path tmp;
+    int fd = -1;
+    for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
+        tmp = folder / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()) +
+                        "-" + std::to_string(counter++));
+        fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+        if (fd < 0 && errno != EEXIST) break;
+    }
+    if (fd < 0)
+        throw CheckpointError(path.string() + ": cannot create a temporary file in " +
+                              folder.string() + " (" + std::strerror(errno) + ")");
+    const auto fail = [&](const std::string& what) {
+        const int error = errno;
+        if (fd >= 0) ::close(fd);
+        ::unlink(tmp.c_str());
+        throw CheckpointError(path.string() + ": " + what + " failed (" + std::strerror(error) +
+                              "); the previous file is unchanged");
+    };
+    for (std::size_t done = 0; done < bytes.size();) {
+        const ::ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) fail("writing");
+        done += static_cast<std::size_t>(n);
+    }
+    if (::fsync(fd) != 0) fail("syncing");
+    if (::close(fd) != 0) {
+        fd = -1;
+        fail("closing");
+    }
+    fd = -1;
+    if (::rename(tmp.c_str(), path.c_str()) != 0) fail("renaming the temporary file");
+    if (const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir >= 0) {
+        ::fsync(dir);  // the rename itself on disk; a folder that refuses fsync is no error
+        ::close(dir);
+    }
+#else
+    const fs::path tmp = path.string() + ".tmp";
+    std::FILE* f = std::fopen(tmp.string().c_str(), "wb");
     if (!f) throw CheckpointError(path.string() + ": cannot open " + tmp.string() + " for writing");
     const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size() &&
                          std::fflush(f) == 0;
-#if __has_include(<unistd.h>)
-    const bool synced = written && ::fsync(::fileno(f)) == 0;
-#else
-    const bool synced = written;
-#endif
     const bool closed = std::fclose(f) == 0;
-    if (!written || !synced || !closed) {
-        std::error_code ignored;
-        std::filesystem::remove(tmp, ignored);
+    if (!written || !closed) {
+        fs::remove(tmp, ec);
         throw CheckpointError(path.string() + ": writing " + tmp.string() + " failed");
     }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) throw CheckpointError(path.string() + ": cannot rename temporary file: " + ec.message());
+    fs::rename(tmp, path, ec);
+    if (ec) {
+        fs::remove(tmp, ec);
+        throw CheckpointError(path.string() + ": cannot rename temporary file");
+    }
+#endif
 }
 
 /// Writes sections to `path` atomically.
@@ -235,13 +304,53 @@ inline void write_checkpoint_file(const std::filesystem::path& path,
     write_file_atomically(path, encode_checkpoint(sections));
 }
 
+/// Reads a whole regular file of at most `max_bytes` (a directory, device, FIFO or socket is
+/// refused by name before it is opened, so /dev/zero cannot fill memory and a FIFO cannot
+/// block); `what` starts every message. With `allow_pipe`, a FIFO or pipe (a shell's
+/// `<(...)`) is read as a stream, still to `max_bytes` at most.
+inline std::string read_regular_file(const std::filesystem::path& path, std::uint64_t max_bytes,
+                                     const std::string& what, bool allow_pipe = false) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);  // follows links: the file read counts
+    if (ec || !fs::exists(st))
+        throw CheckpointError(what + ": cannot open (missing or unreadable)");
+    if (allow_pipe && st.type() == fs::file_type::fifo) {
+        std::ifstream in(path, std::ios::binary);
+        if (!in) throw CheckpointError(what + ": cannot open");
+        std::string bytes;
+        char buffer[65536];
+        while (in.read(buffer, sizeof buffer) || in.gcount() > 0) {
+            bytes.append(buffer, static_cast<std::size_t>(in.gcount()));
+            if (bytes.size() > max_bytes)
+                throw CheckpointError(what + ": more than the " + std::to_string(max_bytes) +
+                                      " bytes allowed");
+        }
+        return bytes;
+    }
+    if (const std::string kind = detail::special_file_kind(st); !kind.empty())
+        throw CheckpointError(what + ": is " + kind + ", not a regular file");
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) throw CheckpointError(what + ": cannot read its size (" + ec.message() + ")");
+    if (size > max_bytes)
+        throw CheckpointError(what + ": " + std::to_string(size) + " bytes, more than the " +
+                              std::to_string(max_bytes) + " allowed");
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw CheckpointError(what + ": cannot open (missing or unreadable)");
+    std::string bytes(static_cast<std::size_t>(size), '\0');
+    in.read(bytes.data(), static_cast<std::streamsize>(size));
+    if (in.gcount() != static_cast<std::streamsize>(size) || in.peek() != EOF)
+        throw CheckpointError(what + ": changed while it was read");
+    return bytes;
+}
+
+/// Largest checkpoint file read (1 GiB: the paper's networks with Adam state take 55 MB).
+inline constexpr std::uint64_t max_checkpoint_bytes = std::uint64_t{1} << 30;
+
 /// Reads and validates a checkpoint file.
 inline CheckpointSections read_checkpoint_file(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw CheckpointError(path.string() + ": cannot open (missing or unreadable)");
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) throw CheckpointError(path.string() + ": read error");
-    return decode_checkpoint(bytes, path.string());
+    return decode_checkpoint(read_regular_file(path, max_checkpoint_bytes, path.string()),
+                             path.string());
 }
 
 /// Serialises a network: activation, layer sizes, parameters.

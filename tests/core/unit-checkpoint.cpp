@@ -2,6 +2,9 @@
 
 #include <filesystem>
 #include <fstream>
+#if __has_include(<sys/stat.h>)
+#include <sys/stat.h>
+#endif
 
 #include "cartpole.hpp"
 #include "maskrl/checkpoint.hpp"
@@ -59,7 +62,8 @@ TEST_CASE("checkpoint: policy round trip is exact") {
     CHECK(q.actor().parameters() == p.actor().parameters());
     CHECK(q.critic().parameters() == p.critic().parameters());
     CHECK(q.actor().sizes() == p.actor().sizes());
-    CHECK(!fs::exists(path.string() + ".tmp"));
+    for (const auto& entry : fs::directory_iterator(path.parent_path()))  // no temporary left
+        CHECK(entry.path().filename().string().find("roundtrip.mrl.tmp") == std::string::npos);
 }
 
 TEST_CASE("checkpoint: damaged files are refused with a message naming the problem") {
@@ -217,4 +221,47 @@ TEST_CASE("checkpoint: resuming into a trainer with other settings is refused by
     CHECK_THROWS_WITH_AS(restore_training(s, "run.mrl", other),
                          "run.mrl: PpoConfig.n_epochs = 2 in the checkpoint, 3 in the trainer",
                          CheckpointError);
+}
+
+TEST_CASE("checkpoint: saving never replaces a special file or follows a planted link") {
+    const fs::path dir = temp_path("hostile");
+    fs::remove_all(dir);
+    fs::create_directories(dir / "a-directory");
+    CheckpointSections s;
+    store_policy(s, small_policy(6));
+    CHECK_THROWS_WITH_AS(write_checkpoint_file(dir / "a-directory", s),
+                         doctest::Contains("is a directory; only a regular file or a new path"),
+                         CheckpointError);
+    CHECK(fs::is_directory(dir / "a-directory"));
+    CHECK_THROWS_WITH_AS(write_file_atomically("/dev/null", "x"), doctest::Contains("is a device"),
+                         CheckpointError);
+    CHECK(fs::is_character_file("/dev/null"));
+    // a link planted at the path, or at the old temporary name, redirects nothing
+    write_bytes(dir / "victim.txt", "keep me");
+    fs::create_symlink(dir / "victim.txt", dir / "out.mrl");
+    CHECK_THROWS_WITH_AS(write_checkpoint_file(dir / "out.mrl", s),
+                         doctest::Contains("is a symbolic link"), CheckpointError);
+    fs::create_symlink(dir / "victim.txt", dir / "new.mrl.tmp");
+    write_checkpoint_file(dir / "new.mrl", s);
+    CHECK(read_bytes(dir / "victim.txt") == "keep me");
+    CHECK_NOTHROW(load_policy(read_checkpoint_file(dir / "new.mrl"), "new.mrl", 4, 2));
+}
+
+TEST_CASE("checkpoint: reading refuses directories, devices and FIFOs by name, before opening") {
+    const fs::path dir = temp_path("readers");
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    CHECK_THROWS_WITH_AS(read_checkpoint_file(dir), doctest::Contains("is a directory"),
+                         CheckpointError);
+    CHECK_THROWS_WITH_AS(read_checkpoint_file("/dev/zero"), doctest::Contains("is a device"),
+                         CheckpointError);
+#if __has_include(<sys/stat.h>)
+    const fs::path fifo = dir / "pipe.mrl";
+    REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+    CHECK_THROWS_WITH_AS(read_checkpoint_file(fifo), doctest::Contains("is a FIFO"),
+                         CheckpointError);  // refused at once, not blocked on open
+#endif
+    write_bytes(dir / "big.txt", std::string(64, 'x'));
+    CHECK_THROWS_WITH_AS(read_regular_file(dir / "big.txt", 10, "big.txt"),
+                         "big.txt: 64 bytes, more than the 10 allowed", CheckpointError);
 }

@@ -45,8 +45,9 @@ TEST_CASE("mask: an action outside the mask's range is refused, naming it") {
     CHECK_THROWS_WITH_AS(Mask<4>::only({4}), "maskrl::Mask<4>: action 4 is outside [0, 4)",
                          std::out_of_range);
     Mask<4> m;
+    volatile int beyond = 64, first_out = 4;  // run-time values, as a user's would be
     CHECK_THROWS_AS(m.forbid(-1), std::out_of_range);
-    CHECK_THROWS_AS(m.allow(64), std::out_of_range);
-    CHECK_THROWS_AS((void)m.allowed(4), std::out_of_range);
+    CHECK_THROWS_AS(m.allow(beyond), std::out_of_range);
+    CHECK_THROWS_AS((void)m.allowed(first_out), std::out_of_range);
     static_assert(Mask<4>::only({0, 3}).count() == 2);  // still usable at compile time
 }

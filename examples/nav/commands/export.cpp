@@ -16,6 +16,7 @@ namespace {
 
 struct ExportOptions {
     std::string agent, out;
+    bool force = false;
 };
 
 void run_export(const ExportOptions& o) {
@@ -24,6 +25,7 @@ void run_export(const ExportOptions& o) {
     maskrl::store_policy(sections, a.policy);
     sections["meta"] = a.meta.dump();
     const fs::path out(o.out);
+    require_new_output(out, o.force, "--out", o.agent);
     require_writable_parent(out);
     maskrl::write_checkpoint_file(out, sections);
     std::printf("wrote %s (policy of %s)\n", out.c_str(), o.agent.c_str());
@@ -38,6 +40,7 @@ void setup_export(CLI::App& app) {
                                    "shipping; no optimiser state)");
     cmd->add_option("--agent", o->agent, "trained agent (.mrl)")->required();
     cmd->add_option("--out", o->out, "output file")->required();
+    cmd->add_flag("--force", o->force, "replace an existing --out file (never the --agent itself)");
     cmd->callback([o] { run_export(*o); });
 }
 

@@ -23,7 +23,7 @@ struct RenderOptions {
     int set = 0, index = 0;
     std::uint64_t seed = 0;
     std::string agent, out, mask;
-    bool deterministic = false;
+    bool deterministic = false, force = false;
 };
 
 void run_render(const RenderOptions& r) {
@@ -33,6 +33,7 @@ void run_render(const RenderOptions& r) {
     o.deterministic = r.deterministic;
     const std::optional<maskrl::ActorCritic> policy = policy_and_mask(r.agent, r.mask, o);
     const fs::path out(r.out);
+    require_new_output(out, r.force, "--out", r.agent);
     require_writable_parent(out);
     const int index = r.set * o.episodes_per_set + r.index;
     SvgOptions svg;
@@ -71,6 +72,7 @@ void setup_render(CLI::App& app) {
     cmd->add_option("--mask", o->mask, "mask (default: the agent's own)");
     cmd->add_flag("--deterministic", o->deterministic, "most probable actions");
     cmd->add_option("--out", o->out, "output SVG file")->required();
+    cmd->add_flag("--force", o->force, "replace an existing --out file");
     cmd->callback([o] { run_render(*o); });
 }
 
