@@ -136,12 +136,27 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         const fs::path agent = out / "agent.mrl";
         const auto sections = maskrl::read_checkpoint_file(agent);
         maskrl::restore_training(sections, agent.string(), trainer);
-        first_stage = parse_json_limited(maskrl::require_section(sections, "meta", agent.string()),
-                                         agent.string() + " (meta)")
-                          .at("stages_done")
-                          .get<std::size_t>();
-        if (first_stage >= s.curriculum.size())
+        const json meta = parse_json_limited(
+            maskrl::require_section(sections, "meta", agent.string()), agent.string() + " (meta)");
+        const json stages_done = meta.contains("stages_done") ? meta["stages_done"] : json();
+        if (!stages_done.is_number_unsigned() || stages_done.get<std::uint64_t>() < 1 ||
+            stages_done.get<std::uint64_t>() > s.curriculum.size())
+            throw maskrl::CheckpointError(
+                agent.string() + " (meta): field 'stages_done' = " + stages_done.dump().substr(0, 40) +
+                ", expected 1 to " + std::to_string(s.curriculum.size()));
+        first_stage = stages_done.get<std::size_t>();
+        if (first_stage == s.curriculum.size())
             throw std::runtime_error(agent.string() + ": training already finished");
+        // a checkpoint is written when a stage is done: its step count lies in the last
+        // iteration past that stage's end
+        const long long done_at = stage_end(s, first_stage - 1);
+        if (trainer.total_steps() < done_at ||
+            trainer.total_steps() >= done_at + trainer.rollout_size())
+            throw maskrl::CheckpointError(
+                agent.string() + " (progress): field 'total_steps' = " +
+                std::to_string(trainer.total_steps()) + ", but stage " +
+                std::to_string(first_stage) + " of the recorded curriculum ends at " +
+                std::to_string(done_at) + " steps");
         // keep the log rows up to the checkpoint, and redraw the curves from them
         std::ifstream old(part);
         std::string line;

@@ -415,12 +415,25 @@ inline AdamState decode_adam(std::string_view data, Eigen::Index expected_size,
         r.fail("optimiser state for " + std::to_string(n) + " parameters, network has " +
                std::to_string(expected_size));
     r.need(static_cast<std::size_t>(n) * 8);
+    // an optimiser step count beyond 2^53 (no run gets near: one step per minibatch) would
+    // make the bias corrections meaningless
+    if (steps < 0 || steps > (1LL << 53))
+        r.fail("field 'steps' = " + std::to_string(static_cast<std::uint64_t>(steps)) +
+               ", expected 0 to 2^53");
     AdamState s;
     s.reset(expected_size);
     s.steps = steps;
     r.floats(s.first_moment.data(), n);
     r.floats(s.second_moment.data(), n);
     if (r.remaining() != 0) r.fail("trailing bytes after the optimiser state");
+    for (Eigen::Index i = 0; i < expected_size; ++i) {
+        if (!std::isfinite(s.first_moment(i)))
+            r.fail("field 'first_moment' has a non-finite value at index " + std::to_string(i));
+        if (!std::isfinite(s.second_moment(i)) || s.second_moment(i) < 0.0f)
+            r.fail("field 'second_moment' has " +
+                   std::string(std::isfinite(s.second_moment(i)) ? "a negative" : "a non-finite") +
+                   " value at index " + std::to_string(i));
+    }
     return s;
 }
 
@@ -442,11 +455,22 @@ inline std::vector<Rng::State> decode_rngs(std::string_view data, const std::str
     const std::uint64_t n = r.u64();
     if (n > 1'000'000) r.fail("implausible generator count " + std::to_string(n));
     r.need(static_cast<std::size_t>(n) * 48);
+    if (n == 0) r.fail("no generator states");
     std::vector<Rng::State> states(static_cast<std::size_t>(n));
-    for (auto& s : states) {
+    for (std::size_t k = 0; k < states.size(); ++k) {
+        auto& s = states[k];
         for (auto& word : s.words) word = r.u64();
         s.has_spare = r.u64();
         s.spare = r.f64();
+        // xoshiro256** never leaves the all-zero state, and never reaches it: such a state
+        // would draw zeros for ever (and hang a rejection loop)
+        if (s.words == std::array<std::uint64_t, 4>{})
+            r.fail("generator " + std::to_string(k) + " has the all-zero state, which xoshiro "
+                   "never reaches");
+        if (s.has_spare > 1) r.fail("generator " + std::to_string(k) + ": field 'has_spare' = " +
+                                    std::to_string(s.has_spare) + ", expected 0 or 1");
+        if (!std::isfinite(s.spare))
+            r.fail("generator " + std::to_string(k) + ": field 'spare' is not finite");
     }
     if (r.remaining() != 0) r.fail("trailing bytes after the generator states");
     return states;

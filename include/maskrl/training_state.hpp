@@ -192,8 +192,17 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
                     policy.critic().parameters().size(), origin + " (adam.critic)");
     detail::ByteReader progress(require_section(sections, "progress", origin),
                                 origin + " (progress)");
-    const auto total_steps = static_cast<long long>(progress.u64());
-    const auto iterations = static_cast<long long>(progress.u64());
+    const std::uint64_t total_steps_field = progress.u64(), iterations_field = progress.u64();
+    if (progress.remaining() != 0) progress.fail("trailing bytes after the counters");
+    // counters a real run reaches: at most 2^53 steps, and a whole number of iterations of
+    // rollout_size() steps each
+    if (total_steps_field > (std::uint64_t{1} << 53) ||
+        total_steps_field != iterations_field * static_cast<std::uint64_t>(trainer.rollout_size()))
+        progress.fail("field 'total_steps' = " + std::to_string(total_steps_field) +
+                      " does not match " + std::to_string(iterations_field) + " iterations of " +
+                      std::to_string(trainer.rollout_size()) + " steps (at most 2^53 in all)");
+    const auto total_steps = static_cast<long long>(total_steps_field);
+    const auto iterations = static_cast<long long>(iterations_field);
     trainer.policy().actor().parameters() = policy.actor().parameters();
     trainer.policy().critic().parameters() = policy.critic().parameters();
     trainer.rng().set_state(rngs[0]);

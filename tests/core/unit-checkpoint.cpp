@@ -265,3 +265,47 @@ TEST_CASE("checkpoint: reading refuses directories, devices and FIFOs by name, b
     CHECK_THROWS_WITH_AS(read_regular_file(dir / "big.txt", 10, "big.txt"),
                          "big.txt: 64 bytes, more than the 10 allowed", CheckpointError);
 }
+
+TEST_CASE("checkpoint: every field of the training state is checked against what is possible") {
+    PpoConfig config{.n_envs = 2, .n_steps = 32, .batch_size = 32, .n_epochs = 1};
+    Ppo<testing::CartPole> trainer(testing::CartPole{}, config, 5);
+    trainer.iterate();
+    CheckpointSections good;
+    store_training(good, trainer);
+    const auto refused = [&](const char* section, std::string bytes) {
+        CheckpointSections s = good;
+        s[section] = std::move(bytes);
+        Ppo<testing::CartPole> fresh(testing::CartPole{}, config, 5);
+        try {
+            restore_training(s, "run.mrl", fresh);
+        } catch (const CheckpointError& e) {
+            return std::string(e.what());
+        }
+        return std::string("accepted");
+    };
+    // an all-zero generator (it would hang the shuffle), an empty generator list
+    std::string rng = good.at("rng");
+    std::fill(rng.begin() + 8, rng.begin() + 40, '\0');
+    CHECK(refused("rng", rng).find("generator 0 has the all-zero state") != std::string::npos);
+    CHECK(refused("rng", std::string(8, '\0')).find("no generator states") != std::string::npos);
+    // counters that no run of these settings reaches, and trailing bytes
+    detail::ByteWriter far;
+    far.u64(std::uint64_t{1} << 62);
+    far.u64(1);
+    CHECK(refused("progress", far.str()).find("field 'total_steps'") != std::string::npos);
+    CHECK(refused("progress", good.at("progress") + "x").find("trailing bytes") !=
+          std::string::npos);
+    // Adam moments: NaN, negative second moments, an absurd step count
+    AdamState adam = trainer.critic_optimizer();
+    adam.second_moment(3) = -1.0f;
+    CHECK(refused("adam.critic", encode_adam(adam)).find("'second_moment' has a negative value") !=
+          std::string::npos);
+    adam = trainer.critic_optimizer();
+    adam.first_moment(0) = std::nanf("");
+    CHECK(refused("adam.critic", encode_adam(adam)).find("'first_moment' has a non-finite") !=
+          std::string::npos);
+    adam = trainer.critic_optimizer();
+    adam.steps = -1;
+    CHECK(refused("adam.critic", encode_adam(adam)).find("field 'steps'") != std::string::npos);
+    CHECK(refused("progress", good.at("progress")) == "accepted");  // the real one still loads
+}
