@@ -136,9 +136,11 @@ ln -s "$work/victim.txt" "$work/planted.svg.tmp"
     { echo "FAIL: render beside a planted link"; failures=$((failures + 1)); }
 [ "$(cat "$work/victim.txt")" = "victim" ] ||
     { echo "FAIL: a planted link redirected a write"; failures=$((failures + 1)); }
-python3 -c 'print("{\"ppo\": " + "[" * 100000 + "]" * 100000 + "}")' >"$work/deep.json"
+awk 'BEGIN { printf "{\"ppo\": "; for (i = 0; i < 100000; i++) printf "[";
+            for (i = 0; i < 100000; i++) printf "]"; print "}" }' >"$work/deep.json"
 expect_error "nested more than 64 levels deep" train --config "$work/deep.json" --out "$work/x"
-python3 -c 'print("{\"ppo\": {\"gamma\": \"" + "x" * 1000000 + "\"}}")' >"$work/huge.json"
+awk 'BEGIN { printf "{\"ppo\": {\"gamma\": \""; for (i = 0; i < 1000000; i++) printf "x";
+            print "\"}}" }' >"$work/huge.json"
 out=$("$nav" train --config "$work/huge.json" --out "$work/x" 2>&1 >/dev/null)
 [ ${#out} -lt 400 ] || { echo "FAIL: a huge value was echoed (${#out} bytes)"; failures=$((failures + 1)); }
 expect_error "is a directory, not a regular file" eval --agent "$work" --seed 1 --out "$work/e2"
