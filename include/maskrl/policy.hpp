@@ -95,16 +95,19 @@ class BasicActorCritic {
     int components() const { return space_.components(); }
 
     /// Chooses one action per column of `observations` (observation_size x batch) under
-    /// `masks` (actions x batch) into `actions` (batch): the most probable allowed action when
-    /// `deterministic`, else a draw for sample b from `*rngs[b]` (`rngs` may be empty when
-    /// deterministic). Const, with the caller's scratch, so threads can share one policy.
+    /// `masks` (flat mask entries x batch) into `actions` (batch x components(): sample b's
+    /// choices at b * components()): the most probable allowed choices when `deterministic`,
+    /// else draws for sample b from `*rngs[b]` (`rngs` may be empty when deterministic).
+    /// Const, with the caller's scratch, so threads can share one policy.
     void act(const Eigen::Ref<const Matrix>& observations,
              const Eigen::Ref<const MaskMatrix>& masks, std::span<Rng* const> rngs,
              bool deterministic, std::span<int> actions, Workspace& ws) const {
         const auto batch = static_cast<std::size_t>(observations.cols());
-        if (actions.size() != batch || (!deterministic && rngs.size() != batch))
+        const auto k = static_cast<std::size_t>(components());
+        if (actions.size() != batch * k || (!deterministic && rngs.size() != batch))
             throw std::invalid_argument("ActorCritic::act: " + std::to_string(batch) +
-                                        " observations but " + std::to_string(actions.size()) +
+                                        " observations of " + std::to_string(k) +
+                                        " choices each, but " + std::to_string(actions.size()) +
                                         " action slots and " + std::to_string(rngs.size()) +
                                         " generators");
         choose(observations, masks, deterministic, actions, ws,
@@ -116,12 +119,12 @@ class BasicActorCritic {
     void act(const Eigen::Ref<const Matrix>& observations,
              const Eigen::Ref<const MaskMatrix>& masks, Rng& rng, bool deterministic,
              std::vector<int>& actions) {
-        actions.resize(static_cast<std::size_t>(observations.cols()));
+        actions.resize(static_cast<std::size_t>(observations.cols() * components()));
         choose(observations, masks, deterministic, actions, ws_,
                [&](std::size_t) -> Rng& { return rng; });
     }
 
-      /// Inference for one observation: the most probable action its mask allows (`mask`: one
+    /// Inference for one observation: the most probable action its mask allows (`mask`: one
     /// entry per action, true = allowed), for a Discrete space. No Eigen types and no
     /// generator; const and safe to call from several threads; after the first call on a
     /// thread (for a policy of this size) it allocates nothing.

@@ -83,3 +83,23 @@ TEST_CASE("inference: act_greedy is the batch argmax, needs no Eigen type, and c
     CHECK_THROWS_AS((void)policy.act_greedy(observation, Mask<4>::none()),
                     std::invalid_argument);
 }
+
+TEST_CASE("inference: a batch of MultiDiscrete actions, one choice per component") {
+    const ActionSpace space = ActionSpace::multi_discrete({3, 2});
+    ActorCritic policy(4, space, {{8}, {8}, Activation::tanh});
+    Rng rng(6);
+    policy.init(rng);
+    const Matrix obs = testing::random_matrix(4, 2, rng);
+    MaskMatrix masks = MaskMatrix::Constant(5, 2, true);
+    masks(0, 0) = masks(1, 0) = false;  // sample 0: component 0 can only be 2
+    masks(4, 1) = false;                // sample 1: component 1 can only be 0
+    ActWorkspace ws;
+    std::vector<int> actions(4, -1);
+    std::vector<Rng*> rngs{&rng, &rng};
+    policy.act(obs, masks, rngs, false, actions, ws);
+    CHECK(actions[0] == 2);
+    CHECK(actions[3] == 0);
+    CHECK((actions[1] >= 0 && actions[1] < 2 && actions[2] >= 0 && actions[2] < 3));
+    std::vector<int> too_few(2);
+    CHECK_THROWS_AS(policy.act(obs, masks, rngs, false, too_few, ws), std::invalid_argument);
+}
