@@ -7,22 +7,29 @@
 #include <string>
 
 #include <maskrl/checkpoint.hpp>
+#include <maskrl/errors.hpp>
 #include <maskrl/training_state.hpp>
+
+#include "tiny_trainer.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     if (size == 0) return 0;
-    const int mode = data[0] % 5;
+    const int mode = data[0] % 6;
     std::string bytes(reinterpret_cast<const char*>(data + 1), size - 1);
     try {
         switch (mode) {
+            case 5: {
+                static maskrl::Ppo<fuzzing::TinyEnv> trainer(fuzzing::TinyEnv{},
+                                                             fuzzing::tiny_config(), 1);
+                fuzzing::repair_checksum(bytes);
+                const auto sections = maskrl::decode_checkpoint(bytes, "fuzz");
+                maskrl::restore_training(sections, "fuzz", trainer);
+                (void)trainer.iterate();
+                break;
+            }
             case 0:
             case 1: {
-                if (mode == 0 && bytes.size() >= 8) {
-                    const std::uint64_t sum =
-                        maskrl::detail::fnv1a64(std::string_view(bytes).substr(0, bytes.size() - 8));
-                    for (int i = 0; i < 8; ++i)
-                        bytes[bytes.size() - 8 + i] = static_cast<char>((sum >> (8 * i)) & 0xff);
-                }
+                if (mode == 0) fuzzing::repair_checksum(bytes);
                 const auto sections = maskrl::decode_checkpoint(bytes, "fuzz");
                 const maskrl::ActorCritic policy = maskrl::load_policy(sections, "fuzz", 0, 0);
                 if (sections.count("adam.actor"))
@@ -36,6 +43,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             default: maskrl::decode_rngs(bytes, "fuzz"); break;
         }
     } catch (const maskrl::CheckpointError&) {
-    }
+    } catch (const maskrl::NonFiniteError&) {  // mode 5: accepted weights so large that
+    }                                          // training overflows, refused by name
     return 0;
 }

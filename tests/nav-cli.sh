@@ -146,6 +146,58 @@ out=$("$nav" train --config "$work/huge.json" --out "$work/x" 2>&1 >/dev/null)
 expect_error "is a directory, not a regular file" eval --agent "$work" --seed 1 --out "$work/e2"
 expect_error "is a device, not a regular file" eval --agent /dev/zero --seed 1 --out "$work/e2"
 
+expect_error "empty file (0 bytes)" eval --agent /proc/self/mem --seed 1 --out "$work/e2"
+mkfifo "$work/fifo.mrl"
+expect_error "is a FIFO, not a regular file" eval --agent "$work/fifo.mrl" --seed 1 --out "$work/e2"
+# Numbers beyond a double, a range the float cannot hold, a configuration too big for memory.
+echo '{"ppo": {"gamma": 1e999}}' >"$work/overflow.json"
+expect_error "overflow.json: a number too large for a double" \
+    train --config "$work/overflow.json" --out "$work/x"
+awk 'BEGIN { printf "{\"seed\": "; for (i = 0; i < 400; i++) printf "9"; print "}" }' \
+    >"$work/digits.json"
+expect_error "digits.json: a number too large for a double" \
+    train --config "$work/digits.json" --out "$work/x"
+echo '{"ppo": {"clip_range": 1e-50}}' >"$work/tiny.json"
+expect_error "'ppo.clip_range' = 1e-50, expected (0, 10]" train --config "$work/tiny.json" --out "$work/x"
+echo '{"ppo": {"n_envs": 1024, "n_steps": 1048576}}' >"$work/memory.json"
+expect_error "memory.json: PpoConfig: n_envs 1024 x n_steps 1048576 with these networks needs" \
+    train --config "$work/memory.json" --out "$work/x"
+# One output folder, one run: a second run is told who holds it.
+rm -rf "$work/locked"
+"$nav" train --steps 400000 --out "$work/locked" --progress 0 >/dev/null 2>&1 &
+holder=$!
+for _ in $(seq 50); do [ -s "$work/locked/.maskrl-lock" ] && break; sleep 0.1; done
+expect_error "--out $work/locked: in use by another run (maskrl-nav train, started" \
+    train --steps 2048 --out "$work/locked" --force
+expect_error "in use by another run" eval --policy random --seed 1 --out "$work/locked"
+kill "$holder" 2>/dev/null
+wait "$holder" 2>/dev/null
+# A file name that is not UTF-8 is written into eval.json with U+FFFD, not an error at the end.
+odd=$(printf '%s/odd-\377.mrl' "$work")
+cp "$good" "$odd"
+"$nav" eval --agent "$odd" --seed 3 --episodes-per-set 1 --out "$work/odd" --progress 0 >/dev/null ||
+    { echo "FAIL: eval of an agent whose name is not UTF-8"; failures=$((failures + 1)); }
+grep -q '"agent": ".*odd-' "$work/odd/eval.json" ||
+    { echo "FAIL: eval.json of a non-UTF-8 agent name"; failures=$((failures + 1)); }
+# A file-size limit (with SIGXFSZ ignored, as Python and many launchers run programs) stops
+# training with the file's name, and the log keeps whole rows only.
+rm -rf "$work/limited"
+(trap '' XFSZ; ulimit -f 16; "$nav" train --steps 30000 --out "$work/limited" --progress 0 \
+    --config <(echo '{"ppo": {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1},
+    "network": {"actor": [8], "critic": [8]}}') >/dev/null 2>"$work/limited.err")
+rc=$?
+if [ $rc -eq 0 ] || ! grep -qF "(File too large)" "$work/limited.err"; then
+    echo "FAIL: a file-size limit went unnoticed (exit $rc): $(cat "$work/limited.err")"
+    failures=$((failures + 1))
+fi
+for f in "$work"/limited/train.csv*; do
+    [ -e "$f" ] || continue
+    [ -z "$(tail -c 1 "$f")" ] || { echo "FAIL: $f ends in a cut row"; failures=$((failures + 1)); }
+done
+# ... and the last checkpoint resumes, without the limit, to the end
+"$nav" train --resume "$work/limited" --progress 0 >/dev/null 2>&1 && [ -s "$work/limited/train.csv" ] ||
+    { echo "FAIL: --resume after the write error"; failures=$((failures + 1)); }
+
 cmp -s "$good" "$work/good.copy" || {
     echo "FAIL: a failed command changed the earlier good agent"
     failures=$((failures + 1))

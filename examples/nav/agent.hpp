@@ -9,6 +9,7 @@
 
 #include "files.hpp"
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 namespace nav_example {
@@ -20,6 +21,22 @@ struct LoadedAgent {
     nlohmann::json meta;  ///< the checkpoint's "meta" section
 };
 
+/// The mask a checkpoint's metadata records (field "mask"); `origin` names the file in errors.
+inline maskrl::envs::nav::MaskKind mask_of_metadata(const nlohmann::json& meta,
+                                                    const std::string& origin) {
+    const nlohmann::json field =
+        meta.is_object() && meta.contains("mask") ? meta["mask"] : nlohmann::json();
+    const auto mask = field.is_string() ? maskrl::envs::nav::parse_mask_kind(field.get<std::string>())
+                                        : std::nullopt;
+    if (!mask) {
+        std::string got = field.is_null() ? "missing" : field.dump();
+        if (got.size() > 80) got = got.substr(0, 77) + "...";
+        throw maskrl::CheckpointError(origin + " (meta): field 'mask' = " + got +
+                                      ", expected none, simple or advanced");
+    }
+    return *mask;
+}
+
 /// Reads the agent in `path`; throws CheckpointError naming the file and the problem.
 inline LoadedAgent load_agent(const std::filesystem::path& path) {
     using maskrl::envs::nav::NavEnv;
@@ -29,14 +46,8 @@ inline LoadedAgent load_agent(const std::filesystem::path& path) {
                                    NavEnv::action_count);
     const auto it = sections.find("meta");
     if (it == sections.end()) throw maskrl::CheckpointError(path.string() + ": no 'meta' section");
-    try {
-        a.meta = parse_json_limited(it->second, path.string() + " (meta)");
-        const auto mask = maskrl::envs::nav::parse_mask_kind(a.meta.at("mask").get<std::string>());
-        if (!mask) throw std::runtime_error("unknown mask");
-        a.mask = *mask;
-    } catch (const std::exception& e) {
-        throw maskrl::CheckpointError(path.string() + ": bad metadata (" + e.what() + ")");
-    }
+    a.meta = parse_json_limited(it->second, path.string() + " (meta)");
+    a.mask = mask_of_metadata(a.meta, path.string());
     return a;
 }
 

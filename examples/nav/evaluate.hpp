@@ -1,6 +1,7 @@
 #pragma once
 // `maskrl-nav eval`: the 600-map evaluation protocol, stepped as one batch.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -41,6 +43,7 @@ struct EvalOptions {
     bool deterministic = false;
     int threads = 2;
     double progress_seconds = 5;
+    int max_concurrent = 4096;  ///< episodes stepped together at most (a block of the plan)
 };
 
 /// The episodes of an evaluation, each as the environment accounts for it (EpisodeInfo:
@@ -55,18 +58,44 @@ struct Evaluation {
     int map_of(std::size_t i) const { return static_cast<int>(i) % episodes_per_set; }
 };
 
-/// The evaluation maps: K per set, drawn in set order from one generator seeded with `seed`
-/// (with K = 100 exactly maskrl::envs::nav::evaluation_maps(seed)).
+/// The evaluation maps, K per set, drawn in set order from one generator seeded with the
+/// evaluation seed (with K = 100 exactly maskrl::envs::nav::evaluation_maps(seed)), and one
+/// generator per episode from the seed alone. Episodes are dealt out in plan order, a block at
+/// a time, so that no evaluation has to hold all of its maps at once.
+class EvaluationPlan {
+  public:
+    EvaluationPlan(std::uint64_t seed, int per_set)
+        : per_set_(per_set), maps_(seed), episodes_(seed ^ 0x5eed5eed5eedULL) {}
+
+    /// Episodes in all (6 sets).
+    int size() const {
+        return static_cast<int>(maskrl::envs::nav::evaluation_sets.size()) * per_set_;
+    }
+    /// The next episode's map and generator (episode next_index()).
+    std::pair<maskrl::envs::nav::Map, maskrl::Rng> next() {
+        const auto set = static_cast<std::size_t>(next_ / per_set_);
+        ++next_;
+        auto map = maskrl::envs::nav::make_map(maskrl::envs::nav::evaluation_sets[set].difficulty,
+                                               maps_);
+        return {std::move(map), maskrl::Rng(episodes_.split())};
+    }
+    int next_index() const { return next_; }
+
+  private:
+    int per_set_, next_ = 0;
+    maskrl::Rng maps_, episodes_;
+};
+
+/// The whole plan at once: episode i's set and map (tests, small evaluations).
 inline std::vector<std::pair<int, maskrl::envs::nav::Map>> evaluation_plan(std::uint64_t seed,
                                                                            int k) {
-    maskrl::Rng rng(seed);
-    std::vector<std::pair<int, maskrl::envs::nav::Map>> plan;
-    for (std::size_t s = 0; s < maskrl::envs::nav::evaluation_sets.size(); ++s)
-        for (int e = 0; e < k; ++e)
-            plan.emplace_back(
-                static_cast<int>(s),
-                maskrl::envs::nav::make_map(maskrl::envs::nav::evaluation_sets[s].difficulty, rng));
-    return plan;
+    EvaluationPlan plan(seed, k);
+    std::vector<std::pair<int, maskrl::envs::nav::Map>> out;
+    while (plan.next_index() < plan.size()) {
+        const int set = plan.next_index() / k;
+        out.emplace_back(set, plan.next().first);
+    }
+    return out;
 }
 
 /// The evaluation environment configuration for `o`.
@@ -80,14 +109,6 @@ inline maskrl::envs::nav::NavConfig evaluation_config(const EvalOptions& o) {
         c.denied_sonars = o.denial.sonars;
     if (o.denial.random_half) c.random_denied_sonars = maskrl::envs::nav::random_half_of_sonars;
     return c;
-}
-
-/// One generator per evaluation episode, derived from the evaluation seed alone.
-inline std::vector<maskrl::Rng> episode_rngs(std::uint64_t seed, int n) {
-    maskrl::Rng master(seed ^ 0x5eed5eed5eedULL);
-    std::vector<maskrl::Rng> rngs;
-    for (int i = 0; i < n; ++i) rngs.emplace_back(master.split());
-    return rngs;
 }
 
 /// Picks an action uniformly among the allowed ones.
@@ -104,14 +125,18 @@ inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
     const std::optional<maskrl::ActorCritic>& policy, const EvalOptions& o, int index,
     maskrl::envs::nav::NavEnv& env) {
     using maskrl::envs::nav::NavEnv;
-    const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
-    auto rngs = episode_rngs(o.seed, static_cast<int>(plan.size()));
-    maskrl::Rng* const rng = &rngs[static_cast<std::size_t>(index)];
+    EvaluationPlan plan(o.seed, o.episodes_per_set);
+    if (index < 0 || index >= plan.size())
+        throw std::out_of_range("episode " + std::to_string(index) + " of a plan of " +
+                                std::to_string(plan.size()));
+    while (plan.next_index() < index) (void)plan.next();
+    auto [map, episode_rng] = plan.next();
+    maskrl::Rng* const rng = &episode_rng;
     env = NavEnv(evaluation_config(o));
     maskrl::Matrix obs(NavEnv::observation_size, 1);
     maskrl::MaskMatrix mask(NavEnv::action_count, 1);
     std::span<float> obs_span{obs.data(), static_cast<std::size_t>(NavEnv::observation_size)};
-    env.reset(plan[static_cast<std::size_t>(index)].second, rng->split(), obs_span);
+    env.reset(map, rng->split(), obs_span);
     maskrl::ActWorkspace ws;
     std::vector<maskrl::envs::nav::Vec2> path{env.pose().position};
     while (!env.episode().done()) {
@@ -129,25 +154,28 @@ inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
     return path;
 }
 
-/// Runs every episode of the plan; `policy` empty means uniform over allowed actions. All
-/// episodes advance in lockstep so the networks see one batch per step; each episode has its
-/// own generator, so its actions do not depend on the others, and `o.threads` step the
-/// environments without changing a result.
+/// Runs every episode of the plan; `policy` empty means uniform over allowed actions. The
+/// episodes of a block (at most o.max_concurrent; the 600-map protocol is one) advance in lockstep so the networks
+/// see one batch per step; each episode has its own generator, so its actions do not depend on
+/// the others, and `o.threads` step the environments without changing a result.
 inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, const EvalOptions& o) {
     using maskrl::envs::nav::NavEnv;
-    const auto plan = evaluation_plan(o.seed, o.episodes_per_set);
-    const int n = static_cast<int>(plan.size());
-    std::vector<NavEnv> envs(n, NavEnv(evaluation_config(o)));
-    std::vector<maskrl::Rng> rngs = episode_rngs(o.seed, n);
-    maskrl::Matrix all_obs(NavEnv::observation_size, n);
+    EvaluationPlan plan(o.seed, o.episodes_per_set);
+    const int total = plan.size();
+    Evaluation result{o.episodes_per_set, {}};
+    result.episodes.reserve(static_cast<std::size_t>(total));
+    if (o.max_concurrent < 1)
+        throw std::invalid_argument("EvalOptions.max_concurrent = " +
+                                    std::to_string(o.max_concurrent) + ", expected >= 1");
+    const int block = std::min(total, o.max_concurrent);
+    std::vector<NavEnv> envs(static_cast<std::size_t>(block), NavEnv(evaluation_config(o)));
+    std::vector<maskrl::Rng> rngs;
+    maskrl::Matrix all_obs(NavEnv::observation_size, block);
     const auto obs_of = [&](int i) {
         return std::span<float>{all_obs.col(i).data(),
                                 static_cast<std::size_t>(NavEnv::observation_size)};
     };
-    for (int i = 0; i < n; ++i) envs[i].reset(plan[i].second, rngs[i].split(), obs_of(i));
-    std::vector<int> active(n);
-    for (int i = 0; i < n; ++i) active[i] = i;
-    std::vector<int> actions(n);
+    std::vector<int> active, actions(static_cast<std::size_t>(block));
     std::vector<maskrl::Rng*> active_rngs;
     maskrl::Matrix obs;
     maskrl::MaskMatrix masks;
@@ -156,38 +184,52 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     long long steps = 0;
-    while (!active.empty()) {
-        const int m = static_cast<int>(active.size());
-        obs.resize(NavEnv::observation_size, m);
-        masks.resize(NavEnv::action_count, m);
-        active_rngs.resize(static_cast<std::size_t>(m));
-        for (int b = 0; b < m; ++b) {
-            obs.col(b) = all_obs.col(active[b]);
-            const auto mask = envs[active[b]].action_mask();
-            for (int a = 0; a < NavEnv::action_count; ++a) masks(a, b) = mask.allowed(a);
-            active_rngs[static_cast<std::size_t>(b)] = &rngs[active[b]];
+    while (plan.next_index() < total) {
+        const int n = std::min(block, total - plan.next_index());
+        rngs.clear();
+        for (int i = 0; i < n; ++i) {
+            auto [map, rng] = plan.next();
+            rngs.push_back(rng);
+            envs[static_cast<std::size_t>(i)] = NavEnv(evaluation_config(o));
+            envs[static_cast<std::size_t>(i)].reset(map, rngs.back().split(), obs_of(i));
         }
-        if (policy) {
-            policy->act(obs, masks, active_rngs, o.deterministic,
-                        std::span<int>(actions.data(), static_cast<std::size_t>(m)), ws);
-        } else {
-            for (int b = 0; b < m; ++b)
-                actions[b] = uniform_allowed(envs[active[b]].action_mask(), rngs[active[b]]);
+        active.resize(static_cast<std::size_t>(n));
+        for (int i = 0; i < n; ++i) active[static_cast<std::size_t>(i)] = i;
+        while (!active.empty()) {
+            const int m = static_cast<int>(active.size());
+            obs.resize(NavEnv::observation_size, m);
+            masks.resize(NavEnv::action_count, m);
+            active_rngs.resize(static_cast<std::size_t>(m));
+            for (int b = 0; b < m; ++b) {
+                obs.col(b) = all_obs.col(active[b]);
+                const auto mask = envs[active[b]].action_mask();
+                for (int a = 0; a < NavEnv::action_count; ++a) masks(a, b) = mask.allowed(a);
+                active_rngs[static_cast<std::size_t>(b)] = &rngs[active[b]];
+            }
+            if (policy) {
+                policy->act(obs, masks, active_rngs, o.deterministic,
+                            std::span<int>(actions.data(), static_cast<std::size_t>(m)), ws);
+            } else {
+                for (int b = 0; b < m; ++b)
+                    actions[b] = uniform_allowed(envs[active[b]].action_mask(), rngs[active[b]]);
+            }
+            team.parallel_for(m,
+                              [&](int b) { envs[active[b]].step(actions[b], obs_of(active[b])); });
+            steps += m;
+            std::erase_if(active, [&](int i) { return envs[i].episode().done(); });
+            const auto now = std::chrono::steady_clock::now();
+            if (o.progress_seconds > 0 &&
+                std::chrono::duration<double>(now - last_print).count() >= o.progress_seconds) {
+                last_print = now;
+                const double t = std::chrono::duration<double>(now - start).count();
+                const int done = plan.next_index() - static_cast<int>(active.size());
+                std::fprintf(stderr,
+                             "eval: %d/%d episodes done, %d running | %lld steps | %.0f steps/s\n",
+                             done, total, static_cast<int>(active.size()), steps, steps / t);
+            }
         }
-        team.parallel_for(m, [&](int b) { envs[active[b]].step(actions[b], obs_of(active[b])); });
-        steps += m;
-        std::erase_if(active, [&](int i) { return envs[i].episode().done(); });
-        const auto now = std::chrono::steady_clock::now();
-        if (o.progress_seconds > 0 &&
-            std::chrono::duration<double>(now - last_print).count() >= o.progress_seconds) {
-            last_print = now;
-            const double t = std::chrono::duration<double>(now - start).count();
-            std::fprintf(stderr, "eval: %d/%d episodes running | %lld steps | %.0f steps/s\n",
-                         static_cast<int>(active.size()), n, steps, steps / t);
-        }
+        for (int i = 0; i < n; ++i) result.episodes.push_back(envs[i].episode());
     }
-    Evaluation result{o.episodes_per_set, {}};
-    for (const NavEnv& env : envs) result.episodes.push_back(env.episode());
     return result;
 }
 

@@ -182,7 +182,9 @@ class ObjectReader {
         visit(key, [&](const json& v, const std::string& n) {
             if (!v.is_number()) fail(n, "a number", v);
             const double x = v.get<double>();
-            if (!range.contains(x)) fail(n, range.describe(), v);
+            // the float it is stored as must be in range too (1e-50 is above 0, 1e-50f is not)
+            if (!range.contains(x) || !range.contains(static_cast<float>(x)))
+                fail(n, range.describe(), v);
             out = static_cast<float>(x);
         });
     }
@@ -195,7 +197,8 @@ class ObjectReader {
                 out.reset();
                 return;
             }
-            if (!v.is_number() || !range.contains(v.get<double>()))
+            if (!v.is_number() || !range.contains(v.get<double>()) ||
+                !range.contains(v.get<float>()))
                 fail(n, "null or a number in " + range.describe(), v);
             out = v.get<float>();
         });

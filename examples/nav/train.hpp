@@ -5,13 +5,16 @@
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <optional>
 #include <filesystem>
-#include <fstream>
+#include <array>
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
 #include <maskrl/training_state.hpp>
 #include <string>
+#include <string_view>
+#include <system_error>
 
 #include "draw/curves_svg.hpp"
 #include "files.hpp"
@@ -85,26 +88,82 @@ inline std::string percent(double fraction) {
     return buf;
 }
 
+/// train.csv's columns.
+inline constexpr std::string_view log_header =
+    "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
+    "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
+    "steps_per_second\n";
+
+/// The rows of the partial log `part` (if there is one) up to `max_steps` steps, whole rows of
+/// numbers only (a row cut by a crash or a full disk is dropped); each kept row's success, reward
+/// and length are appended to `curves` (in that order).
+inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
+                                  std::array<Series*, 3> curves) {
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(part, ec))) return {};
+    const std::string text =
+        maskrl::read_regular_file(part, maskrl::max_checkpoint_bytes, part.string());
+    std::string kept;
+    std::size_t begin = 0;
+    while (begin < text.size()) {
+        const std::size_t end = text.find('\n', begin);
+        if (end == std::string::npos) break;  // no newline: the last row was cut
+        const std::string line = text.substr(begin, end - begin);
+        begin = end + 1;
+        constexpr int columns = 14;
+        double values[columns] = {};
+        int used = 0, fields = 0;
+        const char* p = line.c_str();
+        while (fields < columns && std::sscanf(p, "%lf%n", &values[fields], &used) == 1) {
+            p += used;
+            ++fields;
+            if (*p != ',') break;
+            ++p;
+        }
+        if (fields != columns || *p != '\0') continue;  // the header, or not a whole row
+        if (values[0] <= 0 || values[0] > static_cast<double>(max_steps)) continue;
+        kept += line + "\n";
+        for (Series* sr : curves) sr->x.push_back(values[0]);
+        curves[0]->y.push_back(values[3]);
+        curves[1]->y.push_back(values[4]);
+        curves[2]->y.push_back(values[5]);
+    }
+    return kept;
+}
+
 /// How a training run starts and stops.
 struct TrainControl {
     bool resume = false;        ///< continue from `out`/agent.mrl (its last finished stage)
     int stop_after_stages = 0;  ///< stop once this many stages are done (0 = run them all)
 };
 
+/// The training settings recorded in a checkpoint's metadata section `meta_text`, from the
+/// checkpoint `origin` (a file name, for errors). Throws CheckpointError, UsageError or
+/// SettingsError, each naming `origin`.
+inline TrainSettings settings_of_metadata(std::string_view meta_text, const std::string& origin) {
+    const json meta = parse_json_limited(meta_text, origin + " (meta)");
+    const auto field = [&](const json& object, const char* key, const char* where) -> const json& {
+        if (!object.is_object() || !object.contains(key))
+            throw maskrl::CheckpointError(origin + " (meta): no field '" + std::string(where) +
+                                          "'");
+        return object[key];
+    };
+    const json& recorded = field(meta, "settings", "settings");
+    const json& preset = field(recorded, "preset", "settings.preset");
+    auto s = preset.is_string() ? preset_by_name(preset.get<std::string>()) : std::nullopt;
+    if (!s)
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.preset' = " +
+                                      detail::ObjectReader::cut(preset.dump()) +
+                                      ", expected quick or paper");
+    apply_json(recorded, origin + " (recorded settings)", *s);
+    return *s;
+}
+
 /// Reads the settings recorded in a checkpoint's metadata (for --resume).
 inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
     const auto sections = maskrl::read_checkpoint_file(agent);
-    try {
-        const json meta = parse_json_limited(
-            maskrl::require_section(sections, "meta", agent.string()), agent.string() + " (meta)");
-        const json& recorded = meta.at("settings");
-        auto s = preset_by_name(recorded.at("preset").get<std::string>());
-        if (!s) throw std::runtime_error("unknown preset");
-        apply_json(recorded, agent.string() + " (recorded settings)", *s);
-        return *s;
-    } catch (const json::exception& e) {
-        throw maskrl::CheckpointError(agent.string() + ": bad metadata (" + e.what() + ")");
-    }
+    return settings_of_metadata(maskrl::require_section(sections, "meta", agent.string()),
+                                agent.string());
 }
 
 /// Trains an agent with `s`, writing agent.mrl, config.json, train.csv and curves.svg into
@@ -113,7 +172,7 @@ inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
 /// as an uninterrupted run (the rolling log statistics restart empty).
 inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
                   const TrainControl& control = {}) {
-    if (!control.resume) write_text_file(out / "config.json", to_json(s).dump(2) + "\n");
+    if (!control.resume) write_text_file(out / "config.json", json_file_text(to_json(s)));
     maskrl::PpoConfig ppo = s.ppo;
     const long long total = s.total_steps();
     ppo.lr_schedule = lr_schedule(s);
@@ -157,29 +216,13 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                 std::to_string(trainer.total_steps()) + ", but stage " +
                 std::to_string(first_stage) + " of the recorded curriculum ends at " +
                 std::to_string(done_at) + " steps");
-        // keep the log rows up to the checkpoint, and redraw the curves from them
-        std::ifstream old(part);
-        std::string line;
-        while (std::getline(old, line)) {
-            const long long steps = std::atoll(line.c_str());
-            if (steps <= 0 || steps > trainer.total_steps()) continue;
-            kept_rows += line + "\n";
-            double values[6] = {};
-            if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf", &values[0], &values[1],
-                            &values[2], &values[3], &values[4], &values[5]) == 6) {
-                for (Series* sr : {&success, &reward, &length}) sr->x.push_back(values[0]);
-                success.y.push_back(values[3]);
-                reward.y.push_back(values[4]);
-                length.y.push_back(values[5]);
-            }
-        }
+        // keep the whole log rows up to the checkpoint, and redraw the curves from them
+        kept_rows = log_rows_up_to(part, trainer.total_steps(), {&success, &reward, &length});
     }
-    std::ofstream csv(part);
-    if (!csv) throw std::runtime_error(csv_path.string() + ": cannot write");
-    csv << "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
-           "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
-           "steps_per_second\n"
-        << kept_rows;
+    // on --resume the kept rows replace the old log in one atomic step, and the run appends
+    if (control.resume) write_text_file(part, std::string(log_header) + kept_rows);
+    LogFile csv(part, control.resume);
+    if (!control.resume) csv.write(log_header);
 
     EpisodeWindow window(s.rolling_window);
     const auto start = std::chrono::steady_clock::now();
@@ -204,7 +247,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                           window.reward_mean(), window.length_mean(), st.policy_loss, st.value_loss,
                           st.entropy, st.approx_kl, st.clip_fraction, st.explained_variance,
                           st.learning_rate, rate);
-            csv << row;
+            csv.write(row);
             success.x.push_back(st.total_steps);
             success.y.push_back(window.success_rate());
             reward.x.push_back(st.total_steps);
@@ -224,7 +267,6 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                              format_duration((total - st.total_steps) / rate).c_str());
             }
         }
-        csv.flush();
         maskrl::CheckpointSections sections;
         maskrl::store_training(sections, trainer);
         sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
@@ -240,7 +282,10 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             return;  // the partial log stays in train.csv.part for --resume
     }
     csv.close();
-    fs::rename(csv_path.string() + ".part", csv_path);
+    std::error_code ec;
+    fs::rename(part, csv_path, ec);
+    if (ec) throw maskrl::CheckpointError(part + ": cannot rename to " + csv_path.string() + " (" +
+                                          ec.message() + ")");
     write_text_file(
         out / "curves.svg",
         plot_panels({{"success rate (rolling " + std::to_string(s.rolling_window) + " episodes)",

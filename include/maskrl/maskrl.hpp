@@ -19,5 +19,6 @@
 #include "maskrl/ppo_config.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
+#include "maskrl/training_memory.hpp"
 #include "maskrl/training_state.hpp"
 #include "maskrl/vec_env.hpp"

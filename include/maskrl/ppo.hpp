@@ -30,6 +30,7 @@
 #include "maskrl/ppo_config.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
+#include "maskrl/training_memory.hpp"
 #include "maskrl/vec_env.hpp"
 
 namespace maskrl {
@@ -126,6 +127,7 @@ private:
     static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
 
     int components() const { return action_space().components(); }
+    void collect_steps();
     void sample_actions(const Eigen::Ref<const Matrix>& obs, Eigen::Index base);
     float value_of(const Eigen::Ref<const Matrix>& observation);
     void compute_advantages();
@@ -144,6 +146,7 @@ private:
     AdamState actor_adam_, critic_adam_;
     long long total_steps_ = 0;
     long long iterations_ = 0;
+    bool envs_need_reset_ = false;  // a collection threw: reset every copy before the next one
 
     // rollout buffer, step-major (index t * n_envs + e)
     Matrix rollout_observations_;  // observation_size x rollout
@@ -168,7 +171,12 @@ private:
 
 template <Environment E>
 Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
-    : config_((config.validate(), std::move(config))),
+    : config_((config.validate(),
+               check_training_memory(
+                   estimate_training_memory(observation_size_of(prototype),
+                                            action_space_of(prototype), config, sizeof(E)),
+                   config),
+               std::move(config))),
       envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
       policy_(envs_.observation_size(), envs_.action_space(), config_.network),
       rng_(seed),
@@ -215,8 +223,29 @@ IterationStats Ppo<E>::iterate() {
 
 // ---- Phase 1: collect n_steps transitions from every copy --------------------------------
 
+// An exception while collecting (from the environment, a mask, a non-finite value) discards the
+// rollout in progress: the step count goes back to where the iteration began, the episodes it
+// finished are dropped, and every copy is reset at the start of the next collection, so a
+// trainer that has thrown can be called again. Parameters and optimiser are not touched here.
 template <Environment E>
 void Ppo<E>::collect_rollout() {
+    const long long steps_before = total_steps_;
+    try {
+        if (envs_need_reset_) {
+            envs_.reset();
+            envs_need_reset_ = false;
+        }
+        collect_steps();
+    } catch (...) {
+        total_steps_ = steps_before;
+        envs_need_reset_ = true;
+        (void)envs_.take_finished_episodes();
+        throw;
+    }
+}
+
+template <Environment E>
+void Ppo<E>::collect_steps() {
     const int n_envs = config_.n_envs;
     for (int t = 0; t < config_.n_steps; ++t) {
         const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;

@@ -9,6 +9,7 @@
 #include <sstream>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <type_traits>
 #include <vector>
 
@@ -184,10 +185,10 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     if (rngs.size() != env_rngs.size() + 1)
         throw CheckpointError(origin + ": saved with " + std::to_string(rngs.size() - 1) +
                               " environments, the trainer has " + std::to_string(env_rngs.size()));
-    trainer.actor_optimizer() =
+    AdamState actor_adam =
         decode_adam(require_section(sections, "adam.actor", origin),
                     policy.actor().parameters().size(), origin + " (adam.actor)");
-    trainer.critic_optimizer() =
+    AdamState critic_adam =
         decode_adam(require_section(sections, "adam.critic", origin),
                     policy.critic().parameters().size(), origin + " (adam.critic)");
     detail::ByteReader progress(require_section(sections, "progress", origin),
@@ -203,6 +204,9 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
                       std::to_string(trainer.rollout_size()) + " steps (at most 2^53 in all)");
     const auto total_steps = static_cast<long long>(total_steps_field);
     const auto iterations = static_cast<long long>(iterations_field);
+    // everything is checked: only now is the trainer changed (a refused file leaves it whole)
+    trainer.actor_optimizer() = std::move(actor_adam);
+    trainer.critic_optimizer() = std::move(critic_adam);
     trainer.policy().actor().parameters() = policy.actor().parameters();
     trainer.policy().critic().parameters() = policy.critic().parameters();
     trainer.rng().set_state(rngs[0]);

@@ -13,6 +13,7 @@
 #include <maskrl/envs/nav/nav_env.hpp>
 
 #include "draw/map_svg.hpp"
+#include "files.hpp"
 
 using namespace maskrl::envs::nav;
 using namespace nav_example;
@@ -124,7 +125,8 @@ TEST_CASE("nav svg: documentation pictures (MASKRL_WRITE_DOCS_IMAGES)") {
         }
         path.push_back(env.pose().position);
         const std::string svg = render_svg(env, path, {.title = p.title});
-        CHECK(write_svg(folder / p.file, svg));
+        std::filesystem::create_directories(folder);
+        CHECK_NOTHROW(nav_example::write_text_file(folder / p.file, svg));
         MESSAGE("wrote " << (folder / p.file).string() << ": " << to_string(env.episode().outcome)
                          << " after " << env.episode().steps << " steps");
     }

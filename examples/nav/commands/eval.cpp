@@ -71,6 +71,7 @@ void run_eval(const EvalCommandOptions& c) {
     const std::optional<maskrl::ActorCritic> policy = policy_and_mask(c.agent, c.mask, o);
     const fs::path out(c.out);
     require_writable_dir(out);
+    const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());
     const Evaluation results = evaluate(policy, o);
     json report = eval_report(results);
     report["config"] = {{"agent", c.agent.empty() ? "random" : c.agent},
@@ -81,7 +82,7 @@ void run_eval(const EvalCommandOptions& c) {
                         {"no_touch", c.no_touch},
                         {"deterministic", c.deterministic}};
     write_text_file(out / "episodes.csv", episodes_csv(results));
-    write_text_file(out / "eval.json", report.dump(2) + "\n");
+    write_text_file(out / "eval.json", json_file_text(report));
     std::printf("%s", eval_table(report).c_str());
 }
 

@@ -35,6 +35,7 @@ void run_search_command(SearchCommandOptions c) {
                      c.agent.c_str(), std::string(maskrl::envs::nav::to_string(a.mask)).c_str());
     const fs::path out(c.out);
     require_writable_dir(out);
+    const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
     const auto runs = run_searches(a.policy, so);
     json report = search_report(runs);
     report["config"] = {{"agent", c.agent},
@@ -56,7 +57,7 @@ void run_search_command(SearchCommandOptions c) {
         write_text_file(out / ("map-" + std::to_string(i) + ".svg"),
                         render_search_svg(tasks[i], *runs[i].trace, title));
     }
-    write_text_file(out / "search.json", report.dump(2) + "\n");
+    write_text_file(out / "search.json", json_file_text(report));
     std::printf(
         "search (%s targets) over %d maps: success %.1f %%, steps %.0f ± %.0f, "
         "explored %.1f %%, duck seen in %.1f %%\n",

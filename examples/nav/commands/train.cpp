@@ -4,11 +4,13 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <maskrl/training_memory.hpp>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include "commands/commands.hpp"
@@ -79,10 +81,23 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     }
     // the thread count never changes the result, so it may differ on --resume
     if (cmd.count("--learner-threads") > 0) settings->ppo.learner_threads = o.learner_threads;
+    const std::string flag = control.resume ? "--resume" : "--out";
+    require_writable_dir(out, flag);
+    const FolderLock lock(out, "maskrl-nav train, started " + utc_now(), flag);
     if (!control.resume && fs::exists(out / "agent.mrl") && !o.force)
         throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
                          "--force to overwrite it, or --resume to continue it");
-    require_writable_dir(out);
+    // refuse before training what would otherwise end in bad_alloc
+    try {
+        maskrl::check_training_memory(
+            maskrl::estimate_training_memory(NavEnv::observation_size,
+                                             maskrl::ActionSpace::discrete(NavEnv::action_count),
+                                             settings->ppo, sizeof(NavEnv)),
+            settings->ppo);
+    } catch (const std::invalid_argument& e) {
+        throw UsageError((o.config.empty() ? std::string("settings") : "--config " + o.config) +
+                         ": " + e.what());
+    }
     const auto t0 = std::chrono::steady_clock::now();
     train(*settings, out, o.progress, control);
     const double secs =

@@ -10,7 +10,6 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <optional>
 #include <span>
 #include <string>
@@ -384,15 +383,6 @@ inline std::string svg_side_by_side(std::span<const std::string> documents, doub
     }
     out += "</svg>\n";
     return out;
-}
-
-/// Writes `svg` to `path` (creating parent folders); returns whether it succeeded.
-inline bool write_svg(const std::filesystem::path& path, std::string_view svg) {
-    std::error_code ec;
-    if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
-    std::ofstream file(path, std::ios::binary);
-    file.write(svg.data(), static_cast<std::streamsize>(svg.size()));
-    return static_cast<bool>(file);
 }
 
 }  // namespace nav_example

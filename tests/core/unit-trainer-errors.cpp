@@ -1,0 +1,162 @@
+// The trainer after an exception (usable again, counters as before the failed call) and the
+// memory estimate that refuses impossible settings before anything is allocated.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+#include <malloc.h>
+#define MASKRL_TEST_MALLINFO 1
+#endif
+
+#include "cartpole.hpp"
+#include "maskrl/ppo.hpp"
+#include "maskrl/training_memory.hpp"
+
+using namespace maskrl;
+
+namespace {
+// A two-action task whose copies fail on cue: `fail_at` counts step() calls over all copies
+// (shared), and the call with that number returns a NaN observation or throws.
+struct Faults {
+    long long calls = 0;
+    long long fail_at = -1;
+    bool nan = true;  // else throw std::runtime_error
+};
+
+struct FaultyEnv {
+    static constexpr int observation_size = 2;
+    static constexpr int action_count = 2;
+    Faults* faults = nullptr;
+    int t = 0;
+    void reset(std::uint64_t, std::span<float> obs) {
+        t = 0;
+        obs[0] = 0.0f;
+        obs[1] = 1.0f;
+    }
+    StepResult step(int a, std::span<float> obs) {
+        ++t;
+        obs[0] = static_cast<float>(t) * 0.1f;
+        obs[1] = static_cast<float>(a);
+        if (++faults->calls == faults->fail_at) {
+            if (!faults->nan) throw std::runtime_error("sensor unplugged");
+            obs[0] = std::nanf("");
+        }
+        return {.reward = static_cast<float>(a), .terminated = t == 5};
+    }
+};
+
+PpoConfig small_config() {
+    PpoConfig c;
+    c.n_envs = 2;
+    c.n_steps = 4;
+    c.batch_size = 4;
+    c.n_epochs = 1;
+    c.network = {{8}, {8}, Activation::tanh};
+    return c;
+}
+}  // namespace
+
+TEST_CASE("ppo: after a NaN observation the trainer resets its copies and trains on") {
+    Faults faults{.fail_at = 11};  // in the second iteration (8 calls each)
+    Ppo<FaultyEnv> trainer(FaultyEnv{&faults}, small_config(), 3);
+    trainer.iterate();
+    CHECK(trainer.total_steps() == 8);
+    CHECK_THROWS_AS(trainer.iterate(), NonFiniteError);
+    CHECK(trainer.total_steps() == 8);  // the discarded steps are not counted
+    CHECK(trainer.iterations() == 1);
+    const IterationStats st = trainer.iterate();  // fresh episodes: no NaN left behind
+    CHECK(st.total_steps == 16);
+    CHECK(trainer.iterations() == 2);
+    CHECK(std::isfinite(st.policy_loss));
+    // the episodes of the discarded rollout are not reported
+    for (const EpisodeRecord& e : st.episodes) CHECK(e.length <= 5);
+}
+
+TEST_CASE("ppo: an exception from step() leaves the counters as before the call") {
+    Faults faults{.fail_at = 3, .nan = false};
+    Ppo<FaultyEnv> trainer(FaultyEnv{&faults}, small_config(), 3);
+    const Vector before = trainer.policy().actor().parameters();
+    CHECK_THROWS_WITH_AS(trainer.iterate(), "sensor unplugged", std::runtime_error);
+    CHECK(trainer.total_steps() == 0);
+    CHECK(trainer.iterations() == 0);
+    CHECK(trainer.policy().actor().parameters() == before);  // nothing was learnt from it
+    faults.fail_at = faults.calls + 5;  // once more, in the middle of the next rollout
+    CHECK_THROWS_AS(trainer.iterate(), std::runtime_error);
+    CHECK(trainer.total_steps() == 0);
+    trainer.iterate();
+    trainer.iterate();
+    CHECK(trainer.total_steps() == 16);
+    CHECK(trainer.iterations() == 2);
+}
+
+TEST_CASE("training memory: the parts follow the settings") {
+    PpoConfig c = small_config();
+    c.network = {{64, 64}, {64, 64}, Activation::tanh};
+    const TrainingMemory m = estimate_training_memory(4, ActionSpace::discrete(2), c, 100);
+    // actor 4-64-64-2 (4 610 parameters), critic 4-64-64-1 (4 545): weights, gradients and two
+    // Adam moments of 4 bytes each
+    CHECK(m.networks == doctest::Approx(16.0 * (4610 + 4545)));
+    PpoConfig twice = c;
+    twice.n_steps *= 2;
+    const TrainingMemory m2 = estimate_training_memory(4, ActionSpace::discrete(2), twice, 100);
+    CHECK(m2.rollout == doctest::Approx(2 * m.rollout));
+    CHECK(m2.networks == m.networks);
+    CHECK(m.total() == doctest::Approx(m.rollout + m.networks + m.workspaces + m.environments));
+}
+
+TEST_CASE("training memory: an impossible configuration is refused by name before allocating") {
+    PpoConfig c;
+    c.n_envs = 4096;
+    c.n_steps = 1 << 24;  // 2^36 steps of 4 floats: about 3 TB
+    const auto make = [&] { Ppo<testing::CartPole> trainer(testing::CartPole{}, c, 1); };
+    CHECK_THROWS_WITH_AS(make(),
+                         doctest::Contains("PpoConfig: n_envs 4096 x n_steps 16777216 with these "
+                                           "networks needs about"),
+                         std::invalid_argument);
+    // a given budget is checked the same way, and the message gives the parts
+    PpoConfig small = small_config();
+    const TrainingMemory m = estimate_training_memory(4, ActionSpace::discrete(2), small, 64);
+    CHECK_NOTHROW(check_training_memory(m, small, m.total()));
+    CHECK_THROWS_WITH_AS(check_training_memory(m, small, m.total() - 1),
+                         doctest::Contains("(rollout "), std::invalid_argument);
+    // the paper's networks (actor 707 846, critic 2 723 841 parameters: 55 MB with gradients
+    // and Adam) are accepted here
+    PpoConfig paper = PpoConfig::paper(1 << 20);
+    const TrainingMemory mp = estimate_training_memory(48, ActionSpace::discrete(6), paper, 4096);
+    CHECK(mp.networks == doctest::Approx(16.0 * (707846 + 2723841)));
+    CHECK_NOTHROW(check_training_memory(mp, paper));
+}
+
+#ifdef MASKRL_TEST_MALLINFO
+TEST_CASE("training memory: the estimate covers what a trainer holds") {
+    for (const bool paper_networks : {false, true}) {
+        PpoConfig c;  // the rollout dominates with small networks, the networks with the paper's
+        c.n_envs = 8;
+        c.n_steps = paper_networks ? 64 : 4096;
+        c.n_epochs = 1;
+        if (paper_networks) c.network = NetworkConfig::paper();
+        const TrainingMemory m =
+            estimate_training_memory(4, ActionSpace::discrete(2), c, sizeof(testing::CartPole));
+        const auto in_use = [] {
+            const struct mallinfo2 info = mallinfo2();
+            return static_cast<double>(info.uordblks + info.hblkhd);
+        };
+        const double before = in_use();
+        {
+            Ppo<testing::CartPole> trainer(testing::CartPole{}, c, 1);
+            trainer.iterate();  // the workspaces take their size in the first update
+            const double held = in_use() - before;
+            INFO("paper networks " << paper_networks << ": estimate " << m.total() << " held "
+                                   << held);
+            // measured: 1.13 times what is held for both (3.0 MB and 80 MB estimated)
+            CHECK(m.total() >= 0.95 * held);
+            CHECK(m.total() <= 1.5 * held);
+        }
+    }
+}
+#endif
