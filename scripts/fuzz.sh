@@ -21,12 +21,12 @@ for target in "${targets[@]}"; do
 done
 build-fuzz/fuzz/make-corpus build-fuzz/corpus-checkpoint
 deep() {  # $1 opening text, $2 depth, $3 closing text
-    awk -v open="$1" -v n="$2" -v close="$3" \
-        'BEGIN { s = open; for (i = 0; i < n; i++) s = s "["; for (i = 0; i < n; i++) s = s "]"; printf "%s%s", s, close }'
+    awk -v head="$1" -v n="$2" -v tail="$3" 'BEGIN { printf "%s", head;
+        for (i = 0; i < n; i++) printf "["; for (i = 0; i < n; i++) printf "]"; printf "%s", tail }'
 }
 deep '{"ppo": ' 100000 '}' >build-fuzz/corpus-config/deep-100000.json
 deep '{"format": "maskrl-nav agent", "mask": ' 100000 '}' >build-fuzz/corpus-meta/deep-100000.json
-awk 'BEGIN { s = "x"; for (i = 0; i < 17; i++) s = s s; printf "{\"ppo\": {\"gamma\": \"%s\"}}", s }' \
+awk 'BEGIN { printf "{\"ppo\": {\"gamma\": \""; for (i = 0; i < 131072; i++) printf "x"; printf "\"}}" }' \
     >build-fuzz/corpus-config/wrong-type-128k.json
 
 run() {
