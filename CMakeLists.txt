@@ -13,6 +13,7 @@ option(MASKRL_NATIVE "Build our examples and benchmarks with -march=native (neve
 option(MASKRL_OPENMP "Link our programs with OpenMP (Eigen's own threading; off: maskrl's ThreadTeam threads the products)" OFF)
 option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MASKRL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(MASKRL_DNNL "Build the optional oneDNN backend, maskrl::dnnl (bf16 products; Debian: libdnnl-dev)" ON)
 
 # A missing dependency stops configuration with the Debian package that provides it.
 function(maskrl_require package debian)
@@ -31,6 +32,31 @@ target_link_libraries(maskrl INTERFACE Eigen3::Eigen)
 target_include_directories(maskrl INTERFACE
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+
+# The optional oneDNN backend: the header-only core never needs it. oneDNN runs its products on
+# OpenMP threads, whose count maskrl sets per product (so it links libgomp, not -fopenmp).
+set(MASKRL_HAVE_DNNL OFF)
+if(MASKRL_DNNL)
+    find_package(dnnl CONFIG QUIET)
+    if(dnnl_FOUND)
+        add_library(maskrl_dnnl INTERFACE)
+        add_library(maskrl::dnnl ALIAS maskrl_dnnl)
+        set_target_properties(maskrl_dnnl PROPERTIES EXPORT_NAME dnnl)
+        target_link_libraries(maskrl_dnnl INTERFACE maskrl DNNL::dnnl gomp)
+        target_compile_definitions(maskrl_dnnl INTERFACE MASKRL_WITH_DNNL)
+        set(MASKRL_HAVE_DNNL ON)
+        message(STATUS "maskrl: oneDNN ${dnnl_VERSION} found: the bf16 backend (maskrl::dnnl) is built")
+    else()
+        message(STATUS "maskrl: oneDNN not found (apt-get install libdnnl-dev): bf16 products off")
+    endif()
+endif()
+# What our own programs and tests link: the core, plus the backend when it is there.
+add_library(maskrl_programs_core INTERFACE)
+if(MASKRL_HAVE_DNNL)
+    target_link_libraries(maskrl_programs_core INTERFACE maskrl_dnnl)
+else()
+    target_link_libraries(maskrl_programs_core INTERFACE maskrl)
+endif()
 
 # A build type of our own only when maskrl is the top-level project (never leaked into a parent).
 if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -70,6 +96,11 @@ endif()
 
 if(MASKRL_INSTALL)
     install(TARGETS maskrl EXPORT maskrlTargets)
+    if(MASKRL_HAVE_DNNL)
+        install(TARGETS maskrl_dnnl EXPORT maskrlDnnlTargets)
+        install(EXPORT maskrlDnnlTargets NAMESPACE maskrl::
+            DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
+    endif()
     install(DIRECTORY include/maskrl DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
     set(MASKRL_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
     install(EXPORT maskrlTargets NAMESPACE maskrl:: DESTINATION ${MASKRL_CMAKE_DIR})

@@ -147,6 +147,58 @@ TEST_CASE("gemm/ceiling") {
     };
 }
 
+// The critic's passes and the ceiling with bf16 products (oneDNN: bf16 operands, float32
+// accumulation), one thread; skipped where bf16 is unavailable.
+TEST_CASE("mlp/forward/paper-critic-bf16") {
+    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
+        WARN("skipped: " << why);
+        return;
+    }
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    net.set_precision(Precision::bf16);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    MlpWorkspace ws;
+    BENCHMARK("mlp/forward/paper-critic-bf16") { return net.forward(x, ws)(0, 0); };
+}
+
+TEST_CASE("mlp/backward/paper-critic-bf16") {
+    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
+        WARN("skipped: " << why);
+        return;
+    }
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    net.set_precision(Precision::bf16);
+    const Matrix x = random_matrix(nav_observation_size, batch, 4);
+    const Matrix d_out = random_matrix(1, batch, 5);
+    MlpWorkspace ws;
+    net.forward(x, ws);
+    BENCHMARK("mlp/backward/paper-critic-bf16") {
+        net.backward(d_out, ws);
+        return net.gradients()(0);
+    };
+}
+
+#ifdef MASKRL_HAS_DNNL_BACKEND
+TEST_CASE("gemm/ceiling-bf16") {
+    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
+        WARN("skipped: " << why);
+        return;
+    }
+    // gemm/ceiling's product (1024 x 2048 times 64 columns) on oneDNN in bf16
+    const Matrix w = random_matrix(1024, 2048, 6);
+    const Matrix x = random_matrix(2048, batch, 7);
+    std::vector<std::uint16_t> w16(static_cast<std::size_t>(w.size())),
+        x16(static_cast<std::size_t>(x.size()));
+    for (Eigen::Index i = 0; i < w.size(); ++i) w16[static_cast<std::size_t>(i)] = to_bf16(w(i));
+    for (Eigen::Index i = 0; i < x.size(); ++i) x16[static_cast<std::size_t>(i)] = to_bf16(x(i));
+    Matrix y(1024, batch);
+    BENCHMARK("gemm/ceiling-bf16") {
+        dnnl_backend::gemm_bf16({batch, 1024, 2048, false}, x16.data(), w16.data(), y.data());
+        return y(0, 0);
+    };
+}
+#endif
+
 // The same passes with a ThreadTeam of every core (maskrl's own threading: each product split
 // into row or column blocks), and the ceiling measured the same way.
 

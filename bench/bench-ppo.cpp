@@ -8,6 +8,8 @@
 
 #include "bench_threads.hpp"
 
+#include <string>
+
 using namespace maskrl;
 using namespace maskrl::envs::nav;
 
@@ -48,6 +50,32 @@ TEST_CASE("ppo/train/paper") {
     c.learner_threads = bench_threads();
     Ppo<NavEnv> trainer(env, c, 4);
     BENCHMARK("ppo/train/paper") { return trainer.iterate().total_steps; };
+}
+
+// The same iterations with bf16 products (oneDNN; skipped where bf16 is unavailable).
+TEST_CASE("ppo/train/paper-bf16") {
+    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
+        WARN("skipped: " << why);
+        return;
+    }
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    c.learner_threads = bench_threads();
+    c.precision = Precision::bf16;
+    Ppo<NavEnv> trainer(env, c, 4);
+    BENCHMARK("ppo/train/paper-bf16") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/small-bf16") {
+    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
+        WARN("skipped: " << why);
+        return;
+    }
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    PpoConfig c = update_config(false);
+    c.precision = Precision::bf16;
+    Ppo<NavEnv> trainer(env, c, 4);
+    BENCHMARK("ppo/train/small-bf16") { return trainer.iterate().total_steps; };
 }
 
 TEST_CASE("ppo/train/paper-1thread") {

@@ -3,12 +3,12 @@ target_link_libraries(maskrl-demo PRIVATE maskrl::maskrl maskrl_program_flags)
 
 # maskrl-othello: Maskable PPO on Othello (65 actions) against random and greedy opponents.
 add_executable(maskrl-othello othello/main.cpp)
-target_link_libraries(maskrl-othello PRIVATE maskrl::maskrl maskrl_program_flags CLI11::CLI11)
+target_link_libraries(maskrl-othello PRIVATE maskrl_programs_core maskrl_program_flags CLI11::CLI11)
 
 # maskrl-nav: main.cpp wires up one file per subcommand (nav/commands/).
 add_executable(maskrl-nav nav/main.cpp nav/commands/train.cpp nav/commands/eval.cpp
     nav/commands/render.cpp nav/commands/export.cpp nav/commands/search.cpp)
 target_include_directories(maskrl-nav PRIVATE nav)
-target_link_libraries(maskrl-nav PRIVATE maskrl::maskrl maskrl_program_flags CLI11::CLI11
+target_link_libraries(maskrl-nav PRIVATE maskrl_programs_core maskrl_program_flags CLI11::CLI11
     nlohmann_json::nlohmann_json)
 target_compile_definitions(maskrl-nav PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

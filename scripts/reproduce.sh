@@ -2,7 +2,8 @@
 # Reproduces the paper's Tables 1 and 2 with the quick preset: three masks x three training
 # seeds, each evaluated on the 600 maps of one evaluation seed no training used, then the
 # sensor-denial ablations on the first advanced agent. Two jobs run at a time (two cores).
-# Usage: scripts/reproduce.sh [results dir] [ablations-only]   (default runs/repro)
+# Usage: scripts/reproduce.sh [results dir] [ablations-only | table1-only]   (default runs/repro)
+# MASKRL_TRAIN_FLAGS adds flags to every training run (e.g. "--precision bf16").
 # The ablations use the advanced agent of training seed $ABLATION_SEED (default 3, the seed
 # whose agent is shipped as models/nav-advanced.mrl).
 set -euo pipefail
@@ -15,8 +16,9 @@ export OMP_NUM_THREADS=1
 
 train_and_eval() {  # mask seed
     local dir="$out/$1-$2"
+    # shellcheck disable=SC2086  # the extra flags are words
     /usr/bin/time -f "%e" -o "$dir.time" "$nav" train --mask "$1" --seed "$2" --out "$dir" \
-        --force --progress 60 >"$dir.log" 2>&1
+        --force --progress 60 ${MASKRL_TRAIN_FLAGS:-} >"$dir.log" 2>&1
     "$nav" eval --agent "$dir/agent.mrl" --seed "$eval_seed" --out "$dir/eval" --progress 0 \
         >"$dir/eval.txt" 2>&1
 }
@@ -40,6 +42,7 @@ for job in "${jobs[@]}"; do
 done
 wait
 }
+[ "${2:-}" = "table1-only" ] && { echo "done: $out (Table 1 runs only)"; exit 0; }
 
 agent="$out/advanced-$ablation_seed/agent.mrl"
 ablate() {  # name, extra flags

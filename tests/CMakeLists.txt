@@ -5,7 +5,7 @@ include(${doctest_DIR}/doctest.cmake)
 # defaults are the intended way to configure (PpoConfig), and g++ warns about them under
 # -Wextra.
 function(maskrl_test_program target)
-    target_link_libraries(${target} PRIVATE maskrl::maskrl doctest::doctest)
+    target_link_libraries(${target} PRIVATE maskrl_programs_core doctest::doctest)
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
         -Wno-missing-field-initializers $<$<CONFIG:Release>:-O2>)
     if(MASKRL_SANITIZE)

@@ -338,6 +338,12 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
             else  // the schedule's kind, which lr_plan sets
                 static_assert(std::is_same_v<T, maskrl::LrSchedule>, "a field type to read");
         });
+        r.visit("precision", [&](const json& x, const std::string& k) {
+            const auto p = x.is_string() ? maskrl::parse_precision(x.get<std::string>())
+                                         : std::nullopt;
+            if (!p) r.fail(k, "fp32 or bf16", x);
+            s.ppo.precision = *p;
+        });
         r.finish();
     });
     top.visit("network", [&](const json& v, const std::string& n) {
@@ -412,6 +418,7 @@ inline json to_json(const TrainSettings& s) {
         else if constexpr (!std::is_enum_v<T>)  // the schedule's kind, which lr_plan sets
             ppo[std::string(f.name)] = member;
     });
+    ppo["precision"] = std::string(maskrl::to_string(p.precision));
     json curriculum = json::array();
     for (const auto& st : s.curriculum)
         curriculum.push_back(

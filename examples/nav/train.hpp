@@ -224,6 +224,10 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     LogFile csv(part, control.resume);
     if (!control.resume) csv.write(log_header);
 
+    if (progress_seconds > 0)
+        std::fprintf(stderr, "training with %s network products, %d learner thread(s)\n",
+                     std::string(maskrl::to_string(s.ppo.precision)).c_str(),
+                     s.ppo.learner_threads);
     EpisodeWindow window(s.rolling_window);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;

@@ -5,9 +5,14 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <span>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "maskrl/matrix.hpp"
+#include "maskrl/precision.hpp"
 #include "maskrl/thread_team.hpp"
 
 namespace maskrl {
@@ -80,8 +85,10 @@ struct AdamStep {
     /// scale multiplies the gradient first (not folded into (1 - beta2) * scale^2, which
     /// underflows for a strongly clipped huge gradient), so scaling here gives the same bits
     /// as scaling the gradient beforehand.
+    /// With a non-empty `bf16` (as long as p), the updated parameters' bf16 copy is written in
+    /// the same pass, while each piece is in cache.
     template <class P, class G, class M, class V>
-    void apply(P&& p, const G& g, M&& m, V&& v) const {
+    void apply(P&& p, const G& g, M&& m, V&& v, std::span<std::uint16_t> bf16 = {}) const {
         constexpr Eigen::Index piece = 2048;
         for (Eigen::Index i = 0; i < p.size(); i += piece) {
             const Eigen::Index n = std::min(piece, p.size() - i);
@@ -91,6 +98,9 @@ struct AdamStep {
             mi = beta1 * mi + (1.0f - beta1) * gi;
             vi = beta2 * vi + (1.0f - beta2) * gi.square();
             p.segment(i, n).array() -= step_size * mi / (vi.sqrt() / sqrt_bias2 + eps);
+            if (!bf16.empty())
+                for (Eigen::Index j = i; j < i + n; ++j)
+                    bf16[static_cast<std::size_t>(j)] = to_bf16(p(j));
         }
     }
 };
@@ -99,9 +109,14 @@ struct AdamStep {
 /// m = b1 m + (1-b1) g; v = b2 v + (1-b2) g^2; p -= lr / (1-b1^t) * m / (sqrt(v/(1-b2^t)) + eps).
 /// `grad_scale` folds gradient-norm clipping into the same pass over memory; `team` splits the
 /// pass (elementwise, so the result does not depend on it).
+/// `bf16`, when not empty, receives the new parameters in bf16 (a network's bf16_parameters()).
 inline void adam_step(Vector& parameters, const Vector& gradients, AdamState& state, float lr,
                       const AdamConfig& config, float grad_scale = 1.0f,
-                      ThreadTeam* team = nullptr) {
+                      ThreadTeam* team = nullptr, std::span<std::uint16_t> bf16 = {}) {
+    if (!bf16.empty() && static_cast<Eigen::Index>(bf16.size()) != parameters.size())
+        throw std::invalid_argument("adam_step: bf16 copy of " + std::to_string(bf16.size()) +
+                                    " values for " + std::to_string(parameters.size()) +
+                                    " parameters");
     const AdamStep step(state, lr, config, grad_scale);
     const Eigen::Index n = parameters.size();
     const int chunks = static_cast<int>((n + optimiser_chunk - 1) / optimiser_chunk);
@@ -109,7 +124,9 @@ inline void adam_step(Vector& parameters, const Vector& gradients, AdamState& st
         const Eigen::Index begin = c * optimiser_chunk, size = std::min(optimiser_chunk, n - begin);
         step.apply(parameters.segment(begin, size), gradients.segment(begin, size),
                    state.first_moment.segment(begin, size),
-                   state.second_moment.segment(begin, size));
+                   state.second_moment.segment(begin, size),
+                   bf16.empty() ? bf16 : bf16.subspan(static_cast<std::size_t>(begin),
+                                                      static_cast<std::size_t>(size)));
     };
     run_chunks(team, chunks, chunk);
 }

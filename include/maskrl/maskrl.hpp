@@ -17,6 +17,7 @@
 #include "maskrl/policy.hpp"
 #include "maskrl/ppo.hpp"
 #include "maskrl/ppo_config.hpp"
+#include "maskrl/precision.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
 #include "maskrl/training_memory.hpp"

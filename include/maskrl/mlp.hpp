@@ -15,13 +15,21 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <span>
+#include <type_traits>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "maskrl/matrix.hpp"
+#include "maskrl/precision.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
+
+#ifdef MASKRL_WITH_DNNL
+#include "maskrl/dnnl_backend.hpp"
+#endif
 
 namespace maskrl {
 
@@ -39,7 +47,31 @@ struct BasicMlpWorkspace {
     /// Squared norms of the gradient's blocks, left by backward() in GradientMode::overwrite
     /// (see BasicMlp::gradient_squared_norm); empty when the last backward accumulated.
     std::vector<double> gradient_norm_parts;
+    /// bf16 operands of the products (Precision::bf16 only).
+    std::vector<std::uint16_t> bf16_a, bf16_b;
+    MatrixOf<T> accumulate_scratch;  ///< a bf16 weight gradient before it is added
 };
+
+/// Why Precision::bf16 cannot be used in this build on this CPU, or "" when it can.
+inline std::string bf16_unavailable_reason() {
+#ifdef MASKRL_HAS_DNNL_BACKEND
+    if (dnnl_backend::bf16_support() == dnnl_backend::Bf16Support::none)
+        return "precision bf16: this CPU has neither AVX-512 BF16 nor AMX (oneDNN's effective "
+               "ISA), so bf16 products would be emulated and slower; use fp32";
+    return "";
+#else
+    return "precision bf16: maskrl was built without its oneDNN backend (link the CMake target "
+           "maskrl::dnnl, from libdnnl-dev, or define MASKRL_WITH_DNNL); use fp32";
+#endif
+}
+
+/// Whether a product of `macs` multiply-adds over `batch` columns runs in bf16 when a network
+/// asks for it: a one-column product is bound by reading the weights (Eigen's float32 is
+/// faster there), and a small one by converting its operands. Measured on AVX-512 BF16: bf16
+/// wins 2.3 to 3.6 times from 64 x 64 x 64 products up, and loses at one column.
+inline bool bf16_pays(double macs, std::int64_t batch) {
+    return batch >= 16 && macs >= double{1 << 20};
+}
 
 /// Whether backward() adds into the gradient vector or replaces its contents.
 enum class GradientMode : int {
@@ -84,6 +116,7 @@ public:
             weight(l) = random_orthogonal(rows(l), cols(l), rng) * gain;
             bias(l).setZero();
         }
+        refresh_bf16();
     }
 
     /// Number of weight layers.
@@ -115,6 +148,41 @@ public:
         return {parameters_.data() + bias_offset(l), rows(l)};
     }
 
+    /// The precision of the products. Precision::bf16 needs the oneDNN backend
+    /// (MASKRL_WITH_DNNL, CMake target maskrl::dnnl) and a CPU with bf16 instructions; without
+    /// them it throws std::invalid_argument saying which is missing. In bf16 the network keeps
+    /// a bf16 copy of its parameters, which init_orthogonal(), refresh_bf16() and the
+    /// optimiser step (through bf16_parameters()) keep up to date.
+    void set_precision(Precision p) {
+        if (p == Precision::bf16) {
+            require_bf16();
+            precision_ = p;
+            refresh_bf16();
+        } else {
+            precision_ = p;
+            parameters_bf16_.clear();
+            parameters_bf16_.shrink_to_fit();
+        }
+    }
+    Precision precision() const { return precision_; }
+
+    /// Rewrites the bf16 copy from parameters() (after changing them other than through the
+    /// optimiser); does nothing in float32.
+    void refresh_bf16() {
+        if (precision_ != Precision::bf16) return;
+        parameters_bf16_.resize(static_cast<std::size_t>(parameters_.size()));
+        for (Eigen::Index i = 0; i < parameters_.size(); ++i)
+            parameters_bf16_[static_cast<std::size_t>(i)] = to_bf16(static_cast<float>(parameters_(i)));
+    }
+    /// The bf16 copy of the parameters (same layout), empty in float32: for an optimiser that
+    /// writes it in the same pass as the parameters.
+    std::span<std::uint16_t> bf16_parameters() { return parameters_bf16_; }
+
+    /// Whether layer l's products run in bf16 for `batch` samples.
+    bool layer_uses_bf16(int l, Eigen::Index batch) const {
+        return precision_ == Precision::bf16 && bf16_pays(work(l, batch), batch);
+    }
+
     /// Multiply-add count of one forward pass for `batch` samples (a FLOP is 2 of them).
     double forward_flops(int batch) const {
         double flops = 0;
@@ -139,10 +207,12 @@ public:
             Matrix& out = ws.activations[l + 1];
             const bool hidden = l + 1 < layer_count();
             const Blocks blocks(rows(l), work(l, batch), batch);
+            const bool bf16 = layer_uses_bf16(l, batch);
+            if (bf16) product_bf16(l, in, out, ws);
             const auto block = [&](int c) {
                 const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
                 auto z = out.middleRows(r0, n);
-                z.noalias() = weight(l).middleRows(r0, n) * in;
+                if (!bf16) z.noalias() = weight(l).middleRows(r0, n) * in;
                 z.colwise() += bias(l).segment(r0, n);
                 if (hidden) apply_activation(z);
             };
@@ -188,6 +258,11 @@ public:
                 ws.gradient_norm_parts[part(l, max_blocks)] = gradient_bias(l).squaredNorm();
             } else {
                 gradient_bias(l) += delta.rowwise().sum();
+            }
+            if (layer_uses_bf16(l, batch)) {
+                backward_bf16(l, delta, in, l > 0 ? &ws.deltas[l - 1] : nullptr, overwrite, ws);
+                if (l == 0) break;
+                continue;
             }
             if (l == 0) {
                 // no input gradient: split the weight gradient by rows instead (the first
@@ -238,6 +313,96 @@ public:
     }
 
 private:
+    void require_bf16() const {
+        if constexpr (!std::is_same_v<T, float>)
+            throw std::invalid_argument("Mlp: bf16 products are for float networks only");
+        if (const std::string why = bf16_unavailable_reason(); !why.empty())
+            throw std::invalid_argument(why);
+    }
+
+    // dst = src * wei (row-major, as dnnl_backend::GemmShape) split into blocks of dst's rows,
+    // each one single-threaded oneDNN call, which the workspace team runs. The blocks depend on
+    // the shape alone, so the bits do not depend on the team's size; and oneDNN starts no
+    // OpenMP threads of its own, which would spin on the cores the team needs next.
+    static void split_gemm_bf16([[maybe_unused]] std::int64_t m, [[maybe_unused]] std::int64_t n,
+                                [[maybe_unused]] std::int64_t k,
+                                [[maybe_unused]] bool transposed_wei,
+                                [[maybe_unused]] const std::uint16_t* src,
+                                [[maybe_unused]] const std::uint16_t* wei,
+                                [[maybe_unused]] float* dst, [[maybe_unused]] Workspace& ws,
+                                [[maybe_unused]] double* block_norms = nullptr) {
+#ifdef MASKRL_HAS_DNNL_BACKEND
+        const std::int64_t count = std::clamp<std::int64_t>(m / 32, 1, max_blocks);
+        std::int64_t step = (m + count - 1) / count;
+        step = (step + 15) / 16 * 16;
+        const int blocks = static_cast<int>((m + step - 1) / step);
+        run_chunks(ws.team, blocks, [&](int c) {
+            const std::int64_t m0 = c * step, rows = std::min(step, m - m0);
+            dnnl_backend::gemm_bf16({rows, n, k, transposed_wei}, src + m0 * k, wei, dst + m0 * n,
+                                    1);
+            // the block's squared norm while it is still in cache (a gradient's clip needs it)
+            if (block_norms != nullptr)
+                block_norms[c] = Eigen::Map<const Eigen::VectorXf>(dst + m0 * n, rows * n)
+                                     .squaredNorm();
+        });
+#endif
+    }
+
+    // out (rows x batch) = W_l in, with bf16 operands and float32 accumulation.
+    void product_bf16([[maybe_unused]] int l, [[maybe_unused]] const Matrix& in,
+                      [[maybe_unused]] Matrix& out, [[maybe_unused]] Workspace& ws) const {
+#ifdef MASKRL_HAS_DNNL_BACKEND
+        if constexpr (std::is_same_v<T, float>) {
+            const Eigen::Index batch = in.cols(), k = cols(l), r = rows(l);
+            to_bf16_copy(in.data(), static_cast<std::size_t>(k * batch), ws.bf16_a);
+            // row-major: out^T (batch x r) = in^T (batch x k) * W^T (k x r), W^T row-major
+            // being W column-major
+            split_gemm_bf16(batch, r, k, false, ws.bf16_a.data(),
+                            parameters_bf16_.data() + offsets_[l], out.data(), ws);
+        }
+#endif
+    }
+
+    // Layer l's weight gradient (written, or added with !overwrite, plus its norm) and, when
+    // `prev` is given, the input gradient through the previous layer's nonlinearity.
+    void backward_bf16([[maybe_unused]] int l, [[maybe_unused]] const Matrix& delta,
+                       [[maybe_unused]] const Matrix& in, [[maybe_unused]] Matrix* prev,
+                       [[maybe_unused]] bool overwrite, [[maybe_unused]] Workspace& ws) {
+#ifdef MASKRL_HAS_DNNL_BACKEND
+        if constexpr (std::is_same_v<T, float>) {
+            const Eigen::Index batch = in.cols(), k = cols(l), r = rows(l);
+            to_bf16_copy(delta.data(), static_cast<std::size_t>(r * batch), ws.bf16_b);
+            // dW column-major (r x k) is row-major dW^T (k x r) = in (k x batch) * delta^T:
+            // `in` goes in transposed (row-major k x batch), delta^T row-major is delta
+            ws.bf16_a.resize(static_cast<std::size_t>(k * batch));
+            for (Eigen::Index b = 0; b < batch; ++b)
+                for (Eigen::Index i = 0; i < k; ++i)
+                    ws.bf16_a[static_cast<std::size_t>(i * batch + b)] = to_bf16(in(i, b));
+            auto g = gradient_weight(l);
+            if (overwrite) {
+                split_gemm_bf16(k, r, batch, false, ws.bf16_a.data(), ws.bf16_b.data(), g.data(),
+                                ws, &ws.gradient_norm_parts[part(l, 0)]);
+            } else {
+                ws.accumulate_scratch.resize(r, k);
+                split_gemm_bf16(k, r, batch, false, ws.bf16_a.data(), ws.bf16_b.data(),
+                                ws.accumulate_scratch.data(), ws);
+                g += ws.accumulate_scratch;
+            }
+            if (prev == nullptr) return;
+            // row-major: prev^T (batch x k) = delta^T (batch x r) * W (r x k), W row-major being
+            // W^T column-major: the weights go in transposed
+            split_gemm_bf16(batch, k, r, true, ws.bf16_b.data(),
+                            parameters_bf16_.data() + offsets_[l], prev->data(), ws);
+            apply_activation_derivative(in, *prev);
+        }
+#endif
+    }
+
+    static void to_bf16_copy(const float* x, std::size_t n, std::vector<std::uint16_t>& out) {
+        out.resize(n);
+        for (std::size_t i = 0; i < n; ++i) out[i] = to_bf16(x[i]);
+    }
+
     // Row (or column) blocks of a layer: a multiple of 16 entries each (one AVX-512 register
     // of floats), as many as chunk_count() allows for the layer's work. A product with a few
     // columns is bound by reading the weights, not by arithmetic, so it is split from far less
@@ -336,6 +501,8 @@ private:
     std::vector<Eigen::Index> offsets_;  // start of each layer's weights in parameters_
     Vector parameters_;
     Vector gradients_;
+    Precision precision_ = Precision::fp32;
+    std::vector<std::uint16_t> parameters_bf16_;  // Precision::bf16: the products' weights
 };
 
 /// The float network PPO trains.

@@ -182,6 +182,8 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
       rng_(seed),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
     policy_.init(rng_);
+    policy_.actor().set_precision(config_.precision);
+    policy_.critic().set_precision(config_.precision);
     for (MlpWorkspace* ws : {&actor_ws_, &critic_ws_, &bootstrap_ws_, &value_ws_})
         ws->team = team_.get();
     actor_adam_.reset(policy_.actor().parameters().size());
@@ -550,10 +552,11 @@ void Ppo<E>::clip_and_step(float lr) {
     const float critic_scale = scale(config_.clip_grad_per_network ? critic_sq
                                                                    : actor_sq + critic_sq);
     const AdamConfig adam{.eps = config_.adam_eps};
+    // in bf16 the step also writes each network's bf16 copy, in the same pass over memory
     adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam, actor_scale,
-              team_.get());
+              team_.get(), policy_.actor().bf16_parameters());
     adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam, critic_scale,
-              team_.get());
+              team_.get(), policy_.critic().bf16_parameters());
 
 }
 

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "maskrl/policy.hpp"
+#include "maskrl/precision.hpp"
 
 namespace maskrl {
 
@@ -97,6 +98,10 @@ struct PpoConfig {
     int learner_threads = 1;
     bool flush_denormals = true;
     NetworkConfig network;  ///< actor and critic layer sizes (checked by validate())
+    /// Products of both networks: fp32, or bf16 with float32 accumulation where it pays
+    /// (bf16_pays(): not the one-column products of a single copy, nor small layers). Needs
+    /// the oneDNN backend and a CPU with bf16 instructions (the trainer says which is missing).
+    Precision precision = Precision::fp32;
 
     /// Calls `f(field, member)` for every scalar field, in declaration order: `field` is a
     /// PpoField, `member` a reference into `config` (const when `config` is).
@@ -187,6 +192,8 @@ struct PpoConfig {
                  "at most n_steps * n_envs = " + number(static_cast<long long>(n_steps) * n_envs));
         if (lr_schedule == LrSchedule::linear && lr_horizon <= 0)
             fail("lr_horizon", number(lr_horizon), "> 0 with the linear schedule");
+        if (precision != Precision::fp32 && precision != Precision::bf16)
+            fail("precision", number(static_cast<int>(precision)), "fp32 or bf16");
         for (const auto* layers : {&network.actor_hidden, &network.critic_hidden}) {
             const char* name =
                 layers == &network.actor_hidden ? "network.actor_hidden" : "network.critic_hidden";

@@ -48,6 +48,7 @@ inline std::string encode_ppo_config(const PpoConfig& config) {
     out += "network.critic_hidden " + layers(config.network.critic_hidden) + "\n";
     out += "network.activation " + std::to_string(static_cast<int>(config.network.activation)) +
            "\n";
+    out += "precision " + std::string(to_string(config.precision)) + "\n";
     return out;
 }
 
@@ -92,6 +93,16 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
             member = static_cast<T>(number(f.name, text));
         }
     });
+    // files written before the precision was recorded trained in fp32
+    for (const auto& [key, value] : lines) {
+        if (key != "precision") continue;
+        const auto p = parse_precision(value);
+        if (!p)
+            throw CheckpointError(what + ": field 'precision' = '" + value.substr(0, 40) +
+                                  "', expected fp32 or bf16");
+        c.precision = *p;
+        ++known;
+    }
     if (lines.size() != known)
         throw CheckpointError(what + ": " + std::to_string(lines.size()) + " fields, expected " +
                               std::to_string(known));
@@ -209,6 +220,8 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     trainer.critic_optimizer() = std::move(critic_adam);
     trainer.policy().actor().parameters() = policy.actor().parameters();
     trainer.policy().critic().parameters() = policy.critic().parameters();
+    trainer.policy().actor().refresh_bf16();
+    trainer.policy().critic().refresh_bf16();
     trainer.rng().set_state(rngs[0]);
     for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     trainer.set_progress(total_steps, iterations);

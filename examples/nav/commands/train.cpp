@@ -23,7 +23,7 @@ namespace nav_example {
 namespace {
 
 struct TrainOptions {
-    std::string mask = "advanced", preset = "quick", config, out, resume;
+    std::string mask = "advanced", preset = "quick", config, out, resume, precision = "fp32";
     std::uint64_t seed = 1;
     long long steps = 0;
     bool force = false, list_settings = false;
@@ -64,7 +64,8 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     const TrainControl control{.resume = !o.resume.empty(), .stop_after_stages = o.stop_after};
     const fs::path out(control.resume ? o.resume : o.out);
     if (control.resume) {
-        for (const auto* flag : {"--mask", "--preset", "--seed", "--config", "--steps"})
+        for (const auto* flag :
+             {"--mask", "--preset", "--seed", "--config", "--steps", "--precision"})
             if (cmd.count(flag) > 0)
                 throw UsageError(std::string(flag) +
                                  " cannot be combined with --resume "
@@ -78,7 +79,15 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         if (cmd.count("--seed") > 0) settings->seed = o.seed;
         if (cmd.count("--mask") > 0) settings->mask = parse_mask_option(o.mask);
         if (o.steps > 0) scale_curriculum(*settings, o.steps);
+        if (cmd.count("--precision") > 0) {
+            const auto p = maskrl::parse_precision(o.precision);
+            if (!p) throw UsageError("--precision: '" + o.precision + "' is not fp32 or bf16");
+            settings->ppo.precision = *p;
+        }
     }
+    if (settings->ppo.precision == maskrl::Precision::bf16)
+        if (const std::string why = maskrl::bf16_unavailable_reason(); !why.empty())
+            throw UsageError(why);
     // the thread count never changes the result, so it may differ on --resume
     if (cmd.count("--learner-threads") > 0) settings->ppo.learner_threads = o.learner_threads;
     const std::string flag = control.resume ? "--resume" : "--out";
@@ -132,6 +141,10 @@ void setup_train(CLI::App& app) {
                     "threads for the network products and Adam (default: the preset's, 1 for "
                     "quick, every core for paper; results do not depend on it)")
         ->check(CLI::Range(1, 256));
+    cmd->add_option("--precision", o->precision,
+                    "network products: fp32, or bf16 (oneDNN, where the CPU has bf16 "
+                    "instructions; the shapes where it pays)")
+        ->capture_default_str();
     cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))
