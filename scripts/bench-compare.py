@@ -6,6 +6,12 @@ from round to round, so that a shared machine's drift falls on both alike.
 
     scripts/bench-compare.py --before OLD/maskrl-bench --after build/bench/maskrl-bench \
         --rounds 3 'nav/step/advanced' 'ppo/update/masked' 'ppo/train/paper'
+
+With --suffix, one build's benchmark NAME (before) is compared with NAME+SUFFIX (after), e.g.
+the float32 and bf16 cases:
+
+    scripts/bench-compare.py --after build/bench/maskrl-bench --suffix=-bf16 \
+        --rounds 3 'gemm/ceiling' 'ppo/train/paper'
 """
 import argparse
 import statistics
@@ -31,23 +37,31 @@ def fmt(ns):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--before", required=True, help="maskrl-bench built before the change")
+    p.add_argument("--before", help="maskrl-bench built before the change (default: --after)")
     p.add_argument("--after", required=True, help="maskrl-bench built after the change")
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--samples", type=int, default=5, help="Catch2 samples per run")
+    p.add_argument("--suffix", default="",
+                   help="compare NAME (before) with NAME+SUFFIX (after), in the same build")
     p.add_argument("benchmarks", nargs="+", help="benchmark names")
     a = p.parse_args()
+    if a.before is None:
+        if not a.suffix:
+            p.error("--before is needed unless --suffix compares two benchmarks of one build")
+        a.before = a.after
     print("| benchmark | before (median) | after (median) | after / before (median, min, max) |")
     print("|---|---|---|---|")
     for name in a.benchmarks:
         before, after, ratios = [], [], []
         for r in range(a.rounds):
             order = [("b", a.before), ("a", a.after)] if r % 2 == 0 else [("a", a.after), ("b", a.before)]
-            got = {tag: mean_ns(bench, name, a.samples) for tag, bench in order}
+            got = {tag: mean_ns(bench, name + (a.suffix if tag == "a" else ""), a.samples)
+                   for tag, bench in order}
             before.append(got["b"])
             after.append(got["a"])
             ratios.append(got["a"] / got["b"])
-        print(f"| `{name}` | {fmt(statistics.median(before))} | {fmt(statistics.median(after))} | "
+        shown = f"{name}` / `{name}{a.suffix}" if a.suffix else name
+        print(f"| `{shown}` | {fmt(statistics.median(before))} | {fmt(statistics.median(after))} | "
               f"{statistics.median(ratios):.3f} ({min(ratios):.3f}, {max(ratios):.3f}) |", flush=True)
 
 

@@ -65,12 +65,16 @@ inline std::string bf16_unavailable_reason() {
 #endif
 }
 
-/// Whether a product of `macs` multiply-adds over `batch` columns runs in bf16 when a network
-/// asks for it: a one-column product is bound by reading the weights (Eigen's float32 is
-/// faster there), and a small one by converting its operands. Measured on AVX-512 BF16: bf16
-/// wins 2.3 to 3.6 times from 64 x 64 x 64 products up, and loses at one column.
-inline bool bf16_pays(double macs, std::int64_t batch) {
-    return batch >= 16 && macs >= double{1 << 20};
+/// Whether a layer of `outputs` x `inputs` weights over `batch` columns runs its products in
+/// bf16 when a network asks for it. A one-column product is bound by reading the weights
+/// (Eigen's float32 is faster there, measured on AVX-512 BF16: 44 against 29 GFLOP/s for
+/// 1024 x 512), and a narrow layer by converting its operands and calling oneDNN: the quick
+/// preset's [64, 64] networks at minibatch 1024 trained 1.4 times slower with them in bf16.
+/// Layers of 128 outputs and more at 16 columns and more gain 2.3 to 3.6 times.
+inline bool bf16_pays(std::int64_t outputs, std::int64_t inputs, std::int64_t batch) {
+    return batch >= 16 && outputs >= 128 &&
+           static_cast<double>(outputs) * static_cast<double>(inputs) * static_cast<double>(batch) >=
+               double{1 << 21};
 }
 
 /// Whether backward() adds into the gradient vector or replaces its contents.
@@ -180,7 +184,7 @@ public:
 
     /// Whether layer l's products run in bf16 for `batch` samples.
     bool layer_uses_bf16(int l, Eigen::Index batch) const {
-        return precision_ == Precision::bf16 && bf16_pays(work(l, batch), batch);
+        return precision_ == Precision::bf16 && bf16_pays(rows(l), cols(l), batch);
     }
 
     /// Multiply-add count of one forward pass for `batch` samples (a FLOP is 2 of them).
