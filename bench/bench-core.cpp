@@ -116,23 +116,45 @@ TEST_CASE("mlp/forward/paper-actor") {
     BENCHMARK("mlp/forward/paper-actor") { return net.forward(x, ws)(0, 0); };
 }
 
-TEST_CASE("mlp/forward/paper-critic") {
-    const Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+namespace {
+
+// The paper critic's forward and backward pass over a batch, in float32 or bf16.
+void bench_critic_forward(const char* name, Precision precision) {
+    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    net.set_precision(precision);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     MlpWorkspace ws;
-    BENCHMARK("mlp/forward/paper-critic") { return net.forward(x, ws)(0, 0); };
+    BENCHMARK(name) { return net.forward(x, ws)(0, 0); };
 }
 
-TEST_CASE("mlp/backward/paper-critic") {
+void bench_critic_backward(const char* name, Precision precision) {
     Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    net.set_precision(precision);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     const Matrix d_out = random_matrix(1, batch, 5);
     MlpWorkspace ws;
     net.forward(x, ws);
-    BENCHMARK("mlp/backward/paper-critic") {
+    BENCHMARK(name) {
         net.backward(d_out, ws);
         return net.gradients()(0);
     };
+}
+
+// Whether the bf16 cases cannot run here (then says why).
+bool bf16_skipped() {
+    const std::string why = bf16_unavailable_reason();
+    if (!why.empty()) WARN("skipped: " << why);
+    return !why.empty();
+}
+
+}  // namespace
+
+TEST_CASE("mlp/forward/paper-critic") {
+    bench_critic_forward("mlp/forward/paper-critic", Precision::fp32);
+}
+
+TEST_CASE("mlp/backward/paper-critic") {
+    bench_critic_backward("mlp/backward/paper-critic", Precision::fp32);
 }
 
 TEST_CASE("gemm/ceiling") {
@@ -150,40 +172,16 @@ TEST_CASE("gemm/ceiling") {
 // The critic's passes and the ceiling with bf16 products (oneDNN: bf16 operands, float32
 // accumulation), one thread; skipped where bf16 is unavailable.
 TEST_CASE("mlp/forward/paper-critic-bf16") {
-    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
-        WARN("skipped: " << why);
-        return;
-    }
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
-    net.set_precision(Precision::bf16);
-    const Matrix x = random_matrix(nav_observation_size, batch, 4);
-    MlpWorkspace ws;
-    BENCHMARK("mlp/forward/paper-critic-bf16") { return net.forward(x, ws)(0, 0); };
+    if (!bf16_skipped()) bench_critic_forward("mlp/forward/paper-critic-bf16", Precision::bf16);
 }
 
 TEST_CASE("mlp/backward/paper-critic-bf16") {
-    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
-        WARN("skipped: " << why);
-        return;
-    }
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
-    net.set_precision(Precision::bf16);
-    const Matrix x = random_matrix(nav_observation_size, batch, 4);
-    const Matrix d_out = random_matrix(1, batch, 5);
-    MlpWorkspace ws;
-    net.forward(x, ws);
-    BENCHMARK("mlp/backward/paper-critic-bf16") {
-        net.backward(d_out, ws);
-        return net.gradients()(0);
-    };
+    if (!bf16_skipped()) bench_critic_backward("mlp/backward/paper-critic-bf16", Precision::bf16);
 }
 
 #ifdef MASKRL_HAS_DNNL_BACKEND
 TEST_CASE("gemm/ceiling-bf16") {
-    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
-        WARN("skipped: " << why);
-        return;
-    }
+    if (bf16_skipped()) return;
     // gemm/ceiling's product (1024 x 2048 times 64 columns) on oneDNN in bf16
     const Matrix w = random_matrix(1024, 2048, 6);
     const Matrix x = random_matrix(2048, batch, 7);
