@@ -8,6 +8,7 @@
 
 #include "bench_threads.hpp"
 
+#include <cstdio>
 #include <string>
 
 using namespace maskrl;
@@ -112,4 +113,53 @@ TEST_CASE("ppo/train/quick") {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
     Ppo<NavEnv> trainer(env, c, 5);
     BENCHMARK("ppo/train/quick") { return trainer.iterate().total_steps; };
+}
+
+namespace {
+
+// Where one training iteration of the paper's settings spends its time: the trainer's own
+// phase clocks summed over `iterations` iterations after one to warm up, printed to stderr as
+// "breakdown <case> <part> <seconds per iteration>" lines (scripts/bench-report.py reads them).
+void breakdown(const char* name, Precision precision) {
+    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    c.learner_threads = bench_threads();
+    c.precision = precision;
+    Ppo<NavEnv> trainer(env, c, 4);
+    trainer.iterate();
+    constexpr int iterations = 4;
+    double collect = 0, value_pass = 0, update = 0, products = 0, optimiser = 0;
+    for (int i = 0; i < iterations; ++i) {
+        const IterationStats s = trainer.iterate();
+        collect += s.collect_seconds;
+        value_pass += s.value_pass_seconds;
+        update += s.update_seconds;
+        products += s.products_seconds;
+        optimiser += s.optimiser_seconds;
+    }
+    const double total = collect + update;
+    const auto line = [&](const char* part, double seconds) {
+        std::fprintf(stderr, "breakdown %s %s %.6f %.4f\n", name, part, seconds / iterations,
+                     seconds / total);
+    };
+    line("collection-steps", collect - value_pass);
+    line("collection-value-pass", value_pass);
+    line("update-products", products);
+    line("update-adam", optimiser);
+    line("update-rest", update - products - optimiser);
+    line("total", total);
+    CHECK(products > 0);
+    CHECK(optimiser > 0);
+}
+
+}  // namespace
+
+TEST_CASE("ppo/breakdown/paper") { breakdown("ppo/breakdown/paper", Precision::fp32); }
+
+TEST_CASE("ppo/breakdown/paper-bf16") {
+    if (const std::string why = bf16_unavailable_reason(); !why.empty()) {
+        WARN("skipped: " << why);
+        return;
+    }
+    breakdown("ppo/breakdown/paper-bf16", Precision::bf16);
 }

@@ -40,6 +40,13 @@ enum class LrPlan {
     per_stage,  ///< the authors' sawtooth: within the stage ending at total step E, lr (1 - t/E)
 };
 
+/// The periodic evaluation of `maskrl-nav train --eval-every` (periodic_eval.hpp).
+struct PeriodicEvalSettings {
+    long long every = 0;             ///< steps between evaluations (0: none)
+    std::uint64_t seed = 4'000'037;  ///< the maps' seed: not a training seed, not the protocol's
+    int maps_per_set = 10;           ///< maps per set of the protocol's 6 (60 maps)
+};
+
 /// Everything `maskrl-nav train` uses.
 struct TrainSettings {
     std::string preset = "quick";
@@ -51,6 +58,7 @@ struct TrainSettings {
     bool sonar_noise = true;
     maskrl::envs::nav::RewardWeights reward = maskrl::envs::nav::RewardWeights::training();
     int rolling_window = 100;  ///< episodes in the rolling success / reward / length means
+    PeriodicEvalSettings periodic_eval;
 
     long long total_steps() const {
         long long n = 0;
@@ -308,6 +316,17 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         weight("collision", s.reward.collision);
         r.finish();
     });
+    top.visit("periodic_eval", [&](const json& v, const std::string& n) {
+        detail::ObjectReader r(v, n, origin);
+        using R = maskrl::SettingRange;
+        r.integer("every", R::integers(0, 0x1p40), s.periodic_eval.every);
+        r.visit("seed", [&](const json& x, const std::string& k) {
+            if (!x.is_number_unsigned()) r.fail(k, "an integer in [0, 2^64)", x);
+            s.periodic_eval.seed = x.get<std::uint64_t>();
+        });
+        r.integer("maps_per_set", R::integers(1, 1000), s.periodic_eval.maps_per_set);
+        r.finish();
+    });
     top.visit("lr_plan", [&](const json& v, const std::string& n) {
         const std::string p = v.is_string() ? v.get<std::string>() : "";
         if (p == "constant")
@@ -439,6 +458,10 @@ inline json to_json(const TrainSettings& s) {
           {"sensors", s.reward.sensors},
           {"reach", s.reward.reach},
           {"collision", s.reward.collision}}},
+        {"periodic_eval",
+         {{"every", s.periodic_eval.every},
+          {"seed", s.periodic_eval.seed},
+          {"maps_per_set", s.periodic_eval.maps_per_set}}},
         {"lr_plan", to_string(s.lr_plan)},
         {"ppo", ppo},
         {"network",

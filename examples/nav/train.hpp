@@ -18,6 +18,7 @@
 
 #include "draw/curves_svg.hpp"
 #include "files.hpp"
+#include "periodic_eval.hpp"
 #include "settings.hpp"
 
 namespace nav_example {
@@ -88,17 +89,90 @@ inline std::string percent(double fraction) {
     return buf;
 }
 
-/// train.csv's columns.
+/// train.csv's columns: the training's own (the rolling means over finished episodes), then
+/// the periodic evaluation's, empty in the rows where none was due.
 inline constexpr std::string_view log_header =
     "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
     "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
-    "steps_per_second\n";
+    "steps_per_second,eval_success_rate,eval_reward_mean,eval_length_mean,"
+    "eval_contact_steps_mean\n";
+inline constexpr int log_training_columns = 14;
+inline constexpr int log_eval_columns = 4;
+
+/// The curves train.csv feeds (curves.svg).
+struct TrainingCurves {
+    Series success{"training: rolling success rate", "#1b9e77", {}, {}};
+    Series reward{"training: rolling episode reward", "#d95f02", {}, {}};
+    Series length{"training: rolling episode length", "#7570b3", {}, {}};
+    Series eval_success{"periodic evaluation: success rate", "#e7298a", {}, {}};
+    Series eval_length{"periodic evaluation: episode length", "#66a61e", {}, {}};
+    Series eval_contact{"periodic evaluation: steps in contact", "#a6761d", {}, {}};
+
+    /// Adds one log row: its training means and, when it has them, its evaluation's.
+    void add(const double* row, bool has_eval) {
+        add_training(row[0], row[3], row[4], row[5]);
+        if (has_eval) {
+            const double* e = row + log_training_columns;
+            add_eval(row[0], e[0], e[2], e[3]);
+        }
+    }
+    void add_training(double steps, double success_rate, double reward_mean, double length_mean) {
+        point(success, steps, success_rate);
+        point(reward, steps, reward_mean);
+        point(length, steps, length_mean);
+    }
+    void add_eval(double steps, double success_rate, double length_mean, double contact_mean) {
+        point(eval_success, steps, success_rate);
+        point(eval_length, steps, length_mean);
+        point(eval_contact, steps, contact_mean);
+    }
+
+  private:
+    static void point(Series& series, double x, double y) {
+        series.x.push_back(x);
+        series.y.push_back(y);
+    }
+};
+
+/// Parses one train.csv row: 14 numbers, then (in logs written since the periodic evaluation)
+/// 4 evaluation fields, all empty or all numbers. Fills `values` and `has_eval`; false for the
+/// header or a row that is not whole.
+inline bool parse_log_row(const std::string& line, double (&values)[18], bool& has_eval) {
+    std::vector<std::string> fields;
+    std::size_t begin = 0;
+    while (true) {
+        const std::size_t comma = line.find(',', begin);
+        fields.push_back(line.substr(begin, comma == std::string::npos ? comma : comma - begin));
+        if (comma == std::string::npos) break;
+        begin = comma + 1;
+    }
+    const auto n = static_cast<int>(fields.size());
+    if (n != log_training_columns && n != log_training_columns + log_eval_columns) return false;
+    const auto number = [](const std::string& f, double& out) {
+        int used = 0;
+        return !f.empty() && std::sscanf(f.c_str(), "%lf%n", &out, &used) == 1 &&
+               used == static_cast<int>(f.size());
+    };
+    for (int i = 0; i < log_training_columns; ++i)
+        if (!number(fields[static_cast<std::size_t>(i)], values[i])) return false;
+    int empty = 0;
+    for (int i = log_training_columns; i < n; ++i) {
+        const std::string& f = fields[static_cast<std::size_t>(i)];
+        if (f.empty())
+            ++empty;
+        else if (!number(f, values[i]))
+            return false;
+    }
+    if (empty != 0 && empty != n - log_training_columns) return false;
+    has_eval = n > log_training_columns && empty == 0;
+    return true;
+}
 
 /// The rows of the partial log `part` (if there is one) up to `max_steps` steps, whole rows of
-/// numbers only (a row cut by a crash or a full disk is dropped); each kept row's success, reward
-/// and length are appended to `curves` (in that order).
+/// numbers only (a row cut by a crash or a full disk is dropped), each with the evaluation
+/// columns (empty ones added to a row of an older log); each kept row goes into `curves`.
 inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
-                                  std::array<Series*, 3> curves) {
+                                  TrainingCurves& curves) {
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(part, ec))) return {};
     const std::string text =
@@ -110,25 +184,33 @@ inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
         if (end == std::string::npos) break;  // no newline: the last row was cut
         const std::string line = text.substr(begin, end - begin);
         begin = end + 1;
-        constexpr int columns = 14;
-        double values[columns] = {};
-        int used = 0, fields = 0;
-        const char* p = line.c_str();
-        while (fields < columns && std::sscanf(p, "%lf%n", &values[fields], &used) == 1) {
-            p += used;
-            ++fields;
-            if (*p != ',') break;
-            ++p;
-        }
-        if (fields != columns || *p != '\0') continue;  // the header, or not a whole row
+        double values[18] = {};
+        bool has_eval = false;
+        if (!parse_log_row(line, values, has_eval)) continue;  // the header, or not a whole row
         if (values[0] <= 0 || values[0] > static_cast<double>(max_steps)) continue;
-        kept += line + "\n";
-        for (Series* sr : curves) sr->x.push_back(values[0]);
-        curves[0]->y.push_back(values[3]);
-        curves[1]->y.push_back(values[4]);
-        curves[2]->y.push_back(values[5]);
+        const bool old_row = std::count(line.begin(), line.end(), ',') == log_training_columns - 1;
+        kept += line + (old_row ? ",,,," : "") + "\n";
+        curves.add(values, has_eval);
     }
     return kept;
+}
+
+/// The periodic evaluation's success recorded in `best` (a best.mrl), or -1 when there is none
+/// yet; a file that is there but unreadable is an error naming it.
+inline double best_periodic_success(const fs::path& best) {
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(best, ec))) return -1.0;
+    const auto sections = maskrl::read_checkpoint_file(best);
+    const json meta = parse_json_limited(maskrl::require_section(sections, "meta", best.string()),
+                                         best.string() + " (meta)");
+    const json pe = meta.is_object() && meta.contains("periodic_eval") ? meta["periodic_eval"]
+                                                                       : json();
+    const json rate = pe.is_object() && pe.contains("success_rate") ? pe["success_rate"] : json();
+    if (!rate.is_number() || !(rate.get<double>() >= 0 && rate.get<double>() <= 1))
+        throw maskrl::CheckpointError(best.string() +
+                                      " (meta): field 'periodic_eval.success_rate' = " +
+                                      rate.dump().substr(0, 40) + ", expected a number in [0, 1]");
+    return rate.get<double>();
 }
 
 /// How a training run starts and stops.
@@ -172,7 +254,11 @@ inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
 /// as an uninterrupted run (the rolling log statistics restart empty).
 inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
                   const TrainControl& control = {}) {
-    if (!control.resume) write_text_file(out / "config.json", json_file_text(to_json(s)));
+    if (!control.resume) {
+        write_text_file(out / "config.json", json_file_text(to_json(s)));
+        std::error_code ignored;  // a best.mrl of an earlier run in `out` is not this run's
+        fs::remove(out / "best.mrl", ignored);
+    }
     maskrl::PpoConfig ppo = s.ppo;
     const long long total = s.total_steps();
     ppo.lr_schedule = lr_schedule(s);
@@ -184,9 +270,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     env_config.difficulty = s.curriculum.front().difficulty;
     maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
 
-    Series success{"success rate", "#1b9e77", {}, {}},
-        reward{"mean episode reward", "#d95f02", {}, {}};
-    Series length{"mean episode length", "#7570b3", {}, {}};
+    TrainingCurves curves;
     std::size_t first_stage = 0;
     const fs::path csv_path = out / "train.csv";
     const std::string part = csv_path.string() + ".part";
@@ -217,12 +301,59 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                 std::to_string(first_stage) + " of the recorded curriculum ends at " +
                 std::to_string(done_at) + " steps");
         // keep the whole log rows up to the checkpoint, and redraw the curves from them
-        kept_rows = log_rows_up_to(part, trainer.total_steps(), {&success, &reward, &length});
+        kept_rows = log_rows_up_to(part, trainer.total_steps(), curves);
     }
     // on --resume the kept rows replace the old log in one atomic step, and the run appends
     if (control.resume) write_text_file(part, std::string(log_header) + kept_rows);
     LogFile csv(part, control.resume);
     if (!control.resume) csv.write(log_header);
+
+    // The periodic evaluation: due at every multiple of `every` steps; the rows from the one
+    // in flight on wait in `pending` until its result fills the first of them.
+    const PeriodicEvalSettings& pe = s.periodic_eval;
+    std::optional<PeriodicEvaluator> evaluator;
+    if (pe.every > 0) evaluator.emplace(pe, s.mask);
+    long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
+    double best_eval = control.resume ? best_periodic_success(out / "best.mrl") : -1.0;
+    std::vector<std::string> pending;  // rows without their newline; the first awaits the eval
+    int stages_done = static_cast<int>(first_stage);
+    double eval_wait_seconds = 0;
+    const auto finish_eval = [&](bool wait) {
+        if (!evaluator || !evaluator->busy() || (!wait && !evaluator->ready())) return;
+        const auto wait_start = std::chrono::steady_clock::now();
+        auto [r, policy] = evaluator->take();
+        eval_wait_seconds +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
+        char fields[160];
+        std::snprintf(fields, sizeof fields, "%.6g,%.6g,%.6g,%.6g", r.success_rate,
+                      r.reward_mean, r.length_mean, r.contact_steps_mean);
+        // the row of the evaluated step ends in the four empty fields ",,,,"
+        std::string& row = pending.front();
+        row.resize(row.size() - (log_eval_columns - 1));
+        row += fields;
+        curves.add_eval(static_cast<double>(r.total_steps), r.success_rate, r.length_mean,
+                        r.contact_steps_mean);
+        for (const auto& line : pending) csv.write(line + "\n");
+        pending.clear();
+        if (progress_seconds > 0)
+            std::fprintf(stderr,
+                         "evaluation at %lld steps: success %s on %d maps, %.0f steps in contact "
+                         "per episode%s\n",
+                         r.total_steps, percent(r.success_rate).c_str(), r.episodes,
+                         r.contact_steps_mean, r.success_rate > best_eval ? " (best so far)" : "");
+        if (r.success_rate > best_eval) {
+            best_eval = r.success_rate;
+            maskrl::CheckpointSections sections;
+            maskrl::store_policy(sections, policy);
+            json meta = agent_metadata(s, stages_done, r.total_steps);
+            meta["periodic_eval"] = {{"success_rate", r.success_rate},
+                                     {"episodes", r.episodes},
+                                     {"seed", pe.seed},
+                                     {"total_steps", r.total_steps}};
+            sections["meta"] = meta.dump();
+            maskrl::write_checkpoint_file(out / "best.mrl", sections);
+        }
+    };
 
     if (progress_seconds > 0)
         std::fprintf(stderr, "training with %s network products, %d learner thread(s)\n",
@@ -246,18 +377,23 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             const double rate = (st.total_steps - start_steps) / std::max(elapsed, 1e-9);
             char row[512];
             std::snprintf(row, sizeof row,
-                          "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f\n",
+                          "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f,,,,",
                           st.total_steps, k, window.total(), window.success_rate(),
                           window.reward_mean(), window.length_mean(), st.policy_loss, st.value_loss,
                           st.entropy, st.approx_kl, st.clip_fraction, st.explained_variance,
                           st.learning_rate, rate);
-            csv.write(row);
-            success.x.push_back(st.total_steps);
-            success.y.push_back(window.success_rate());
-            reward.x.push_back(st.total_steps);
-            reward.y.push_back(window.reward_mean());
-            length.x.push_back(st.total_steps);
-            length.y.push_back(window.length_mean());
+            curves.add_training(static_cast<double>(st.total_steps), window.success_rate(),
+                                window.reward_mean(), window.length_mean());
+            finish_eval(false);
+            if (evaluator && st.total_steps >= next_eval) {
+                finish_eval(true);  // the last one must be done before the next starts
+                evaluator->start(trainer.policy(), st.total_steps);
+                next_eval = (st.total_steps / pe.every + 1) * pe.every;
+            }
+            if (evaluator && evaluator->busy())
+                pending.emplace_back(row);
+            else
+                csv.write(std::string(row) + "\n");
             const auto now = std::chrono::steady_clock::now();
             if (progress_seconds > 0 &&
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
@@ -271,6 +407,9 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
                              format_duration((total - st.total_steps) / rate).c_str());
             }
         }
+        // the log and best.mrl are complete up to the checkpoint before it is written
+        finish_eval(true);
+        stages_done = static_cast<int>(k + 1);
         maskrl::CheckpointSections sections;
         maskrl::store_training(sections, trainer);
         sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
@@ -285,19 +424,35 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             k + 1 < s.curriculum.size())
             return;  // the partial log stays in train.csv.part for --resume
     }
+    if (evaluator && progress_seconds > 0)
+        std::fprintf(stderr, "periodic evaluation: training waited %.1f s for it\n",
+                     eval_wait_seconds);
     csv.close();
     std::error_code ec;
     fs::rename(part, csv_path, ec);
     if (ec) throw maskrl::CheckpointError(part + ": cannot rename to " + csv_path.string() + " (" +
                                           ec.message() + ")");
-    write_text_file(
-        out / "curves.svg",
-        plot_panels({{"success rate (rolling " + std::to_string(s.rolling_window) + " episodes)",
-                      {success}},
-                     {"mean episode reward", {reward}},
-                     {"mean episode length (steps)", {length}}},
-                    "maskrl-nav training: " + std::string(maskrl::envs::nav::to_string(s.mask)) +
-                        " mask, " + s.preset + " preset, seed " + std::to_string(s.seed)));
+    std::vector<Panel> panels{
+        {"success rate", {curves.success}},
+        {"mean episode reward (training reward)", {curves.reward}},
+        {"mean episode length (steps)", {curves.length}}};
+    if (evaluator) {
+        const std::string maps = std::to_string(6 * pe.maps_per_set) + " maps";
+        panels[0].title = "success rate (training: rolling " + std::to_string(s.rolling_window) +
+                          " finished episodes; periodic evaluation: " + maps + ")";
+        panels[0].series.push_back(curves.eval_success);
+        panels[2].series.push_back(curves.eval_length);
+        panels.push_back({"periodic evaluation: mean steps in contact per episode (" + maps + ")",
+                          {curves.eval_contact}});
+    } else {
+        panels[0].title =
+            "success rate (rolling " + std::to_string(s.rolling_window) + " finished episodes)";
+    }
+    write_text_file(out / "curves.svg",
+                    plot_panels(panels, "maskrl-nav training: " +
+                                            std::string(maskrl::envs::nav::to_string(s.mask)) +
+                                            " mask, " + s.preset + " preset, seed " +
+                                            std::to_string(s.seed)));
 }
 
 }  // namespace nav_example

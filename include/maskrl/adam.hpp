@@ -99,8 +99,7 @@ struct AdamStep {
             vi = beta2 * vi + (1.0f - beta2) * gi.square();
             p.segment(i, n).array() -= step_size * mi / (vi.sqrt() / sqrt_bias2 + eps);
             if (!bf16.empty())
-                for (Eigen::Index j = i; j < i + n; ++j)
-                    bf16[static_cast<std::size_t>(j)] = to_bf16(p(j));
+                to_bf16(p.data() + i, bf16.data() + i, static_cast<std::size_t>(n));
         }
     }
 };

@@ -175,8 +175,12 @@ public:
     void refresh_bf16() {
         if (precision_ != Precision::bf16) return;
         parameters_bf16_.resize(static_cast<std::size_t>(parameters_.size()));
-        for (Eigen::Index i = 0; i < parameters_.size(); ++i)
-            parameters_bf16_[static_cast<std::size_t>(i)] = to_bf16(static_cast<float>(parameters_(i)));
+        if constexpr (std::is_same_v<T, float>)
+            to_bf16(parameters_.data(), parameters_bf16_.data(), parameters_bf16_.size());
+        else
+            for (Eigen::Index i = 0; i < parameters_.size(); ++i)
+                parameters_bf16_[static_cast<std::size_t>(i)] =
+                    to_bf16(static_cast<float>(parameters_(i)));
     }
     /// The bf16 copy of the parameters (same layout), empty in float32: for an optimiser that
     /// writes it in the same pass as the parameters.
@@ -404,7 +408,7 @@ private:
 
     static void to_bf16_copy(const float* x, std::size_t n, std::vector<std::uint16_t>& out) {
         out.resize(n);
-        for (std::size_t i = 0; i < n; ++i) out[i] = to_bf16(x[i]);
+        to_bf16(x, out.data(), n);
     }
 
     // Row (or column) blocks of a layer: a multiple of 16 entries each (one AVX-512 register

@@ -48,7 +48,11 @@ struct IterationStats {
     float explained_variance = 0.0f;  ///< 1 - Var(returns - values) / Var(returns)
     int epochs_run = 0;               ///< epochs completed (fewer when target_kl stopped them)
     double collect_seconds = 0.0;     ///< wall time of the collection phase
-    double update_seconds = 0.0;      ///< wall time of the update phase
+    double update_seconds = 0.0;      ///< wall time of the update phase (advantages included)
+    /// Parts of the two phases (a breakdown; the rest of each phase is what these leave):
+    double value_pass_seconds = 0.0;  ///< collection: the critic over the whole rollout
+    double products_seconds = 0.0;    ///< update: forward and backward of both networks
+    double optimiser_seconds = 0.0;   ///< update: gradient clip and both Adam steps
     std::vector<EpisodeRecord> episodes;  ///< episodes finished during the collection
 };
 
@@ -134,7 +138,7 @@ private:
     void update(IterationStats& stats);
     void shuffle();
     void gather(Eigen::Index start, Eigen::Index size);
-    MinibatchLoss minibatch_gradients(Eigen::Index size);
+    MinibatchLoss minibatch_gradients(Eigen::Index size, IterationStats& stats);
     void clip_and_step(float lr);
     float explained_variance() const;
 
@@ -147,6 +151,7 @@ private:
     long long total_steps_ = 0;
     long long iterations_ = 0;
     bool envs_need_reset_ = false;  // a collection threw: reset every copy before the next one
+    double value_pass_seconds_ = 0;  // the last collection's critic pass (for IterationStats)
 
     // rollout buffer, step-major (index t * n_envs + e)
     Matrix rollout_observations_;  // observation_size x rollout
@@ -219,6 +224,7 @@ IterationStats Ppo<E>::iterate() {
     stats.total_steps = total_steps_;
     stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
     stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
+    stats.value_pass_seconds = value_pass_seconds_;
     stats.episodes = envs_.take_finished_episodes();
     return stats;
 }
@@ -281,12 +287,15 @@ void Ppo<E>::collect_steps() {
     // in large batches (a matrix product) instead of once per step (a matrix-vector product
     // that reads every weight for one column).
     const Eigen::Index n = rollout_size();
+    const auto value_pass_start = std::chrono::steady_clock::now();
     for (Eigen::Index start = 0; start < n; start += value_batch) {
         const Eigen::Index size = std::min(value_batch, n - start);
         const Matrix& values =
             policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
         for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
     }
+    value_pass_seconds_ =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - value_pass_start).count();
 }
 
 // Samples every copy's action for rollout step `base / n_envs`. With conditional masks each
@@ -434,14 +443,18 @@ void Ppo<E>::update(IterationStats& stats) {
         for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
             const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
             gather(start, size);
-            const MinibatchLoss r = minibatch_gradients(size);
+            const MinibatchLoss r = minibatch_gradients(size, stats);
             kl_sum += r.approx_kl;
             ++kl_count;
             if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
                 keep_training = false;
                 break;
             }
+            const auto step_start = std::chrono::steady_clock::now();
             clip_and_step(lr);
+            stats.optimiser_seconds +=
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start)
+                    .count();
             policy_loss_sum += r.policy_loss;
             value_loss_sum += r.value_loss;
             entropy_sum += r.entropy * size;
@@ -502,10 +515,13 @@ void Ppo<E>::gather(Eigen::Index start, Eigen::Index size) {
 }
 
 template <Environment E>
-MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size) {
-    dist_.compute(policy_.actor().forward(mb_observations_, actor_ws_), mb_masks_,
-                  action_space().nvec);
+MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size, IterationStats& stats) {
+    using clock = std::chrono::steady_clock;
+    const auto forward_start = clock::now();
+    const Matrix& logits = policy_.actor().forward(mb_observations_, actor_ws_);
     const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
+    stats.products_seconds += std::chrono::duration<double>(clock::now() - forward_start).count();
+    dist_.compute(logits, mb_masks_, action_space().nvec);
     for (Eigen::Index b = 0; b < size; ++b) {
         const Eigen::Index i = mb_indices_[b];
         const Eigen::Index k = components();
@@ -523,8 +539,11 @@ MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size) {
             "PPO update " + std::to_string(iterations_ + 1) + ": non-finite loss (policy " +
             std::to_string(r.policy_loss) + ", value " + std::to_string(r.value_loss) +
             ", entropy " + std::to_string(r.entropy) + ")");
+    const auto backward_start = clock::now();
     policy_.actor().backward(mb_d_logits_, actor_ws_, GradientMode::overwrite);
     policy_.critic().backward(mb_d_values_, critic_ws_, GradientMode::overwrite);
+    stats.products_seconds +=
+        std::chrono::duration<double>(clock::now() - backward_start).count();
     return r;
 
 }

@@ -6,7 +6,9 @@
 /// (`maskrl/dnnl_backend.hpp`, CMake target `maskrl::dnnl`); this header needs nothing.
 
 #include <bit>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <optional>
 #include <string_view>
 
@@ -33,6 +35,19 @@ inline std::uint16_t to_bf16(float x) {
         return static_cast<std::uint16_t>((bits >> 16) | 0x0040u);
     const std::uint32_t rounding = 0x7fffu + ((bits >> 16) & 1u);
     return static_cast<std::uint16_t>((bits + rounding) >> 16);
+}
+
+/// `n` floats from `x` to bf16 in `out`, each as to_bf16() rounds it. Written without a branch
+/// so the compiler vectorises it (a scalar loop over to_bf16() made the Adam step that writes
+/// the copy about 1.4 times slower).
+inline void to_bf16(const float* __restrict x, std::uint16_t* __restrict out, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
+        std::uint32_t bits;
+        std::memcpy(&bits, x + i, sizeof bits);
+        const std::uint32_t rounded = (bits + 0x7fffu + ((bits >> 16) & 1u)) >> 16;
+        const std::uint32_t quiet = (bits >> 16) | 0x0040u;
+        out[i] = static_cast<std::uint16_t>((bits & 0x7fffffffu) > 0x7f800000u ? quiet : rounded);
+    }
 }
 
 /// bf16 to float (exact).

@@ -120,18 +120,28 @@ TEST_CASE("files: a log write that fails names the file and leaves whole rows") 
 
 TEST_CASE("files: resuming keeps the whole rows of the partial log only") {
     const fs::path dir = scratch("rows");
-    const std::string row1 = "100,0,1,1,2,3,4,5,6,7,8,9,10,11\n";
-    const std::string row2 = "200,0,2,1,2,3,4,5,6,7,8,9,10,nan\n";
-    const std::string later = "300,1,3,1,2,3,4,5,6,7,8,9,10,11\n";
-    write_text_file(dir / "log.part", std::string(log_header) + row1 + "150,0,1,1\n" + row2 +
-                                          "garbage\n" + later + "400,1,4,1,2,3");
-    Series a, b, c;
-    const std::string kept = log_rows_up_to(dir / "log.part", 250, {&a, &b, &c});
-    CHECK(kept == row1 + row2);
-    CHECK(a.x == std::vector<double>{100, 200});
-    CHECK(b.y == std::vector<double>{2, 2});
-    CHECK(c.y == std::vector<double>{3, 3});
-    CHECK(log_rows_up_to(dir / "absent.part", 250, {&a, &b, &c}).empty());
+    // a row of a log from before the periodic evaluation (14 fields) gets its 4 empty fields
+    const std::string row1 = "100,0,1,1,2,3,4,5,6,7,8,9,10,11";
+    const std::string row2 = "200,0,2,1,2,3,4,5,6,7,8,9,10,nan,0.5,900,1200,7\n";
+    const std::string row3 = "220,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,\n";
+    const std::string later = "300,1,3,1,2,3,4,5,6,7,8,9,10,11,,,,\n";
+    write_text_file(dir / "log.part",
+                    std::string(log_header) + row1 + "\n" + "150,0,1,1\n" + row2 +
+                        "210,0,2,1,2,3,4,5,6,7,8,9,10,12,0.5,,,\n" +  // evaluation half there
+                        "215,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,,\n" +     // one field too many
+                        row3 + "garbage\n" + later + "400,1,4,1,2,3");
+    TrainingCurves curves;
+    const std::string kept = log_rows_up_to(dir / "log.part", 250, curves);
+    CHECK(kept == row1 + ",,,,\n" + row2 + row3);
+    CHECK(curves.success.x == std::vector<double>{100, 200, 220});
+    CHECK(curves.reward.y == std::vector<double>{2, 2, 2});
+    CHECK(curves.length.y == std::vector<double>{3, 3, 3});
+    CHECK(curves.eval_success.x == std::vector<double>{200});
+    CHECK(curves.eval_success.y == std::vector<double>{0.5});
+    CHECK(curves.eval_length.y == std::vector<double>{1200});
+    CHECK(curves.eval_contact.y == std::vector<double>{7});
+    TrainingCurves none;
+    CHECK(log_rows_up_to(dir / "absent.part", 250, none).empty());
 }
 
 TEST_CASE("files: JSON too deep, numbers beyond double and bad text, each named") {

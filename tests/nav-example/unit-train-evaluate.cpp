@@ -3,9 +3,14 @@
 #include <doctest/doctest.h>
 
 #include <filesystem>
+#include <cstdio>
 #include <fstream>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "evaluate.hpp"
+#include "periodic_eval.hpp"
 #include "settings.hpp"
 #include "train.hpp"
 
@@ -185,4 +190,149 @@ TEST_CASE("nav example: an interrupted run resumed ends bit-identical to an unin
     CHECK(rows_a == rows_b);  // the resumed log has each update once
     CHECK_THROWS_WITH(train(recorded, base / "part", 0, {.resume = true}),
                       doctest::Contains("training already finished"));
+}
+
+namespace {
+
+std::vector<std::string> lines_of(const fs::path& file) {
+    std::ifstream in(file);
+    std::vector<std::string> out;
+    for (std::string line; std::getline(in, line);) out.push_back(line);
+    return out;
+}
+
+/// The last four fields of a train.csv row (the periodic evaluation's).
+std::string eval_fields(const std::string& row) {
+    std::size_t at = row.size();
+    for (int commas = 0; commas < 4 && at > 0;) {
+        --at;
+        if (row[at] == ',') ++commas;
+    }
+    return row.substr(at + 1);
+}
+
+}  // namespace
+
+TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training left unchanged") {
+    const fs::path base = fs::temp_directory_path() / "maskrl-nav-periodic-eval";
+    fs::remove_all(base);
+    for (const char* d : {"plain", "eval", "again", "part"}) fs::create_directories(base / d);
+    TrainSettings plain = tiny_settings();
+    TrainSettings s = plain;
+    s.periodic_eval = {.every = 256, .seed = 99, .maps_per_set = 1};
+    train(plain, base / "plain", 0);
+    train(s, base / "eval", 0);
+    train(s, base / "again", 0);
+
+    // the training is the same, bit for bit, with the evaluation running beside it
+    const auto a = maskrl::read_checkpoint_file(base / "plain" / "agent.mrl");
+    const auto b = maskrl::read_checkpoint_file(base / "eval" / "agent.mrl");
+    for (const char* section : {"actor", "critic", "adam.actor", "adam.critic", "rng", "progress"})
+        CHECK(a.at(section) == b.at(section));
+
+    const auto rows = lines_of(base / "eval" / "train.csv");
+    REQUIRE(rows.size() == 5);  // the header and 512 / 128 updates
+    CHECK(rows[0].find(",eval_success_rate,eval_reward_mean,eval_length_mean,"
+                       "eval_contact_steps_mean") != std::string::npos);
+    // due at 256 and 512 steps: those rows hold four numbers, the others four empty fields
+    int evaluated = 0;
+    for (std::size_t i = 1; i < rows.size(); ++i) {
+        const std::string fields = eval_fields(rows[i]);
+        const bool due = rows[i].rfind("256,", 0) == 0 || rows[i].rfind("512,", 0) == 0;
+        CAPTURE(rows[i]);
+        if (!due) {
+            CHECK(fields == ",,,");
+            continue;
+        }
+        ++evaluated;
+        double success = -1, reward = 0, length = 0, contact = -1;
+        REQUIRE(std::sscanf(fields.c_str(), "%lf,%lf,%lf,%lf", &success, &reward, &length,
+                            &contact) == 4);
+        CHECK(success >= 0);
+        CHECK(success <= 1);
+        CHECK(length >= 1);
+        CHECK(length <= maskrl::envs::nav::evaluation_step_limit);
+        CHECK(contact >= 0);
+    }
+    CHECK(evaluated == 2);
+
+    // the same figures on a second run (the evaluation depends on the policy and its seed only)
+    const auto again = lines_of(base / "again" / "train.csv");
+    REQUIRE(again.size() == rows.size());
+    for (std::size_t i = 1; i < rows.size(); ++i) CHECK(eval_fields(again[i]) == eval_fields(rows[i]));
+
+    // best.mrl is the best evaluated policy; evaluating it again gives the logged success
+    REQUIRE(fs::exists(base / "eval" / "best.mrl"));
+    const auto best = maskrl::read_checkpoint_file(base / "eval" / "best.mrl");
+    const json meta = json::parse(best.at("meta"));
+    const double logged = meta["periodic_eval"]["success_rate"];
+    const maskrl::ActorCritic policy = maskrl::load_policy(best, "best", 48, 5);
+    const PeriodicEvalResult r =
+        run_periodic_eval(policy, periodic_eval_options(s.periodic_eval, s.mask),
+                          meta["periodic_eval"]["total_steps"]);
+    CHECK(r.success_rate == logged);
+    CHECK(r.episodes == 6);
+    CHECK(best_periodic_success(base / "eval" / "best.mrl") == logged);
+
+    // interrupted after stage 1 and resumed: the same log, evaluation columns included
+    train(s, base / "part", 0, {.stop_after_stages = 1});
+    train(settings_of_checkpoint(base / "part" / "agent.mrl"), base / "part", 0, {.resume = true});
+    const auto resumed = lines_of(base / "part" / "train.csv");
+    REQUIRE(resumed.size() == rows.size());
+    for (std::size_t i = 1; i < rows.size(); ++i) CHECK(eval_fields(resumed[i]) == eval_fields(rows[i]));
+
+    // a later run without the evaluation does not leave the old best.mrl beside its agent
+    train(plain, base / "eval", 0);
+    CHECK_FALSE(fs::exists(base / "eval" / "best.mrl"));
+}
+
+TEST_CASE("train --eval-every: the evaluation's maps are not the training's") {
+    // Maps carry continuous random yaws, so two maps agree on them only if one generator drew
+    // both. The training's maps (every copy's current map after each update, over the 25-obstacle
+    // stage) share no start yaw with the periodic evaluation's maps, nor with the protocol's.
+    TrainSettings s = tiny_settings();
+    s.ppo.n_envs = 8;
+    maskrl::envs::nav::NavConfig c = maskrl::envs::nav::NavConfig::training();
+    c.difficulty = maskrl::envs::nav::training_curriculum[5].difficulty;
+    c.step_limit = 32;  // short episodes: many maps
+    maskrl::Ppo<NavEnv> trainer(NavEnv(c), s.ppo, s.seed);
+    std::set<double> training_yaws;
+    for (int i = 0; i < 20; ++i) {
+        trainer.iterate();
+        for (int e = 0; e < trainer.envs().size(); ++e)
+            training_yaws.insert(trainer.envs().env(e).map().robot_yaw);
+    }
+    CHECK(training_yaws.size() > 100);
+    const PeriodicEvalSettings pe;
+    int shared = 0;
+    for (const auto& [set, map] : evaluation_plan(pe.seed, pe.maps_per_set))
+        shared += static_cast<int>(training_yaws.count(map.robot_yaw));
+    for (const auto& [set, map] : evaluation_plan(20261212, 100))
+        shared += static_cast<int>(training_yaws.count(map.robot_yaw));
+    CHECK(shared == 0);
+    // and the periodic evaluation's maps are not the protocol's
+    std::set<double> protocol;
+    for (const auto& [set, map] : evaluation_plan(20261212, 100)) protocol.insert(map.robot_yaw);
+    for (const auto& [set, map] : evaluation_plan(pe.seed, pe.maps_per_set))
+        CHECK(protocol.count(map.robot_yaw) == 0);
+}
+
+TEST_CASE("settings: the periodic evaluation's keys are read, checked and recorded") {
+    TrainSettings s = quick_preset();
+    apply_json(json::parse(R"({"periodic_eval": {"every": 5000, "seed": 7, "maps_per_set": 3}})"),
+               "cfg.json", s);
+    CHECK(s.periodic_eval.every == 5000);
+    CHECK(s.periodic_eval.seed == 7);
+    CHECK(s.periodic_eval.maps_per_set == 3);
+    TrainSettings back = quick_preset();
+    apply_json(to_json(s), "config.json", back);
+    CHECK(to_json(back).dump() == to_json(s).dump());
+    CHECK(settings_error(R"({"periodic_eval": {"every": -1}})").find("'periodic_eval.every' = -1") !=
+          std::string::npos);
+    CHECK(settings_error(R"({"periodic_eval": {"maps_per_set": 0}})")
+              .find("'periodic_eval.maps_per_set' = 0") != std::string::npos);
+    CHECK(settings_error(R"({"periodic_eval": {"seed": -3}})").find("'periodic_eval.seed' = -3") !=
+          std::string::npos);
+    CHECK(settings_error(R"({"periodic_eval": {"evry": 5}})")
+              .find("unknown key 'periodic_eval.evry'") != std::string::npos);
 }

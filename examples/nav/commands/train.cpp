@@ -30,7 +30,13 @@ struct TrainOptions {
     double progress = 10;
     int stop_after = 0;
     int learner_threads = 1;
+    long long eval_every = 0;
+    std::uint64_t eval_seed = 0;
+    int eval_maps_per_set = 10;
 };
+
+/// The seed of the evaluation protocol that docs/RESULTS.md reports (scripts/reproduce.sh).
+constexpr std::uint64_t protocol_eval_seed = 20261212;
 
 /// Prints PpoConfig's table: each field's name, default, range and meaning.
 void list_settings() {
@@ -65,7 +71,8 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     const fs::path out(control.resume ? o.resume : o.out);
     if (control.resume) {
         for (const auto* flag :
-             {"--mask", "--preset", "--seed", "--config", "--steps", "--precision"})
+             {"--mask", "--preset", "--seed", "--config", "--steps", "--precision", "--eval-every",
+              "--eval-seed", "--eval-maps-per-set"})
             if (cmd.count(flag) > 0)
                 throw UsageError(std::string(flag) +
                                  " cannot be combined with --resume "
@@ -84,6 +91,15 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
             if (!p) throw UsageError("--precision: '" + o.precision + "' is not fp32 or bf16");
             settings->ppo.precision = *p;
         }
+        if (cmd.count("--eval-every") > 0) settings->periodic_eval.every = o.eval_every;
+        if (cmd.count("--eval-seed") > 0) settings->periodic_eval.seed = o.eval_seed;
+        if (cmd.count("--eval-maps-per-set") > 0)
+            settings->periodic_eval.maps_per_set = o.eval_maps_per_set;
+        if (settings->periodic_eval.every > 0 && settings->periodic_eval.seed == protocol_eval_seed)
+            std::fprintf(stderr,
+                         "warning: the periodic evaluation uses seed %llu, the 600-map "
+                         "protocol's: best.mrl is then chosen on the maps it is tested on\n",
+                         static_cast<unsigned long long>(protocol_eval_seed));
     }
     if (settings->ppo.precision == maskrl::Precision::bf16)
         if (const std::string why = maskrl::bf16_unavailable_reason(); !why.empty())
@@ -145,6 +161,18 @@ void setup_train(CLI::App& app) {
                     "network products: fp32, or bf16 (oneDNN, where the CPU has bf16 "
                     "instructions; the shapes where it pays)")
         ->capture_default_str();
+    cmd->add_option("--eval-every", o->eval_every,
+                    "evaluate the policy every this many steps on a fixed set of maps (on a "
+                    "thread of its own), log it in train.csv and curves.svg, keep the best as "
+                    "best.mrl (0: never)")
+        ->check(CLI::Range(0LL, 1LL << 40));
+    cmd->add_option("--eval-seed", o->eval_seed,
+                    "seed of the periodic evaluation's maps (default 4000037; keep it apart from "
+                    "the seed of the final evaluation)")
+        ->check(seed_value);
+    cmd->add_option("--eval-maps-per-set", o->eval_maps_per_set,
+                    "maps per set of the periodic evaluation (6 sets; default 10)")
+        ->check(CLI::Range(1, 1000));
     cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))

@@ -1,0 +1,111 @@
+#pragma once
+// `maskrl-nav train --eval-every K`: the current policy evaluated every K steps on a fixed set
+// of maps, on a thread of its own, while training goes on.
+//
+// The evaluation sees a copy of the policy taken when it is due, maps from its own seed (never
+// the training generator) and the evaluation reward, so its result depends on that copy and the
+// seed only: training is the same, bit for bit, with or without it, and a run gives the same
+// figures on every repetition. Running on the other core, it costs the training only the time it
+// waits when the next evaluation is due before the last one has finished (and at stage ends,
+// where the checkpoint waits for it).
+
+#include <chrono>
+#include <cstdint>
+#include <exception>
+#include <future>
+#include <maskrl/envs/nav/nav_env.hpp>
+#include <maskrl/policy.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+
+#include "evaluate.hpp"
+#include "settings.hpp"
+
+namespace nav_example {
+
+/// The summary of one periodic evaluation.
+struct PeriodicEvalResult {
+    long long total_steps = 0;     ///< training steps of the evaluated policy
+    int episodes = 0;              ///< maps evaluated
+    double success_rate = 0;       ///< share of the maps whose target was reached
+    double reward_mean = 0;        ///< mean evaluation reward (1000 on success, -1 per contact step)
+    double length_mean = 0;        ///< mean episode length (steps)
+    double contact_steps_mean = 0; ///< mean steps with a touch sensor pressed
+};
+
+/// The evaluation options of the periodic evaluation: sampled actions with the agent's mask,
+/// one thread, no progress lines.
+inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind mask) {
+    EvalOptions o;
+    o.seed = s.seed;
+    o.episodes_per_set = s.maps_per_set;
+    o.mask = mask;
+    o.deterministic = false;
+    o.threads = 1;
+    o.progress_seconds = 0;
+    return o;
+}
+
+/// Runs `policy` on the periodic evaluation's maps (in the calling thread).
+inline PeriodicEvalResult run_periodic_eval(const std::optional<maskrl::ActorCritic>& policy,
+                                            const EvalOptions& options, long long total_steps) {
+    const Evaluation ev = evaluate(policy, options);
+    PeriodicEvalResult r;
+    r.total_steps = total_steps;
+    r.episodes = static_cast<int>(ev.episodes.size());
+    for (const auto& e : ev.episodes) {
+        r.success_rate += e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target;
+        r.reward_mean += e.total_reward;
+        r.length_mean += static_cast<double>(e.steps);
+        r.contact_steps_mean += static_cast<double>(e.collision_steps);
+    }
+    const double n = r.episodes > 0 ? r.episodes : 1;
+    r.success_rate /= n;
+    r.reward_mean /= n;
+    r.length_mean /= n;
+    r.contact_steps_mean /= n;
+    return r;
+}
+
+/// One evaluation in flight at a time, on its own thread, over a copy of the policy.
+class PeriodicEvaluator {
+  public:
+    PeriodicEvaluator(const PeriodicEvalSettings& settings, MaskKind mask)
+        : options_(periodic_eval_options(settings, mask)) {}
+    PeriodicEvaluator(const PeriodicEvaluator&) = delete;
+    PeriodicEvaluator& operator=(const PeriodicEvaluator&) = delete;
+    ~PeriodicEvaluator() {
+        if (job_.valid()) job_.wait();  // never leave the thread running past the training
+    }
+
+    /// Whether an evaluation is in flight.
+    bool busy() const { return job_.valid(); }
+    /// Whether the evaluation in flight has finished (its result can be taken at no wait).
+    bool ready() const {
+        return job_.valid() && job_.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
+    }
+
+    /// Starts evaluating a copy of `policy` (trained for `total_steps` steps); none may be in
+    /// flight.
+    void start(const maskrl::ActorCritic& policy, long long total_steps) {
+        snapshot_ = policy;
+        job_ = std::async(std::launch::async, [this, total_steps] {
+            return run_periodic_eval(snapshot_, options_, total_steps);
+        });
+    }
+
+    /// Waits for the evaluation in flight and returns its result with the policy it evaluated
+    /// (an exception of the evaluation is thrown here, in the training's thread).
+    std::pair<PeriodicEvalResult, maskrl::ActorCritic> take() {
+        PeriodicEvalResult r = job_.get();
+        return {r, std::move(*snapshot_)};
+    }
+
+  private:
+    EvalOptions options_;
+    std::optional<maskrl::ActorCritic> snapshot_;
+    std::future<PeriodicEvalResult> job_;
+};
+
+}  // namespace nav_example
