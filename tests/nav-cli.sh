@@ -41,6 +41,13 @@ expect_error "--preset: 'slow' is not quick or paper" train --preset slow --out 
 expect_error "--steps" train --steps 0 --out "$work/x"
 expect_error "--steps" train --steps -5 --out "$work/x"
 expect_error "seed '-1' is not a whole number" train --seed -1 --out "$work/x"
+expect_error "--reward: 'kind' is not authors or progress" train --reward kind --out "$work/x"
+expect_error "--decision-steps" train --decision-steps 0 --out "$work/x"
+expect_error "--decision-steps" train --decision-steps 65 --out "$work/x"
+expect_error "--eval-every" train --eval-every -3 --out "$work/x"
+expect_error "--eval-maps-per-set" train --eval-maps-per-set 0 --out "$work/x"
+expect_error "--eval-every cannot be combined with --resume" train --resume "$work/good" --eval-every 9
+expect_error "--reward cannot be combined with --resume" train --resume "$work/good" --reward progress
 expect_error "seed '1.5' is not a whole number" eval --policy random --seed 1.5 --out "$work/e"
 expect_error "seed '18446744073709551616' is not a whole number" \
     search --seed 18446744073709551616 --maps 1 --out "$work/s"

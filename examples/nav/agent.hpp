@@ -19,7 +19,24 @@ struct LoadedAgent {
     maskrl::ActorCritic policy;
     maskrl::envs::nav::MaskKind mask = maskrl::envs::nav::MaskKind::advanced;
     nlohmann::json meta;  ///< the checkpoint's "meta" section
+    int decision_steps = 1;  ///< simulator steps per decision it was trained with
 };
+
+/// The simulator steps per decision a checkpoint's metadata records (field
+/// "settings.decision_steps"; 1 in agents from before the setting).
+inline int decision_steps_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+    if (!meta.is_object() || !meta.contains("settings") || !meta["settings"].is_object() ||
+        !meta["settings"].contains("decision_steps"))
+        return 1;
+    const nlohmann::json& field = meta["settings"]["decision_steps"];
+    if (!field.is_number_integer() || field.get<long long>() < 1 || field.get<long long>() > 64) {
+        std::string got = field.dump();
+        if (got.size() > 80) got = got.substr(0, 77) + "...";
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.decision_steps' = " + got +
+                                      ", expected an integer in [1, 64]");
+    }
+    return field.get<int>();
+}
 
 /// The mask a checkpoint's metadata records (field "mask"); `origin` names the file in errors.
 inline maskrl::envs::nav::MaskKind mask_of_metadata(const nlohmann::json& meta,
@@ -48,6 +65,7 @@ inline LoadedAgent load_agent(const std::filesystem::path& path) {
     if (it == sections.end()) throw maskrl::CheckpointError(path.string() + ": no 'meta' section");
     a.meta = parse_json_limited(it->second, path.string() + " (meta)");
     a.mask = mask_of_metadata(a.meta, path.string());
+    a.decision_steps = decision_steps_of_metadata(a.meta, path.string());
     return a;
 }
 

@@ -44,6 +44,7 @@ struct EvalOptions {
     int threads = 2;
     double progress_seconds = 5;
     int max_concurrent = 4096;  ///< episodes stepped together at most (a block of the plan)
+    int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
 };
 
 /// The episodes of an evaluation, each as the environment accounts for it (EpisodeInfo:
@@ -103,6 +104,7 @@ inline maskrl::envs::nav::NavConfig evaluation_config(const EvalOptions& o) {
     maskrl::envs::nav::NavConfig c = maskrl::envs::nav::NavConfig::evaluation();
     c.mask = o.mask;
     c.deny_touch = o.denial.touch;
+    c.decision_steps = o.decision_steps;
     if (o.denial.all_sonars)
         for (int i = 0; i < maskrl::envs::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
     else

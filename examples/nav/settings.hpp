@@ -47,6 +47,9 @@ struct PeriodicEvalSettings {
     int maps_per_set = 10;           ///< maps per set of the protocol's 6 (60 maps)
 };
 
+/// The most simulator steps per decision a setting may ask for.
+inline constexpr int max_decision_steps = 64;
+
 /// Everything `maskrl-nav train` uses.
 struct TrainSettings {
     std::string preset = "quick";
@@ -59,6 +62,8 @@ struct TrainSettings {
     maskrl::envs::nav::RewardWeights reward = maskrl::envs::nav::RewardWeights::training();
     int rolling_window = 100;  ///< episodes in the rolling success / reward / length means
     PeriodicEvalSettings periodic_eval;
+    /// Simulator steps per decision (NavConfig::decision_steps; 1: the authors').
+    int decision_steps = 1;
 
     long long total_steps() const {
         long long n = 0;
@@ -302,6 +307,8 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     });
     top.boolean("sonar_noise", s.sonar_noise);
     top.integer("rolling_window", maskrl::SettingRange::integers(1, 100000), s.rolling_window);
+    top.integer("decision_steps", maskrl::SettingRange::integers(1, max_decision_steps),
+                s.decision_steps);
     top.visit("reward", [&](const json& v, const std::string& n) {
         detail::ObjectReader r(v, n, origin);
         auto weight = [&](const char* key, double& out) {
@@ -314,6 +321,8 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         weight("sensors", s.reward.sensors);
         weight("reach", s.reward.reach);
         weight("collision", s.reward.collision);
+        weight("step_cost", s.reward.step_cost);
+        weight("progress", s.reward.progress);
         r.finish();
     });
     top.visit("periodic_eval", [&](const json& v, const std::string& n) {
@@ -457,7 +466,10 @@ inline json to_json(const TrainSettings& s) {
           {"angle", s.reward.angle},
           {"sensors", s.reward.sensors},
           {"reach", s.reward.reach},
-          {"collision", s.reward.collision}}},
+          {"collision", s.reward.collision},
+          {"step_cost", s.reward.step_cost},
+          {"progress", s.reward.progress}}},
+        {"decision_steps", s.decision_steps},
         {"periodic_eval",
          {{"every", s.periodic_eval.every},
           {"seed", s.periodic_eval.seed},

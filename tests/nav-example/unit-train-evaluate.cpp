@@ -12,6 +12,7 @@
 #include "evaluate.hpp"
 #include "periodic_eval.hpp"
 #include "settings.hpp"
+#include "agent.hpp"
 #include "train.hpp"
 
 using namespace nav_example;
@@ -268,7 +269,7 @@ TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training le
     const double logged = meta["periodic_eval"]["success_rate"];
     const maskrl::ActorCritic policy = maskrl::load_policy(best, "best", 48, 5);
     const PeriodicEvalResult r =
-        run_periodic_eval(policy, periodic_eval_options(s.periodic_eval, s.mask),
+        run_periodic_eval(policy, periodic_eval_options(s.periodic_eval, s.mask, s.decision_steps),
                           meta["periodic_eval"]["total_steps"]);
     CHECK(r.success_rate == logged);
     CHECK(r.episodes == 6);
@@ -335,4 +336,30 @@ TEST_CASE("settings: the periodic evaluation's keys are read, checked and record
           std::string::npos);
     CHECK(settings_error(R"({"periodic_eval": {"evry": 5}})")
               .find("unknown key 'periodic_eval.evry'") != std::string::npos);
+}
+
+TEST_CASE("settings: decision_steps and the shaping weights are read, checked and recorded") {
+    TrainSettings s = quick_preset();
+    apply_json(json::parse(R"({"decision_steps": 4, "reward": {"progress": 100, "step_cost": 0.01,
+                                "distance": 0}})"),
+               "cfg.json", s);
+    CHECK(s.decision_steps == 4);
+    CHECK(s.reward.progress == doctest::Approx(100));
+    CHECK(s.reward.step_cost == doctest::Approx(0.01));
+    CHECK(s.reward.distance == 0);
+    TrainSettings back = quick_preset();
+    apply_json(to_json(s), "config.json", back);
+    CHECK(to_json(back).dump() == to_json(s).dump());
+    CHECK(settings_error(R"({"decision_steps": 0})").find("'decision_steps' = 0") !=
+          std::string::npos);
+    CHECK(settings_error(R"({"decision_steps": 65})").find("'decision_steps' = 65") !=
+          std::string::npos);
+    // an agent records it, and evaluation takes it from there (1 for agents from before it)
+    const json meta = agent_metadata(s, 1, 100);
+    CHECK(decision_steps_of_metadata(meta, "a.mrl") == 4);
+    CHECK(decision_steps_of_metadata(json{{"mask", "advanced"}}, "a.mrl") == 1);
+    json bad = meta;
+    bad["settings"]["decision_steps"] = "four";
+    CHECK_THROWS_WITH(decision_steps_of_metadata(bad, "a.mrl"),
+                      doctest::Contains("a.mrl (meta): field 'settings.decision_steps' = \"four\""));
 }

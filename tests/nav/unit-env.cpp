@@ -390,3 +390,109 @@ TEST_CASE("nav env: set_target gives the agent a target as at the start of an ep
     CHECK(env.distance_to_target() < reach_distance);
     CHECK_FALSE(env.episode().done());
 }
+
+TEST_CASE("nav env: decision_steps keeps the speeds for the further steps and sums the rewards") {
+    // A random map walked with random actions by a 4-step env and, step by step, by a 1-step
+    // env given the same action then "keep speeds": same poses, same summed rewards.
+    NavConfig one = quiet();
+    one.difficulty = training_curriculum[5].difficulty;
+    NavConfig four = one;
+    four.decision_steps = 4;
+    NavEnv a(one), b(four);
+    Obs oa{}, ob{};
+    maskrl::Rng rng(8);
+    int decisions = 0, short_decisions = 0;
+    for (int episode = 0; episode < 3; ++episode) {
+        a.reset(1234 + episode, oa);
+        b.reset(1234 + episode, ob);
+        while (!b.episode().done() && decisions < 3000) {
+            const auto mask = b.action_mask();
+            int action = static_cast<int>(rng.below(NavEnv::action_count));
+            while (!mask.allowed(action)) action = (action + 1) % NavEnv::action_count;
+            const long long before = b.episode().steps;
+            const auto rb = b.step(action, ob);
+            ++decisions;
+            double sum = 0;
+            auto ra = a.step(action, oa);
+            sum += ra.reward;
+            for (long long k = 1; k < b.episode().steps - before; ++k) {
+                ra = a.step(no_action, oa);
+                sum += ra.reward;
+            }
+            const long long taken = b.episode().steps - before;
+            REQUIRE(taken >= 1);
+            REQUIRE(taken <= 4);
+            // a decision ends early only when the episode ends or the mask forbids its action
+            if (taken < 4) {
+                ++short_decisions;
+                CHECK((b.episode().done() || !b.action_mask().allowed(action)));
+            }
+            CHECK(a.episode().steps == b.episode().steps);
+            CHECK(a.pose().position.x == b.pose().position.x);
+            CHECK(a.pose().yaw == b.pose().yaw);
+            CHECK(rb.reward == doctest::Approx(sum).epsilon(1e-5));
+            CHECK(rb.terminated == ra.terminated);
+            CHECK(rb.truncated == ra.truncated);
+            CHECK(ob == oa);
+        }
+    }
+    CHECK(decisions > 100);
+    CHECK(short_decisions > 0);  // the advanced mask stopped some near obstacles
+}
+
+TEST_CASE("nav env: progress shaping pays gamma * potential' - potential once per decision") {
+    NavConfig plain = quiet();
+    plain.difficulty = training_curriculum[5].difficulty;
+    plain.decision_steps = 2;
+    NavConfig shaped = plain;
+    shaped.reward.progress = 100.0;
+    shaped.reward.progress_gamma = 0.99;
+    NavConfig undiscounted = shaped;
+    undiscounted.reward.progress_gamma = 1.0;
+    NavEnv a(plain), b(shaped), c(undiscounted);
+    Obs oa{}, ob{}, oc{};
+    maskrl::Rng rng(3);
+    int terminated_episodes = 0;
+    for (int episode = 0; episode < 40 && terminated_episodes < 3; ++episode) {
+        a.reset(77 + episode, oa);
+        b.reset(77 + episode, ob);
+        c.reset(77 + episode, oc);
+        double shaping_sum = 0;
+        bool terminated = false;
+        while (!a.episode().done()) {
+            const double before = progress_potential(b.distance_to_target(), b.initial_distance());
+            const auto mask = a.action_mask();
+            int action = static_cast<int>(rng.below(NavEnv::action_count));
+            while (!mask.allowed(action)) action = (action + 1) % NavEnv::action_count;
+            const auto ra = a.step(action, oa);
+            const auto rb = b.step(action, ob);
+            const auto rc = c.step(action, oc);
+            const double after =
+                rb.terminated ? 0.0 : progress_potential(b.distance_to_target(), b.initial_distance());
+            CHECK(rb.reward - ra.reward == doctest::Approx(100.0 * (0.99 * after - before)).epsilon(1e-4));
+            CHECK(b.last_reward_terms().progress == doctest::Approx(0.99 * after - before));
+            shaping_sum += rc.reward - ra.reward;
+            terminated = rc.terminated;
+        }
+        // undiscounted, the shaping telescopes: an episode that terminates gets -potential(start)
+        // in all, and the start potential is 0 (d = 1)
+        if (terminated) {
+            ++terminated_episodes;
+            CHECK(shaping_sum == doctest::Approx(0.0).epsilon(1e-3).scale(100.0));
+        }
+    }
+    CHECK(terminated_episodes > 0);
+}
+
+TEST_CASE("nav reward: the step cost adds -step_cost to each step, and 0 leaves the authors' sum") {
+    RewardInputs in{.distance = 1.0, .initial_distance = 2.0, .step = 5, .step_limit = 100};
+    in.readings.fill(100.0f);
+    RewardWeights w;
+    const RewardResult authors = step_reward(in, 1.5, w);
+    w.step_cost = 0.01;
+    const RewardResult costed = step_reward(in, 1.5, w);
+    CHECK(costed.reward == doctest::Approx(authors.reward - 0.01));
+    CHECK(costed.terms.step == -1.0);
+    CHECK(RewardWeights::progress_shaping().distance == 0.0);
+    CHECK(RewardWeights::progress_shaping().angle == 0.0);
+}

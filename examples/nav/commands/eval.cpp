@@ -80,7 +80,8 @@ void run_eval(const EvalCommandOptions& c) {
                         {"episodes_per_set", c.per_set},
                         {"deny_ds", c.deny_ds.empty() ? "none" : c.deny_ds},
                         {"no_touch", c.no_touch},
-                        {"deterministic", c.deterministic}};
+                        {"deterministic", c.deterministic},
+                        {"decision_steps", o.decision_steps}};
     write_text_file(out / "episodes.csv", episodes_csv(results));
     write_text_file(out / "eval.json", json_file_text(report));
     std::printf("%s", eval_table(report).c_str());

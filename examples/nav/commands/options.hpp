@@ -44,6 +44,7 @@ inline std::optional<maskrl::ActorCritic> policy_and_mask(const std::string& age
         LoadedAgent a = load_agent(agent_path);
         policy = std::move(a.policy);
         o.mask = a.mask;
+        o.decision_steps = a.decision_steps;
     }
     if (!mask_option.empty()) o.mask = parse_mask_option(mask_option);
     return policy;

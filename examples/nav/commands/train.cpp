@@ -33,6 +33,8 @@ struct TrainOptions {
     long long eval_every = 0;
     std::uint64_t eval_seed = 0;
     int eval_maps_per_set = 10;
+    std::string reward;
+    int decision_steps = 1;
 };
 
 /// The seed of the evaluation protocol that docs/RESULTS.md reports (scripts/reproduce.sh).
@@ -72,7 +74,7 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     if (control.resume) {
         for (const auto* flag :
              {"--mask", "--preset", "--seed", "--config", "--steps", "--precision", "--eval-every",
-              "--eval-seed", "--eval-maps-per-set"})
+              "--eval-seed", "--eval-maps-per-set", "--reward", "--decision-steps"})
             if (cmd.count(flag) > 0)
                 throw UsageError(std::string(flag) +
                                  " cannot be combined with --resume "
@@ -91,6 +93,18 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
             if (!p) throw UsageError("--precision: '" + o.precision + "' is not fp32 or bf16");
             settings->ppo.precision = *p;
         }
+        if (!o.reward.empty()) {
+            // the collision weight stays the preset's (the quick preset's is 10)
+            const double collision = settings->reward.collision;
+            if (o.reward == "authors")
+                settings->reward = maskrl::envs::nav::RewardWeights::training();
+            else if (o.reward == "progress")
+                settings->reward = maskrl::envs::nav::RewardWeights::progress_shaping();
+            else
+                throw UsageError("--reward: '" + o.reward + "' is not authors or progress");
+            settings->reward.collision = collision;
+        }
+        if (cmd.count("--decision-steps") > 0) settings->decision_steps = o.decision_steps;
         if (cmd.count("--eval-every") > 0) settings->periodic_eval.every = o.eval_every;
         if (cmd.count("--eval-seed") > 0) settings->periodic_eval.seed = o.eval_seed;
         if (cmd.count("--eval-maps-per-set") > 0)
@@ -173,6 +187,15 @@ void setup_train(CLI::App& app) {
     cmd->add_option("--eval-maps-per-set", o->eval_maps_per_set,
                     "maps per set of the periodic evaluation (6 sets; default 10)")
         ->check(CLI::Range(1, 1000));
+    cmd->add_option("--reward", o->reward,
+                    "training reward: authors (their five terms; the default), or progress "
+                    "(potential-based progress shaping and a step cost in place of the distance "
+                    "and angle terms, sensor weight 1; docs/nav-env.md); the collision weight "
+                    "stays the preset's");
+    cmd->add_option("--decision-steps", o->decision_steps,
+                    "simulator steps (32 ms) per decision: the action, then keep speeds while "
+                    "the mask allows the action (1: the authors'; evaluation uses the agent's)")
+        ->check(CLI::Range(1, max_decision_steps));
     cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))

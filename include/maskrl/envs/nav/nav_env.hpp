@@ -95,6 +95,13 @@ struct NavConfig {
     int random_denied_sonars = 0;
     /// Touch sensors always read 0.
     bool deny_touch = false;
+    /// Simulator steps (32 ms each) per decision: `step` applies the chosen action on the
+    /// first, then "keep speeds" (no_action) on each further one while the episode runs and
+    /// the mask, computed at every step, still allows the chosen action (so a robot driving
+    /// at an obstacle is handed back to the agent as soon as the mask forbids going on); it
+    /// returns the summed reward. 1 is the authors' setting (a decision every step). Limits
+    /// and counts stay in simulator steps.
+    int decision_steps = 1;
     /// Whether coming within 0.1 m of the target ends the episode (terminated, outcome
     /// `reached_target`). Off for a driver that moves the target with `set_target` and decides
     /// itself when a target is done (the search use case); the reach reward is still paid.
@@ -155,57 +162,31 @@ class NavEnv {
         start_episode(seed, obs);
     }
 
-    /// Applies `action` (changes the wheel speeds), drives for one 32 ms step with collision
-    /// response, reads the sensors, computes the reward, the episode end and the next mask, and
-    /// writes the next observation.
+    /// One decision: applies `action` (changes the wheel speeds), drives for one 32 ms step
+    /// with collision response, reads the sensors, computes the reward, the episode end and the
+    /// next mask, and writes the next observation; with `decision_steps` > 1 keeps the speeds
+    /// for up to that many steps in all (see NavConfig), the rewards summed, and adds the
+    /// progress shaping term once (RewardWeights::progress).
     StepResult step(int action, std::span<float> obs) {
-        wheels_ = apply_action(wheels_, action);
-        last_move_ = move_robot(pose_, wheels_, world_);
-        sense();
-        ++episode_.steps;
-
-        RewardInputs in;
-        in.distance = distance_;
-        in.initial_distance = initial_distance_;
-        in.angle = angle_;
-        in.previous_angle = previous_angle_;
-        in.readings = readings_;
-        in.touch_left = touch_.left;
-        in.touch_right = touch_.right;
-        in.step = episode_.steps;
-        in.step_limit = config_.step_limit;
-        const RewardResult r = step_reward(in, min_distance_, config_.reward);
-        double reward = r.reward;
-        last_terms_ = r.terms;
-        if (episode_.steps == 1) {
-            // The authors' first step of an episode earns nothing and sets no new minimum.
-            reward = 0.0;
-            last_terms_ = {};
-        } else {
-            min_distance_ = r.min_distance_after;
+        const double potential_before = progress_potential(distance_, initial_distance_);
+        StepResult result = step_once(action, obs);
+        double reward = result.reward;
+        for (int k = 1; k < config_.decision_steps && !episode_.done() && mask_.allowed(action);
+             ++k) {
+            const StepResult more = step_once(no_action, obs);
+            reward += more.reward;
+            result.terminated = more.terminated;
+            result.truncated = more.truncated;
         }
-        previous_angle_ = angle_;
-        const bool touching = touch_.left || touch_.right;
-        if (touching) ++episode_.collision_steps;
-        episode_.total_reward += reward;
-
-        StepResult result;
+        if (config_.reward.progress != 0.0) {
+            const double after =
+                result.terminated ? 0.0 : progress_potential(distance_, initial_distance_);
+            const double shaping = config_.reward.progress_gamma * after - potential_before;
+            last_terms_.progress = shaping;
+            reward += config_.reward.progress * shaping;
+            episode_.total_reward += config_.reward.progress * shaping;
+        }
         result.reward = static_cast<float>(reward);
-        if (r.reached && config_.end_at_target) {
-            result.terminated = true;
-            episode_.outcome = EpisodeOutcome::reached_target;
-        } else if (config_.collision_step_limit > 0 &&
-                   episode_.collision_steps >= config_.collision_step_limit) {
-            result.terminated = true;
-            episode_.outcome = EpisodeOutcome::collision_limit;
-        } else if (episode_.steps >= config_.step_limit) {
-            result.truncated = true;
-            episode_.outcome = EpisodeOutcome::timeout;
-        }
-
-        write_frame(action);
-        write_observation(obs);
-        mask_ = compute_mask();
         return result;
     }
 
@@ -305,6 +286,59 @@ class NavEnv {
 
     static std::size_t slot(long long step) {
         return static_cast<std::size_t>(step % history_frames) * frame_size;
+    }
+
+    // One 32 ms simulator step with `action` (what step() does with decision_steps 1, apart
+    // from the shaping term).
+    StepResult step_once(int action, std::span<float> obs) {
+        wheels_ = apply_action(wheels_, action);
+        last_move_ = move_robot(pose_, wheels_, world_);
+        sense();
+        ++episode_.steps;
+
+        RewardInputs in;
+        in.distance = distance_;
+        in.initial_distance = initial_distance_;
+        in.angle = angle_;
+        in.previous_angle = previous_angle_;
+        in.readings = readings_;
+        in.touch_left = touch_.left;
+        in.touch_right = touch_.right;
+        in.step = episode_.steps;
+        in.step_limit = config_.step_limit;
+        const RewardResult r = step_reward(in, min_distance_, config_.reward);
+        double reward = r.reward;
+        last_terms_ = r.terms;
+        if (episode_.steps == 1) {
+            // The authors' first step of an episode earns nothing and sets no new minimum.
+            reward = 0.0;
+            last_terms_ = {};
+        } else {
+            min_distance_ = r.min_distance_after;
+        }
+        previous_angle_ = angle_;
+        const bool touching = touch_.left || touch_.right;
+        if (touching) ++episode_.collision_steps;
+        episode_.total_reward += reward;
+
+        StepResult result;
+        result.reward = static_cast<float>(reward);
+        if (r.reached && config_.end_at_target) {
+            result.terminated = true;
+            episode_.outcome = EpisodeOutcome::reached_target;
+        } else if (config_.collision_step_limit > 0 &&
+                   episode_.collision_steps >= config_.collision_step_limit) {
+            result.terminated = true;
+            episode_.outcome = EpisodeOutcome::collision_limit;
+        } else if (episode_.steps >= config_.step_limit) {
+            result.truncated = true;
+            episode_.outcome = EpisodeOutcome::timeout;
+        }
+
+        write_frame(action);
+        write_observation(obs);
+        mask_ = compute_mask();
+        return result;
     }
 
     void start_episode(std::uint64_t seed, std::span<float> obs) {

@@ -25,12 +25,28 @@ struct RewardWeights {
     double sensors = 10.0;     ///< dsr: keeping the sonars clear of obstacles
     double reach = 1000.0;     ///< rtr: reaching the target (sooner is better)
     double collision = 100.0;  ///< cr: touching an obstacle or a wall
+    /// Not the authors': a cost per step (sc = -1 every step), 0 in their reward.
+    double step_cost = 0.0;
+    /// Not the authors': potential-based progress shaping, paid once per decision by the
+    /// environment (not by step_reward): progress · (progress_gamma · Φ(s') − Φ(s)) with
+    /// Φ = 1 − d, and Φ(s') = 0 when the decision ends the episode by termination (Ng, Harada
+    /// and Russell, 1999: such a term leaves the optimal policy unchanged). 0 in their reward.
+    double progress = 0.0;
+    /// The discount of the shaping term: the learner's gamma per decision.
+    double progress_gamma = 1.0;
 
     /// The weights used in training: 1, 1, 10, 1000, 100.
     static constexpr RewardWeights training() { return {}; }
     /// The weights used in evaluation: 0, 0, 0, 1000, 1 (success, minus 1 per step in contact).
     static constexpr RewardWeights evaluation() {
         return {.distance = 0.0, .angle = 0.0, .sensors = 0.0, .reach = 1000.0, .collision = 1.0};
+    }
+    /// A training reward without the terms that pay for standing still (dr, ar): progress
+    /// shaping (weight 100: closing the whole initial distance is worth 100), a cost of 0.01
+    /// per step, the sensor weight cut to 1, and the authors' reach and collision weights.
+    static constexpr RewardWeights progress_shaping() {
+        return {.distance = 0.0, .angle = 0.0, .sensors = 1.0, .reach = 1000.0, .collision = 100.0,
+                .step_cost = 0.01, .progress = 100.0};
     }
 };
 
@@ -54,6 +70,8 @@ struct RewardTerms {
     double sensors = 0.0;    ///< dsr: -1 (boxed in) .. 0 (every sonar clear), times d
     double reach = 0.0;      ///< rtr = 1 - 0.5·t/T on the step that reaches the target, else 0
     double collision = 0.0;  ///< cr = -1 while a touch sensor reads 1, else 0
+    double step = 0.0;       ///< sc = -1 on every step
+    double progress = 0.0;   ///< the shaping term γΦ(s') − Φ(s), on a decision's last step
 };
 
 /// One step's reward and what the episode must remember of it.
@@ -82,6 +100,12 @@ inline double normalised_distance(double distance, double initial_distance) {
 /// The episode's minimum distance at reset: the initial distance less 1 cm, so that the first
 /// new-minimum bonus needs real progress.
 constexpr double initial_min_distance(double initial_distance) { return initial_distance - 0.01; }
+
+/// The shaping potential Φ = 1 − d of a state at normalised distance d (1 at the target, 0 at
+/// the start distance or farther).
+inline double progress_potential(double distance, double initial_distance) {
+    return 1.0 - normalised_distance(distance, initial_distance);
+}
 
 namespace detail {
 
@@ -150,10 +174,12 @@ inline RewardResult step_reward(const RewardInputs& in, double min_distance_befo
 
     // cr: every step in contact with an obstacle or a wall costs.
     terms.collision = touching ? -1.0 : 0.0;
+    terms.step = -1.0;
 
     result.reward = w.distance * terms.distance + w.angle * terms.angle +
                     w.sensors * terms.sensors + w.reach * terms.reach +
                     w.collision * terms.collision;
+    if (w.step_cost != 0.0) result.reward += w.step_cost * terms.step;  // the authors' sum as is
     return result;
 }
 
