@@ -42,7 +42,18 @@ RATIOS = [
     ("gemm ceiling: 1 thread / every core", "gemm/ceiling", "gemm/ceiling-team"),
     ("gemm ceiling: Eigen's threads / maskrl's team", "gemm/ceiling-eigen-threads", "gemm/ceiling-team"),
     ("Adam: 1 thread / every core", "adam/paper-critic", "adam/paper-critic-team"),
+    # bf16 (oneDNN) against float32, each pair from the same round
+    ("gemm ceiling: bf16 / float32 (1 thread)", "gemm/ceiling-bf16", "gemm/ceiling"),
+    ("critic forward: bf16 / float32 (1 thread)", "mlp/forward/paper-critic-bf16", "mlp/forward/paper-critic"),
+    ("critic backward: bf16 / float32 (1 thread)", "mlp/backward/paper-critic-bf16", "mlp/backward/paper-critic"),
+    ("train, paper networks: bf16 / float32", "ppo/train/paper-bf16", "ppo/train/paper"),
+    ("train, [64, 64]: bf16 / float32", "ppo/train/small-bf16", "ppo/train/small"),
 ]
+
+# one bf16 iteration and one float32 iteration taken apart by the trainer's own clocks
+BREAKDOWN = "ppo/breakdown/*"
+BREAKDOWN_PARTS = ["collection-steps", "collection-value-pass", "update-products", "update-adam",
+                   "update-rest", "total"]
 
 GEMM_FLOP = 2.0 * 1024 * 2048 * 64
 ACTOR = [48, 1024, 512, 256, 5]
@@ -71,6 +82,19 @@ def run_group(bench, filters, extra, env):
     return means
 
 
+def run_breakdown(bench, env):
+    """The "breakdown CASE PART SECONDS SHARE" lines the ppo/breakdown/* cases print."""
+    out = subprocess.run([bench, BREAKDOWN], capture_output=True, text=True, env=env)
+    if out.returncode != 0:
+        sys.exit(f"bench-report: {bench} {BREAKDOWN} failed ({out.returncode}):\n{out.stderr[-2000:]}")
+    parts = {}
+    for line in out.stderr.splitlines():
+        fields = line.split()
+        if len(fields) == 5 and fields[0] == "breakdown":
+            parts.setdefault(fields[1], {})[fields[2]] = float(fields[3])
+    return parts
+
+
 def fmt_time(ns):
     for unit, scale in (("s", 1e9), ("ms", 1e6), ("µs", 1e3)):
         if ns >= scale:
@@ -84,6 +108,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--out", default="bench-results")
     ap.add_argument("--groups", default="all", help="comma-separated group numbers (0-3) or all")
+    ap.add_argument("--no-breakdown", action="store_true", help="skip the ppo/breakdown/* cases")
     args = ap.parse_args()
     if args.rounds < 1 or args.rounds > 100:
         sys.exit(f"bench-report: --rounds {args.rounds} is out of range 1..100")
@@ -93,6 +118,7 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     rounds = []
+    breakdowns = []
     t0 = time.time()
     for k in range(args.rounds):
         means = {}
@@ -106,11 +132,13 @@ def main():
             else:
                 means.update(run_group(args.bench, filters, extra, env))
         rounds.append(means)
+        if not args.no_breakdown:
+            breakdowns.append(run_breakdown(args.bench, env))
         done = k + 1
         eta = (time.time() - t0) / done * (args.rounds - done)
         print(f"round {done}/{args.rounds} done, {time.time() - t0:.0f} s, eta {eta:.0f} s", file=sys.stderr)
         with open(os.path.join(args.out, "bench.json"), "w") as f:
-            json.dump({"rounds": rounds}, f, indent=1)
+            json.dump({"rounds": rounds, "breakdowns": breakdowns}, f, indent=1)
 
     names = list(rounds[0].keys())
     med = {n: statistics.median(r[n] for r in rounds if n in r) for n in names}
@@ -135,9 +163,16 @@ def main():
             if name in med:
                 rate = flop / med[name]
                 derived[name] = f"{rate:.0f} GFLOP/s, {100 * rate / team_ceiling:.0f} % of the team ceiling"
+    if "gemm/ceiling-bf16" in med:
+        derived["gemm/ceiling-bf16"] = f"{GEMM_FLOP / med['gemm/ceiling-bf16']:.0f} GFLOP/s"
+    for name, flop in (("mlp/forward/paper-critic-bf16", forward_flop(CRITIC)),
+                       ("mlp/backward/paper-critic-bf16", backward_flop(CRITIC))):
+        if name in med:
+            derived[name] = f"{flop / med[name]:.0f} GFLOP/s"
     for name in names:
         steps = {"ppo/train/paper": 2048, "ppo/train/paper-1thread": 2048, "ppo/train/small": 2048,
-                 "ppo/train/small-unmasked": 2048, "ppo/train/quick": 8192}.get(name)
+                 "ppo/train/small-unmasked": 2048, "ppo/train/quick": 8192,
+                 "ppo/train/paper-bf16": 2048, "ppo/train/small-bf16": 2048}.get(name)
         if name.startswith("scale/steps/"):
             steps = int(name.split("/")[-1])
         elif name.startswith("scale/"):
@@ -155,6 +190,21 @@ def main():
         if a in med and b in med:
             rs = [r[a] / r[b] for r in rounds if a in r and b in r]
             lines.append(f"| {label} | {statistics.median(rs):.3f} | {min(rs):.3f} | {max(rs):.3f} |")
+    cases = sorted({c for b in breakdowns for c in b})
+    if cases:
+        lines += ["", "| one iteration, seconds (median over rounds) | " + " | ".join(f"`{c}`" for c in cases) + " |",
+                  "|---|" + "---|" * len(cases)]
+        for part in BREAKDOWN_PARTS:
+            cells = []
+            for c in cases:
+                vals = [b[c][part] for b in breakdowns if c in b and part in b[c]]
+                totals = [b[c]["total"] for b in breakdowns if c in b and "total" in b[c]]
+                if vals:
+                    share = statistics.median(vals) / statistics.median(totals) if totals else 0
+                    cells.append(f"{statistics.median(vals):.3f} ({100 * share:.0f} %)")
+                else:
+                    cells.append("")
+            lines.append(f"| {part} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     with open(os.path.join(args.out, "bench.md"), "w") as f:
         f.write(f"{args.rounds} rounds, {time.time() - t0:.0f} s\n\n" + text)

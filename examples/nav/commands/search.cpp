@@ -33,6 +33,11 @@ void run_search_command(SearchCommandOptions c) {
                      "maskrl-nav: note: %s was trained with the %s mask; the search drives with "
                      "the advanced mask\n",
                      c.agent.c_str(), std::string(maskrl::envs::nav::to_string(a.mask)).c_str());
+    if (a.decision_steps != 1)
+        std::fprintf(stderr,
+                     "maskrl-nav: note: %s was trained with a decision every %d steps; the "
+                     "search decides at every step (its map and camera update every step)\n",
+                     c.agent.c_str(), a.decision_steps);
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
