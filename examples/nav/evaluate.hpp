@@ -18,6 +18,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -47,12 +48,64 @@ struct EvalOptions {
     int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
 };
 
+/// Where an episode left the robot: what tells the ways of failing apart.
+struct EpisodeEnd {
+    double final_distance = 0;  ///< distance to the target at the end (m)
+    bool in_contact = false;    ///< a touch sensor read 1 on the last step
+    /// How far the robot moved over the episode's last 1 024 to 2 048 steps (m; over the whole
+    /// episode when it was shorter).
+    double recent_travel = 0;
+    bool wheels_turning = false;  ///< a wheel speed was not 0 on the last step
+    bool blocked = false;         ///< an obstacle or wall stopped the last step's motion
+};
+
+/// Steps between the position marks that recent_travel is measured from.
+inline constexpr long long travel_window = 1024;
+
+/// Why an episode failed, from how it ended (every evaluation failure is a timeout: the
+/// evaluation has no collision limit).
+enum class FailureCause {
+    none,
+    pressed_on_obstacle,
+    wedged,
+    parked_near_target,
+    parked_elsewhere,
+    moving
+};
+
+inline std::string_view to_string(FailureCause c) {
+    switch (c) {
+        case FailureCause::none: return "none";
+        case FailureCause::pressed_on_obstacle: return "pressed on an obstacle";
+        case FailureCause::wedged: return "wedged without touch";
+        case FailureCause::parked_near_target: return "parked near the target";
+        case FailureCause::parked_elsewhere: return "parked elsewhere";
+        case FailureCause::moving: return "still moving";
+    }
+    return "?";
+}
+
+/// The cause of a failed episode: a touch sensor pressed at the end; else stationary (under
+/// 5 cm over the last window) with the wheels turning against something the bumper does not
+/// feel (a thin leg, a side or the back); else stationary within 1 m of the target, or
+/// farther; else still moving.
+inline FailureCause failure_cause(const maskrl::envs::nav::EpisodeInfo& e, const EpisodeEnd& end) {
+    if (e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target) return FailureCause::none;
+    if (end.in_contact) return FailureCause::pressed_on_obstacle;
+    if (end.recent_travel < 0.05 && end.wheels_turning && end.blocked) return FailureCause::wedged;
+    if (end.recent_travel < 0.05)
+        return end.final_distance < 1.0 ? FailureCause::parked_near_target
+                                        : FailureCause::parked_elsewhere;
+    return FailureCause::moving;
+}
+
 /// The episodes of an evaluation, each as the environment accounts for it (EpisodeInfo:
-/// outcome, steps, reward, steps in contact), in plan order: map k of set s is
-/// `episodes[s * episodes_per_set + k]`.
+/// outcome, steps, reward, steps in contact) and where it left the robot, in plan order: map
+/// k of set s is `episodes[s * episodes_per_set + k]`.
 struct Evaluation {
     int episodes_per_set = 100;                            ///< maps per set
     std::vector<maskrl::envs::nav::EpisodeInfo> episodes;  ///< every episode, in plan order
+    std::vector<EpisodeEnd> ends;                          ///< how each ended, in plan order
 
     /// The set episode i belongs to, and its map within the set.
     int set_of(std::size_t i) const { return static_cast<int>(i) / episodes_per_set; }
@@ -166,6 +219,7 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
     const int total = plan.size();
     Evaluation result{o.episodes_per_set, {}};
     result.episodes.reserve(static_cast<std::size_t>(total));
+    result.ends.reserve(static_cast<std::size_t>(total));
     if (o.max_concurrent < 1)
         throw std::invalid_argument("EvalOptions.max_concurrent = " +
                                     std::to_string(o.max_concurrent) + ", expected >= 1");
@@ -178,6 +232,10 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
                                 static_cast<std::size_t>(NavEnv::observation_size)};
     };
     std::vector<int> active, actions(static_cast<std::size_t>(block));
+    // two position marks per episode, at least travel_window steps apart once it is that long
+    std::vector<maskrl::envs::nav::Vec2> mark(static_cast<std::size_t>(block)),
+        previous_mark(static_cast<std::size_t>(block));
+    std::vector<long long> mark_step(static_cast<std::size_t>(block));
     std::vector<maskrl::Rng*> active_rngs;
     maskrl::Matrix obs;
     maskrl::MaskMatrix masks;
@@ -194,6 +252,9 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
             rngs.push_back(rng);
             envs[static_cast<std::size_t>(i)] = NavEnv(evaluation_config(o));
             envs[static_cast<std::size_t>(i)].reset(map, rngs.back().split(), obs_of(i));
+            mark[static_cast<std::size_t>(i)] = previous_mark[static_cast<std::size_t>(i)] =
+                envs[static_cast<std::size_t>(i)].pose().position;
+            mark_step[static_cast<std::size_t>(i)] = 0;
         }
         active.resize(static_cast<std::size_t>(n));
         for (int i = 0; i < n; ++i) active[static_cast<std::size_t>(i)] = i;
@@ -215,8 +276,16 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
                 for (int b = 0; b < m; ++b)
                     actions[b] = uniform_allowed(envs[active[b]].action_mask(), rngs[active[b]]);
             }
-            team.parallel_for(m,
-                              [&](int b) { envs[active[b]].step(actions[b], obs_of(active[b])); });
+            team.parallel_for(m, [&](int b) {
+                const auto i = static_cast<std::size_t>(active[b]);
+                NavEnv& env = envs[i];
+                env.step(actions[b], obs_of(active[b]));
+                if (env.episode().steps - mark_step[i] >= travel_window) {
+                    previous_mark[i] = mark[i];
+                    mark[i] = env.pose().position;
+                    mark_step[i] = env.episode().steps;
+                }
+            });
             steps += m;
             std::erase_if(active, [&](int i) { return envs[i].episode().done(); });
             const auto now = std::chrono::steady_clock::now();
@@ -230,7 +299,16 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
                              done, total, static_cast<int>(active.size()), steps, steps / t);
             }
         }
-        for (int i = 0; i < n; ++i) result.episodes.push_back(envs[i].episode());
+        for (int i = 0; i < n; ++i) {
+            const NavEnv& env = envs[static_cast<std::size_t>(i)];
+            result.episodes.push_back(env.episode());
+            const auto touch = env.touch();
+            const auto wheels = env.wheel_speeds();
+            result.ends.push_back(
+                {env.distance_to_target(), touch.left || touch.right,
+                 length(env.pose().position - previous_mark[static_cast<std::size_t>(i)]),
+                 wheels.left != 0.0 || wheels.right != 0.0, env.last_move().blocked});
+        }
     }
     return result;
 }
@@ -272,20 +350,34 @@ inline json eval_report(const Evaluation& results) {
         sets.push_back(j);
     }
     for (const auto& e : results.episodes) all.push_back(&e);
-    return {{"overall", summarise(all)}, {"sets", sets}};
+    int count[6] = {};  // by FailureCause
+    for (std::size_t i = 0; i < results.episodes.size() && i < results.ends.size(); ++i)
+        ++count[static_cast<int>(failure_cause(results.episodes[i], results.ends[i]))];
+    json failures = json::object();
+    for (FailureCause c : {FailureCause::pressed_on_obstacle, FailureCause::wedged,
+                           FailureCause::parked_near_target,
+                           FailureCause::parked_elsewhere, FailureCause::moving})
+        failures[std::string(to_string(c))] = count[static_cast<int>(c)];
+    return {{"overall", summarise(all)}, {"sets", sets}, {"failures", failures}};
 }
 
 /// One CSV row per episode.
 inline std::string episodes_csv(const Evaluation& results) {
-    std::string out = "set,index,outcome,success,steps,reward,collision_steps\n";
-    char row[256];
+    std::string out =
+        "set,index,outcome,success,steps,reward,collision_steps,final_distance,final_contact,"
+        "recent_travel,wheels_turning,blocked,failure\n";
+    char row[320];
     for (std::size_t i = 0; i < results.episodes.size(); ++i) {
         const auto& e = results.episodes[i];
-        std::snprintf(row, sizeof row, "%d,%d,%s,%d,%lld,%.6f,%lld\n", results.set_of(i),
-                      results.map_of(i),
+        const EpisodeEnd end = i < results.ends.size() ? results.ends[i] : EpisodeEnd{};
+        std::snprintf(row, sizeof row, "%d,%d,%s,%d,%lld,%.6f,%lld,%.4f,%d,%.4f,%d,%d,%s\n",
+                      results.set_of(i), results.map_of(i),
                       std::string(maskrl::envs::nav::to_string(e.outcome)).c_str(),
                       e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target ? 1 : 0,
-                      e.steps, e.total_reward, e.collision_steps);
+                      e.steps, e.total_reward, e.collision_steps, end.final_distance,
+                      end.in_contact ? 1 : 0, end.recent_travel, end.wheels_turning ? 1 : 0,
+                      end.blocked ? 1 : 0,
+                      std::string(to_string(failure_cause(e, end))).c_str());
         out += row;
     }
     return out;
@@ -308,6 +400,12 @@ inline std::string eval_table(const json& report) {
     };
     for (const auto& s : report["sets"]) row(s, s["name"].get<std::string>());
     row(report["overall"], "overall");
+    if (report.contains("failures")) {
+        out += "failures:";
+        for (const auto& [cause, n] : report["failures"].items())
+            out += " " + cause + " " + std::to_string(n.get<int>()) + ",";
+        out.back() = '\n';
+    }
     return out;
 }
 

@@ -363,3 +363,43 @@ TEST_CASE("settings: decision_steps and the shaping weights are read, checked an
     CHECK_THROWS_WITH(decision_steps_of_metadata(bad, "a.mrl"),
                       doctest::Contains("a.mrl (meta): field 'settings.decision_steps' = \"four\""));
 }
+
+TEST_CASE("eval: failures are told apart by how the episode ended") {
+    using maskrl::envs::nav::EpisodeInfo;
+    using maskrl::envs::nav::EpisodeOutcome;
+    const EpisodeInfo reached{EpisodeOutcome::reached_target, 900, 990.0, 0};
+    const EpisodeInfo timeout{EpisodeOutcome::timeout, 32768, -40.0, 40};
+    CHECK(failure_cause(reached, {.final_distance = 0.05}) == FailureCause::none);
+    CHECK(failure_cause(timeout, {.final_distance = 3, .in_contact = true}) ==
+          FailureCause::pressed_on_obstacle);
+    CHECK(failure_cause(timeout, {.final_distance = 3, .recent_travel = 0.01,
+                                  .wheels_turning = true, .blocked = true}) ==
+          FailureCause::wedged);
+    CHECK(failure_cause(timeout, {.final_distance = 0.6, .recent_travel = 0.0}) ==
+          FailureCause::parked_near_target);
+    CHECK(failure_cause(timeout, {.final_distance = 2.5, .recent_travel = 0.02}) ==
+          FailureCause::parked_elsewhere);
+    CHECK(failure_cause(timeout, {.final_distance = 2.5, .recent_travel = 1.5,
+                                  .wheels_turning = true}) == FailureCause::moving);
+
+    // evaluate() records an end for every episode, and the report counts the failures
+    const maskrl::ActorCritic policy(48, maskrl::ActionSpace::discrete(5),
+                                     {{16}, {16}, maskrl::Activation::tanh});
+    EvalOptions o;
+    o.seed = 12;
+    o.episodes_per_set = 1;
+    o.progress_seconds = 0;
+    const Evaluation ev = evaluate(std::optional<maskrl::ActorCritic>(policy), o);
+    REQUIRE(ev.ends.size() == ev.episodes.size());
+    const json report = eval_report(ev);
+    int failed = 0, counted = 0;
+    for (const auto& e : ev.episodes) failed += !e.done() || e.outcome != EpisodeOutcome::reached_target;
+    for (const auto& [cause, n] : report["failures"].items()) counted += n.get<int>();
+    CHECK(counted == failed);
+    for (std::size_t i = 0; i < ev.ends.size(); ++i) {
+        CHECK(ev.ends[i].final_distance >= 0);
+        CHECK(ev.ends[i].recent_travel >= 0);
+        if (ev.episodes[i].outcome == EpisodeOutcome::reached_target)
+            CHECK(ev.ends[i].final_distance < maskrl::envs::nav::reach_distance);
+    }
+}
