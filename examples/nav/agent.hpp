@@ -20,7 +20,24 @@ struct LoadedAgent {
     maskrl::envs::nav::MaskKind mask = maskrl::envs::nav::MaskKind::advanced;
     nlohmann::json meta;  ///< the checkpoint's "meta" section
     int decision_steps = 1;  ///< simulator steps per decision it was trained with
+    bool stall_escape = false;  ///< whether it was trained with the stall escape
 };
+
+/// Whether a checkpoint's metadata records training with the stall escape (field
+/// "settings.stall_escape"; false in agents from before the setting).
+inline bool stall_escape_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+    if (!meta.is_object() || !meta.contains("settings") || !meta["settings"].is_object() ||
+        !meta["settings"].contains("stall_escape"))
+        return false;
+    const nlohmann::json& field = meta["settings"]["stall_escape"];
+    if (!field.is_boolean()) {
+        std::string got = field.dump();
+        if (got.size() > 80) got = got.substr(0, 77) + "...";
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.stall_escape' = " + got +
+                                      ", expected true or false");
+    }
+    return field.get<bool>();
+}
 
 /// The simulator steps per decision a checkpoint's metadata records (field
 /// "settings.decision_steps"; 1 in agents from before the setting).
@@ -66,6 +83,7 @@ inline LoadedAgent load_agent(const std::filesystem::path& path) {
     a.meta = parse_json_limited(it->second, path.string() + " (meta)");
     a.mask = mask_of_metadata(a.meta, path.string());
     a.decision_steps = decision_steps_of_metadata(a.meta, path.string());
+    a.stall_escape = stall_escape_of_metadata(a.meta, path.string());
     return a;
 }
 

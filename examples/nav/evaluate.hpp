@@ -46,6 +46,7 @@ struct EvalOptions {
     double progress_seconds = 5;
     int max_concurrent = 4096;  ///< episodes stepped together at most (a block of the plan)
     int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
+    bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
 };
 
 /// Where an episode left the robot: what tells the ways of failing apart.
@@ -158,6 +159,7 @@ inline maskrl::envs::nav::NavConfig evaluation_config(const EvalOptions& o) {
     c.mask = o.mask;
     c.deny_touch = o.denial.touch;
     c.decision_steps = o.decision_steps;
+    c.stall_escape = o.stall_escape;
     if (o.denial.all_sonars)
         for (int i = 0; i < maskrl::envs::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
     else

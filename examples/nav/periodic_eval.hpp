@@ -37,9 +37,10 @@ struct PeriodicEvalResult {
 /// The evaluation options of the periodic evaluation: sampled actions with the agent's mask,
 /// one thread, no progress lines.
 inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind mask,
-                                         int decision_steps) {
+                                         int decision_steps, bool stall_escape) {
     EvalOptions o;
     o.decision_steps = decision_steps;
+    o.stall_escape = stall_escape;
     o.seed = s.seed;
     o.episodes_per_set = s.maps_per_set;
     o.mask = mask;
@@ -73,8 +74,9 @@ inline PeriodicEvalResult run_periodic_eval(const std::optional<maskrl::ActorCri
 /// One evaluation in flight at a time, on its own thread, over a copy of the policy.
 class PeriodicEvaluator {
   public:
-    PeriodicEvaluator(const PeriodicEvalSettings& settings, MaskKind mask, int decision_steps)
-        : options_(periodic_eval_options(settings, mask, decision_steps)) {}
+    PeriodicEvaluator(const PeriodicEvalSettings& settings, MaskKind mask, int decision_steps,
+                      bool stall_escape)
+        : options_(periodic_eval_options(settings, mask, decision_steps, stall_escape)) {}
     PeriodicEvaluator(const PeriodicEvaluator&) = delete;
     PeriodicEvaluator& operator=(const PeriodicEvaluator&) = delete;
     ~PeriodicEvaluator() {

@@ -64,6 +64,8 @@ struct TrainSettings {
     PeriodicEvalSettings periodic_eval;
     /// Simulator steps per decision (NavConfig::decision_steps; 1: the authors').
     int decision_steps = 1;
+    /// The stall escape on top of the mask (NavConfig::stall_escape; off: the paper's masks).
+    bool stall_escape = false;
 
     long long total_steps() const {
         long long n = 0;
@@ -306,6 +308,7 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         s.seed = v.get<std::uint64_t>();
     });
     top.boolean("sonar_noise", s.sonar_noise);
+    top.boolean("stall_escape", s.stall_escape);
     top.integer("rolling_window", maskrl::SettingRange::integers(1, 100000), s.rolling_window);
     top.integer("decision_steps", maskrl::SettingRange::integers(1, max_decision_steps),
                 s.decision_steps);
@@ -470,6 +473,7 @@ inline json to_json(const TrainSettings& s) {
           {"step_cost", s.reward.step_cost},
           {"progress", s.reward.progress}}},
         {"decision_steps", s.decision_steps},
+        {"stall_escape", s.stall_escape},
         {"periodic_eval",
          {{"every", s.periodic_eval.every},
           {"seed", s.periodic_eval.seed},

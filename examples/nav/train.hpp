@@ -269,6 +269,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     env_config.reward = s.reward;
     env_config.reward.progress_gamma = s.ppo.gamma;  // the shaping's discount is the learner's
     env_config.decision_steps = s.decision_steps;
+    env_config.stall_escape = s.stall_escape;
     env_config.difficulty = s.curriculum.front().difficulty;
     maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
 
@@ -314,7 +315,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     // in flight on wait in `pending` until its result fills the first of them.
     const PeriodicEvalSettings& pe = s.periodic_eval;
     std::optional<PeriodicEvaluator> evaluator;
-    if (pe.every > 0) evaluator.emplace(pe, s.mask, s.decision_steps);
+    if (pe.every > 0) evaluator.emplace(pe, s.mask, s.decision_steps, s.stall_escape);
     long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
     double best_eval = control.resume ? best_periodic_success(out / "best.mrl") : -1.0;
     std::vector<std::string> pending;  // rows without their newline; the first awaits the eval

@@ -269,7 +269,7 @@ TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training le
     const double logged = meta["periodic_eval"]["success_rate"];
     const maskrl::ActorCritic policy = maskrl::load_policy(best, "best", 48, 5);
     const PeriodicEvalResult r =
-        run_periodic_eval(policy, periodic_eval_options(s.periodic_eval, s.mask, s.decision_steps),
+        run_periodic_eval(policy, periodic_eval_options(s.periodic_eval, s.mask, s.decision_steps, false),
                           meta["periodic_eval"]["total_steps"]);
     CHECK(r.success_rate == logged);
     CHECK(r.episodes == 6);
@@ -362,6 +362,16 @@ TEST_CASE("settings: decision_steps and the shaping weights are read, checked an
     bad["settings"]["decision_steps"] = "four";
     CHECK_THROWS_WITH(decision_steps_of_metadata(bad, "a.mrl"),
                       doctest::Contains("a.mrl (meta): field 'settings.decision_steps' = \"four\""));
+    // the stall escape: read, recorded, taken by evaluation from the agent
+    CHECK_FALSE(stall_escape_of_metadata(meta, "a.mrl"));
+    apply_json(json::parse(R"({"stall_escape": true})"), "cfg.json", s);
+    CHECK(s.stall_escape);
+    CHECK(stall_escape_of_metadata(agent_metadata(s, 1, 100), "a.mrl"));
+    CHECK(settings_error(R"({"stall_escape": 1})").find("'stall_escape' = 1, expected true or false") !=
+          std::string::npos);
+    bad["settings"]["stall_escape"] = "yes";
+    CHECK_THROWS_WITH(stall_escape_of_metadata(bad, "a.mrl"),
+                      doctest::Contains("field 'settings.stall_escape' = \"yes\""));
 }
 
 TEST_CASE("eval: failures are told apart by how the episode ended") {

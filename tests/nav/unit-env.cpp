@@ -496,3 +496,52 @@ TEST_CASE("nav reward: the step cost adds -step_cost to each step, and 0 leaves 
     CHECK(RewardWeights::progress_shaping().distance == 0.0);
     CHECK(RewardWeights::progress_shaping().angle == 0.0);
 }
+
+TEST_CASE("nav masks: the stall escape forbids keeping speeds and carrying on the motion") {
+    CHECK(continuing_action(1.0f, 1.0f) == forward);
+    CHECK(continuing_action(0.25f, 0.5f) == forward);
+    CHECK(continuing_action(-1.0f, -0.25f) == backward);
+    CHECK(continuing_action(0.5f, -0.5f) == turn_right);
+    CHECK(continuing_action(-0.25f, 0.25f) == turn_left);
+    CHECK(continuing_action(0.0f, 0.0f) == no_action);
+    MaskInputs in;
+    in.wheel_left = -0.5f;
+    in.wheel_right = -1.0f;
+    const auto m = stall_escape_mask(in);
+    CHECK_FALSE(m.allowed(no_action));
+    CHECK_FALSE(m.allowed(backward));
+    CHECK(m.allowed(forward));
+    CHECK(m.allowed(turn_left));
+    CHECK(m.allowed(turn_right));
+}
+
+TEST_CASE("nav env: a robot stalled for 31 steps gets the stall escape, only when it is on") {
+    // Pressed on the corridor wall ahead with the wheels at full speed, the robot stops moving;
+    // 31 steps later its frames agree on distance and angle.
+    for (bool escape : {false, true}) {
+        CAPTURE(escape);
+        NavConfig c = quiet({.collision_step_limit = 0, .mask = MaskKind::none});
+        c.stall_escape = escape;
+        NavEnv env(c);
+        Obs obs;
+        env.reset(open_corridor(0.0), 1, obs);  // facing the corridor wall at x = 0.75
+        for (int i = 0; i < 4; ++i) env.step(forward, obs);
+        int steps = 0;
+        while (!env.last_move().blocked) {
+            REQUIRE(++steps < 2000);
+            env.step(no_action, obs);
+        }
+        // not yet: the frame 31 steps back still saw the robot moving
+        CHECK(env.action_mask().allowed(no_action));
+        for (int i = 0; i < NavEnv::frame_lag + 1; ++i) env.step(no_action, obs);
+        REQUIRE(obs[NavEnv::distance_index] == obs[NavEnv::frame_size + NavEnv::distance_index]);
+        const auto m = env.action_mask();
+        CHECK(m.allowed(no_action) == !escape);
+        CHECK(m.allowed(forward) == !escape);
+        CHECK(m.allowed(backward));
+        // backing off moves the robot: the escape ends with the stall
+        env.step(backward, obs);
+        for (int i = 0; i < 8; ++i) env.step(backward, obs);
+        CHECK(env.action_mask().allowed(no_action));
+    }
+}

@@ -18,7 +18,7 @@ namespace nav_example {
 namespace {
 
 struct EvalCommandOptions {
-    std::string agent, policy, mask, deny_ds, out;
+    std::string agent, policy, mask, deny_ds, out, stall_escape;
     std::uint64_t seed = 0;
     int per_set = 100, threads = 2;
     bool no_touch = false, deterministic = false;
@@ -69,6 +69,12 @@ void run_eval(const EvalCommandOptions& c) {
     o.threads = c.threads;
     o.progress_seconds = c.progress;
     const std::optional<maskrl::ActorCritic> policy = policy_and_mask(c.agent, c.mask, o);
+    if (c.stall_escape == "on")
+        o.stall_escape = true;
+    else if (c.stall_escape == "off")
+        o.stall_escape = false;
+    else if (!c.stall_escape.empty())
+        throw UsageError("--stall-escape: '" + c.stall_escape + "' is not on or off");
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());
@@ -81,7 +87,8 @@ void run_eval(const EvalCommandOptions& c) {
                         {"deny_ds", c.deny_ds.empty() ? "none" : c.deny_ds},
                         {"no_touch", c.no_touch},
                         {"deterministic", c.deterministic},
-                        {"decision_steps", o.decision_steps}};
+                        {"decision_steps", o.decision_steps},
+                        {"stall_escape", o.stall_escape}};
     write_text_file(out / "episodes.csv", episodes_csv(results));
     write_text_file(out / "eval.json", json_file_text(report));
     std::printf("%s", eval_table(report).c_str());
@@ -106,6 +113,9 @@ void setup_eval(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--deny-ds", o->deny_ds, "deny distance sensors: all, half or I,J,...");
     cmd->add_flag("--no-touch", o->no_touch, "deny the touch sensors");
+    cmd->add_option("--stall-escape", o->stall_escape,
+                    "on or off: the stall escape on top of the mask (ours, not the paper's; "
+                    "default: as the agent was trained)");
     cmd->add_flag("--deterministic", o->deterministic, "take the most probable action");
     cmd->add_option("--threads", o->threads, "threads stepping environments")
         ->check(CLI::Range(1, 64))

@@ -45,6 +45,7 @@ inline std::optional<maskrl::ActorCritic> policy_and_mask(const std::string& age
         policy = std::move(a.policy);
         o.mask = a.mask;
         o.decision_steps = a.decision_steps;
+        o.stall_escape = a.stall_escape;
     }
     if (!mask_option.empty()) o.mask = parse_mask_option(mask_option);
     return policy;

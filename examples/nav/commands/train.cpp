@@ -35,6 +35,7 @@ struct TrainOptions {
     int eval_maps_per_set = 10;
     std::string reward;
     int decision_steps = 1;
+    bool stall_escape = false;
 };
 
 /// The seed of the evaluation protocol that docs/RESULTS.md reports (scripts/reproduce.sh).
@@ -74,7 +75,8 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     if (control.resume) {
         for (const auto* flag :
              {"--mask", "--preset", "--seed", "--config", "--steps", "--precision", "--eval-every",
-              "--eval-seed", "--eval-maps-per-set", "--reward", "--decision-steps"})
+              "--eval-seed", "--eval-maps-per-set", "--reward", "--decision-steps",
+              "--stall-escape"})
             if (cmd.count(flag) > 0)
                 throw UsageError(std::string(flag) +
                                  " cannot be combined with --resume "
@@ -105,6 +107,7 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
             settings->reward.collision = collision;
         }
         if (cmd.count("--decision-steps") > 0) settings->decision_steps = o.decision_steps;
+        if (o.stall_escape) settings->stall_escape = true;
         if (cmd.count("--eval-every") > 0) settings->periodic_eval.every = o.eval_every;
         if (cmd.count("--eval-seed") > 0) settings->periodic_eval.seed = o.eval_seed;
         if (cmd.count("--eval-maps-per-set") > 0)
@@ -196,6 +199,9 @@ void setup_train(CLI::App& app) {
                     "simulator steps (32 ms) per decision: the action, then keep speeds while "
                     "the mask allows the action (1: the authors'; evaluation uses the agent's)")
         ->check(CLI::Range(1, max_decision_steps));
+    cmd->add_flag("--stall-escape", o->stall_escape,
+                  "train with the stall escape on top of the mask (ours: a robot whose wheels "
+                  "turn but which has not moved in 31 steps may do anything but carry on)");
     cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))

@@ -159,6 +159,29 @@ inline Mask<action_count> simple_mask(const MaskInputs& in) {
     return mask;
 }
 
+/// The action that carries on the wheels' current motion: forward or backward when they drive
+/// the robot on, else the turn they make, else no_action (the wheels stand still).
+constexpr int continuing_action(float wheel_left, float wheel_right) {
+    const float drive = wheel_left + wheel_right, turn = wheel_right - wheel_left;
+    if (drive > 0) return forward;
+    if (drive < 0) return backward;
+    if (turn > 0) return turn_left;
+    if (turn < 0) return turn_right;
+    return no_action;
+}
+
+/// The stall escape (ours, not the paper's): for a robot whose wheels turn but which has not
+/// moved, every action but keeping the speeds and carrying on the current motion, whatever the
+/// selected mask allowed. Such a robot is wedged on an obstacle that no bumper switch feels (a
+/// rear corner or the side behind the bumper), where the advanced mask's touch latch leaves it
+/// only actions that push it back into the obstacle (docs/RESULTS.md).
+constexpr Mask<action_count> stall_escape_mask(const MaskInputs& in) {
+    Mask<action_count> mask = Mask<action_count>::all();
+    mask.forbid(no_action);
+    mask.forbid(continuing_action(in.wheel_left, in.wheel_right));
+    return mask;
+}
+
 /// The mask kind's name: "none", "simple" or "advanced".
 constexpr std::string_view to_string(MaskKind kind) {
     switch (kind) {

@@ -102,6 +102,10 @@ struct NavConfig {
     /// returns the summed reward. 1 is the authors' setting (a decision every step). Limits
     /// and counts stay in simulator steps.
     int decision_steps = 1;
+    /// The stall escape (ours; off in the paper's setting): when the distance and angle to the
+    /// target are exactly those of 31 steps before and a wheel turns, the mask is
+    /// stall_escape_mask() instead of the selected one (masks.hpp).
+    bool stall_escape = false;
     /// Whether coming within 0.1 m of the target ends the episode (terminated, outcome
     /// `reached_target`). Off for a driver that moves the target with `set_target` and decides
     /// itself when a target is done (the search use case); the reach reward is still paid.
@@ -415,7 +419,28 @@ class NavEnv {
         mask_ = compute_mask();
     }
 
+    // Whether the robot is stalled: its wheels turn, yet the distance and angle to the target in
+    // the current frame are exactly those of the frame 31 steps back.
+    bool stalled() const {
+        if (episode_.steps <= frame_lag || (wheels_.left == 0.0 && wheels_.right == 0.0))
+            return false;
+        const float* past = history_.data() + slot(episode_.steps + 1);
+        const float* now = history_.data() + slot(episode_.steps);
+        return past[distance_index] == now[distance_index] &&
+               past[angle_index] == now[angle_index];
+    }
+
     Mask<action_count> compute_mask() {
+        const Mask<action_count> selected = compute_selected_mask();
+        if (!config_.stall_escape || !stalled()) return selected;
+        MaskInputs in;
+        in.wheel_left = static_cast<float>(wheels_.left);
+        in.wheel_right = static_cast<float>(wheels_.right);
+        return stall_escape_mask(in);
+    }
+
+    // The mask of config_.mask (the latch flags move on as the advanced mask sees the step).
+    Mask<action_count> compute_selected_mask() {
         flags_before_mask_ = flags_;
         MaskInputs in;
         in.readings = readings_;
