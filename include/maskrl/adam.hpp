@@ -81,7 +81,10 @@ struct AdamStep {
     }
 
     /// Updates one block: parameters p, its gradient g (unscaled), moments m and v. Works in
-    /// pieces small enough for the L1 cache, so each array passes through memory once. The
+    /// pieces small enough for the L1 cache, so each array passes through memory once: 512
+    /// floats, 2 KiB per array, so the five arrays of a piece (p, g, m, v and the bf16 copy)
+    /// stay in L1 together (with pieces of 2 048 the bf16 copy made the step about 1.3 times
+    /// slower; at 512 it costs about 2 %, adam_step's benchmark in docs/BENCHMARKS.md). The
     /// scale multiplies the gradient first (not folded into (1 - beta2) * scale^2, which
     /// underflows for a strongly clipped huge gradient), so scaling here gives the same bits
     /// as scaling the gradient beforehand.
@@ -89,7 +92,7 @@ struct AdamStep {
     /// the same pass, while each piece is in cache.
     template <class P, class G, class M, class V>
     void apply(P&& p, const G& g, M&& m, V&& v, std::span<std::uint16_t> bf16 = {}) const {
-        constexpr Eigen::Index piece = 2048;
+        constexpr Eigen::Index piece = 512;
         for (Eigen::Index i = 0; i < p.size(); i += piece) {
             const Eigen::Index n = std::min(piece, p.size() - i);
             const auto gi = grad_scale * g.segment(i, n).array();
