@@ -23,37 +23,24 @@ struct LoadedAgent {
     bool stall_escape = false;  ///< whether it was trained with the stall escape
 };
 
-/// Whether a checkpoint's metadata records training with the stall escape (field
-/// "settings.stall_escape"; false in agents from before the setting).
-inline bool stall_escape_of_metadata(const nlohmann::json& meta, const std::string& origin) {
-    if (!meta.is_object() || !meta.contains("settings") || !meta["settings"].is_object() ||
-        !meta["settings"].contains("stall_escape"))
-        return false;
-    const nlohmann::json& field = meta["settings"]["stall_escape"];
-    if (!field.is_boolean()) {
-        std::string got = field.dump();
-        if (got.size() > 80) got = got.substr(0, 77) + "...";
-        throw maskrl::CheckpointError(origin + " (meta): field 'settings.stall_escape' = " + got +
-                                      ", expected true or false");
-    }
-    return field.get<bool>();
+namespace detail {
+
+/// A metadata value for an error message, cut to 80 characters ("missing" for none).
+inline std::string shown(const nlohmann::json& field) {
+    std::string got = field.is_null() ? "missing" : field.dump();
+    return got.size() > 80 ? got.substr(0, 77) + "..." : got;
 }
 
-/// The simulator steps per decision a checkpoint's metadata records (field
-/// "settings.decision_steps"; 1 in agents from before the setting).
-inline int decision_steps_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+/// Field `key` of the metadata's "settings" object, or null when either is absent (agents
+/// written before the setting existed).
+inline nlohmann::json setting_of_metadata(const nlohmann::json& meta, const char* key) {
     if (!meta.is_object() || !meta.contains("settings") || !meta["settings"].is_object() ||
-        !meta["settings"].contains("decision_steps"))
-        return 1;
-    const nlohmann::json& field = meta["settings"]["decision_steps"];
-    if (!field.is_number_integer() || field.get<long long>() < 1 || field.get<long long>() > 64) {
-        std::string got = field.dump();
-        if (got.size() > 80) got = got.substr(0, 77) + "...";
-        throw maskrl::CheckpointError(origin + " (meta): field 'settings.decision_steps' = " + got +
-                                      ", expected an integer in [1, 64]");
-    }
-    return field.get<int>();
+        !meta["settings"].contains(key))
+        return nullptr;
+    return meta["settings"][key];
 }
+
+}  // namespace detail
 
 /// The mask a checkpoint's metadata records (field "mask"); `origin` names the file in errors.
 inline maskrl::envs::nav::MaskKind mask_of_metadata(const nlohmann::json& meta,
@@ -62,13 +49,32 @@ inline maskrl::envs::nav::MaskKind mask_of_metadata(const nlohmann::json& meta,
         meta.is_object() && meta.contains("mask") ? meta["mask"] : nlohmann::json();
     const auto mask = field.is_string() ? maskrl::envs::nav::parse_mask_kind(field.get<std::string>())
                                         : std::nullopt;
-    if (!mask) {
-        std::string got = field.is_null() ? "missing" : field.dump();
-        if (got.size() > 80) got = got.substr(0, 77) + "...";
-        throw maskrl::CheckpointError(origin + " (meta): field 'mask' = " + got +
+    if (!mask)
+        throw maskrl::CheckpointError(origin + " (meta): field 'mask' = " + detail::shown(field) +
                                       ", expected none, simple or advanced");
-    }
     return *mask;
+}
+
+/// The simulator steps per decision a checkpoint's metadata records (field
+/// "settings.decision_steps"; 1 in agents from before the setting).
+inline int decision_steps_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+    const nlohmann::json field = detail::setting_of_metadata(meta, "decision_steps");
+    if (field.is_null()) return 1;
+    if (!field.is_number_integer() || field.get<long long>() < 1 || field.get<long long>() > 64)
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.decision_steps' = " +
+                                      detail::shown(field) + ", expected an integer in [1, 64]");
+    return field.get<int>();
+}
+
+/// Whether a checkpoint's metadata records training with the stall escape (field
+/// "settings.stall_escape"; false in agents from before the setting).
+inline bool stall_escape_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+    const nlohmann::json field = detail::setting_of_metadata(meta, "stall_escape");
+    if (field.is_null()) return false;
+    if (!field.is_boolean())
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.stall_escape' = " +
+                                      detail::shown(field) + ", expected true or false");
+    return field.get<bool>();
 }
 
 /// Reads the agent in `path`; throws CheckpointError naming the file and the problem.

@@ -18,6 +18,7 @@
 #include <optional>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "evaluate.hpp"
 #include "settings.hpp"
@@ -54,21 +55,15 @@ inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind
 inline PeriodicEvalResult run_periodic_eval(const std::optional<maskrl::ActorCritic>& policy,
                                             const EvalOptions& options, long long total_steps) {
     const Evaluation ev = evaluate(policy, options);
-    PeriodicEvalResult r;
-    r.total_steps = total_steps;
-    r.episodes = static_cast<int>(ev.episodes.size());
-    for (const auto& e : ev.episodes) {
-        r.success_rate += e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target;
-        r.reward_mean += e.total_reward;
-        r.length_mean += static_cast<double>(e.steps);
-        r.contact_steps_mean += static_cast<double>(e.collision_steps);
-    }
-    const double n = r.episodes > 0 ? r.episodes : 1;
-    r.success_rate /= n;
-    r.reward_mean /= n;
-    r.length_mean /= n;
-    r.contact_steps_mean /= n;
-    return r;
+    std::vector<const maskrl::envs::nav::EpisodeInfo*> all;
+    for (const auto& e : ev.episodes) all.push_back(&e);
+    const json s = summarise(all);  // the figures eval.json reports
+    return {.total_steps = total_steps,
+            .episodes = s["episodes"].get<int>(),
+            .success_rate = s["success_rate"].get<double>(),
+            .reward_mean = s["reward_mean"].get<double>(),
+            .length_mean = s["length_mean"].get<double>(),
+            .contact_steps_mean = s["collision_steps_mean"].get<double>()};
 }
 
 /// One evaluation in flight at a time, on its own thread, over a copy of the policy.
