@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
@@ -47,6 +48,9 @@ struct EvalOptions {
     int max_concurrent = 4096;  ///< episodes stepped together at most (a block of the plan)
     int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
     bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
+    /// The critic's value is averaged over the states (before each step) that lie closer than
+    /// this to the target (m; 0 = not computed): Evaluation::value_near_target().
+    double value_radius = 0;
 };
 
 /// Where an episode left the robot: what tells the ways of failing apart.
@@ -62,6 +66,9 @@ struct EpisodeEnd {
 
 /// Steps between the position marks that recent_travel is measured from.
 inline constexpr long long travel_window = 1024;
+
+/// "Near the target" for a parked robot, and the periodic evaluation's value radius (m).
+inline constexpr double near_target_m = 1.0;
 
 /// Why an episode failed, from how it ended (every evaluation failure is a timeout: the
 /// evaluation has no collision limit).
@@ -95,7 +102,7 @@ inline FailureCause failure_cause(const maskrl::envs::nav::EpisodeInfo& e, const
     if (end.in_contact) return FailureCause::pressed_on_obstacle;
     if (end.recent_travel < 0.05 && end.wheels_turning && end.blocked) return FailureCause::wedged;
     if (end.recent_travel < 0.05)
-        return end.final_distance < 1.0 ? FailureCause::parked_near_target
+        return end.final_distance < near_target_m ? FailureCause::parked_near_target
                                         : FailureCause::parked_elsewhere;
     return FailureCause::moving;
 }
@@ -107,6 +114,15 @@ struct Evaluation {
     int episodes_per_set = 100;                            ///< maps per set
     std::vector<maskrl::envs::nav::EpisodeInfo> episodes;  ///< every episode, in plan order
     std::vector<EpisodeEnd> ends;                          ///< how each ended, in plan order
+    double value_near_sum = 0;          ///< the critic's values summed over the near states
+    long long value_near_states = 0;    ///< states within EvalOptions::value_radius
+
+    /// The critic's mean value over the states near the target (NaN where none was, or the
+    /// value was not asked for).
+    double value_near_target() const {
+        return value_near_states > 0 ? value_near_sum / static_cast<double>(value_near_states)
+                                     : std::numeric_limits<double>::quiet_NaN();
+    }
 
     /// The set episode i belongs to, and its map within the set.
     int set_of(std::size_t i) const { return static_cast<int>(i) / episodes_per_set; }
@@ -242,6 +258,9 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
     maskrl::Matrix obs;
     maskrl::MaskMatrix masks;
     maskrl::ActWorkspace ws;
+    maskrl::Matrix near_obs;  // the states near the target, for the critic
+    maskrl::ActorCritic::Network::Workspace critic_ws;
+    std::vector<int> near;
     maskrl::ThreadTeam team(o.threads);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
@@ -270,6 +289,19 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
                 const auto mask = envs[active[b]].action_mask();
                 for (int a = 0; a < NavEnv::action_count; ++a) masks(a, b) = mask.allowed(a);
                 active_rngs[static_cast<std::size_t>(b)] = &rngs[active[b]];
+            }
+            if (policy && o.value_radius > 0) {
+                near.clear();
+                for (int b = 0; b < m; ++b)
+                    if (envs[active[b]].distance_to_target() < o.value_radius) near.push_back(b);
+                if (!near.empty()) {
+                    near_obs.resize(NavEnv::observation_size, static_cast<int>(near.size()));
+                    for (std::size_t j = 0; j < near.size(); ++j)
+                        near_obs.col(static_cast<int>(j)) = obs.col(near[j]);
+                    const auto& v = policy->critic().forward(near_obs, critic_ws);
+                    for (int j = 0; j < v.cols(); ++j) result.value_near_sum += v(0, j);
+                    result.value_near_states += v.cols();
+                }
             }
             if (policy) {
                 policy->act(obs, masks, active_rngs, o.deterministic,

@@ -9,6 +9,8 @@
 // waits when the next evaluation is due before the last one has finished (and at stage ends,
 // where the checkpoint waits for it).
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <exception>
@@ -33,7 +35,18 @@ struct PeriodicEvalResult {
     double reward_mean = 0;        ///< mean evaluation reward (1000 on success, -1 per contact step)
     double length_mean = 0;        ///< mean episode length (steps)
     double contact_steps_mean = 0; ///< mean steps with a touch sensor pressed
+    /// Shares of the maps that failed by each cause (FailureCause order: pressed on an
+    /// obstacle, wedged, parked near the target, parked elsewhere, still moving).
+    std::array<double, 5> failure_shares{};
+    /// The critic's mean value (training reward) over the states within near_target_m of the
+    /// target, NaN where no episode came that close.
+    double value_near_target = 0;
 };
+
+/// The causes of PeriodicEvalResult::failure_shares, in order.
+inline constexpr std::array<FailureCause, 5> periodic_failure_causes{
+    FailureCause::pressed_on_obstacle, FailureCause::wedged, FailureCause::parked_near_target,
+    FailureCause::parked_elsewhere, FailureCause::moving};
 
 /// The evaluation options of the periodic evaluation: sampled actions with the agent's mask,
 /// one thread, no progress lines.
@@ -48,6 +61,7 @@ inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind
     o.deterministic = false;
     o.threads = 1;
     o.progress_seconds = 0;
+    o.value_radius = near_target_m;
     return o;
 }
 
@@ -58,12 +72,21 @@ inline PeriodicEvalResult run_periodic_eval(const std::optional<maskrl::ActorCri
     std::vector<const maskrl::envs::nav::EpisodeInfo*> all;
     for (const auto& e : ev.episodes) all.push_back(&e);
     const json s = summarise(all);  // the figures eval.json reports
+    std::array<double, 5> shares{};
+    for (std::size_t i = 0; i < ev.episodes.size(); ++i) {
+        const FailureCause c = failure_cause(ev.episodes[i], ev.ends[i]);
+        for (std::size_t k = 0; k < shares.size(); ++k)
+            if (periodic_failure_causes[k] == c) shares[k] += 1.0;
+    }
+    for (double& x : shares) x /= static_cast<double>(std::max<std::size_t>(ev.episodes.size(), 1));
     return {.total_steps = total_steps,
             .episodes = s["episodes"].get<int>(),
             .success_rate = s["success_rate"].get<double>(),
             .reward_mean = s["reward_mean"].get<double>(),
             .length_mean = s["length_mean"].get<double>(),
-            .contact_steps_mean = s["collision_steps_mean"].get<double>()};
+            .contact_steps_mean = s["collision_steps_mean"].get<double>(),
+            .failure_shares = shares,
+            .value_near_target = ev.value_near_target()};
 }
 
 /// One evaluation in flight at a time, on its own thread, over a copy of the policy.

@@ -1,13 +1,15 @@
 #pragma once
 // `maskrl-nav train`: PPO through the curriculum, with checkpoints, CSV log, curves, progress.
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <deque>
-#include <optional>
 #include <filesystem>
-#include <array>
+#include <limits>
+#include <optional>
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
@@ -15,6 +17,7 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <vector>
 
 #include "draw/curves_svg.hpp"
 #include "files.hpp"
@@ -90,14 +93,28 @@ inline std::string percent(double fraction) {
 }
 
 /// train.csv's columns: the training's own (the rolling means over finished episodes), then
-/// the periodic evaluation's, empty in the rows where none was due.
+/// the periodic evaluation's, empty in the rows where none was due: success, reward, length and
+/// steps in contact, the shares of the maps failed by each cause, and the critic's mean value
+/// near the target ("nan" where no episode came within near_target_m).
 inline constexpr std::string_view log_header =
     "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
     "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
     "steps_per_second,eval_success_rate,eval_reward_mean,eval_length_mean,"
-    "eval_contact_steps_mean\n";
+    "eval_contact_steps_mean,eval_pressed_on_obstacle,eval_wedged,eval_parked_near_target,"
+    "eval_parked_elsewhere,eval_moving,eval_value_near_target\n";
 inline constexpr int log_training_columns = 14;
-inline constexpr int log_eval_columns = 4;
+inline constexpr int log_eval_columns = 10;
+/// The periodic evaluation's columns of logs written before the failure shares and the value
+/// (they are read, and padded with "nan" on --resume).
+inline constexpr int log_eval_columns_v1 = 4;
+inline constexpr int log_columns = log_training_columns + log_eval_columns;
+
+/// A periodic evaluation's fields in train.csv's column order.
+inline std::array<double, log_eval_columns> eval_fields(const PeriodicEvalResult& r) {
+    const auto& f = r.failure_shares;
+    return {r.success_rate, r.reward_mean, r.length_mean, r.contact_steps_mean, f[0], f[1],
+            f[2], f[3], f[4], r.value_near_target};
+}
 
 /// The curves train.csv feeds (curves.svg).
 struct TrainingCurves {
@@ -107,24 +124,41 @@ struct TrainingCurves {
     Series eval_success{"periodic evaluation: success rate", "#e7298a", {}, {}};
     Series eval_length{"periodic evaluation: episode length", "#66a61e", {}, {}};
     Series eval_contact{"periodic evaluation: steps in contact", "#a6761d", {}, {}};
+    /// The periodic evaluation's failures by cause (periodic_failure_causes order).
+    std::array<Series, 5> eval_failures{
+        Series{"pressed on an obstacle", "#d95f02", {}, {}},
+        Series{"wedged without touch", "#7570b3", {}, {}},
+        Series{"parked near the target", "#e7298a", {}, {}},
+        Series{"parked elsewhere", "#66a61e", {}, {}},
+        Series{"still moving", "#666666", {}, {}}};
+    Series eval_value_near{"critic value within 1 m of the target", "#1b9e77", {}, {}};
 
-    /// Adds one log row: its training means and, when it has them, its evaluation's.
+    /// Adds one log row (log_columns numbers): its training means and, when it has them, its
+    /// evaluation's.
     void add(const double* row, bool has_eval) {
         add_training(row[0], row[3], row[4], row[5]);
-        if (has_eval) {
-            const double* e = row + log_training_columns;
-            add_eval(row[0], e[0], e[2], e[3]);
-        }
+        if (has_eval) add_eval(row[0], row + log_training_columns);
     }
     void add_training(double steps, double success_rate, double reward_mean, double length_mean) {
         point(success, steps, success_rate);
         point(reward, steps, reward_mean);
         point(length, steps, length_mean);
     }
-    void add_eval(double steps, double success_rate, double length_mean, double contact_mean) {
-        point(eval_success, steps, success_rate);
-        point(eval_length, steps, length_mean);
-        point(eval_contact, steps, contact_mean);
+    /// Adds an evaluation's fields `e` (log_eval_columns, in train.csv's order; NaN for the
+    /// fields an older log lacks).
+    void add_eval(double steps, const double* e) {
+        point(eval_success, steps, e[0]);
+        point(eval_length, steps, e[2]);
+        point(eval_contact, steps, e[3]);
+        for (std::size_t k = 0; k < eval_failures.size(); ++k)
+            point(eval_failures[k], steps, e[4 + k]);
+        point(eval_value_near, steps, e[9]);
+    }
+
+    /// Whether any evaluation had the failure shares and value (logs since they were added).
+    bool has_failure_shares() const {
+        return std::any_of(eval_failures[0].y.begin(), eval_failures[0].y.end(),
+                           [](double y) { return std::isfinite(y); });
     }
 
   private:
@@ -135,9 +169,10 @@ struct TrainingCurves {
 };
 
 /// Parses one train.csv row: 14 numbers, then (in logs written since the periodic evaluation)
-/// 4 evaluation fields, all empty or all numbers. Fills `values` and `has_eval`; false for the
-/// header or a row that is not whole.
-inline bool parse_log_row(const std::string& line, double (&values)[18], bool& has_eval) {
+/// 4 or (since its failure shares) 10 evaluation fields, all empty or all numbers ("nan" is a
+/// number). Fills `values` (log_columns; the fields an older row lacks are NaN) and `has_eval`;
+/// false for the header or a row that is not whole.
+inline bool parse_log_row(const std::string& line, double (&values)[log_columns], bool& has_eval) {
     std::vector<std::string> fields;
     std::size_t begin = 0;
     while (true) {
@@ -147,7 +182,9 @@ inline bool parse_log_row(const std::string& line, double (&values)[18], bool& h
         begin = comma + 1;
     }
     const auto n = static_cast<int>(fields.size());
-    if (n != log_training_columns && n != log_training_columns + log_eval_columns) return false;
+    if (n != log_training_columns && n != log_training_columns + log_eval_columns_v1 &&
+        n != log_columns)
+        return false;
     const auto number = [](const std::string& f, double& out) {
         int used = 0;
         return !f.empty() && std::sscanf(f.c_str(), "%lf%n", &out, &used) == 1 &&
@@ -164,13 +201,15 @@ inline bool parse_log_row(const std::string& line, double (&values)[18], bool& h
             return false;
     }
     if (empty != 0 && empty != n - log_training_columns) return false;
+    for (int i = n; i < log_columns; ++i) values[i] = std::numeric_limits<double>::quiet_NaN();
     has_eval = n > log_training_columns && empty == 0;
     return true;
 }
 
 /// The rows of the partial log `part` (if there is one) up to `max_steps` steps, whole rows of
-/// numbers only (a row cut by a crash or a full disk is dropped), each with the evaluation
-/// columns (empty ones added to a row of an older log); each kept row goes into `curves`.
+/// numbers only (a row cut by a crash or a full disk is dropped), each with all the evaluation
+/// columns (a row of an older log gets empty ones, or "nan" for the fields its evaluation did
+/// not have); each kept row goes into `curves`.
 inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
                                   TrainingCurves& curves) {
     std::error_code ec;
@@ -182,14 +221,18 @@ inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
     while (begin < text.size()) {
         const std::size_t end = text.find('\n', begin);
         if (end == std::string::npos) break;  // no newline: the last row was cut
-        const std::string line = text.substr(begin, end - begin);
+        std::string line = text.substr(begin, end - begin);
         begin = end + 1;
-        double values[18] = {};
+        double values[log_columns] = {};
         bool has_eval = false;
         if (!parse_log_row(line, values, has_eval)) continue;  // the header, or not a whole row
         if (values[0] <= 0 || values[0] > static_cast<double>(max_steps)) continue;
-        const bool old_row = std::count(line.begin(), line.end(), ',') == log_training_columns - 1;
-        kept += line + (old_row ? ",,,," : "") + "\n";
+        const auto fields = std::count(line.begin(), line.end(), ',') + 1;
+        if (fields == log_training_columns)
+            line += std::string(log_eval_columns, ',');
+        else
+            for (auto i = fields; i < log_columns; ++i) line += has_eval ? ",nan" : ",";
+        kept += line + "\n";
         curves.add(values, has_eval);
     }
     return kept;
@@ -327,15 +370,18 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         auto [r, policy] = evaluator->take();
         eval_wait_seconds +=
             std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
-        char fields[160];
-        std::snprintf(fields, sizeof fields, "%.6g,%.6g,%.6g,%.6g", r.success_rate,
-                      r.reward_mean, r.length_mean, r.contact_steps_mean);
-        // the row of the evaluated step ends in the four empty fields ",,,,"
+        const auto values = eval_fields(r);
+        std::string fields;
+        for (double v : values) {
+            char field[32];
+            std::snprintf(field, sizeof field, "%s%.6g", fields.empty() ? "" : ",", v);
+            fields += field;
+        }
+        // the row of the evaluated step ends in log_eval_columns empty fields (",,...,")
         std::string& row = pending.front();
         row.resize(row.size() - (log_eval_columns - 1));
         row += fields;
-        curves.add_eval(static_cast<double>(r.total_steps), r.success_rate, r.length_mean,
-                        r.contact_steps_mean);
+        curves.add_eval(static_cast<double>(r.total_steps), values.data());
         for (const auto& line : pending) csv.write(line + "\n");
         pending.clear();
         if (progress_seconds > 0)
@@ -378,13 +424,14 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             const double elapsed =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
             const double rate = (st.total_steps - start_steps) / std::max(elapsed, 1e-9);
-            char row[512];
-            std::snprintf(row, sizeof row,
-                          "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f,,,,",
+            char fields[512];
+            std::snprintf(fields, sizeof fields,
+                          "%lld,%zu,%lld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.1f",
                           st.total_steps, k, window.total(), window.success_rate(),
                           window.reward_mean(), window.length_mean(), st.policy_loss, st.value_loss,
                           st.entropy, st.approx_kl, st.clip_fraction, st.explained_variance,
                           st.learning_rate, rate);
+            const std::string row = fields + std::string(log_eval_columns, ',');
             curves.add_training(static_cast<double>(st.total_steps), window.success_rate(),
                                 window.reward_mean(), window.length_mean());
             finish_eval(false);
@@ -396,7 +443,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             if (evaluator && evaluator->busy())
                 pending.emplace_back(row);
             else
-                csv.write(std::string(row) + "\n");
+                csv.write(row + "\n");
             const auto now = std::chrono::steady_clock::now();
             if (progress_seconds > 0 &&
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
@@ -447,6 +494,13 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         panels[2].series.push_back(curves.eval_length);
         panels.push_back({"periodic evaluation: mean steps in contact per episode (" + maps + ")",
                           {curves.eval_contact}});
+        if (curves.has_failure_shares()) {
+            panels.push_back({"periodic evaluation: share of the maps failed, by cause",
+                              {curves.eval_failures.begin(), curves.eval_failures.end()}});
+            panels.push_back({"periodic evaluation: critic value (training reward) within 1 m of "
+                              "the target",
+                              {curves.eval_value_near}});
+        }
     } else {
         panels[0].title =
             "success rate (rolling " + std::to_string(s.rolling_window) + " finished episodes)";

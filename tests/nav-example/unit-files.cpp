@@ -4,6 +4,8 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -120,26 +122,48 @@ TEST_CASE("files: a log write that fails names the file and leaves whole rows") 
 
 TEST_CASE("files: resuming keeps the whole rows of the partial log only") {
     const fs::path dir = scratch("rows");
-    // a row of a log from before the periodic evaluation (14 fields) gets its 4 empty fields
+    // Three generations of rows: before the periodic evaluation (14 fields), with its first 4
+    // fields (18), and with the failure shares and the value (24). Older rows get the missing
+    // fields: empty where no evaluation was due, "nan" after the 4 an evaluation had.
     const std::string row1 = "100,0,1,1,2,3,4,5,6,7,8,9,10,11";
-    const std::string row2 = "200,0,2,1,2,3,4,5,6,7,8,9,10,nan,0.5,900,1200,7\n";
-    const std::string row3 = "220,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,\n";
-    const std::string later = "300,1,3,1,2,3,4,5,6,7,8,9,10,11,,,,\n";
+    const std::string row2 = "200,0,2,1,2,3,4,5,6,7,8,9,10,nan,0.5,900,1200,7";
+    const std::string row3 = "220,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,";
+    const std::string row4 = "230,0,2,1,2,3,4,5,6,7,8,9,10,12,0.25,700,900,3,0.5,0,0.25,0,0,nan\n";
+    const std::string row5 = "240,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,,,,,,,\n";
+    const std::string later = "300,1,3,1,2,3,4,5,6,7,8,9,10,11,,,,,,,,,,\n";
     write_text_file(dir / "log.part",
-                    std::string(log_header) + row1 + "\n" + "150,0,1,1\n" + row2 +
+                    std::string(log_header) + row1 + "\n" + "150,0,1,1\n" + row2 + "\n" +
                         "210,0,2,1,2,3,4,5,6,7,8,9,10,12,0.5,,,\n" +  // evaluation half there
                         "215,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,,\n" +     // one field too many
-                        row3 + "garbage\n" + later + "400,1,4,1,2,3");
+                        "216,0,2,1,2,3,4,5,6,7,8,9,10,12,1,2,3,4,5,6,7,8,9\n" +  // one too few
+                        row3 + "\n" + "garbage\n" + row4 + row5 + later + "400,1,4,1,2,3");
     TrainingCurves curves;
     const std::string kept = log_rows_up_to(dir / "log.part", 250, curves);
-    CHECK(kept == row1 + ",,,,\n" + row2 + row3);
-    CHECK(curves.success.x == std::vector<double>{100, 200, 220});
-    CHECK(curves.reward.y == std::vector<double>{2, 2, 2});
-    CHECK(curves.length.y == std::vector<double>{3, 3, 3});
-    CHECK(curves.eval_success.x == std::vector<double>{200});
-    CHECK(curves.eval_success.y == std::vector<double>{0.5});
-    CHECK(curves.eval_length.y == std::vector<double>{1200});
-    CHECK(curves.eval_contact.y == std::vector<double>{7});
+    CHECK(kept == row1 + ",,,,,,,,,,\n" + row2 + ",nan,nan,nan,nan,nan,nan\n" + row3 +
+                      ",,,,,,\n" + row4 + row5);
+    CHECK(curves.success.x == std::vector<double>{100, 200, 220, 230, 240});
+    CHECK(curves.reward.y == std::vector<double>{2, 2, 2, 2, 2});
+    CHECK(curves.length.y == std::vector<double>{3, 3, 3, 3, 3});
+    CHECK(curves.eval_success.x == std::vector<double>{200, 230});
+    CHECK(curves.eval_success.y == std::vector<double>{0.5, 0.25});
+    CHECK(curves.eval_length.y == std::vector<double>{1200, 900});
+    CHECK(curves.eval_contact.y == std::vector<double>{7, 3});
+    REQUIRE(curves.eval_failures[2].y.size() == 2);
+    CHECK(std::isnan(curves.eval_failures[2].y[0]));  // the older evaluation had no shares
+    CHECK(curves.eval_failures[2].y[1] == 0.25);      // parked near the target
+    CHECK(curves.eval_failures[0].y[1] == 0.5);       // pressed on an obstacle
+    CHECK(std::isnan(curves.eval_value_near.y[1]));   // no state came near the target
+    CHECK(curves.has_failure_shares());
+    // every kept row now parses as a whole row of the current log
+    for (std::size_t at = 0; at < kept.size();) {
+        const std::size_t end = kept.find('\n', at);
+        double values[log_columns] = {};
+        bool has_eval = false;
+        CHECK(parse_log_row(kept.substr(at, end - at), values, has_eval));
+        CHECK(std::count(kept.begin() + static_cast<long>(at), kept.begin() + static_cast<long>(end),
+                         ',') == log_columns - 1);
+        at = end + 1;
+    }
     TrainingCurves none;
     CHECK(log_rows_up_to(dir / "absent.part", 250, none).empty());
 }

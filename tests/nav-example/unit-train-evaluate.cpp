@@ -2,8 +2,12 @@
 // (train, save, load, evaluate) and evaluation determinism.
 #include <doctest/doctest.h>
 
-#include <filesystem>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <string>
@@ -28,6 +32,23 @@ std::string settings_error(const std::string& text) {
         return e.what();
     }
     return "";
+}
+
+/// An untrained policy of two 16-unit networks, initialised from `seed`.
+maskrl::ActorCritic small_policy(std::uint64_t seed) {
+    maskrl::Rng rng(seed);
+    maskrl::ActorCritic policy(48, 5, {{16}, {16}, maskrl::Activation::tanh});
+    policy.init(rng);
+    return policy;
+}
+
+/// A quiet evaluation of one map per set from `seed`.
+EvalOptions one_map_per_set(std::uint64_t seed) {
+    EvalOptions o;
+    o.seed = seed;
+    o.episodes_per_set = 1;
+    o.progress_seconds = 0;
+    return o;
 }
 
 TrainSettings tiny_settings() {
@@ -144,13 +165,8 @@ TEST_CASE("nav example end to end: train, checkpoint, load, evaluate") {
 }
 
 TEST_CASE("nav example: evaluation is deterministic for a fixed seed") {
-    maskrl::Rng rng(4);
-    maskrl::ActorCritic policy(48, 5, {{16}, {16}, maskrl::Activation::tanh});
-    policy.init(rng);
-    EvalOptions o;
-    o.seed = 5;
-    o.episodes_per_set = 1;
-    o.progress_seconds = 0;
+    const maskrl::ActorCritic policy = small_policy(4);
+    EvalOptions o = one_map_per_set(5);
     auto a = episodes_csv(evaluate(policy, o));
     auto b = episodes_csv(evaluate(policy, o));
     CHECK(a == b);
@@ -162,6 +178,35 @@ TEST_CASE("nav example: evaluation is deterministic for a fixed seed") {
     const auto p1 = evaluation_plan(5, 3), p2 = evaluation_plan(5, 3);
     REQUIRE(p1.size() == 18);
     for (std::size_t i = 0; i < p1.size(); ++i) CHECK(p1[i].second.target_cell == p2[i].second.target_cell);
+}
+
+TEST_CASE("nav example: the critic's value over the states near the target") {
+    const maskrl::ActorCritic policy = small_policy(4);
+    EvalOptions o = one_map_per_set(5);
+    const Evaluation plain = evaluate(policy, o);
+    CHECK(plain.value_near_states == 0);
+    CHECK(std::isnan(plain.value_near_target()));
+    // a radius that takes in every state: one value per step, and the same episodes
+    o.value_radius = 1e9;
+    const Evaluation all = evaluate(policy, o);
+    long long steps = 0;
+    for (const auto& e : all.episodes) steps += e.steps;
+    CHECK(all.value_near_states == steps);
+    CHECK(std::isfinite(all.value_near_target()));
+    CHECK(episodes_csv(all) == episodes_csv(plain));
+    // a critic that says 12.5 everywhere averages to 12.5
+    maskrl::ActorCritic constant = policy;
+    constant.critic().parameters().setZero();
+    constant.critic().bias(constant.critic().layer_count() - 1)(0) = 12.5f;
+    CHECK(evaluate(constant, o).value_near_target() == 12.5);
+    // within 1 m: a subset of the states
+    o.value_radius = near_target_m;
+    const Evaluation near = evaluate(policy, o);
+    CHECK(near.value_near_states <= steps);
+    int reached = 0;  // a reached target was approached through the last metre
+    for (const auto& e : near.episodes)
+        reached += e.outcome == maskrl::envs::nav::EpisodeOutcome::reached_target;
+    if (reached > 0) CHECK(near.value_near_states > 0);
 }
 
 TEST_CASE("nav example: an interrupted run resumed ends bit-identical to an uninterrupted one") {
@@ -202,10 +247,10 @@ std::vector<std::string> lines_of(const fs::path& file) {
     return out;
 }
 
-/// The last four fields of a train.csv row (the periodic evaluation's).
+/// The periodic evaluation's fields of a train.csv row (its last log_eval_columns).
 std::string eval_fields(const std::string& row) {
     std::size_t at = row.size();
-    for (int commas = 0; commas < 4 && at > 0;) {
+    for (int commas = 0; commas < log_eval_columns && at > 0;) {
         --at;
         if (row[at] == ',') ++commas;
     }
@@ -233,27 +278,44 @@ TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training le
 
     const auto rows = lines_of(base / "eval" / "train.csv");
     REQUIRE(rows.size() == 5);  // the header and 512 / 128 updates
-    CHECK(rows[0].find(",eval_success_rate,eval_reward_mean,eval_length_mean,"
-                       "eval_contact_steps_mean") != std::string::npos);
-    // due at 256 and 512 steps: those rows hold four numbers, the others four empty fields
+    CHECK(rows[0].ends_with(",eval_success_rate,eval_reward_mean,eval_length_mean,"
+                            "eval_contact_steps_mean,eval_pressed_on_obstacle,eval_wedged,"
+                            "eval_parked_near_target,eval_parked_elsewhere,eval_moving,"
+                            "eval_value_near_target"));
+    // due at 256 and 512 steps: those rows hold the evaluation's numbers, the others empty
+    // fields
     int evaluated = 0;
     for (std::size_t i = 1; i < rows.size(); ++i) {
         const std::string fields = eval_fields(rows[i]);
         const bool due = rows[i].rfind("256,", 0) == 0 || rows[i].rfind("512,", 0) == 0;
         CAPTURE(rows[i]);
+        CHECK(std::count(rows[i].begin(), rows[i].end(), ',') == log_columns - 1);
         if (!due) {
-            CHECK(fields == ",,,");
+            CHECK(fields == std::string(log_eval_columns - 1, ','));
             continue;
         }
         ++evaluated;
-        double success = -1, reward = 0, length = 0, contact = -1;
-        REQUIRE(std::sscanf(fields.c_str(), "%lf,%lf,%lf,%lf", &success, &reward, &length,
-                            &contact) == 4);
+        double e[log_eval_columns] = {};
+        char value[32] = {};
+        REQUIRE(std::sscanf(fields.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%31s", &e[0],
+                            &e[1], &e[2], &e[3], &e[4], &e[5], &e[6], &e[7], &e[8],
+                            value) == 10);
+        const double success = e[0], length = e[2], contact = e[3];
         CHECK(success >= 0);
         CHECK(success <= 1);
         CHECK(length >= 1);
         CHECK(length <= maskrl::envs::nav::evaluation_step_limit);
         CHECK(contact >= 0);
+        // every map either succeeded or failed by exactly one cause (6 maps: shares in sixths)
+        double failed = 0;
+        for (int k = 4; k < 9; ++k) {
+            CHECK(e[k] >= 0);
+            CHECK(std::fabs(e[k] * 6 - std::round(e[k] * 6)) < 1e-4);
+            failed += e[k];
+        }
+        CHECK(std::fabs(success + failed - 1) < 1e-4);
+        // the value near the target: a number, or nan where no episode came within 1 m
+        CHECK((std::string(value) == "nan" || std::isfinite(std::strtod(value, nullptr))));
     }
     CHECK(evaluated == 2);
 
