@@ -11,14 +11,18 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "maskrl/adam.hpp"
+#include "maskrl/data_parallel.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
@@ -63,8 +67,13 @@ template <Environment E>
 class Ppo {
 public:
     /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
-    /// seeds, action sampling and minibatch order.
-    Ppo(const E& prototype, PpoConfig config, std::uint64_t seed);
+    /// seeds, action sampling and minibatch order. With `parallel` (data_parallel.hpp) the
+    /// training is shared among shards and ranks: every rank starts from the same parameters,
+    /// rank r's copies get the episode seeds of copies r * n_envs and up of one run, and each
+    /// shard samples and shuffles with a generator of its own. config.n_envs is per rank (split
+    /// evenly among its shards) and config.batch_size per shard: a minibatch is the union of
+    /// every shard's batch_size samples, its gradient the mean of the shards' gradients.
+    Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParallel parallel = {});
 
     /// Runs one iteration (collect, advantages, update) and returns its statistics.
     IterationStats iterate();
@@ -82,10 +91,14 @@ public:
     /// The environment's action space.
     const ActionSpace& action_space() const { return envs_.action_space(); }
 
-    /// Steps collected per iteration (all copies).
+    /// Steps collected per iteration by this process (all its copies).
     long long rollout_size() const {
         return static_cast<long long>(config_.n_steps) * config_.n_envs;
     }
+    /// Steps collected per iteration by all ranks together (what total_steps() advances by).
+    long long steps_per_iteration() const { return rollout_size() * parallel_.ranks(); }
+    /// How this trainer takes part in data-parallel training.
+    const DataParallel& data_parallel() const { return parallel_; }
     /// Learning rate at the current step count (the update uses it after collecting, at the
     /// step count it has then, as sb3 does).
     float current_learning_rate() const {
@@ -117,8 +130,10 @@ public:
     VecEnv<E>& envs() { return envs_; }
     AdamState& actor_optimizer() { return actor_adam_; }
     AdamState& critic_optimizer() { return critic_adam_; }
-    /// The trainer's generator (sampling, shuffling), for checkpoints.
+    /// The trainer's generator (sampling, shuffling; of the first shard), for checkpoints.
     Rng& rng() { return rng_; }
+    /// The generators of this process's other shards (shards - 1 of them), for checkpoints.
+    std::vector<Rng>& shard_rngs() { return shard_rngs_; }
     long long total_steps() const { return total_steps_; }
     long long iterations() const { return iterations_; }
     /// Restores counters when resuming from a checkpoint.
@@ -132,20 +147,38 @@ private:
 
     int components() const { return action_space().components(); }
     void collect_steps();
-    void sample_actions(const Eigen::Ref<const Matrix>& obs, Eigen::Index base);
+    void sample_actions(const Eigen::Ref<const Matrix>& obs, int t);
+    /// Where copy e's transition of step t lies in the rollout buffer.
+    Eigen::Index slot(int t, int e) const {
+        const int m = config_.n_envs / parallel_.shards;
+        return static_cast<Eigen::Index>(e / m) * config_.n_steps * m +
+               static_cast<Eigen::Index>(t) * m + e % m;
+    }
     float value_of(const Eigen::Ref<const Matrix>& observation);
     void compute_advantages();
     void update(IterationStats& stats);
     void shuffle();
-    void gather(Eigen::Index start, Eigen::Index size);
+    void gather(std::span<const Eigen::Index> indices);
+    void normalize_minibatch_advantages();
     MinibatchLoss minibatch_gradients(Eigen::Index size, IterationStats& stats);
     void clip_and_step(float lr);
+    void clip_and_step(float lr, double actor_sq, double critic_sq);
     float explained_variance() const;
+    // the data-parallel path (more than one shard in all)
+    Rng& shard_rng(int shard) { return shard == 0 ? rng_ : shard_rngs_[shard - 1]; }
+    void update_sharded(IterationStats& stats);
+    double reduced_sum(double local);
+    void share_episodes(std::vector<EpisodeRecord>& episodes);
+    void check_parameters();
 
     PpoConfig config_;
+    DataParallel parallel_;
     VecEnv<E> envs_;
     ActorCritic policy_;
     Rng rng_;
+    std::vector<Rng> shard_rngs_;  // shards 1 and up of this process
+    std::vector<std::vector<Eigen::Index>> shard_permutations_;  // per shard, rollout indices
+    Vector reduce_buffer_;  // actor gradient, critic gradient, minibatch loss parts
     std::unique_ptr<ThreadTeam> team_;  // products and optimiser; size config_.learner_threads
     AdamState actor_adam_, critic_adam_;
     long long total_steps_ = 0;
@@ -175,18 +208,29 @@ private:
 };
 
 template <Environment E>
-Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed)
+Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParallel parallel)
     : config_((config.validate(),
                check_training_memory(
                    estimate_training_memory(observation_size_of(prototype),
                                             action_space_of(prototype), config, sizeof(E)),
                    config),
                std::move(config))),
+      parallel_((parallel.validate(config_.n_envs), parallel)),
       envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
       policy_(envs_.observation_size(), envs_.action_space(), config_.network),
       rng_(seed),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
-    policy_.init(rng_);
+    policy_.init(rng_);  // the same parameters on every rank
+    if (parallel_.rank() > 0) {
+        // copy i of rank r has the episode seeds of copy r * n_envs + i of one run
+        Rng master(Rng(seed).split());
+        for (long long i = 0; i < static_cast<long long>(parallel_.rank()) * config_.n_envs; ++i)
+            (void)master.split();
+        for (auto& r : envs_.episode_rngs()) r = Rng(master.split());
+        rng_ = Rng(shard_seed(seed, parallel_.first_shard()));
+    }
+    for (int l = 1; l < parallel_.shards; ++l)
+        shard_rngs_.emplace_back(shard_seed(seed, parallel_.first_shard() + l));
     policy_.actor().set_precision(config_.precision);
     policy_.critic().set_precision(config_.precision);
     for (MlpWorkspace* ws : {&actor_ws_, &critic_ws_, &bootstrap_ws_, &value_ws_})
@@ -226,6 +270,11 @@ IterationStats Ppo<E>::iterate() {
     stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
     stats.value_pass_seconds = value_pass_seconds_;
     stats.episodes = envs_.take_finished_episodes();
+    if (parallel_.ranks() > 1) {
+        share_episodes(stats.episodes);
+        if (parallel_.check_every > 0 && iterations_ % parallel_.check_every == 0)
+            check_parameters();
+    }
     return stats;
 }
 
@@ -252,18 +301,26 @@ void Ppo<E>::collect_rollout() {
     }
 }
 
+// The rollout buffer holds one block per shard (one block in all without shards), each
+// step-major over the shard's copies: the slot of copy e at step t is slot(t, e). A shard's block
+// is laid out as a rank of one shard lays out its whole buffer, and every network pass runs on
+// one shard's columns, so a shard computes the same bits in either.
 template <Environment E>
 void Ppo<E>::collect_steps() {
     const int n_envs = config_.n_envs;
+    const int per_shard = n_envs / parallel_.shards;
     for (int t = 0; t < config_.n_steps; ++t) {
-        const Eigen::Index base = static_cast<Eigen::Index>(t) * n_envs;
         const auto obs = envs_.observations();  // observation_size x n_envs
-        rollout_observations_.middleCols(base, n_envs) = obs;
+        for (int l = 0; l < parallel_.shards; ++l)
+            rollout_observations_.middleCols(slot(t, l * per_shard), per_shard) =
+                obs.middleCols(l * per_shard, per_shard);
         {
             const FlushDenormals flush(config_.flush_denormals);
-            sample_actions(obs, base);
+            sample_actions(obs, t);
         }
-        rollout_masks_.middleCols(base, n_envs) = envs_.masks();  // as the choices saw them
+        for (int l = 0; l < parallel_.shards; ++l)  // the masks as the choices saw them
+            rollout_masks_.middleCols(slot(t, l * per_shard), per_shard) =
+                envs_.masks().middleCols(l * per_shard, per_shard);
         try {
             envs_.step(step_actions_);
         } catch (const NonFiniteError& err) {
@@ -271,59 +328,72 @@ void Ppo<E>::collect_steps() {
                                  " (collection): " + err.what());
         }
         for (int e = 0; e < n_envs; ++e) {
-            rewards_[base + e] = envs_.rewards()(e) * config_.reward_scale;
-            ends_[base + e] = envs_.terminated(e)   ? StepEnd::terminated
-                              : envs_.truncated(e) ? StepEnd::truncated
-                                                   : StepEnd::none;
-            if (ends_[base + e] == StepEnd::truncated)
-                bootstrap_values_[base + e] = value_of(envs_.final_observations().col(e));
+            const Eigen::Index i = slot(t, e);
+            rewards_[i] = envs_.rewards()(e) * config_.reward_scale;
+            ends_[i] = envs_.terminated(e)   ? StepEnd::terminated
+                       : envs_.truncated(e) ? StepEnd::truncated
+                                            : StepEnd::none;
+            if (ends_[i] == StepEnd::truncated)
+                bootstrap_values_[i] = value_of(envs_.final_observations().col(e));
         }
-        total_steps_ += n_envs;
+        total_steps_ += static_cast<long long>(n_envs) * parallel_.ranks();
     }
     const FlushDenormals flush(config_.flush_denormals);
-    const Matrix& last = policy_.critic().forward(envs_.observations(), critic_ws_);
-    for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
+    for (int l = 0; l < parallel_.shards; ++l) {
+        const Matrix& last = policy_.critic().forward(
+            envs_.observations().middleCols(l * per_shard, per_shard), critic_ws_);
+        for (int e = 0; e < per_shard; ++e) last_values_[l * per_shard + e] = last(0, e);
+    }
     // The values do not steer the collection, so the critic runs once over the whole rollout
     // in large batches (a matrix product) instead of once per step (a matrix-vector product
     // that reads every weight for one column).
-    const Eigen::Index n = rollout_size();
+    const Eigen::Index n = static_cast<Eigen::Index>(config_.n_steps) * per_shard;
     const auto value_pass_start = std::chrono::steady_clock::now();
-    for (Eigen::Index start = 0; start < n; start += value_batch) {
-        const Eigen::Index size = std::min(value_batch, n - start);
-        const Matrix& values =
-            policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
-        for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
-    }
+    for (int l = 0; l < parallel_.shards; ++l)
+        for (Eigen::Index start = l * n; start < (l + 1) * n; start += value_batch) {
+            const Eigen::Index size = std::min(value_batch, (l + 1) * n - start);
+            const Matrix& values =
+                policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
+            for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
+        }
     value_pass_seconds_ =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - value_pass_start).count();
 }
 
-// Samples every copy's action for rollout step `base / n_envs`. With conditional masks each
-// component is sampled after its mask is known, the mask following the choices before it.
+// Samples every copy's action for rollout step `t`, one shard at a time with the shard's
+// generator. With conditional masks each component is sampled after its mask is known, the
+// mask following the choices before it.
 template <Environment E>
-void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, Eigen::Index base) {
-    const int n_envs = config_.n_envs;
+void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
+    const int m = config_.n_envs / parallel_.shards;
     const std::size_t k = static_cast<std::size_t>(components());
-    const Matrix& logits = policy_.actor().forward(obs, actor_ws_);
     const std::span<const int> nvec = action_space().nvec;
-    if constexpr (VecEnv<E>::conditional_masks) {
-        dist_.prepare(logits, envs_.masks(), nvec);
-        for (int c = 0; c < components(); ++c) {
-            for (int e = 0; e < n_envs; ++e)
-                envs_.component_mask(e, std::span<const int>(step_actions_).subspan(e * k, k), c);
-            dist_.compute_component(logits, envs_.masks(), c);
-            for (int e = 0; e < n_envs; ++e)
-                step_actions_[e * k + c] = dist_.sample_component(e, c, rng_);
+    for (int l = 0; l < parallel_.shards; ++l) {
+        const int first = l * m;
+        Rng& rng = shard_rng(l);
+        const Matrix& logits = policy_.actor().forward(obs.middleCols(first, m), actor_ws_);
+        if constexpr (VecEnv<E>::conditional_masks) {
+            dist_.prepare(logits, envs_.masks().middleCols(first, m), nvec);
+            for (int c = 0; c < components(); ++c) {
+                for (int e = first; e < first + m; ++e)
+                    envs_.component_mask(e, std::span<const int>(step_actions_).subspan(e * k, k),
+                                         c);
+                dist_.compute_component(logits, envs_.masks().middleCols(first, m), c);
+                for (int b = 0; b < m; ++b)
+                    step_actions_[(first + b) * k + c] = dist_.sample_component(b, c, rng);
+            }
+        } else {
+            dist_.compute(logits, envs_.masks().middleCols(first, m), nvec);
+            for (int b = 0; b < m; ++b)
+                dist_.sample(b, rng, std::span<int>(step_actions_).subspan((first + b) * k, k));
         }
-    } else {
-        dist_.compute(logits, envs_.masks(), nvec);
-        for (int e = 0; e < n_envs; ++e)
-            dist_.sample(e, rng_, std::span<int>(step_actions_).subspan(e * k, k));
-    }
-    for (int e = 0; e < n_envs; ++e) {
-        const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(e * k, k);
-        std::copy(chosen.begin(), chosen.end(), actions_.begin() + (base + e) * k);
-        log_probs_[base + e] = dist_.log_prob(e, chosen);
+        for (int b = 0; b < m; ++b) {
+            const std::span<const int> chosen =
+                std::span<const int>(step_actions_).subspan((first + b) * k, k);
+            const Eigen::Index i = slot(t, first + b);
+            std::copy(chosen.begin(), chosen.end(), actions_.begin() + i * k);
+            log_probs_[i] = dist_.log_prob(b, chosen);
+        }
     }
 }
 
@@ -344,8 +414,20 @@ void Ppo<E>::update_policy(IterationStats& stats) {
 
 template <Environment E>
 void Ppo<E>::compute_advantages() {
-    compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
-                config_.gamma, config_.gae_lambda, advantages_, returns_);
+    // one shard's block at a time (step-major over its copies)
+    const int m = config_.n_envs / parallel_.shards;
+    const auto n = static_cast<std::size_t>(config_.n_steps) * static_cast<std::size_t>(m);
+    for (int l = 0; l < parallel_.shards; ++l) {
+        const std::size_t at = static_cast<std::size_t>(l) * n;
+        const auto part = [&](auto& v) { return std::span(v).subspan(at, n); };
+        compute_gae(std::span<const float>(rewards_).subspan(at, n),
+                    std::span<const float>(values_).subspan(at, n),
+                    std::span<const StepEnd>(ends_).subspan(at, n),
+                    std::span<const float>(bootstrap_values_).subspan(at, n),
+                    std::span<const float>(last_values_)
+                        .subspan(static_cast<std::size_t>(l * m), static_cast<std::size_t>(m)),
+                    m, config_.gamma, config_.gae_lambda, part(advantages_), part(returns_));
+    }
 }
 
 // ---- Phase 3: n_epochs of minibatch updates -----------------------------------------------
@@ -429,6 +511,7 @@ inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<co
 
 template <Environment E>
 void Ppo<E>::update(IterationStats& stats) {
+    if (parallel_.total_shards() > 1) return update_sharded(stats);
     const FlushDenormals flush(config_.flush_denormals);
     const Eigen::Index n = rollout_size();
     const float lr = stats.learning_rate;
@@ -442,7 +525,9 @@ void Ppo<E>::update(IterationStats& stats) {
         long long kl_count = 0;
         for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
             const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
-            gather(start, size);
+            gather(std::span<const Eigen::Index>(permutation_).subspan(
+                static_cast<std::size_t>(start), static_cast<std::size_t>(size)));
+            if (config_.normalize_advantage && size > 1) normalize_minibatch_advantages();
             const MinibatchLoss r = minibatch_gradients(size, stats);
             kl_sum += r.approx_kl;
             ++kl_count;
@@ -484,7 +569,8 @@ void Ppo<E>::shuffle() {
 }
 
 template <Environment E>
-void Ppo<E>::gather(Eigen::Index start, Eigen::Index size) {
+void Ppo<E>::gather(std::span<const Eigen::Index> indices) {
+    const auto size = static_cast<Eigen::Index>(indices.size());
     if (mb_observations_.cols() != size) {
         mb_observations_.resize(observation_size(), size);
         mb_masks_.resize(action_space().size(), size);
@@ -498,20 +584,22 @@ void Ppo<E>::gather(Eigen::Index start, Eigen::Index size) {
     }
     mb_indices_.resize(size);
     for (Eigen::Index b = 0; b < size; ++b) {
-        const Eigen::Index i = permutation_[start + b];
+        const Eigen::Index i = indices[static_cast<std::size_t>(b)];
         mb_indices_[b] = i;
         mb_observations_.col(b) = rollout_observations_.col(i);
         mb_masks_.col(b) = rollout_masks_.col(i);
         mb_advantages_(b) = advantages_[i];
     }
-    if (config_.normalize_advantage && size > 1) {
-        const float mean = mb_advantages_.mean();
-        // unbiased standard deviation, as torch.std
-        const float var = (mb_advantages_.array() - mean).square().sum() /
-                          static_cast<float>(size - 1);
-        mb_advantages_.array() = (mb_advantages_.array() - mean) / (std::sqrt(var) + 1e-8f);
-    }
+}
 
+template <Environment E>
+void Ppo<E>::normalize_minibatch_advantages() {
+    const auto size = mb_advantages_.size();
+    const float mean = mb_advantages_.mean();
+    // unbiased standard deviation, as torch.std
+    const float var =
+        (mb_advantages_.array() - mean).square().sum() / static_cast<float>(size - 1);
+    mb_advantages_.array() = (mb_advantages_.array() - mean) / (std::sqrt(var) + 1e-8f);
 }
 
 template <Environment E>
@@ -553,10 +641,14 @@ MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size, IterationStats& sta
 // pass, so after the backward the gradients are read only once.
 template <Environment E>
 void Ppo<E>::clip_and_step(float lr) {
+    clip_and_step(lr, policy_.actor().gradient_squared_norm(actor_ws_),
+                  policy_.critic().gradient_squared_norm(critic_ws_));
+}
+
+template <Environment E>
+void Ppo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
     const Vector& actor_g = policy_.actor().gradients();
     const Vector& critic_g = policy_.critic().gradients();
-    const double actor_sq = policy_.actor().gradient_squared_norm(actor_ws_);
-    const double critic_sq = policy_.critic().gradient_squared_norm(critic_ws_);
     if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
         throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
                                  ": non-finite gradient (" +
@@ -582,22 +674,211 @@ void Ppo<E>::clip_and_step(float lr) {
 template <Environment E>
 float Ppo<E>::explained_variance() const {
     const Eigen::Index n = rollout_size();
-    double mean_r = 0, mean_d = 0;
+    // over every rank's rollout: the sums are shared
+    const auto share = [this](double* sums, std::size_t count) {
+        if (parallel_.ranks() > 1) parallel_.reducer->sum(std::span<double>(sums, count));
+    };
+    double sums[2] = {0, 0};
     for (Eigen::Index i = 0; i < n; ++i) {
-        mean_r += returns_[i];
-        mean_d += returns_[i] - values_[i];
+        sums[0] += returns_[i];
+        sums[1] += returns_[i] - values_[i];
     }
-    mean_r /= n;
-    mean_d /= n;
-    double var_r = 0, var_d = 0;
+    share(sums, 2);
+    const double all = static_cast<double>(n) * parallel_.ranks();
+    const double mean_r = sums[0] / all, mean_d = sums[1] / all;
+    double vars[2] = {0, 0};
     for (Eigen::Index i = 0; i < n; ++i) {
-        var_r += (returns_[i] - mean_r) * (returns_[i] - mean_r);
+        vars[0] += (returns_[i] - mean_r) * (returns_[i] - mean_r);
         const double d = returns_[i] - values_[i] - mean_d;
-        var_d += d * d;
+        vars[1] += d * d;
     }
+    share(vars, 2);
+    const double var_r = vars[0], var_d = vars[1];
     if (var_r == 0) return std::numeric_limits<float>::quiet_NaN();
     return static_cast<float>(1.0 - var_d / var_r);
 
+}
+
+// ---- The data-parallel path: more than one shard in all -----------------------------------
+
+// Each minibatch is the union of every shard's part (batch_size samples of its own rollout, in
+// the order its own generator shuffled them). Advantages are normalised with the union's mean
+// and standard deviation; each shard's gradient is computed alone and the gradients are added
+// in shard order (this process's shards one after the other, then the ranks through the
+// reducer, in rank order), so K shards in one process and K ranks of one shard compute the same
+// bits. The clip and Adam then see the mean of the shards' gradients.
+template <Environment E>
+void Ppo<E>::update_sharded(IterationStats& stats) {
+    const FlushDenormals flush(config_.flush_denormals);
+    const int shards = parallel_.shards, total_shards = parallel_.total_shards();
+    const int per_shard = config_.n_envs / shards;
+    const Eigen::Index n = static_cast<Eigen::Index>(config_.n_steps) * per_shard;
+    const float lr = stats.learning_rate;
+    const Eigen::Index actor_size = policy_.actor().parameters().size();
+    const Eigen::Index critic_size = policy_.critic().parameters().size();
+    constexpr Eigen::Index loss_parts = 5;  // policy, value, entropy, approx KL, clipped
+    reduce_buffer_.resize(actor_size + critic_size + loss_parts);
+    shard_permutations_.resize(static_cast<std::size_t>(shards));
+    double policy_loss_sum = 0, value_loss_sum = 0, entropy_sum = 0, clip_sum = 0;
+    long long minibatches = 0, samples = 0;
+    bool keep_training = true;
+    for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
+        for (int l = 0; l < shards; ++l) {
+            // the shard's samples in its own order (step, then copy), shuffled by its generator
+            auto& perm = shard_permutations_[static_cast<std::size_t>(l)];
+            perm.resize(static_cast<std::size_t>(n));
+            for (Eigen::Index p = 0; p < n; ++p) perm[p] = l * n + p;  // its block
+            Rng& rng = shard_rng(l);
+            for (Eigen::Index i = n - 1; i > 0; --i)
+                std::swap(perm[i], perm[rng.below(static_cast<std::uint64_t>(i) + 1)]);
+        }
+        double kl_sum = 0;
+        long long kl_count = 0;
+        for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
+            const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
+            const auto part = [&](int l) {
+                return std::span<const Eigen::Index>(shard_permutations_[l])
+                    .subspan(static_cast<std::size_t>(start), static_cast<std::size_t>(size));
+            };
+            const double union_size = static_cast<double>(size) * total_shards;
+            float mean = 0, scale = 1;
+            if (config_.normalize_advantage && union_size > 1) {
+                double sum = 0;
+                for (int l = 0; l < shards; ++l) {
+                    double s = 0;
+                    for (const Eigen::Index i : part(l)) s += advantages_[i];
+                    sum += s;
+                }
+                const double m = reduced_sum(sum) / union_size;
+                double squares = 0;
+                for (int l = 0; l < shards; ++l) {
+                    double s = 0;
+                    for (const Eigen::Index i : part(l)) s += (advantages_[i] - m) * (advantages_[i] - m);
+                    squares += s;
+                }
+                // unbiased standard deviation, as torch.std
+                const double sd = std::sqrt(reduced_sum(squares) / (union_size - 1));
+                mean = static_cast<float>(m);
+                scale = 1.0f / (static_cast<float>(sd) + 1e-8f);
+            }
+            auto actor_part = reduce_buffer_.segment(0, actor_size);
+            auto critic_part = reduce_buffer_.segment(actor_size, critic_size);
+            auto loss_part = reduce_buffer_.tail(loss_parts);
+            for (int l = 0; l < shards; ++l) {
+                gather(part(l));
+                if (config_.normalize_advantage && union_size > 1)
+                    mb_advantages_.array() = (mb_advantages_.array() - mean) * scale;
+                const MinibatchLoss r = minibatch_gradients(size, stats);
+                const float parts[loss_parts] = {r.policy_loss, r.value_loss, r.entropy,
+                                                 r.approx_kl, static_cast<float>(r.clipped)};
+                if (l == 0) {
+                    actor_part = policy_.actor().gradients();
+                    critic_part = policy_.critic().gradients();
+                    for (Eigen::Index k = 0; k < loss_parts; ++k) loss_part(k) = parts[k];
+                } else {
+                    actor_part += policy_.actor().gradients();
+                    critic_part += policy_.critic().gradients();
+                    for (Eigen::Index k = 0; k < loss_parts; ++k) loss_part(k) += parts[k];
+                }
+            }
+            if (parallel_.ranks() > 1)
+                parallel_.reducer->sum(std::span<float>(
+                    reduce_buffer_.data(), static_cast<std::size_t>(reduce_buffer_.size())));
+            const float inv_shards = 1.0f / static_cast<float>(total_shards);
+            const float approx_kl = loss_part(3) * inv_shards;
+            kl_sum += approx_kl;
+            ++kl_count;
+            if (config_.target_kl && approx_kl > 1.5f * *config_.target_kl) {
+                keep_training = false;  // every rank sees the same sum: all stop here
+                break;
+            }
+            const auto step_start = std::chrono::steady_clock::now();
+            policy_.actor().gradients() = actor_part * inv_shards;
+            policy_.critic().gradients() = critic_part * inv_shards;
+            const auto squared = [](const Vector& g) {
+                double s = 0;
+                for (Eigen::Index i = 0; i < g.size(); ++i) s += static_cast<double>(g(i)) * g(i);
+                return s;
+            };
+            clip_and_step(lr, squared(policy_.actor().gradients()),
+                          squared(policy_.critic().gradients()));
+            stats.optimiser_seconds +=
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start)
+                    .count();
+            policy_loss_sum += loss_part(0) * inv_shards;
+            value_loss_sum += loss_part(1) * inv_shards;
+            entropy_sum += static_cast<double>(loss_part(2)) * size;  // a mean over size each
+            clip_sum += loss_part(4);
+            samples += size * total_shards;
+            ++minibatches;
+        }
+        stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
+        if (keep_training) ++stats.epochs_run;
+    }
+    if (minibatches > 0) {
+        stats.policy_loss = static_cast<float>(policy_loss_sum / minibatches);
+        stats.value_loss = static_cast<float>(value_loss_sum / minibatches);
+        stats.entropy = static_cast<float>(entropy_sum / samples);
+        stats.entropy_loss = -stats.entropy;
+        stats.clip_fraction = static_cast<float>(clip_sum / samples);
+    }
+    stats.explained_variance = explained_variance();
+}
+
+// This process's part of a sum (its shards' parts already added in order), added to the other
+// ranks' parts in rank order.
+template <Environment E>
+double Ppo<E>::reduced_sum(double local) {
+    if (parallel_.ranks() > 1) parallel_.reducer->sum(std::span<double>(&local, 1));
+    return local;
+}
+
+// Every rank's finished episodes, in rank order, each with its copy's index in all ranks.
+template <Environment E>
+void Ppo<E>::share_episodes(std::vector<EpisodeRecord>& episodes) {
+    static_assert(std::is_trivially_copyable_v<EpisodeRecord>);
+    for (auto& e : episodes) e.env_index += parallel_.rank() * config_.n_envs;
+    const auto* bytes = reinterpret_cast<const unsigned char*>(episodes.data());
+    const auto all = parallel_.reducer->all_gather(
+        std::span<const unsigned char>(bytes, episodes.size() * sizeof(EpisodeRecord)));
+    episodes.clear();
+    for (const auto& part : all) {
+        if (part.size() % sizeof(EpisodeRecord) != 0)
+            throw DataParallelError("a rank sent " + std::to_string(part.size()) +
+                                    " bytes of episode records");
+        const std::size_t count = part.size() / sizeof(EpisodeRecord);
+        const std::size_t at = episodes.size();
+        episodes.resize(at + count);
+        std::memcpy(episodes.data() + at, part.data(), part.size());
+    }
+}
+
+// Compares a checksum of every rank's parameters; a mismatch is an error on every rank.
+template <Environment E>
+void Ppo<E>::check_parameters() {
+    const auto bytes_of = [](const Vector& v) {
+        return std::span<const unsigned char>(reinterpret_cast<const unsigned char*>(v.data()),
+                                              static_cast<std::size_t>(v.size()) * sizeof(float));
+    };
+    std::uint64_t hash = fnv1a(bytes_of(policy_.actor().parameters()));
+    hash = fnv1a(bytes_of(policy_.critic().parameters()), hash);
+    unsigned char mine[sizeof hash];
+    std::memcpy(mine, &hash, sizeof hash);
+    const auto all = parallel_.reducer->all_gather(mine);
+    std::string listing;
+    bool same = true;
+    for (std::size_t r = 0; r < all.size(); ++r) {
+        std::uint64_t h = 0;
+        if (all[r].size() == sizeof h) std::memcpy(&h, all[r].data(), sizeof h);
+        same = same && all[r] == all[0];
+        char line[64];
+        std::snprintf(line, sizeof line, "%srank %zu %016llx", r ? ", " : "", r,
+                      static_cast<unsigned long long>(h));
+        listing += line;
+    }
+    if (!same)
+        throw DataParallelError("PPO update " + std::to_string(iterations_) +
+                                ": the ranks' parameters differ (checksums: " + listing + ")");
 }
 
 }  // namespace maskrl

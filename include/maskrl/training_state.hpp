@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cstdio>
 #include <optional>
+#include <span>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include "maskrl/checkpoint.hpp"
+#include "maskrl/data_parallel.hpp"
 #include "maskrl/ppo.hpp"
 #include "maskrl/ppo_config.hpp"
 
@@ -150,7 +152,10 @@ inline std::string resume_mismatch(const PpoConfig& saved, const PpoConfig& now)
 
 /// Adds the trainer's policy (with its spaces), settings ("ppo"), optimiser state,
 /// generators and counters to `sections`. The environments' own state is not saved (see
-/// restore_training).
+/// restore_training). In data-parallel training (more than one rank) every rank must call it
+/// (it gathers every rank's generators; each rank gets the same sections, and one of them writes
+/// the file): "rng" holds rank 0's, "rng.rank<r>" rank r's, "rng.shards" this process's other
+/// shards', and "data_parallel" the rank and shard counts.
 template <Environment E>
 void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
     store_policy(sections, trainer.policy());
@@ -159,7 +164,28 @@ void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
     sections["adam.critic"] = encode_adam(trainer.critic_optimizer());
     std::vector<Rng::State> rngs{trainer.rng().state()};
     for (auto& r : trainer.envs().episode_rngs()) rngs.push_back(r.state());
-    sections["rng"] = encode_rngs(rngs);
+    const DataParallel& parallel = trainer.data_parallel();
+    if (parallel.ranks() > 1) {
+        const std::string mine = encode_rngs(rngs);
+        const auto all = parallel.reducer->all_gather(std::span<const unsigned char>(
+            reinterpret_cast<const unsigned char*>(mine.data()), mine.size()));
+        for (std::size_t r = 0; r < all.size(); ++r)
+            sections[r == 0 ? std::string("rng") : "rng.rank" + std::to_string(r)] =
+                std::string(all[r].begin(), all[r].end());
+    } else {
+        sections["rng"] = encode_rngs(rngs);
+    }
+    if (parallel.shards > 1) {
+        std::vector<Rng::State> shard_states;
+        for (auto& r : trainer.shard_rngs()) shard_states.push_back(r.state());
+        sections["rng.shards"] = encode_rngs(shard_states);
+    }
+    if (parallel.total_shards() > 1) {
+        detail::ByteWriter dp;
+        dp.u64(static_cast<std::uint64_t>(parallel.ranks()));
+        dp.u64(static_cast<std::uint64_t>(parallel.shards));
+        sections["data_parallel"] = std::move(dp.str());
+    }
     detail::ByteWriter w;
     w.u64(static_cast<std::uint64_t>(trainer.total_steps()));
     w.u64(static_cast<std::uint64_t>(trainer.iterations()));
@@ -191,7 +217,35 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     if (!policy.actor().same_shape(trainer.policy().actor()) ||
         !policy.critic().same_shape(trainer.policy().critic()))
         throw CheckpointError(origin + ": its network shapes differ from the configured ones");
-    const auto rngs = decode_rngs(require_section(sections, "rng", origin), origin + " (rng)");
+    // the rank and shard counts must be the run's (the generators are per rank and shard)
+    const DataParallel& parallel = trainer.data_parallel();
+    std::uint64_t saved_ranks = 1, saved_shards = 1;
+    if (const auto it = sections.find("data_parallel"); it != sections.end()) {
+        detail::ByteReader dp(it->second, origin + " (data_parallel)");
+        saved_ranks = dp.u64();
+        saved_shards = dp.u64();
+        if (dp.remaining() != 0) dp.fail("trailing bytes after the counts");
+    }
+    if (saved_ranks != static_cast<std::uint64_t>(parallel.ranks()) ||
+        saved_shards != static_cast<std::uint64_t>(parallel.shards))
+        throw CheckpointError(origin + ": saved by a run of " + std::to_string(saved_ranks) +
+                              " rank(s) of " + std::to_string(saved_shards) +
+                              " shard(s) each; this run has " + std::to_string(parallel.ranks()) +
+                              " of " + std::to_string(parallel.shards) +
+                              " (resume with the same count)");
+    const std::string rng_section =
+        parallel.rank() == 0 ? std::string("rng") : "rng.rank" + std::to_string(parallel.rank());
+    const auto rngs = decode_rngs(require_section(sections, rng_section, origin),
+                                  origin + " (" + rng_section + ")");
+    std::vector<Rng::State> shard_states;
+    if (parallel.shards > 1) {
+        shard_states = decode_rngs(require_section(sections, "rng.shards", origin),
+                                   origin + " (rng.shards)");
+        if (shard_states.size() != trainer.shard_rngs().size())
+            throw CheckpointError(origin + " (rng.shards): " +
+                                  std::to_string(shard_states.size()) + " generators, expected " +
+                                  std::to_string(trainer.shard_rngs().size()));
+    }
     auto& env_rngs = trainer.envs().episode_rngs();
     if (rngs.size() != env_rngs.size() + 1)
         throw CheckpointError(origin + ": saved with " + std::to_string(rngs.size() - 1) +
@@ -207,12 +261,13 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     const std::uint64_t total_steps_field = progress.u64(), iterations_field = progress.u64();
     if (progress.remaining() != 0) progress.fail("trailing bytes after the counters");
     // counters a real run reaches: at most 2^53 steps, and a whole number of iterations of
-    // rollout_size() steps each
+    // steps_per_iteration() steps each
+    const auto per_iteration = static_cast<std::uint64_t>(trainer.steps_per_iteration());
     if (total_steps_field > (std::uint64_t{1} << 53) ||
-        total_steps_field != iterations_field * static_cast<std::uint64_t>(trainer.rollout_size()))
+        total_steps_field != iterations_field * per_iteration)
         progress.fail("field 'total_steps' = " + std::to_string(total_steps_field) +
                       " does not match " + std::to_string(iterations_field) + " iterations of " +
-                      std::to_string(trainer.rollout_size()) + " steps (at most 2^53 in all)");
+                      std::to_string(per_iteration) + " steps (at most 2^53 in all)");
     const auto total_steps = static_cast<long long>(total_steps_field);
     const auto iterations = static_cast<long long>(iterations_field);
     // everything is checked: only now is the trainer changed (a refused file leaves it whole)
@@ -224,6 +279,8 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     trainer.policy().critic().refresh_bf16();
     trainer.rng().set_state(rngs[0]);
     for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
+    for (std::size_t i = 0; i < shard_states.size(); ++i)
+        trainer.shard_rngs()[i].set_state(shard_states[i]);
     trainer.set_progress(total_steps, iterations);
 }
 
