@@ -14,6 +14,7 @@ option(MASKRL_OPENMP "Link our programs with OpenMP (Eigen's own threading; off:
 option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MASKRL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(MASKRL_DNNL "Build the optional oneDNN backend, maskrl::dnnl (bf16 products; Debian: libdnnl-dev)" ON)
+option(MASKRL_MPI "Build the optional MPI part, maskrl::mpi (data-parallel training; Debian: libopenmpi-dev openmpi-bin)" ON)
 
 # A missing dependency stops configuration with the Debian package that provides it.
 function(maskrl_require package debian)
@@ -50,6 +51,23 @@ if(MASKRL_DNNL)
         message(STATUS "maskrl: oneDNN not found (apt-get install libdnnl-dev): bf16 products off")
     endif()
 endif()
+# The optional MPI part (data-parallel training, maskrl/mpi.hpp): the core never needs it.
+set(MASKRL_HAVE_MPI OFF)
+if(MASKRL_MPI)
+    find_package(MPI COMPONENTS CXX QUIET)
+    if(MPI_CXX_FOUND)
+        add_library(maskrl_mpi INTERFACE)
+        add_library(maskrl::mpi ALIAS maskrl_mpi)
+        set_target_properties(maskrl_mpi PROPERTIES EXPORT_NAME mpi)
+        target_link_libraries(maskrl_mpi INTERFACE maskrl MPI::MPI_CXX)
+        target_compile_definitions(maskrl_mpi INTERFACE MASKRL_WITH_MPI)
+        set(MASKRL_HAVE_MPI ON)
+        message(STATUS "maskrl: MPI ${MPI_CXX_VERSION} found: data-parallel training (maskrl::mpi) is built")
+    else()
+        message(STATUS "maskrl: MPI not found (apt-get install libopenmpi-dev openmpi-bin): data-parallel training off")
+    endif()
+endif()
+
 # What our own programs and tests link: the core, plus the backend when it is there.
 add_library(maskrl_programs_core INTERFACE)
 if(MASKRL_HAVE_DNNL)
@@ -99,6 +117,11 @@ if(MASKRL_INSTALL)
     if(MASKRL_HAVE_DNNL)
         install(TARGETS maskrl_dnnl EXPORT maskrlDnnlTargets)
         install(EXPORT maskrlDnnlTargets NAMESPACE maskrl::
+            DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
+    endif()
+    if(MASKRL_HAVE_MPI)
+        install(TARGETS maskrl_mpi EXPORT maskrlMpiTargets)
+        install(EXPORT maskrlMpiTargets NAMESPACE maskrl::
             DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
     endif()
     install(DIRECTORY include/maskrl DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

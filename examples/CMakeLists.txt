@@ -12,3 +12,7 @@ target_include_directories(maskrl-nav PRIVATE nav)
 target_link_libraries(maskrl-nav PRIVATE maskrl_programs_core maskrl_program_flags CLI11::CLI11
     nlohmann_json::nlohmann_json)
 target_compile_definitions(maskrl-nav PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# `mpirun -np K maskrl-nav train ...` trains one agent with K processes where MPI is there
+if(MASKRL_HAVE_MPI)
+    target_link_libraries(maskrl-nav PRIVATE maskrl_mpi)
+endif()

@@ -96,3 +96,21 @@ if(MASKRL_SANITIZE)
         -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_link_options(maskrl-soak PRIVATE -fsanitize=address,undefined)
 endif()
+
+# Data-parallel training over MPI (where maskrl::mpi is built): the equivalence of 2 ranks and one
+# process of 2 shards, checksums and checkpoints (tests/mpi/unit-mpi.cpp), and maskrl-nav under
+# mpirun (tests/mpi/nav-mpi.sh: resume, a failing rank, rank counts).
+if(MASKRL_HAVE_MPI)
+    add_executable(maskrl-mpi-tests mpi/main.cpp mpi/unit-mpi.cpp)
+    maskrl_test_program(maskrl-mpi-tests)
+    target_link_libraries(maskrl-mpi-tests PRIVATE maskrl_mpi)
+    add_test(NAME mpi/equivalence-2-ranks
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/run.sh 2 $<TARGET_FILE:maskrl-mpi-tests>)
+    add_test(NAME mpi/equivalence-3-ranks
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/run.sh 3 $<TARGET_FILE:maskrl-mpi-tests>)
+    if(MASKRL_BUILD_EXAMPLES)
+        add_test(NAME mpi/nav-train
+            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/nav-mpi.sh $<TARGET_FILE:maskrl-nav>
+                    ${CMAKE_CURRENT_BINARY_DIR}/nav-mpi)
+    endif()
+endif()

@@ -21,6 +21,7 @@
 
 #include "draw/curves_svg.hpp"
 #include "files.hpp"
+#include "parallel.hpp"
 #include "periodic_eval.hpp"
 #include "settings.hpp"
 
@@ -260,6 +261,9 @@ inline double best_periodic_success(const fs::path& best) {
 struct TrainControl {
     bool resume = false;        ///< continue from `out`/agent.mrl (its last finished stage)
     int stop_after_stages = 0;  ///< stop once this many stages are done (0 = run them all)
+    /// The ranks of a data-parallel run (null: this process alone). Every rank trains; rank 0
+    /// alone writes the files, prints and runs the periodic evaluation.
+    maskrl::Reducer* ranks = nullptr;
 };
 
 /// The training settings recorded in a checkpoint's metadata section `meta_text`, from the
@@ -297,7 +301,9 @@ inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
 /// as an uninterrupted run (the rolling log statistics restart empty).
 inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
                   const TrainControl& control = {}) {
-    if (!control.resume) {
+    const bool root = is_root(control.ranks);
+    if (!root) progress_seconds = 0;
+    if (!control.resume && root) {
         write_text_file(out / "config.json", json_file_text(to_json(s)));
         std::error_code ignored;  // a best.mrl of an earlier run in `out` is not this run's
         fs::remove(out / "best.mrl", ignored);
@@ -314,7 +320,8 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     env_config.decision_steps = s.decision_steps;
     env_config.stall_escape = s.stall_escape;
     env_config.difficulty = s.curriculum.front().difficulty;
-    maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed);
+    maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed,
+                                {.reducer = control.ranks, .check_every = 10});
 
     TrainingCurves curves;
     std::size_t first_stage = 0;
@@ -340,7 +347,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         // iteration past that stage's end
         const long long done_at = stage_end(s, first_stage - 1);
         if (trainer.total_steps() < done_at ||
-            trainer.total_steps() >= done_at + trainer.rollout_size())
+            trainer.total_steps() >= done_at + trainer.steps_per_iteration())
             throw maskrl::CheckpointError(
                 agent.string() + " (progress): field 'total_steps' = " +
                 std::to_string(trainer.total_steps()) + ", but stage " +
@@ -350,17 +357,20 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         kept_rows = log_rows_up_to(part, trainer.total_steps(), curves);
     }
     // on --resume the kept rows replace the old log in one atomic step, and the run appends
-    if (control.resume) write_text_file(part, std::string(log_header) + kept_rows);
-    LogFile csv(part, control.resume);
-    if (!control.resume) csv.write(log_header);
+    std::optional<LogFile> csv;  // rank 0's
+    if (root) {
+        if (control.resume) write_text_file(part, std::string(log_header) + kept_rows);
+        csv.emplace(part, control.resume);
+        if (!control.resume) csv->write(log_header);
+    }
 
     // The periodic evaluation: due at every multiple of `every` steps; the rows from the one
     // in flight on wait in `pending` until its result fills the first of them.
     const PeriodicEvalSettings& pe = s.periodic_eval;
     std::optional<PeriodicEvaluator> evaluator;
-    if (pe.every > 0) evaluator.emplace(pe, s.mask, s.decision_steps, s.stall_escape);
+    if (pe.every > 0 && root) evaluator.emplace(pe, s.mask, s.decision_steps, s.stall_escape);
     long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
-    double best_eval = control.resume ? best_periodic_success(out / "best.mrl") : -1.0;
+    double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl") : -1.0;
     std::vector<std::string> pending;  // rows without their newline; the first awaits the eval
     int stages_done = static_cast<int>(first_stage);
     double eval_wait_seconds = 0;
@@ -382,7 +392,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         row.resize(row.size() - (log_eval_columns - 1));
         row += fields;
         curves.add_eval(static_cast<double>(r.total_steps), values.data());
-        for (const auto& line : pending) csv.write(line + "\n");
+        for (const auto& line : pending) csv->write(line + "\n");
         pending.clear();
         if (progress_seconds > 0)
             std::fprintf(stderr,
@@ -420,6 +430,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         trainer.set_lr_horizon(lr_horizon(s, k));
         while (trainer.total_steps() < stage_end(s, k)) {
             const maskrl::IterationStats st = trainer.iterate();
+            if (control.ranks) inject_fault(control.ranks->rank(), trainer.iterations());
             for (const auto& e : st.episodes) window.add(e);
             const double elapsed =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -442,8 +453,8 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
             }
             if (evaluator && evaluator->busy())
                 pending.emplace_back(row);
-            else
-                csv.write(row + "\n");
+            else if (csv)
+                csv->write(row + "\n");
             const auto now = std::chrono::steady_clock::now();
             if (progress_seconds > 0 &&
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
@@ -461,14 +472,16 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         finish_eval(true);
         stages_done = static_cast<int>(k + 1);
         maskrl::CheckpointSections sections;
-        maskrl::store_training(sections, trainer);
+        maskrl::store_training(sections, trainer);  // every rank: it gathers their generators
         sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
-        maskrl::write_checkpoint_file(out / "agent.mrl", sections);
-        std::fprintf(stderr,
-                     "stage %zu done at %lld steps: success %s over the last %d "
-                     "episodes; checkpoint %s\n",
-                     k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
-                     s.rolling_window, (out / "agent.mrl").c_str());
+        if (root) {
+            maskrl::write_checkpoint_file(out / "agent.mrl", sections);
+            std::fprintf(stderr,
+                         "stage %zu done at %lld steps: success %s over the last %d "
+                         "episodes; checkpoint %s\n",
+                         k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
+                         s.rolling_window, (out / "agent.mrl").c_str());
+        }
         if (control.stop_after_stages > 0 &&
             k + 1 == static_cast<std::size_t>(control.stop_after_stages) &&
             k + 1 < s.curriculum.size())
@@ -477,7 +490,8 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     if (evaluator && progress_seconds > 0)
         std::fprintf(stderr, "periodic evaluation: training waited %.1f s for it\n",
                      eval_wait_seconds);
-    csv.close();
+    if (!root) return;
+    csv->close();
     std::error_code ec;
     fs::rename(part, csv_path, ec);
     if (ec) throw maskrl::CheckpointError(part + ": cannot rename to " + csv_path.string() + " (" +

@@ -16,6 +16,7 @@
 #include "commands/commands.hpp"
 #include "commands/options.hpp"
 #include "files.hpp"
+#include "parallel.hpp"
 #include "settings.hpp"
 
 namespace nav_example {
@@ -70,7 +71,9 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     if (o.resume.empty() == o.out.empty())
         throw UsageError("train needs exactly one of --out DIR or --resume DIR");
     std::optional<TrainSettings> settings;
-    const TrainControl control{.resume = !o.resume.empty(), .stop_after_stages = o.stop_after};
+    const TrainControl control{.resume = !o.resume.empty(),
+                               .stop_after_stages = o.stop_after,
+                               .ranks = parallel_ranks()};
     const fs::path out(control.resume ? o.resume : o.out);
     if (control.resume) {
         for (const auto* flag :
@@ -124,8 +127,14 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     // the thread count never changes the result, so it may differ on --resume
     if (cmd.count("--learner-threads") > 0) settings->ppo.learner_threads = o.learner_threads;
     const std::string flag = control.resume ? "--resume" : "--out";
-    require_writable_dir(out, flag);
-    const FolderLock lock(out, "maskrl-nav train, started " + utc_now(), flag);
+    // under MPI rank 0 alone owns the folder; the others wait until it has it
+    maskrl::Reducer* const ranks = parallel_ranks();
+    std::optional<FolderLock> lock;
+    if (is_root(ranks)) {
+        require_writable_dir(out, flag);
+        lock.emplace(out, "maskrl-nav train, started " + utc_now(), flag);
+    }
+    if (ranks) (void)ranks->all_gather({});
     if (!control.resume && fs::exists(out / "agent.mrl") && !o.force)
         throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
                          "--force to overwrite it, or --resume to continue it");
@@ -144,6 +153,7 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     train(*settings, out, o.progress, control);
     const double secs =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!is_root(ranks)) return;
     std::printf("trained %s-mask agent (%s preset, seed %llu) in %s: %s\n",
                 std::string(maskrl::envs::nav::to_string(settings->mask)).c_str(),
                 settings->preset.c_str(), static_cast<unsigned long long>(settings->seed),
