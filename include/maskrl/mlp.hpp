@@ -12,7 +12,6 @@
 /// units that call them, not in every one that includes this header.
 
 #include <Eigen/Core>
-#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -23,6 +22,7 @@
 #include <vector>
 
 #include "maskrl/matrix.hpp"
+#include "maskrl/orthogonal.hpp"
 #include "maskrl/precision.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
@@ -117,7 +117,7 @@ public:
     void init_orthogonal(Rng& rng, T hidden_gain, T output_gain) {
         for (int l = 0; l < layer_count(); ++l) {
             const T gain = l + 1 == layer_count() ? output_gain : hidden_gain;
-            weight(l) = random_orthogonal(rows(l), cols(l), rng) * gain;
+            weight(l) = random_orthogonal<T>(rows(l), cols(l), rng) * gain;
             bias(l).setZero();
         }
         refresh_bf16();
@@ -486,22 +486,6 @@ private:
             d = (a.array() > T(0)).select(d, T(0));
         else
             d.array() *= T(1) - a.array().square();  // tanh' = 1 - tanh^2
-    }
-
-    static Matrix random_orthogonal(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
-        // QR of a Gaussian matrix, with the sign of R's diagonal folded into Q so the result is
-        // uniformly distributed over orthogonal matrices.
-        const Eigen::Index big = std::max(rows, cols), small = std::min(rows, cols);
-        Matrix g(big, small);
-        for (Eigen::Index j = 0; j < small; ++j)
-            for (Eigen::Index i = 0; i < big; ++i) g(i, j) = static_cast<T>(rng.normal());
-        Eigen::HouseholderQR<Matrix> qr(g);
-        Matrix q = qr.householderQ() * Matrix::Identity(big, small);
-        const Matrix r = qr.matrixQR().topLeftCorner(small, small);
-        for (Eigen::Index j = 0; j < small; ++j)
-            if (r(j, j) < 0) q.col(j) *= T(-1);
-        if (rows >= cols) return q;
-        return q.transpose();
     }
 
     std::vector<int> sizes_;
