@@ -49,6 +49,7 @@ expect_error "--eval-maps-per-set" train --eval-maps-per-set 0 --out "$work/x"
 expect_error "--eval-every cannot be combined with --resume" train --resume "$work/good" --eval-every 9
 expect_error "--reward cannot be combined with --resume" train --resume "$work/good" --reward progress
 expect_error "--stall-escape: 'maybe' is not on or off" eval --agent "$good" --seed 1 --stall-escape maybe --out "$work/x"
+expect_error "--stall-escape: 'sometimes' is not on or off" search --agent "$good" --seed 1 --maps 1 --stall-escape sometimes --out "$work/x"
 expect_error "seed '1.5' is not a whole number" eval --policy random --seed 1.5 --out "$work/e"
 expect_error "seed '18446744073709551616' is not a whole number" \
     search --seed 18446744073709551616 --maps 1 --out "$work/s"

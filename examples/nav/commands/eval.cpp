@@ -69,12 +69,7 @@ void run_eval(const EvalCommandOptions& c) {
     o.threads = c.threads;
     o.progress_seconds = c.progress;
     const std::optional<maskrl::ActorCritic> policy = policy_and_mask(c.agent, c.mask, o);
-    if (c.stall_escape == "on")
-        o.stall_escape = true;
-    else if (c.stall_escape == "off")
-        o.stall_escape = false;
-    else if (!c.stall_escape.empty())
-        throw UsageError("--stall-escape: '" + c.stall_escape + "' is not on or off");
+    o.stall_escape = parse_stall_escape_option(c.stall_escape, o.stall_escape);
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());

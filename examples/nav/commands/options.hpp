@@ -34,6 +34,14 @@ inline maskrl::envs::nav::MaskKind parse_mask_option(const std::string& name) {
     return *m;
 }
 
+/// `--stall-escape on|off` (empty: `fallback`, the agent's own setting).
+inline bool parse_stall_escape_option(const std::string& value, bool fallback) {
+    if (value.empty()) return fallback;
+    if (value == "on") return true;
+    if (value == "off") return false;
+    throw UsageError("--stall-escape: '" + value + "' is not on or off");
+}
+
 /// The agent's policy (none for an empty path) and the mask to evaluate with: `mask_option`
 /// if given, else the agent's own, else the advanced mask.
 inline std::optional<maskrl::ActorCritic> policy_and_mask(const std::string& agent_path,

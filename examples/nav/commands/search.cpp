@@ -17,7 +17,7 @@ namespace nav_example {
 namespace {
 
 struct SearchCommandOptions {
-    std::string agent = default_agent_path(), out, baseline = "none";
+    std::string agent = default_agent_path(), out, baseline = "none", stall_escape;
     SearchOptions search;
 };
 
@@ -33,11 +33,9 @@ void run_search_command(SearchCommandOptions c) {
                      "maskrl-nav: note: %s was trained with the %s mask; the search drives with "
                      "the advanced mask\n",
                      c.agent.c_str(), std::string(maskrl::envs::nav::to_string(a.mask)).c_str());
-    if (a.decision_steps != 1)
-        std::fprintf(stderr,
-                     "maskrl-nav: note: %s was trained with a decision every %d steps; the "
-                     "search decides at every step (its map and camera update every step)\n",
-                     c.agent.c_str(), a.decision_steps);
+    // decide as the agent was trained; the camera and the map then update once per decision
+    so.decision_steps = a.decision_steps;
+    so.stall_escape = parse_stall_escape_option(c.stall_escape, a.stall_escape);
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
@@ -47,7 +45,9 @@ void run_search_command(SearchCommandOptions c) {
                         {"seed", so.seed},
                         {"maps", so.maps},
                         {"baseline", c.baseline},
-                        {"deterministic", so.deterministic}};
+                        {"deterministic", so.deterministic},
+                        {"decision_steps", so.decision_steps},
+                        {"stall_escape", so.stall_escape}};
     const char* targets = c.baseline == "random" ? "random" : "frontier";
     const auto tasks = search_tasks(so.seed, so.maps);
     for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -96,6 +96,9 @@ void setup_search(CLI::App& app) {
     cmd->add_option("--pictures", so.pictures, "draw map-<i>.svg for the first this many")
         ->check(CLI::Range(0, 1000))
         ->capture_default_str();
+    cmd->add_option("--stall-escape", o->stall_escape,
+                    "on or off: the stall escape on top of the mask (default: as the agent was "
+                    "trained)");
     cmd->add_flag("--deterministic", so.deterministic, "take the most probable action");
     cmd->add_option("--threads", so.threads, "searches run side by side")
         ->check(CLI::Range(1, 64))

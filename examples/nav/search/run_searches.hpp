@@ -33,6 +33,8 @@ struct SearchOptions {
     int threads = 2;              ///< searches run side by side
     int pictures = 3;             ///< traces kept (and drawn) for the first this many maps
     double progress_seconds = 5;  ///< seconds between progress lines (0: none)
+    int decision_steps = 1;       ///< simulator steps per decision, as the agent was trained
+    bool stall_escape = false;    ///< the stall escape on top of the mask
 };
 
 /// The trained actor as a search policy: one forward pass per step, sampled (as the authors
@@ -90,6 +92,8 @@ inline std::vector<SearchRun> run_searches(const maskrl::ActorCritic& agent,
     std::vector<SearchRun> runs(tasks.size());
     SearchConfig config;
     config.targets = o.targets;
+    config.decision_steps = o.decision_steps;
+    config.stall_escape = o.stall_escape;
     std::atomic<int> finished = 0;
     std::atomic<long long> steps = 0;
     const auto start = std::chrono::steady_clock::now();

@@ -60,6 +60,10 @@ struct SearchConfig {
     double estimate_moved = 0.01;
     bool sonar_noise = true;  ///< the sonars' Gaussian noise
     int path_every = 16;      ///< the trace keeps one pose in this many steps
+    /// Simulator steps per decision, as the agent was trained (NavConfig::decision_steps): the
+    /// camera and the map update once per decision.
+    int decision_steps = 1;
+    bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
 };
 
 /// One search: the map (its target cell holds the duck) and the duck's position.
@@ -132,6 +136,8 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
     nav.step_limit = config.step_limit;
     nav.mask = MaskKind::advanced;
     nav.sonar_noise = config.sonar_noise;
+    nav.decision_steps = config.decision_steps;
+    nav.stall_escape = config.stall_escape;
     NavEnv env(nav);
     std::array<float, NavEnv::observation_size> obs{};
     // The map's own target is the duck: the first exploration target replaces it before the
@@ -146,6 +152,7 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
     Vec2 aimed_at;             // the estimate the target was last set to
     SearchResult result;
     if (trace) trace->path.assign(1, env.pose().position);
+    long long traced_at = 0;  // the step of the last pose the trace kept
 
     for (;;) {
         const long long step = env.episode().steps;
@@ -176,8 +183,10 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
 
         env.step(policy(std::span<const float>(obs), env.action_mask()), obs);
         grid.update(env.pose(), env.sonar_readings());
-        if (trace && config.path_every > 0 && env.episode().steps % config.path_every == 0)
+        if (trace && config.path_every > 0 && env.episode().steps - traced_at >= config.path_every) {
             trace->path.push_back(env.pose().position);
+            traced_at = env.episode().steps;
+        }
 
         if (length(env.pose().position - task.duck) < config.success_distance) {
             result.success = true;
