@@ -3,10 +3,12 @@
 #include "train.hpp"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <maskrl/training_memory.hpp>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -125,7 +127,14 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         if (const std::string why = maskrl::bf16_unavailable_reason(); !why.empty())
             throw UsageError(why);
     // the thread count never changes the result, so it may differ on --resume
-    if (cmd.count("--learner-threads") > 0) settings->ppo.learner_threads = o.learner_threads;
+    if (cmd.count("--learner-threads") > 0) {
+        settings->ppo.learner_threads = o.learner_threads;
+    } else if (const maskrl::Reducer* r = parallel_ranks()) {
+        // the ranks on this machine share its cores (Open MPI says how many there are)
+        const char* local = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE");
+        const int here = local ? std::max(1, std::atoi(local)) : r->size();
+        settings->ppo.learner_threads = std::max(1, settings->ppo.learner_threads / here);
+    }
     const std::string flag = control.resume ? "--resume" : "--out";
     // under MPI rank 0 alone owns the folder; the others wait until it has it
     maskrl::Reducer* const ranks = parallel_ranks();
