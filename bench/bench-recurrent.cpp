@@ -29,32 +29,33 @@ std::vector<std::uint8_t> restarts() {
     return s;
 }
 
+/// The GRU case: the layer, its inputs, initial state and restarts.
+struct GruCase {
+    Gru gru{inputs, width};
+    Matrix x = random_matrix(inputs, sequences * steps, 2);
+    Matrix h0 = Matrix::Zero(width, sequences);
+    std::vector<std::uint8_t> starts = restarts();
+    GruWorkspace ws;
+    GruCase() {
+        Rng rng(1);
+        gru.init_orthogonal(rng);
+    }
+};
+
 }  // namespace
 
 TEST_CASE("recurrent/forward") {
-    Rng rng(1);
-    Gru gru(inputs, width);
-    gru.init_orthogonal(rng);
-    const Matrix x = random_matrix(inputs, sequences * steps, 2);
-    const Matrix h0 = Matrix::Zero(width, sequences);
-    const auto starts = restarts();
-    GruWorkspace ws;
-    BENCHMARK("recurrent/forward") { return gru.forward(x, starts, h0, ws)(0, 0); };
+    GruCase c;
+    BENCHMARK("recurrent/forward") { return c.gru.forward(c.x, c.starts, c.h0, c.ws)(0, 0); };
 }
 
 TEST_CASE("recurrent/backward") {
-    Rng rng(1);
-    Gru gru(inputs, width);
-    gru.init_orthogonal(rng);
-    const Matrix x = random_matrix(inputs, sequences * steps, 2);
-    const Matrix h0 = Matrix::Zero(width, sequences);
+    GruCase c;
     const Matrix d_out = random_matrix(width, sequences * steps, 3);
-    const auto starts = restarts();
-    GruWorkspace ws;
-    gru.forward(x, starts, h0, ws);
+    c.gru.forward(c.x, c.starts, c.h0, c.ws);
     BENCHMARK("recurrent/backward") {
-        gru.backward(d_out, starts, x, ws, true);
-        return gru.gradients()(0);
+        c.gru.backward(d_out, c.starts, c.x, c.ws, true);
+        return c.gru.gradients()(0);
     };
 }
 

@@ -119,7 +119,10 @@ class BasicGru {
         for (Eigen::Index t = 0; t < steps; ++t) {
             const Eigen::Index at = t * batch;
             auto h = ws.previous.middleCols(at, batch);
-            h = t == 0 ? Matrix(initial) : Matrix(ws.outputs.middleCols(at - batch, batch));
+            if (t == 0)
+                h = initial;
+            else
+                h = ws.outputs.middleCols(at - batch, batch);
             for (Eigen::Index b = 0; b < batch; ++b)
                 if (starts[static_cast<std::size_t>(at + b)]) h.col(b).setZero();
             auto g = ws.gates.middleCols(at, batch);
@@ -158,11 +161,12 @@ class BasicGru {
         Eigen::Map<Vector> d_bi(gradients_.data() + ib(), gates());
         Eigen::Map<Vector> d_bh(gradients_.data() + hb(), gates());
         ws.d_input.resize(inputs_, all);
-        Matrix carry = Matrix::Zero(hidden_, batch), d_gi(gates(), batch), d_gh(gates(), batch);
+        Matrix carry = Matrix::Zero(hidden_, batch), dh(hidden_, batch), d_gi(gates(), batch),
+            d_gh(gates(), batch);
         const Eigen::Index steps = all / batch;
         for (Eigen::Index t = steps - 1; t >= 0; --t) {
             const Eigen::Index at = t * batch;
-            const Matrix dh = d_output.middleCols(at, batch) + carry;
+            dh = d_output.middleCols(at, batch) + carry;
             const auto g = ws.gates.middleCols(at, batch);
             const auto r = g.topRows(hidden_).array();
             const auto z = g.middleRows(hidden_, hidden_).array();

@@ -62,6 +62,42 @@ struct IterationStats {
 
 struct MinibatchLoss;  // the loss of one minibatch, defined with phase 3 below
 
+namespace detail {
+
+/// The loss statistics of one update, summed over its minibatches (IterationStats' means).
+struct UpdateTotals {
+    double policy_loss = 0, value_loss = 0, entropy = 0, clipped = 0;
+    long long minibatches = 0, samples = 0;
+
+    /// One minibatch of `size` samples: its mean losses, its entropy summed over the samples,
+    /// and its clipped samples.
+    void add(double policy, double value, double entropy_sum, double clipped_count,
+             long long size) {
+        policy_loss += policy;
+        value_loss += value;
+        entropy += entropy_sum;
+        clipped += clipped_count;
+        samples += size;
+        ++minibatches;
+    }
+    void write(IterationStats& stats) const {
+        if (minibatches == 0) return;
+        stats.policy_loss = static_cast<float>(policy_loss / minibatches);
+        stats.value_loss = static_cast<float>(value_loss / minibatches);
+        stats.entropy = static_cast<float>(entropy / samples);
+        stats.entropy_loss = -stats.entropy;
+        stats.clip_fraction = static_cast<float>(clipped / samples);
+    }
+};
+
+/// Fisher-Yates over `order` with `rng`.
+inline void shuffle_in_place(std::vector<Eigen::Index>& order, Rng& rng) {
+    for (Eigen::Index i = static_cast<Eigen::Index>(order.size()) - 1; i > 0; --i)
+        std::swap(order[i], order[rng.below(static_cast<std::uint64_t>(i) + 1)]);
+}
+
+}  // namespace detail
+
 /// Maskable PPO on copies of environment `E`.
 template <Environment E>
 class Ppo {
@@ -157,7 +193,6 @@ private:
     float value_of(const Eigen::Ref<const Matrix>& observation);
     void compute_advantages();
     void update(IterationStats& stats);
-    void shuffle();
     void gather(std::span<const Eigen::Index> indices);
     void normalize_minibatch_advantages();
     MinibatchLoss minibatch_gradients(Eigen::Index size, IterationStats& stats);
@@ -516,11 +551,10 @@ void Ppo<E>::update(IterationStats& stats) {
     const Eigen::Index n = rollout_size();
     const float lr = stats.learning_rate;
     for (Eigen::Index i = 0; i < n; ++i) permutation_[i] = i;
-    double policy_loss_sum = 0, value_loss_sum = 0, entropy_sum = 0, clip_sum = 0;
-    long long minibatches = 0, samples = 0;
+    detail::UpdateTotals totals;
     bool keep_training = true;
     for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
-        shuffle();
+        detail::shuffle_in_place(permutation_, rng_);
         double kl_sum = 0;
         long long kl_count = 0;
         for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
@@ -540,31 +574,14 @@ void Ppo<E>::update(IterationStats& stats) {
             stats.optimiser_seconds +=
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start)
                     .count();
-            policy_loss_sum += r.policy_loss;
-            value_loss_sum += r.value_loss;
-            entropy_sum += r.entropy * size;
-            clip_sum += r.clipped;
-            samples += size;
-            ++minibatches;
+            totals.add(r.policy_loss, r.value_loss, r.entropy * size,
+                       static_cast<double>(r.clipped), size);
         }
         stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
         if (keep_training) ++stats.epochs_run;
     }
-    if (minibatches > 0) {
-        stats.policy_loss = static_cast<float>(policy_loss_sum / minibatches);
-        stats.value_loss = static_cast<float>(value_loss_sum / minibatches);
-        stats.entropy = static_cast<float>(entropy_sum / samples);
-        stats.entropy_loss = -stats.entropy;
-        stats.clip_fraction = static_cast<float>(clip_sum / samples);
-    }
+    totals.write(stats);
     stats.explained_variance = explained_variance();
-
-}
-
-template <Environment E>
-void Ppo<E>::shuffle() {
-    for (Eigen::Index i = static_cast<Eigen::Index>(permutation_.size()) - 1; i > 0; --i)
-        std::swap(permutation_[i], permutation_[rng_.below(static_cast<std::uint64_t>(i) + 1)]);
 
 }
 
@@ -719,8 +736,7 @@ void Ppo<E>::update_sharded(IterationStats& stats) {
     constexpr Eigen::Index loss_parts = 5;  // policy, value, entropy, approx KL, clipped
     reduce_buffer_.resize(actor_size + critic_size + loss_parts);
     shard_permutations_.resize(static_cast<std::size_t>(shards));
-    double policy_loss_sum = 0, value_loss_sum = 0, entropy_sum = 0, clip_sum = 0;
-    long long minibatches = 0, samples = 0;
+    detail::UpdateTotals totals;
     bool keep_training = true;
     for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
         for (int l = 0; l < shards; ++l) {
@@ -728,9 +744,7 @@ void Ppo<E>::update_sharded(IterationStats& stats) {
             auto& perm = shard_permutations_[static_cast<std::size_t>(l)];
             perm.resize(static_cast<std::size_t>(n));
             for (Eigen::Index p = 0; p < n; ++p) perm[p] = l * n + p;  // its block
-            Rng& rng = shard_rng(l);
-            for (Eigen::Index i = n - 1; i > 0; --i)
-                std::swap(perm[i], perm[rng.below(static_cast<std::uint64_t>(i) + 1)]);
+            detail::shuffle_in_place(perm, shard_rng(l));
         }
         double kl_sum = 0;
         long long kl_count = 0;
@@ -805,23 +819,15 @@ void Ppo<E>::update_sharded(IterationStats& stats) {
             stats.optimiser_seconds +=
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start)
                     .count();
-            policy_loss_sum += loss_part(0) * inv_shards;
-            value_loss_sum += loss_part(1) * inv_shards;
-            entropy_sum += static_cast<double>(loss_part(2)) * size;  // a mean over size each
-            clip_sum += loss_part(4);
-            samples += size * total_shards;
-            ++minibatches;
+            // the shards' entropies are means over `size` samples each
+            totals.add(loss_part(0) * inv_shards, loss_part(1) * inv_shards,
+                       static_cast<double>(loss_part(2)) * size, loss_part(4),
+                       size * total_shards);
         }
         stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
         if (keep_training) ++stats.epochs_run;
     }
-    if (minibatches > 0) {
-        stats.policy_loss = static_cast<float>(policy_loss_sum / minibatches);
-        stats.value_loss = static_cast<float>(value_loss_sum / minibatches);
-        stats.entropy = static_cast<float>(entropy_sum / samples);
-        stats.entropy_loss = -stats.entropy;
-        stats.clip_fraction = static_cast<float>(clip_sum / samples);
-    }
+    totals.write(stats);
     stats.explained_variance = explained_variance();
 }
 
