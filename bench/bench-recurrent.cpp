@@ -1,12 +1,15 @@
-// The GRU layer against an MLP layer of the same width: 16 sequences of 32 steps (512 samples)
+// The GRU layer against an MLP layer of the same width, and recurrent PPO against PPO: 16 sequences of 32 steps (512 samples)
 // of the navigation observation into 64 units. Divide by 512 for the cost per sample.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
 
 #include <cstdint>
+#include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/gru.hpp>
 #include <maskrl/mlp.hpp>
+#include <maskrl/ppo.hpp>
 #include <maskrl/random.hpp>
+#include <maskrl/recurrent_ppo.hpp>
 #include <vector>
 
 using namespace maskrl;
@@ -80,4 +83,35 @@ TEST_CASE("recurrent/mlp-backward-same-width") {
         net.backward(d_out, ws);
         return net.gradients()(0);
     };
+}
+
+// Whole training iterations on the navigation task with recurrent masked PPO against Maskable
+// PPO at the same settings (the paper's: one copy, 2 048 steps, minibatch 64, 10 epochs;
+// [64, 64] heads, the advanced mask): the GRU of 64 units in front of both heads, sequences of
+// 16 steps (4 to a minibatch).
+namespace {
+
+PpoConfig small_paper_config() {
+    PpoConfig c = PpoConfig::paper(envs::nav::training_curriculum_steps);
+    c.network = {{64, 64}, {64, 64}, Activation::relu};
+    c.learner_threads = 1;
+    return c;
+}
+
+envs::nav::NavEnv hardest_stage() {
+    using namespace envs::nav;
+    return NavEnv({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
+}
+
+}  // namespace
+
+TEST_CASE("ppo/train/gru-small") {
+    RecurrentPpo<envs::nav::NavEnv> trainer(hardest_stage(), small_paper_config(),
+                                            {.hidden = 64, .sequence_length = 16}, 4);
+    BENCHMARK("ppo/train/gru-small") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/mlp-small") {
+    Ppo<envs::nav::NavEnv> trainer(hardest_stage(), small_paper_config(), 4);
+    BENCHMARK("ppo/train/mlp-small") { return trainer.iterate().total_steps; };
 }

@@ -8,6 +8,7 @@
 #include <maskrl/policy.hpp>
 
 #include "files.hpp"
+#include "nav_policy.hpp"
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -16,7 +17,7 @@ namespace nav_example {
 
 /// A checkpoint's policy and metadata.
 struct LoadedAgent {
-    maskrl::ActorCritic policy;
+    NavPolicy policy;  ///< with or without memory
     maskrl::envs::nav::MaskKind mask = maskrl::envs::nav::MaskKind::advanced;
     nlohmann::json meta;  ///< the checkpoint's "meta" section
     int decision_steps = 1;  ///< simulator steps per decision it was trained with
@@ -82,8 +83,8 @@ inline LoadedAgent load_agent(const std::filesystem::path& path) {
     using maskrl::envs::nav::NavEnv;
     const auto sections = maskrl::read_checkpoint_file(path);
     LoadedAgent a;
-    a.policy = maskrl::load_policy(sections, path.string(), NavEnv::observation_size,
-                                   NavEnv::action_count);
+    a.policy = load_nav_policy(sections, path.string(), NavEnv::observation_size,
+                               NavEnv::action_count);
     const auto it = sections.find("meta");
     if (it == sections.end()) throw maskrl::CheckpointError(path.string() + ": no 'meta' section");
     a.meta = parse_json_limited(it->second, path.string() + " (meta)");

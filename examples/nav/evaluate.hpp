@@ -12,6 +12,8 @@
 #include <maskrl/mask.hpp>
 #include <maskrl/matrix.hpp>
 #include <maskrl/policy.hpp>
+
+#include "nav_policy.hpp"
 #include <maskrl/random.hpp>
 #include <maskrl/thread_team.hpp>
 #include <nlohmann/json.hpp>
@@ -195,7 +197,7 @@ inline int uniform_allowed(maskrl::Mask<maskrl::envs::nav::action_count> mask, m
 /// Runs episode `index` of the plan alone (as evaluate() runs it, one sample at a time) and
 /// returns the robot's path; `env` is left at the episode's end.
 inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
-    const std::optional<maskrl::ActorCritic>& policy, const EvalOptions& o, int index,
+    const std::optional<NavPolicy>& policy, const EvalOptions& o, int index,
     maskrl::envs::nav::NavEnv& env) {
     using maskrl::envs::nav::NavEnv;
     EvaluationPlan plan(o.seed, o.episodes_per_set);
@@ -210,14 +212,17 @@ inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
     maskrl::MaskMatrix mask(NavEnv::action_count, 1);
     std::span<float> obs_span{obs.data(), static_cast<std::size_t>(NavEnv::observation_size)};
     env.reset(map, rng->split(), obs_span);
-    maskrl::ActWorkspace ws;
+    NavPolicy::Workspace ws;
+    NavPolicy::Memory memory = policy ? policy->memory(1) : NavPolicy::Memory{};
+    const int slot = 0;
     std::vector<maskrl::envs::nav::Vec2> path{env.pose().position};
     while (!env.episode().done()) {
         const auto m = env.action_mask();
         int action = 0;
         if (policy) {
             for (int a = 0; a < NavEnv::action_count; ++a) mask(a, 0) = m.allowed(a);
-            policy->act(obs, mask, {&rng, 1}, o.deterministic, {&action, 1}, ws);
+            policy->act(obs, mask, {&rng, 1}, o.deterministic, {&action, 1}, {&slot, 1}, memory,
+                        ws);
         } else {
             action = uniform_allowed(m, *rng);
         }
@@ -231,7 +236,7 @@ inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
 /// episodes of a block (at most o.max_concurrent; the 600-map protocol is one) advance in lockstep so the networks
 /// see one batch per step; each episode has its own generator, so its actions do not depend on
 /// the others, and `o.threads` step the environments without changing a result.
-inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, const EvalOptions& o) {
+inline Evaluation evaluate(const std::optional<NavPolicy>& policy, const EvalOptions& o) {
     using maskrl::envs::nav::NavEnv;
     EvaluationPlan plan(o.seed, o.episodes_per_set);
     const int total = plan.size();
@@ -257,10 +262,11 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
     std::vector<maskrl::Rng*> active_rngs;
     maskrl::Matrix obs;
     maskrl::MaskMatrix masks;
-    maskrl::ActWorkspace ws;
+    NavPolicy::Workspace ws, critic_ws;
+    // each episode of the block keeps its memory in the slot of its index in the block
+    NavPolicy::Memory memory;
     maskrl::Matrix near_obs;  // the states near the target, for the critic
-    maskrl::ActorCritic::Network::Workspace critic_ws;
-    std::vector<int> near;
+    std::vector<int> near, near_slots;
     maskrl::ThreadTeam team(o.threads);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
@@ -279,6 +285,7 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
         }
         active.resize(static_cast<std::size_t>(n));
         for (int i = 0; i < n; ++i) active[static_cast<std::size_t>(i)] = i;
+        if (policy) memory = policy->memory(n);
         while (!active.empty()) {
             const int m = static_cast<int>(active.size());
             obs.resize(NavEnv::observation_size, m);
@@ -294,18 +301,27 @@ inline Evaluation evaluate(const std::optional<maskrl::ActorCritic>& policy, con
                 near.clear();
                 for (int b = 0; b < m; ++b)
                     if (envs[active[b]].distance_to_target() < o.value_radius) near.push_back(b);
-                if (!near.empty()) {
+                if (policy->critic_needs_every_step()) {
+                    // a critic with memory sees every step; the near ones are summed
+                    const auto& v = policy->values(obs, active, memory, critic_ws);
+                    for (int b : near) result.value_near_sum += v(0, b);
+                    result.value_near_states += static_cast<long long>(near.size());
+                } else if (!near.empty()) {
                     near_obs.resize(NavEnv::observation_size, static_cast<int>(near.size()));
-                    for (std::size_t j = 0; j < near.size(); ++j)
+                    near_slots.clear();
+                    for (std::size_t j = 0; j < near.size(); ++j) {
                         near_obs.col(static_cast<int>(j)) = obs.col(near[j]);
-                    const auto& v = policy->critic().forward(near_obs, critic_ws);
+                        near_slots.push_back(active[near[j]]);
+                    }
+                    const auto& v = policy->values(near_obs, near_slots, memory, critic_ws);
                     for (int j = 0; j < v.cols(); ++j) result.value_near_sum += v(0, j);
                     result.value_near_states += v.cols();
                 }
             }
             if (policy) {
                 policy->act(obs, masks, active_rngs, o.deterministic,
-                            std::span<int>(actions.data(), static_cast<std::size_t>(m)), ws);
+                            std::span<int>(actions.data(), static_cast<std::size_t>(m)), active,
+                            memory, ws);
             } else {
                 for (int b = 0; b < m; ++b)
                     actions[b] = uniform_allowed(envs[active[b]].action_mask(), rngs[active[b]]);

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "evaluate.hpp"
+#include "nav_policy.hpp"
 #include "settings.hpp"
 
 namespace nav_example {
@@ -66,7 +67,7 @@ inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind
 }
 
 /// Runs `policy` on the periodic evaluation's maps (in the calling thread).
-inline PeriodicEvalResult run_periodic_eval(const std::optional<maskrl::ActorCritic>& policy,
+inline PeriodicEvalResult run_periodic_eval(const std::optional<NavPolicy>& policy,
                                             const EvalOptions& options, long long total_steps) {
     const Evaluation ev = evaluate(policy, options);
     std::vector<const maskrl::envs::nav::EpisodeInfo*> all;
@@ -110,8 +111,8 @@ class PeriodicEvaluator {
 
     /// Starts evaluating a copy of `policy` (trained for `total_steps` steps); none may be in
     /// flight.
-    void start(const maskrl::ActorCritic& policy, long long total_steps) {
-        snapshot_ = policy;
+    void start(NavPolicy policy, long long total_steps) {
+        snapshot_ = std::move(policy);
         job_ = std::async(std::launch::async, [this, total_steps] {
             return run_periodic_eval(snapshot_, options_, total_steps);
         });
@@ -119,14 +120,14 @@ class PeriodicEvaluator {
 
     /// Waits for the evaluation in flight and returns its result with the policy it evaluated
     /// (an exception of the evaluation is thrown here, in the training's thread).
-    std::pair<PeriodicEvalResult, maskrl::ActorCritic> take() {
+    std::pair<PeriodicEvalResult, NavPolicy> take() {
         PeriodicEvalResult r = job_.get();
         return {r, std::move(*snapshot_)};
     }
 
   private:
     EvalOptions options_;
-    std::optional<maskrl::ActorCritic> snapshot_;
+    std::optional<NavPolicy> snapshot_;
     std::future<PeriodicEvalResult> job_;
 };
 

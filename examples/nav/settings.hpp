@@ -10,6 +10,7 @@
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/reward.hpp>
 #include <maskrl/ppo_config.hpp>
+#include <maskrl/recurrent_policy.hpp>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
@@ -47,6 +48,17 @@ struct PeriodicEvalSettings {
     int maps_per_set = 10;           ///< maps per set of the protocol's 6 (60 maps)
 };
 
+/// The policy's kind: two MLPs (Maskable PPO), or a GRU in front of them (recurrent Maskable
+/// PPO, maskrl::RecurrentPpo).
+enum class PolicyKind { mlp, gru };
+
+inline std::string to_string(PolicyKind k) { return k == PolicyKind::gru ? "gru" : "mlp"; }
+inline std::optional<PolicyKind> parse_policy_kind(std::string_view name) {
+    if (name == "mlp") return PolicyKind::mlp;
+    if (name == "gru") return PolicyKind::gru;
+    return std::nullopt;
+}
+
 /// The most simulator steps per decision a setting may ask for.
 inline constexpr int max_decision_steps = 64;
 
@@ -66,6 +78,9 @@ struct TrainSettings {
     int decision_steps = 1;
     /// The stall escape on top of the mask (NavConfig::stall_escape; off: the paper's masks).
     bool stall_escape = false;
+    /// MLPs, or a GRU in front of them (its shape in `gru`; the heads are ppo.network's).
+    PolicyKind policy = PolicyKind::mlp;
+    maskrl::RecurrentConfig gru;
 
     long long total_steps() const {
         long long n = 0;
@@ -339,6 +354,22 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         r.integer("maps_per_set", R::integers(1, 1000), s.periodic_eval.maps_per_set);
         r.finish();
     });
+    top.visit("policy", [&](const json& v, const std::string& n) {
+        const auto kind = v.is_string() ? parse_policy_kind(v.get<std::string>()) : std::nullopt;
+        if (!kind) top.fail(n, "mlp or gru", v);
+        s.policy = *kind;
+    });
+    top.visit("gru", [&](const json& v, const std::string& n) {
+        detail::ObjectReader r(v, n, origin);
+        using R = maskrl::SettingRange;
+        r.integer("hidden", R::integers(1, 4096), s.gru.hidden);
+        r.boolean("actor", s.gru.actor_recurrent);
+        r.boolean("critic", s.gru.critic_recurrent);
+        r.integer("sequence_length", R::integers(1, 65536), s.gru.sequence_length);
+        r.finish();
+        if (!s.gru.actor_recurrent && !s.gru.critic_recurrent)
+            r.fail(n, "a GRU in the actor, the critic or both", v);
+    });
     top.visit("lr_plan", [&](const json& v, const std::string& n) {
         const std::string p = v.is_string() ? v.get<std::string>() : "";
         if (p == "constant")
@@ -474,6 +505,12 @@ inline json to_json(const TrainSettings& s) {
           {"progress", s.reward.progress}}},
         {"decision_steps", s.decision_steps},
         {"stall_escape", s.stall_escape},
+        {"policy", to_string(s.policy)},
+        {"gru",
+         {{"hidden", s.gru.hidden},
+          {"actor", s.gru.actor_recurrent},
+          {"critic", s.gru.critic_recurrent},
+          {"sequence_length", s.gru.sequence_length}}},
         {"periodic_eval",
          {{"every", s.periodic_eval.every},
           {"seed", s.periodic_eval.seed},

@@ -13,6 +13,7 @@
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
+#include <maskrl/recurrent_ppo.hpp>
 #include <maskrl/training_state.hpp>
 #include <string>
 #include <string_view>
@@ -21,6 +22,7 @@
 
 #include "draw/curves_svg.hpp"
 #include "files.hpp"
+#include "nav_policy.hpp"
 #include "parallel.hpp"
 #include "periodic_eval.hpp"
 #include "settings.hpp"
@@ -295,21 +297,32 @@ inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
                                 agent.string());
 }
 
+/// Resets every copy at a stage's start (and, with memory, forgets every copy's state).
+inline void reset_copies(maskrl::Ppo<NavEnv>& trainer) { trainer.envs().reset(); }
+inline void reset_copies(maskrl::RecurrentPpo<NavEnv>& trainer) { trainer.reset_copies(); }
+
+template <class Trainer>
+void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
+                  double progress_seconds, const TrainControl& control);
+
 /// Trains an agent with `s`, writing agent.mrl, config.json, train.csv and curves.svg into
 /// `out`. Prints a progress line every `progress_seconds` (0 = never). With `control.resume`
 /// it continues from the checkpoint in `out` and ends with the same parameters, bit for bit,
-/// as an uninterrupted run (the rolling log statistics restart empty).
+/// as an uninterrupted run (the rolling log statistics restart empty). `s.policy` picks
+/// Maskable PPO or its recurrent form (one process: not under MPI).
 inline void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
                   const TrainControl& control = {}) {
     const bool root = is_root(control.ranks);
     if (!root) progress_seconds = 0;
+    if (s.policy == PolicyKind::gru && control.ranks)
+        throw SettingsError("policy gru: recurrent training runs in one process (not under "
+                            "mpirun)");
     if (!control.resume && root) {
         write_text_file(out / "config.json", json_file_text(to_json(s)));
         std::error_code ignored;  // a best.mrl of an earlier run in `out` is not this run's
         fs::remove(out / "best.mrl", ignored);
     }
     maskrl::PpoConfig ppo = s.ppo;
-    const long long total = s.total_steps();
     ppo.lr_schedule = lr_schedule(s);
     ppo.lr_horizon = lr_horizon(s, 0);
     maskrl::envs::nav::NavConfig env_config = maskrl::envs::nav::NavConfig::training();
@@ -320,9 +333,22 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     env_config.decision_steps = s.decision_steps;
     env_config.stall_escape = s.stall_escape;
     env_config.difficulty = s.curriculum.front().difficulty;
-    maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed,
-                                {.reducer = control.ranks, .check_every = 10});
+    if (s.policy == PolicyKind::gru) {
+        maskrl::RecurrentPpo<NavEnv> trainer(NavEnv(env_config), ppo, s.gru, s.seed);
+        run_training(trainer, s, out, progress_seconds, control);
+    } else {
+        maskrl::Ppo<NavEnv> trainer(NavEnv(env_config), ppo, s.seed,
+                                    {.reducer = control.ranks, .check_every = 10});
+        run_training(trainer, s, out, progress_seconds, control);
+    }
+}
 
+/// train()'s loop with either trainer.
+template <class Trainer>
+void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
+                  double progress_seconds, const TrainControl& control) {
+    const bool root = is_root(control.ranks);
+    const long long total = s.total_steps();
     TrainingCurves curves;
     std::size_t first_stage = 0;
     const fs::path csv_path = out / "train.csv";
@@ -403,7 +429,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         if (r.success_rate > best_eval) {
             best_eval = r.success_rate;
             maskrl::CheckpointSections sections;
-            maskrl::store_policy(sections, policy);
+            policy.store(sections);
             json meta = agent_metadata(s, stages_done, r.total_steps);
             meta["periodic_eval"] = {{"success_rate", r.success_rate},
                                      {"episodes", r.episodes},
@@ -415,7 +441,8 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     };
 
     if (progress_seconds > 0)
-        std::fprintf(stderr, "training with %s network products, %d learner thread(s)\n",
+        std::fprintf(stderr, "training %s policy with %s network products, %d learner thread(s)\n",
+                     s.policy == PolicyKind::gru ? "a GRU" : "an MLP",
                      std::string(maskrl::to_string(s.ppo.precision)).c_str(),
                      s.ppo.learner_threads);
     EpisodeWindow window(s.rolling_window);
@@ -426,7 +453,7 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
         const auto& stage = s.curriculum[k];
         for (int i = 0; i < trainer.envs().size(); ++i)
             trainer.envs().env(i).set_difficulty(stage.difficulty);
-        trainer.envs().reset();
+        reset_copies(trainer);
         trainer.set_lr_horizon(lr_horizon(s, k));
         while (trainer.total_steps() < stage_end(s, k)) {
             const maskrl::IterationStats st = trainer.iterate();

@@ -20,6 +20,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -37,9 +38,11 @@
 #endif
 
 #include "maskrl/adam.hpp"
+#include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/random.hpp"
+#include "maskrl/recurrent_policy.hpp"
 
 namespace maskrl {
 
@@ -537,35 +540,139 @@ inline void store_policy(CheckpointSections& sections, const ActorCritic& policy
     sections["space"] = encode_spaces({policy.observation_size(), policy.action_space()});
 }
 
+namespace detail {
+
+/// The action space recorded beside a policy whose actor head is `actor` (from the head's
+/// shape in files without a "space" section), checked against the head, `observation_size`
+/// and `action_count` (0 skips a check). `inputs` is what the policy reads (the head's inputs,
+/// or its GRU's).
+inline ActionSpace checked_space(const CheckpointSections& sections, const std::string& origin,
+                                 int inputs, int outputs, int observation_size, int action_count) {
+    ActionSpace space = ActionSpace::discrete(outputs);
+    if (const auto it = sections.find("space"); it != sections.end()) {
+        const PolicySpaces spaces = decode_spaces(it->second, origin + " (space)");
+        if (spaces.observation_size != inputs || spaces.actions.size() != outputs)
+            throw CheckpointError(origin + ": its space (" +
+                                  std::to_string(spaces.observation_size) + " observation values, " +
+                                  spaces.actions.describe() + ") does not fit its actor (" +
+                                  std::to_string(inputs) + " inputs, " + std::to_string(outputs) +
+                                  " outputs)");
+        space = spaces.actions;
+    }
+    if (observation_size > 0 && inputs != observation_size)
+        throw CheckpointError(origin + ": the policy takes " + std::to_string(inputs) +
+                              " observation values, the environment gives " +
+                              std::to_string(observation_size));
+    if (action_count > 0 && outputs != action_count)
+        throw CheckpointError(origin + ": the policy has " + std::to_string(outputs) +
+                              " actions, the environment " + std::to_string(action_count));
+    return space;
+}
+
+inline ActionSpace checked_space(const CheckpointSections& sections, const std::string& origin,
+                                 const Mlp& actor, int observation_size, int action_count) {
+    return checked_space(sections, origin, actor.input_size(), actor.output_size(),
+                         observation_size, action_count);
+}
+
+}  // namespace detail
+
 /// Reads the policy from `sections` (its shapes come from the file), checking that it fits
 /// `observation_size` and `action_count` (pass 0 to skip a check). Files written before the
 /// "space" section existed are read from the networks' shapes alone.
 inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
                                int observation_size = 0, int action_count = 0) {
+    if (sections.count("actor.gru") || sections.count("critic.gru"))
+        throw CheckpointError(origin + ": it holds a recurrent policy (a GRU in its actor or "
+                                       "critic); read it with load_recurrent_policy");
     Mlp actor = decode_mlp(require_section(sections, "actor", origin), origin + " (actor)");
     Mlp critic = decode_mlp(require_section(sections, "critic", origin), origin + " (critic)");
     if (actor.input_size() != critic.input_size() || critic.output_size() != 1)
         throw CheckpointError(origin + ": actor and critic do not fit together");
-    ActionSpace space = ActionSpace::discrete(actor.output_size());
-    if (const auto it = sections.find("space"); it != sections.end()) {
-        const PolicySpaces spaces = decode_spaces(it->second, origin + " (space)");
-        if (spaces.observation_size != actor.input_size() ||
-            spaces.actions.size() != actor.output_size())
-            throw CheckpointError(origin + ": its space (" +
-                                  std::to_string(spaces.observation_size) + " observation values, " +
-                                  spaces.actions.describe() + ") does not fit its actor (" +
-                                  std::to_string(actor.input_size()) + " inputs, " +
-                                  std::to_string(actor.output_size()) + " outputs)");
-        space = spaces.actions;
-    }
-    if (observation_size > 0 && actor.input_size() != observation_size)
-        throw CheckpointError(origin + ": the policy takes " + std::to_string(actor.input_size()) +
-                              " observation values, the environment gives " +
-                              std::to_string(observation_size));
-    if (action_count > 0 && actor.output_size() != action_count)
-        throw CheckpointError(origin + ": the policy has " + std::to_string(actor.output_size()) +
-                              " actions, the environment " + std::to_string(action_count));
+    ActionSpace space = detail::checked_space(sections, origin, actor, observation_size,
+                                              action_count);
     return ActorCritic(std::move(actor), std::move(critic), std::move(space));
+}
+
+
+/// Serialises a GRU layer: inputs, units, parameters.
+inline std::string encode_gru(const Gru& gru) {
+    detail::ByteWriter w;
+    w.u32(static_cast<std::uint32_t>(gru.input_size()));
+    w.u32(static_cast<std::uint32_t>(gru.hidden_size()));
+    w.u64(static_cast<std::uint64_t>(gru.parameters().size()));
+    w.floats(gru.parameters().data(), static_cast<std::size_t>(gru.parameters().size()));
+    return std::move(w.str());
+}
+
+/// Parses a GRU written by encode_gru; `what` names it in errors.
+inline Gru decode_gru(std::string_view data, const std::string& what) {
+    detail::ByteReader r(data, what);
+    const std::uint32_t inputs = r.u32(), hidden = r.u32();
+    if (inputs < 1 || inputs > (1u << 24)) r.fail("implausible input count " + std::to_string(inputs));
+    if (hidden < 1 || hidden > 4096) r.fail("implausible unit count " + std::to_string(hidden));
+    const std::uint64_t expected = 3ull * hidden * (inputs + hidden + 2ull);
+    const std::uint64_t count = r.u64();
+    if (count != expected)
+        r.fail("parameter count " + std::to_string(count) + " does not match " +
+               std::to_string(inputs) + " inputs and " + std::to_string(hidden) + " units (" +
+               std::to_string(expected) + ")");
+    r.need(static_cast<std::size_t>(count) * 4);
+    Gru gru(static_cast<int>(inputs), static_cast<int>(hidden));
+    r.floats(gru.parameters().data(), static_cast<std::size_t>(count));
+    if (r.remaining() != 0) r.fail("trailing bytes after the parameters");
+    for (Eigen::Index i = 0; i < gru.parameters().size(); ++i)
+        if (!std::isfinite(gru.parameters()(i)))
+            r.fail("non-finite parameter at index " + std::to_string(i));
+    return gru;
+}
+
+/// store_policy for a recurrent policy: the heads as "actor" and "critic", each GRU as
+/// "actor.gru" / "critic.gru" (absent for a network without one), and "space".
+inline void store_policy(CheckpointSections& sections, const RecurrentActorCritic& policy) {
+    sections["actor"] = encode_mlp(policy.actor().head());
+    sections["critic"] = encode_mlp(policy.critic().head());
+    sections.erase("actor.gru");
+    sections.erase("critic.gru");
+    if (policy.actor().recurrent()) sections["actor.gru"] = encode_gru(policy.actor().gru());
+    if (policy.critic().recurrent()) sections["critic.gru"] = encode_gru(policy.critic().gru());
+    sections["space"] = encode_spaces({policy.observation_size(), policy.action_space()});
+}
+
+/// Whether `sections` hold a recurrent policy (a GRU section).
+inline bool holds_recurrent_policy(const CheckpointSections& sections) {
+    return sections.count("actor.gru") != 0 || sections.count("critic.gru") != 0;
+}
+
+/// Reads a recurrent policy (as load_policy, whose checks it makes); a file without a GRU
+/// section is refused, naming load_policy.
+inline RecurrentActorCritic load_recurrent_policy(const CheckpointSections& sections,
+                                                  const std::string& origin,
+                                                  int observation_size = 0,
+                                                  int action_count = 0) {
+    if (!holds_recurrent_policy(sections))
+        throw CheckpointError(origin + ": it holds a policy without memory (no GRU section); "
+                                       "read it with load_policy");
+    const auto network = [&](const char* name) {
+        Mlp head = decode_mlp(require_section(sections, name, origin),
+                              origin + " (" + name + ")");
+        const std::string gru_name = std::string(name) + ".gru";
+        if (const auto it = sections.find(gru_name); it != sections.end()) {
+            Gru gru = decode_gru(it->second, origin + " (" + gru_name + ")");
+            if (head.input_size() != gru.hidden_size())
+                throw CheckpointError(origin + ": the " + name + "'s head takes " +
+                                      std::to_string(head.input_size()) + " inputs, its GRU has " +
+                                      std::to_string(gru.hidden_size()) + " units");
+            return RecurrentNet(std::move(gru), std::move(head));
+        }
+        return RecurrentNet(std::move(head));
+    };
+    RecurrentNet actor = network("actor"), critic = network("critic");
+    if (actor.input_size() != critic.input_size() || critic.output_size() != 1)
+        throw CheckpointError(origin + ": actor and critic do not fit together");
+    ActionSpace space = detail::checked_space(sections, origin, actor.input_size(),
+                                              actor.output_size(), observation_size, action_count);
+    return RecurrentActorCritic(std::move(actor), std::move(critic), std::move(space));
 }
 
 }  // namespace maskrl

@@ -10,7 +10,6 @@
 /// environment receives those actions as chosen.
 
 #include <algorithm>
-#include <array>
 #include <cstdint>
 #include <memory>
 #include <numeric>
@@ -63,46 +62,54 @@ struct EvaluationResult {
     }
 };
 
-/// Runs `options.episodes` episodes of `env` with `policy` (episode k is reset with the k-th
-/// seed drawn from `options.seed`) and reports them. Throws std::invalid_argument when the
-/// policy does not fit the environment or an option is out of range.
+namespace detail {
+
+/// Throws std::invalid_argument when a policy of `n_obs` inputs acting in `space` does not fit
+/// `env`, or an option is out of range.
 template <Environment E>
-EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOptions& options = {}) {
-    const int n_obs = observation_size_of(env);
-    const ActionSpace space = action_space_of(env);
-    if (policy.observation_size() != n_obs || policy.action_space() != space)
+void check_evaluation(int n_obs, const ActionSpace& space, const E& env,
+                      const EvaluateOptions& options) {
+    if (n_obs != observation_size_of(env) || space != action_space_of(env))
         throw std::invalid_argument("maskrl::evaluate: the policy takes " +
-                                    std::to_string(policy.observation_size()) +
-                                    " observation values and acts in " +
-                                    policy.action_space().describe() + "; the environment has " +
-                                    std::to_string(n_obs) + " and " + space.describe());
+                                    std::to_string(n_obs) + " observation values and acts in " +
+                                    space.describe() + "; the environment has " +
+                                    std::to_string(observation_size_of(env)) + " and " +
+                                    action_space_of(env).describe());
     if (options.episodes < 0 || options.max_episode_steps < 1)
         throw std::invalid_argument("maskrl::evaluate: episodes must be >= 0 and "
                                     "max_episode_steps >= 1");
+}
+
+/// The evaluation loop for any policy: `logits_of(observation column)` returns the actor's
+/// logits for the next step (a recurrent policy advances its state there), and
+/// `begin_episode()` runs before each episode's first step.
+template <Environment E, class LogitsOf, class BeginEpisode>
+EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf&& logits_of,
+                                BeginEpisode&& begin_episode) {
+    const int n_obs = observation_size_of(env);
+    const ActionSpace space = action_space_of(env);
     Rng seeds(options.seed), sampler(options.seed ^ 0x6576616c75617465ULL);
     std::vector<float> observation(static_cast<std::size_t>(n_obs));
     const auto mask_size = static_cast<std::size_t>(space.size());
-    // bool arrays without std::vector<bool>'s packing, so they can be spans
-    const std::unique_ptr<bool[]> allowed(new bool[mask_size]), offered(new bool[mask_size]);
-    const std::span<bool> allowed_span(allowed.get(), mask_size), offered_span(offered.get(),
-                                                                                mask_size);
-    std::fill(offered_span.begin(), offered_span.end(), true);
+    // a bool array without std::vector<bool>'s packing, so it can be a span
+    const std::unique_ptr<bool[]> allowed(new bool[mask_size]);
+    const std::span<bool> allowed_span(allowed.get(), mask_size);
     std::vector<int> action(static_cast<std::size_t>(space.components()));
-    // conditional masks: the logits once, then each component under the mask its turn gives
     Matrix obs_column(n_obs, 1);
     MaskMatrix mask_column(space.size(), 1);
-    MlpWorkspace ws;
     MaskedCategorical dist;
     EvaluationResult result;
     for (int k = 0; k < options.episodes; ++k) {
         env.reset(seeds.split(), observation);
+        begin_episode();
         double episode_return = 0.0;
         long long length = 0;
         bool ended = false;
         while (!ended && length < options.max_episode_steps) {
+            for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
+            const Matrix& logits = logits_of(obs_column);
             if constexpr (ConditionalMaskedEnvironment<E>) {
-                for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
-                const Matrix& logits = policy.actor().forward(obs_column, ws);
+                // the logits once, then each component under the mask its turn gives
                 mask_column.setConstant(true);
                 dist.prepare(logits, mask_column, space.nvec);
                 for (int c = 0; c < space.components(); ++c) {
@@ -127,11 +134,14 @@ EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOption
                     if (std::none_of(first, first + space.nvec[c], [](bool b) { return b; }))
                         throw AllMaskedError(0, length, space.components() > 1 ? c : -1);
                 }
-                const std::span<const bool> mask = options.use_mask ? allowed_span : offered_span;
+                for (std::size_t a = 0; a < mask_size; ++a)
+                    mask_column(static_cast<Eigen::Index>(a), 0) =
+                        !options.use_mask || allowed_span[a];
+                dist.compute(logits, mask_column, space.nvec);
                 if (options.deterministic)
-                    policy.act_greedy(observation, mask, action);
+                    dist.argmax(0, action);
                 else
-                    policy.act_sampled(observation, mask, sampler, action);
+                    dist.sample(0, sampler, action);
             }
             for (int c = 0; c < space.components(); ++c)
                 if (!allowed_span[static_cast<std::size_t>(space.offset(c) + action[c])]) {
@@ -152,6 +162,20 @@ EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOption
         result.steps += length;
     }
     return result;
+}
+
+}  // namespace detail
+
+/// Runs `options.episodes` episodes of `env` with `policy` (episode k is reset with the k-th
+/// seed drawn from `options.seed`) and reports them. Throws std::invalid_argument when the
+/// policy does not fit the environment or an option is out of range.
+template <Environment E>
+EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOptions& options = {}) {
+    detail::check_evaluation(policy.observation_size(), policy.action_space(), env, options);
+    MlpWorkspace ws;
+    return detail::run_evaluation(
+        env, options, [&](const Matrix& obs) -> const Matrix& { return policy.actor().forward(obs, ws); },
+        [] {});
 }
 
 }  // namespace maskrl

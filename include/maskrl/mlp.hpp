@@ -312,6 +312,15 @@ public:
         return sum;
     }
 
+    /// After backward() on `ws`: the loss's gradient for the inputs of the last forward()
+    /// (inputs x batch) into `d_input` (backward() itself skips it, as PPO's networks read the
+    /// observation). For a network behind another layer, such as a GRU.
+    void input_gradient(const Workspace& ws, Matrix& d_input) const {
+        if (ws.deltas.empty() || ws.deltas[0].rows() != rows(0))
+            throw std::logic_error("Mlp::input_gradient: no backward() on this workspace");
+        d_input.noalias() = weight(0).transpose() * ws.deltas[0];
+    }
+
     /// Sets the gradient accumulator to zero.
     void zero_gradients() { gradients_.setZero(); }
 

@@ -90,6 +90,92 @@ struct UpdateTotals {
     }
 };
 
+/// The learning rate of `config`'s schedule after `total_steps` steps.
+inline float scheduled_learning_rate(const PpoConfig& config, long long total_steps) {
+    if (config.lr_schedule == LrSchedule::constant) return config.learning_rate;
+    const double remaining =
+        1.0 - static_cast<double>(total_steps) / static_cast<double>(config.lr_horizon);
+    return static_cast<float>(config.learning_rate * std::max(0.0, remaining));
+}
+
+/// Normalises a minibatch's advantages to mean 0 and (unbiased, as torch.std) deviation 1.
+inline void normalize_advantages(Vector& advantages) {
+    const auto size = advantages.size();
+    const float mean = advantages.mean();
+    const float var = (advantages.array() - mean).square().sum() / static_cast<float>(size - 1);
+    advantages.array() = (advantages.array() - mean) / (std::sqrt(var) + 1e-8f);
+}
+
+/// The gradient's scale for a squared norm, as torch's clip_grad_norm_: max_norm / (norm +
+/// 1e-6) when the norm exceeds max_norm, else 1.
+inline float clip_scale(double squared, float max_norm) {
+    const float norm = static_cast<float>(std::sqrt(squared));
+    return norm > max_norm ? max_norm / (norm + 1e-6f) : 1.0f;
+}
+
+/// 1 - Var(returns - values) / Var(returns) over this process's rollout and, through
+/// `share(sums, count)` (which adds the other ranks' parts into `sums`), over `ranks` ranks'
+/// rollouts of the same size; NaN when the returns do not vary.
+template <class Share>
+float explained_variance(std::span<const float> returns, std::span<const float> values, int ranks,
+                         Share&& share) {
+    const std::size_t n = returns.size();
+    double sums[2] = {0, 0};
+    for (std::size_t i = 0; i < n; ++i) {
+        sums[0] += returns[i];
+        sums[1] += returns[i] - values[i];
+    }
+    share(sums, 2);
+    const double all = static_cast<double>(n) * ranks;
+    const double mean_r = sums[0] / all, mean_d = sums[1] / all;
+    double vars[2] = {0, 0};
+    for (std::size_t i = 0; i < n; ++i) {
+        vars[0] += (returns[i] - mean_r) * (returns[i] - mean_r);
+        const double d = returns[i] - values[i] - mean_d;
+        vars[1] += d * d;
+    }
+    share(vars, 2);
+    if (vars[0] == 0) return std::numeric_limits<float>::quiet_NaN();
+    return static_cast<float>(1.0 - vars[1] / vars[0]);
+}
+
+/// How copy `e` of `envs` ended its last step.
+template <class Envs>
+StepEnd step_end(const Envs& envs, int e) {
+    return envs.terminated(e)  ? StepEnd::terminated
+           : envs.truncated(e) ? StepEnd::truncated
+                               : StepEnd::none;
+}
+
+/// Runs one iteration's two phases into a fresh IterationStats with their wall times.
+template <class Collect, class Update>
+IterationStats timed_iteration(Collect&& collect, Update&& update) {
+    IterationStats stats;
+    const auto t0 = std::chrono::steady_clock::now();
+    collect();
+    const auto t1 = std::chrono::steady_clock::now();
+    update(stats);
+    const auto t2 = std::chrono::steady_clock::now();
+    stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
+    stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
+    return stats;
+}
+
+/// Runs a collection; when it throws, puts `total_steps` back, marks the copies for a reset
+/// before the next collection, drops the episodes they finished, and rethrows.
+template <class Envs, class Collect>
+void collect_or_discard(long long& total_steps, bool& need_reset, Envs& envs, Collect&& collect) {
+    const long long before = total_steps;
+    try {
+        collect();
+    } catch (...) {
+        total_steps = before;
+        need_reset = true;
+        (void)envs.take_finished_episodes();
+        throw;
+    }
+}
+
 /// Fisher-Yates over `order` with `rng`.
 inline void shuffle_in_place(std::vector<Eigen::Index>& order, Rng& rng) {
     for (Eigen::Index i = static_cast<Eigen::Index>(order.size()) - 1; i > 0; --i)
@@ -138,10 +224,7 @@ public:
     /// Learning rate at the current step count (the update uses it after collecting, at the
     /// step count it has then, as sb3 does).
     float current_learning_rate() const {
-        if (config_.lr_schedule == LrSchedule::constant) return config_.learning_rate;
-        const double remaining = 1.0 - static_cast<double>(total_steps_) /
-                                           static_cast<double>(config_.lr_horizon);
-        return static_cast<float>(config_.learning_rate * std::max(0.0, remaining));
+        return detail::scheduled_learning_rate(config_, total_steps_);
     }
 
     const PpoConfig& config() const { return config_; }
@@ -293,16 +376,10 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParall
 
 template <Environment E>
 IterationStats Ppo<E>::iterate() {
-    IterationStats stats;
-    const auto t0 = std::chrono::steady_clock::now();
-    collect_rollout();
-    const auto t1 = std::chrono::steady_clock::now();
-    update_policy(stats);
-    const auto t2 = std::chrono::steady_clock::now();
+    IterationStats stats = detail::timed_iteration([this] { collect_rollout(); },
+                                                   [this](IterationStats& s) { update_policy(s); });
     ++iterations_;
     stats.total_steps = total_steps_;
-    stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
-    stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
     stats.value_pass_seconds = value_pass_seconds_;
     stats.episodes = envs_.take_finished_episodes();
     if (parallel_.ranks() > 1) {
@@ -321,19 +398,13 @@ IterationStats Ppo<E>::iterate() {
 // trainer that has thrown can be called again. Parameters and optimiser are not touched here.
 template <Environment E>
 void Ppo<E>::collect_rollout() {
-    const long long steps_before = total_steps_;
-    try {
+    detail::collect_or_discard(total_steps_, envs_need_reset_, envs_, [this] {
         if (envs_need_reset_) {
             envs_.reset();
             envs_need_reset_ = false;
         }
         collect_steps();
-    } catch (...) {
-        total_steps_ = steps_before;
-        envs_need_reset_ = true;
-        (void)envs_.take_finished_episodes();
-        throw;
-    }
+    });
 }
 
 // The rollout buffer holds one block per shard (one block in all without shards), each
@@ -365,9 +436,7 @@ void Ppo<E>::collect_steps() {
         for (int e = 0; e < n_envs; ++e) {
             const Eigen::Index i = slot(t, e);
             rewards_[i] = envs_.rewards()(e) * config_.reward_scale;
-            ends_[i] = envs_.terminated(e)   ? StepEnd::terminated
-                       : envs_.truncated(e) ? StepEnd::truncated
-                                            : StepEnd::none;
+            ends_[i] = detail::step_end(envs_, e);
             if (ends_[i] == StepEnd::truncated)
                 bootstrap_values_[i] = value_of(envs_.final_observations().col(e));
         }
@@ -611,12 +680,7 @@ void Ppo<E>::gather(std::span<const Eigen::Index> indices) {
 
 template <Environment E>
 void Ppo<E>::normalize_minibatch_advantages() {
-    const auto size = mb_advantages_.size();
-    const float mean = mb_advantages_.mean();
-    // unbiased standard deviation, as torch.std
-    const float var =
-        (mb_advantages_.array() - mean).square().sum() / static_cast<float>(size - 1);
-    mb_advantages_.array() = (mb_advantages_.array() - mean) / (std::sqrt(var) + 1e-8f);
+    detail::normalize_advantages(mb_advantages_);
 }
 
 template <Environment E>
@@ -670,10 +734,8 @@ void Ppo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
         throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
                                  ": non-finite gradient (" +
                                  (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
-    // as torch's clip_grad_norm_: scale by max_norm / (norm + 1e-6) when norm > max_norm
     const auto scale = [&](double squared) {
-        const float norm = static_cast<float>(std::sqrt(squared));
-        return norm > config_.max_grad_norm ? config_.max_grad_norm / (norm + 1e-6f) : 1.0f;
+        return detail::clip_scale(squared, config_.max_grad_norm);
     };
     const float actor_scale = scale(config_.clip_grad_per_network ? actor_sq
                                                                   : actor_sq + critic_sq);
@@ -690,30 +752,12 @@ void Ppo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
 
 template <Environment E>
 float Ppo<E>::explained_variance() const {
-    const Eigen::Index n = rollout_size();
     // over every rank's rollout: the sums are shared
-    const auto share = [this](double* sums, std::size_t count) {
-        if (parallel_.ranks() > 1) parallel_.reducer->sum(std::span<double>(sums, count));
-    };
-    double sums[2] = {0, 0};
-    for (Eigen::Index i = 0; i < n; ++i) {
-        sums[0] += returns_[i];
-        sums[1] += returns_[i] - values_[i];
-    }
-    share(sums, 2);
-    const double all = static_cast<double>(n) * parallel_.ranks();
-    const double mean_r = sums[0] / all, mean_d = sums[1] / all;
-    double vars[2] = {0, 0};
-    for (Eigen::Index i = 0; i < n; ++i) {
-        vars[0] += (returns_[i] - mean_r) * (returns_[i] - mean_r);
-        const double d = returns_[i] - values_[i] - mean_d;
-        vars[1] += d * d;
-    }
-    share(vars, 2);
-    const double var_r = vars[0], var_d = vars[1];
-    if (var_r == 0) return std::numeric_limits<float>::quiet_NaN();
-    return static_cast<float>(1.0 - var_d / var_r);
-
+    return detail::explained_variance(returns_, values_, parallel_.ranks(),
+                                      [this](double* sums, std::size_t count) {
+                                          if (parallel_.ranks() > 1)
+                                              parallel_.reducer->sum(std::span<double>(sums, count));
+                                      });
 }
 
 // ---- The data-parallel path: more than one shard in all -----------------------------------

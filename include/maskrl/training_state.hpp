@@ -18,6 +18,7 @@
 #include "maskrl/data_parallel.hpp"
 #include "maskrl/ppo.hpp"
 #include "maskrl/ppo_config.hpp"
+#include "maskrl/recurrent_ppo.hpp"
 
 namespace maskrl {
 
@@ -150,6 +151,45 @@ inline std::string resume_mismatch(const PpoConfig& saved, const PpoConfig& now)
     return mismatch;
 }
 
+namespace detail {
+
+/// The "progress" section: total steps and iterations.
+inline std::string encode_progress(long long total_steps, long long iterations) {
+    ByteWriter w;
+    w.u64(static_cast<std::uint64_t>(total_steps));
+    w.u64(static_cast<std::uint64_t>(iterations));
+    return std::move(w.str());
+}
+
+/// Reads the "progress" section, checking that the counters are ones a real run reaches: at
+/// most 2^53 steps, a whole number of iterations of `per_iteration` steps each.
+inline std::pair<long long, long long> decode_progress(const CheckpointSections& sections,
+                                                       const std::string& origin,
+                                                       long long per_iteration) {
+    ByteReader progress(require_section(sections, "progress", origin), origin + " (progress)");
+    const std::uint64_t total_steps = progress.u64(), iterations = progress.u64();
+    if (progress.remaining() != 0) progress.fail("trailing bytes after the counters");
+    const auto per = static_cast<std::uint64_t>(per_iteration);
+    if (total_steps > (std::uint64_t{1} << 53) || total_steps != iterations * per)
+        progress.fail("field 'total_steps' = " + std::to_string(total_steps) +
+                      " does not match " + std::to_string(iterations) + " iterations of " +
+                      std::to_string(per) + " steps (at most 2^53 in all)");
+    return {static_cast<long long>(total_steps), static_cast<long long>(iterations)};
+}
+
+/// The generators section `name`: the trainer's, then one per environment copy of `copies`.
+inline std::vector<Rng::State> decode_trainer_rngs(const CheckpointSections& sections,
+                                                   const std::string& origin,
+                                                   const std::string& name, std::size_t copies) {
+    auto rngs = decode_rngs(require_section(sections, name, origin), origin + " (" + name + ")");
+    if (rngs.size() != copies + 1)
+        throw CheckpointError(origin + ": saved with " + std::to_string(rngs.size() - 1) +
+                              " environments, the trainer has " + std::to_string(copies));
+    return rngs;
+}
+
+}  // namespace detail
+
 /// Adds the trainer's policy (with its spaces), settings ("ppo"), optimiser state,
 /// generators and counters to `sections`. The environments' own state is not saved (see
 /// restore_training). In data-parallel training (more than one rank) every rank must call it
@@ -186,10 +226,7 @@ void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
         dp.u64(static_cast<std::uint64_t>(parallel.shards));
         sections["data_parallel"] = std::move(dp.str());
     }
-    detail::ByteWriter w;
-    w.u64(static_cast<std::uint64_t>(trainer.total_steps()));
-    w.u64(static_cast<std::uint64_t>(trainer.iterations()));
-    sections["progress"] = std::move(w.str());
+    sections["progress"] = detail::encode_progress(trainer.total_steps(), trainer.iterations());
 }
 
 /// Restores what store_training saved into a trainer built with the same configuration.
@@ -235,8 +272,8 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
                               " (resume with the same count)");
     const std::string rng_section =
         parallel.rank() == 0 ? std::string("rng") : "rng.rank" + std::to_string(parallel.rank());
-    const auto rngs = decode_rngs(require_section(sections, rng_section, origin),
-                                  origin + " (" + rng_section + ")");
+    auto& env_rngs = trainer.envs().episode_rngs();
+    const auto rngs = detail::decode_trainer_rngs(sections, origin, rng_section, env_rngs.size());
     std::vector<Rng::State> shard_states;
     if (parallel.shards > 1) {
         shard_states = decode_rngs(require_section(sections, "rng.shards", origin),
@@ -246,30 +283,14 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
                                   std::to_string(shard_states.size()) + " generators, expected " +
                                   std::to_string(trainer.shard_rngs().size()));
     }
-    auto& env_rngs = trainer.envs().episode_rngs();
-    if (rngs.size() != env_rngs.size() + 1)
-        throw CheckpointError(origin + ": saved with " + std::to_string(rngs.size() - 1) +
-                              " environments, the trainer has " + std::to_string(env_rngs.size()));
     AdamState actor_adam =
         decode_adam(require_section(sections, "adam.actor", origin),
                     policy.actor().parameters().size(), origin + " (adam.actor)");
     AdamState critic_adam =
         decode_adam(require_section(sections, "adam.critic", origin),
                     policy.critic().parameters().size(), origin + " (adam.critic)");
-    detail::ByteReader progress(require_section(sections, "progress", origin),
-                                origin + " (progress)");
-    const std::uint64_t total_steps_field = progress.u64(), iterations_field = progress.u64();
-    if (progress.remaining() != 0) progress.fail("trailing bytes after the counters");
-    // counters a real run reaches: at most 2^53 steps, and a whole number of iterations of
-    // steps_per_iteration() steps each
-    const auto per_iteration = static_cast<std::uint64_t>(trainer.steps_per_iteration());
-    if (total_steps_field > (std::uint64_t{1} << 53) ||
-        total_steps_field != iterations_field * per_iteration)
-        progress.fail("field 'total_steps' = " + std::to_string(total_steps_field) +
-                      " does not match " + std::to_string(iterations_field) + " iterations of " +
-                      std::to_string(per_iteration) + " steps (at most 2^53 in all)");
-    const auto total_steps = static_cast<long long>(total_steps_field);
-    const auto iterations = static_cast<long long>(iterations_field);
+    const auto [total_steps, iterations] =
+        detail::decode_progress(sections, origin, trainer.steps_per_iteration());
     // everything is checked: only now is the trainer changed (a refused file leaves it whole)
     trainer.actor_optimizer() = std::move(actor_adam);
     trainer.critic_optimizer() = std::move(critic_adam);
@@ -281,6 +302,76 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     for (std::size_t i = 0; i < shard_states.size(); ++i)
         trainer.shard_rngs()[i].set_state(shard_states[i]);
+    trainer.set_progress(total_steps, iterations);
+}
+
+/// RecurrentConfig as text (the "recurrent" section).
+inline std::string encode_recurrent_config(const RecurrentConfig& c) {
+    return "hidden " + std::to_string(c.hidden) + "\nactor_recurrent " +
+           std::to_string(c.actor_recurrent ? 1 : 0) + "\ncritic_recurrent " +
+           std::to_string(c.critic_recurrent ? 1 : 0) + "\nsequence_length " +
+           std::to_string(c.sequence_length) + "\n";
+}
+
+/// store_training for a recurrent trainer: its policy (with the GRU sections), "ppo",
+/// "recurrent", the four Adam states ("adam.actor.gru", "adam.actor", "adam.critic.gru",
+/// "adam.critic"), "rng" and "progress". The copies' memory is not saved, as their
+/// environments are not: resume where the run resets its copies (RecurrentPpo::reset_copies).
+template <Environment E>
+void store_training(CheckpointSections& sections, RecurrentPpo<E>& trainer) {
+    store_policy(sections, trainer.policy());
+    sections["ppo"] = encode_ppo_config(trainer.config());
+    sections["recurrent"] = encode_recurrent_config(trainer.recurrent_config());
+    const char* names[] = {"adam.actor.gru", "adam.actor", "adam.critic.gru", "adam.critic"};
+    for (int part = 0; part < 4; ++part) sections[names[part]] = encode_adam(trainer.optimizer(part));
+    std::vector<Rng::State> rngs{trainer.rng().state()};
+    for (auto& r : trainer.envs().episode_rngs()) rngs.push_back(r.state());
+    sections["rng"] = encode_rngs(rngs);
+    sections["progress"] = detail::encode_progress(trainer.total_steps(), trainer.iterations());
+}
+
+/// Restores what store_training saved into a recurrent trainer of the same configuration
+/// (the settings, the recurrent shape and every network's shape must match); throws
+/// CheckpointError naming the file and the difference, leaving the trainer as it was.
+template <Environment E>
+void restore_training(const CheckpointSections& sections, const std::string& origin,
+                      RecurrentPpo<E>& trainer) {
+    RecurrentActorCritic policy = load_recurrent_policy(sections, origin, trainer.observation_size(),
+                                                        trainer.action_space().size());
+    if (policy.action_space() != trainer.action_space())
+        throw CheckpointError(origin + ": its policy acts in " + policy.action_space().describe() +
+                              ", the trainer's environment in " +
+                              trainer.action_space().describe());
+    const std::string mismatch = resume_mismatch(
+        decode_ppo_config(require_section(sections, "ppo", origin), origin + " (ppo)"),
+        trainer.config());
+    if (!mismatch.empty()) throw CheckpointError(origin + ": " + mismatch);
+    const std::string& rec = require_section(sections, "recurrent", origin);
+    const std::string expected = encode_recurrent_config(trainer.recurrent_config());
+    if (rec != expected)
+        throw CheckpointError(origin + " (recurrent): saved as '" + rec.substr(0, 120) +
+                              "', the trainer has '" + expected + "'");
+    if (!policy.actor().same_shape(trainer.policy().actor()) ||
+        !policy.critic().same_shape(trainer.policy().critic()))
+        throw CheckpointError(origin + ": its network shapes differ from the configured ones");
+    auto& env_rngs = trainer.envs().episode_rngs();
+    const auto rngs = detail::decode_trainer_rngs(sections, origin, "rng", env_rngs.size());
+    const char* names[] = {"adam.actor.gru", "adam.actor", "adam.critic.gru", "adam.critic"};
+    const Eigen::Index sizes[] = {policy.actor().gru().parameters().size(),
+                                  policy.actor().head().parameters().size(),
+                                  policy.critic().gru().parameters().size(),
+                                  policy.critic().head().parameters().size()};
+    std::vector<AdamState> adams;
+    for (int part = 0; part < 4; ++part)
+        adams.push_back(decode_adam(require_section(sections, names[part], origin), sizes[part],
+                                    origin + " (" + names[part] + ")"));
+    const auto [total_steps, iterations] =
+        detail::decode_progress(sections, origin, trainer.steps_per_iteration());
+    // everything is checked: only now is the trainer changed
+    for (int part = 0; part < 4; ++part) trainer.optimizer(part) = std::move(adams[part]);
+    trainer.policy() = std::move(policy);
+    trainer.rng().set_state(rngs[0]);
+    for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     trainer.set_progress(total_steps, iterations);
 }
 

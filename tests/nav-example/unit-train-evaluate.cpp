@@ -18,6 +18,7 @@
 #include "settings.hpp"
 #include "agent.hpp"
 #include "train.hpp"
+#include "tiny_runs.hpp"
 
 using namespace nav_example;
 namespace fs = std::filesystem;
@@ -42,25 +43,6 @@ maskrl::ActorCritic small_policy(std::uint64_t seed) {
     return policy;
 }
 
-/// A quiet evaluation of one map per set from `seed`.
-EvalOptions one_map_per_set(std::uint64_t seed) {
-    EvalOptions o;
-    o.seed = seed;
-    o.episodes_per_set = 1;
-    o.progress_seconds = 0;
-    return o;
-}
-
-TrainSettings tiny_settings() {
-    TrainSettings s = quick_preset();
-    s.ppo.n_envs = 2;
-    s.ppo.n_steps = 64;
-    s.ppo.batch_size = 64;
-    s.ppo.n_epochs = 1;
-    s.ppo.network = {{16}, {16}, maskrl::Activation::tanh};
-    s.curriculum = {{{MapKind::corridor, 2, 2, 2}, 256}, {{MapKind::random, 5, 3, 5}, 256}};
-    return s;
-}
 
 }  // namespace
 

@@ -68,7 +68,7 @@ void run_eval(const EvalCommandOptions& c) {
     o.deterministic = c.deterministic;
     o.threads = c.threads;
     o.progress_seconds = c.progress;
-    const std::optional<maskrl::ActorCritic> policy = policy_and_mask(c.agent, c.mask, o);
+    const std::optional<NavPolicy> policy = policy_and_mask(c.agent, c.mask, o);
     o.stall_escape = parse_stall_escape_option(c.stall_escape, o.stall_escape);
     const fs::path out(c.out);
     require_writable_dir(out);
@@ -76,6 +76,7 @@ void run_eval(const EvalCommandOptions& c) {
     const Evaluation results = evaluate(policy, o);
     json report = eval_report(results);
     report["config"] = {{"agent", c.agent.empty() ? "random" : c.agent},
+                        {"policy", policy ? policy->kind() : "random"},
                         {"mask", std::string(maskrl::envs::nav::to_string(o.mask))},
                         {"seed", c.seed},
                         {"episodes_per_set", c.per_set},

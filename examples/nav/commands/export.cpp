@@ -22,7 +22,7 @@ struct ExportOptions {
 void run_export(const ExportOptions& o) {
     const LoadedAgent a = load_agent(o.agent);
     maskrl::CheckpointSections sections;
-    maskrl::store_policy(sections, a.policy);
+    a.policy.store(sections);
     sections["meta"] = a.meta.dump();
     const fs::path out(o.out);
     require_new_output(out, o.force, "--out", o.agent);

@@ -31,7 +31,7 @@ void run_render(const RenderOptions& r) {
     o.seed = r.seed;
     o.episodes_per_set = 100;
     o.deterministic = r.deterministic;
-    const std::optional<maskrl::ActorCritic> policy = policy_and_mask(r.agent, r.mask, o);
+    const std::optional<NavPolicy> policy = policy_and_mask(r.agent, r.mask, o);
     const fs::path out(r.out);
     require_new_output(out, r.force, "--out", r.agent);
     require_writable_parent(out);

@@ -39,6 +39,7 @@ struct TrainOptions {
     std::string reward;
     int decision_steps = 1;
     bool stall_escape = false;
+    std::string policy = "mlp";
 };
 
 /// The seed of the evaluation protocol that docs/RESULTS.md reports (scripts/reproduce.sh).
@@ -81,7 +82,7 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         for (const auto* flag :
              {"--mask", "--preset", "--seed", "--config", "--steps", "--precision", "--eval-every",
               "--eval-seed", "--eval-maps-per-set", "--reward", "--decision-steps",
-              "--stall-escape"})
+              "--stall-escape", "--policy"})
             if (cmd.count(flag) > 0)
                 throw UsageError(std::string(flag) +
                                  " cannot be combined with --resume "
@@ -111,6 +112,11 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
                 throw UsageError("--reward: '" + o.reward + "' is not authors or progress");
             settings->reward.collision = collision;
         }
+        if (cmd.count("--policy") > 0) {
+            const auto kind = parse_policy_kind(o.policy);
+            if (!kind) throw UsageError("--policy: '" + o.policy + "' is not mlp or gru");
+            settings->policy = *kind;
+        }
         if (cmd.count("--decision-steps") > 0) settings->decision_steps = o.decision_steps;
         if (o.stall_escape) settings->stall_escape = true;
         if (cmd.count("--eval-every") > 0) settings->periodic_eval.every = o.eval_every;
@@ -134,6 +140,18 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         const char* local = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE");
         const int here = local ? std::max(1, std::atoi(local)) : r->size();
         settings->ppo.learner_threads = std::max(1, settings->ppo.learner_threads / here);
+    }
+    if (settings->policy == PolicyKind::gru) {
+        // recurrent training runs on one thread, in one process, in float32
+        if (cmd.count("--learner-threads") > 0 && o.learner_threads != 1)
+            throw UsageError("--learner-threads " + std::to_string(o.learner_threads) +
+                             ": a GRU policy trains on one thread (give 1 or leave it out)");
+        if (settings->ppo.precision != maskrl::Precision::fp32)
+            throw UsageError("--precision bf16: a GRU policy trains in fp32");
+        if (parallel_ranks())
+            throw UsageError("--policy gru: recurrent training runs in one process, not under "
+                             "mpirun");
+        settings->ppo.learner_threads = 1;
     }
     const std::string flag = control.resume ? "--resume" : "--out";
     // under MPI rank 0 alone owns the folder; the others wait until it has it
@@ -221,6 +239,11 @@ void setup_train(CLI::App& app) {
     cmd->add_flag("--stall-escape", o->stall_escape,
                   "train with the stall escape on top of the mask (ours: a robot whose wheels "
                   "turn but which has not moved in 31 steps may do anything but carry on)");
+    cmd->add_option("--policy", o->policy,
+                    "mlp (Maskable PPO) or gru (recurrent Maskable PPO: a GRU in front of the "
+                    "actor and critic, its shape in the config's \"gru\" object; one thread, "
+                    "fp32)")
+        ->capture_default_str();
     cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))

@@ -18,6 +18,7 @@
 #include <maskrl/random.hpp>
 #include <maskrl/thread_team.hpp>
 
+#include "nav_policy.hpp"
 #include "search/search.hpp"
 
 namespace nav_example {
@@ -38,32 +39,38 @@ struct SearchOptions {
 };
 
 /// The trained actor as a search policy: one forward pass per step, sampled (as the authors
-/// evaluate) or argmax, under the mask. Each search has its own; they share the agent.
+/// evaluate) or argmax, under the mask. Each search has its own; they share the agent. An
+/// agent with memory carries it through the whole search (a new target is not a new episode:
+/// the obstacles it has passed are still there).
 class ActorPolicy {
   public:
-    ActorPolicy(const maskrl::ActorCritic& agent, std::uint64_t seed, bool deterministic)
+    ActorPolicy(const NavPolicy& agent, std::uint64_t seed, bool deterministic)
         : agent_(&agent),
           rng_(seed),
           deterministic_(deterministic),
           obs_(NavEnv::observation_size, 1),
-          mask_(action_count, 1) {}
+          mask_(action_count, 1),
+          memory_(agent.memory(1)) {}
 
     int operator()(std::span<const float> obs, maskrl::Mask<action_count> m) {
         for (int k = 0; k < NavEnv::observation_size; ++k) obs_(k, 0) = obs[k];
         for (int a = 0; a < action_count; ++a) mask_(a, 0) = m.allowed(a);
         int action = 0;
         maskrl::Rng* const rng = &rng_;
-        agent_->act(obs_, mask_, {&rng, 1}, deterministic_, {&action, 1}, ws_);
+        const int slot = 0;
+        agent_->act(obs_, mask_, {&rng, 1}, deterministic_, {&action, 1}, {&slot, 1}, memory_,
+                    ws_);
         return action;
     }
 
   private:
-    const maskrl::ActorCritic* agent_;
+    const NavPolicy* agent_;
     maskrl::Rng rng_;
     bool deterministic_;
     maskrl::Matrix obs_;
     maskrl::MaskMatrix mask_;
-    maskrl::ActWorkspace ws_;
+    NavPolicy::Memory memory_;
+    NavPolicy::Workspace ws_;
 };
 
 /// One map's search.
@@ -86,7 +93,7 @@ inline std::pair<std::uint64_t, std::uint64_t> search_seeds(std::uint64_t seed, 
 
 /// Runs the searches of `o` with `agent`, `threads` at a time; the tasks are
 /// search_tasks(o.seed, o.maps).
-inline std::vector<SearchRun> run_searches(const maskrl::ActorCritic& agent,
+inline std::vector<SearchRun> run_searches(const NavPolicy& agent,
                                            const SearchOptions& o) {
     const auto tasks = search_tasks(o.seed, o.maps);
     std::vector<SearchRun> runs(tasks.size());

@@ -1,0 +1,537 @@
+#pragma once
+/// \file
+/// Recurrent Maskable PPO: PPO with invalid-action masking whose actor and critic may each carry
+/// a GRU state from step to step (sb3-contrib's RecurrentPPO gives the semantics, with masks).
+///
+/// Collection carries every copy's state across steps and across iterations, zeroes it where
+/// an episode starts, and stores each step's mask, its episode-start flag, and the state at
+/// the start of every training sequence. The update cuts each copy's n_steps into sequences of
+/// sequence_length steps (the last one padded when n_steps is not a multiple), runs the
+/// networks over whole sequences from their stored start states (restarting at the episode
+/// starts inside them), re-applies the stored masks, and backpropagates through time within
+/// each sequence. A truncated episode still bootstraps from its final observation's value,
+/// computed from the critic's state at that step.
+///
+/// Everything else is Ppo's: GAE, the clipped loss (ppo_loss), advantage normalisation per
+/// minibatch, the global gradient-norm clip, Adam, target_kl, the linear schedule.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "maskrl/adam.hpp"
+#include "maskrl/distribution.hpp"
+#include "maskrl/environment.hpp"
+#include "maskrl/errors.hpp"
+#include "maskrl/float_mode.hpp"
+#include "maskrl/gae.hpp"
+#include "maskrl/matrix.hpp"
+#include "maskrl/ppo.hpp"
+#include "maskrl/ppo_config.hpp"
+#include "maskrl/random.hpp"
+#include "maskrl/recurrent_policy.hpp"
+#include "maskrl/vec_env.hpp"
+
+namespace maskrl {
+
+/// Recurrent Maskable PPO on copies of environment `E`.
+template <Environment E>
+class RecurrentPpo {
+  public:
+    /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
+    /// seeds, sampling and the sequences' order. An epoch takes as many minibatches as Ppo's
+    /// (rollout / batch_size, rounded up), each of whole sequences, as many in each as the
+    /// sequences allow (so padding does not add a minibatch). Precision::bf16, several learner
+    /// threads and data parallelism are Ppo's only (refused here).
+    RecurrentPpo(const E& prototype, PpoConfig config, RecurrentConfig recurrent,
+                 std::uint64_t seed);
+
+    /// One iteration: collect, advantages, update.
+    IterationStats iterate();
+    /// Phase 1 alone: fills the rollout with n_steps transitions from every copy.
+    void collect_rollout();
+    /// Phases 2 and 3 alone on the current rollout.
+    void update_policy(IterationStats& stats);
+
+    int observation_size() const { return envs_.observation_size(); }
+    const ActionSpace& action_space() const { return envs_.action_space(); }
+    long long rollout_size() const {
+        return static_cast<long long>(config_.n_steps) * config_.n_envs;
+    }
+    const PpoConfig& config() const { return config_; }
+    const RecurrentConfig& recurrent_config() const { return recurrent_; }
+    float current_learning_rate() const {
+        return detail::scheduled_learning_rate(config_, total_steps_);
+    }
+
+    /// Steps collected per iteration (what total_steps() advances by).
+    long long steps_per_iteration() const { return rollout_size(); }
+    /// Changes the linear schedule's horizon (e.g. per curriculum stage); a rejected value
+    /// leaves the configuration as it was.
+    void set_lr_horizon(long long horizon) {
+        PpoConfig c = config_;
+        c.lr_horizon = horizon;
+        c.validate();
+        config_ = std::move(c);
+    }
+    /// Resets every copy and forgets every copy's memory (e.g. at a curriculum stage's start).
+    void reset_copies() {
+        envs_.reset();
+        for (int e = 0; e < config_.n_envs; ++e) state_.reset(e);
+        std::fill(next_starts_.begin(), next_starts_.end(), 1);
+    }
+
+    RecurrentActorCritic& policy() { return policy_; }
+    const RecurrentActorCritic& policy() const { return policy_; }
+    VecEnv<E>& envs() { return envs_; }
+    /// The copies' current memory (what the next collection starts from).
+    const RecurrentState& state() const { return state_; }
+    Rng& rng() { return rng_; }
+    long long total_steps() const { return total_steps_; }
+    long long iterations() const { return iterations_; }
+    /// Restores counters when resuming from a checkpoint.
+    void set_progress(long long total_steps, long long iterations) {
+        total_steps_ = total_steps;
+        iterations_ = iterations;
+    }
+    /// Adam's state of the actor's GRU, the actor's head, the critic's GRU, the critic's head
+    /// (a network without a GRU has an empty one).
+    AdamState& optimizer(int part) {
+        AdamState* parts[] = {&actor_gru_adam_, &actor_head_adam_, &critic_gru_adam_,
+                              &critic_head_adam_};
+        if (part < 0 || part > 3)
+            throw std::out_of_range("RecurrentPpo::optimizer: part " + std::to_string(part) +
+                                    ", expected 0 to 3");
+        return *parts[part];
+    }
+
+    /// Sequences per copy per rollout, and per minibatch.
+    int sequences_per_copy() const {
+        return (config_.n_steps + recurrent_.sequence_length - 1) / recurrent_.sequence_length;
+    }
+    int sequences_per_minibatch() const {
+        const long long minibatches =
+            (rollout_size() + config_.batch_size - 1) / config_.batch_size;
+        const long long sequences = static_cast<long long>(config_.n_envs) * sequences_per_copy();
+        return static_cast<int>((sequences + minibatches - 1) / minibatches);
+    }
+
+    /// The last rollout, step-major (index t * n_envs + e), for tests and custom loops.
+    struct RolloutView {
+        const Matrix& observations;  ///< observation_size x rollout
+        const MaskMatrix& masks;     ///< the masks the actions were drawn under
+        std::span<const int> actions;
+        std::span<const std::uint8_t> episode_starts;  ///< 1: the step begins an episode
+        std::span<const StepEnd> ends;
+        std::span<const float> values, bootstrap_values, rewards;
+    };
+    RolloutView rollout() const {
+        return {observations_, masks_,  actions_, starts_,
+                ends_,         values_, bootstrap_values_, rewards_};
+    }
+
+  private:
+    int components() const { return action_space().components(); }
+    Eigen::Index index(int t, int e) const {
+        return static_cast<Eigen::Index>(t) * config_.n_envs + e;
+    }
+    void collect_steps();
+    void sample_actions(const Matrix& logits, int t);
+    void update(IterationStats& stats);
+    Eigen::Index gather(std::span<const Eigen::Index> sequences);
+    void clip_and_step(float lr, double actor_sq, double critic_sq);
+    float explained_variance() const;
+
+    PpoConfig config_;
+    RecurrentConfig recurrent_;
+    VecEnv<E> envs_;
+    RecurrentActorCritic policy_;
+    Rng rng_;
+    AdamState actor_gru_adam_, actor_head_adam_, critic_gru_adam_, critic_head_adam_;
+    long long total_steps_ = 0, iterations_ = 0;
+    bool envs_need_reset_ = false;
+
+    // memory carried across steps and iterations
+    RecurrentState state_;
+    std::vector<std::uint8_t> next_starts_;  // per copy: its next step begins an episode
+
+    // rollout, step-major
+    Matrix observations_;
+    MaskMatrix masks_;
+    std::vector<int> actions_;
+    std::vector<std::uint8_t> starts_;
+    std::vector<StepEnd> ends_;
+    std::vector<float> log_probs_, values_, rewards_, bootstrap_values_, advantages_, returns_,
+        last_values_;
+    // the state at the first step of sequence s of copy e: column e * sequences_per_copy() + s
+    Matrix sequence_actor_, sequence_critic_;
+
+    // collection scratch
+    std::vector<int> step_actions_;
+    std::vector<std::uint8_t> zeros_;
+    RecurrentWorkspace actor_ws_, critic_ws_, bootstrap_ws_;
+    MaskedCategorical dist_;
+
+    // minibatch scratch: columns t * S + b (S sequences), the valid ones listed in mb_valid_
+    std::vector<Eigen::Index> order_;
+    Matrix mb_observations_, mb_actor_initial_, mb_critic_initial_;
+    MaskMatrix mb_masks_;
+    std::vector<std::uint8_t> mb_starts_;
+    std::vector<Eigen::Index> mb_valid_;  // minibatch column -> rollout index, valid ones only
+    std::vector<Eigen::Index> mb_columns_;  // the valid columns' positions in the minibatch
+    Matrix mb_logits_, mb_values_, mb_d_logits_, mb_d_values_, d_logits_full_, d_values_full_;
+    MaskMatrix mb_valid_masks_;
+    Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_, column_scratch_;
+    std::vector<int> mb_actions_;
+};
+
+template <Environment E>
+RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentConfig recurrent,
+                              std::uint64_t seed)
+    : config_((config.validate(), std::move(config))),
+      recurrent_((recurrent.validate(), recurrent)),
+      envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
+      policy_(envs_.observation_size(), envs_.action_space(), config_.network, recurrent_),
+      rng_(seed) {
+    if (config_.precision != Precision::fp32)
+        throw std::invalid_argument("RecurrentPpo: precision bf16 is not supported for recurrent "
+                                    "policies; use fp32");
+    if (config_.learner_threads != 1)
+        throw std::invalid_argument("RecurrentPpo: learner_threads " +
+                                    std::to_string(config_.learner_threads) +
+                                    ", recurrent training runs on one thread (expected 1)");
+    policy_.init(rng_);
+    auto reset_adam = [](AdamState& s, const Vector& p) { s.reset(p.size()); };
+    reset_adam(actor_gru_adam_, policy_.actor().gru().parameters());
+    reset_adam(actor_head_adam_, policy_.actor().head().parameters());
+    reset_adam(critic_gru_adam_, policy_.critic().gru().parameters());
+    reset_adam(critic_head_adam_, policy_.critic().head().parameters());
+    const Eigen::Index n = rollout_size(), k = components();
+    const int copies = config_.n_envs;
+    state_ = policy_.initial_state(copies);
+    next_starts_.assign(static_cast<std::size_t>(copies), 1);
+    observations_.resize(observation_size(), n);
+    masks_.resize(action_space().size(), n);
+    actions_.assign(static_cast<std::size_t>(n * k), 0);
+    starts_.assign(static_cast<std::size_t>(n), 0);
+    ends_.assign(static_cast<std::size_t>(n), StepEnd::none);
+    for (auto* v : {&log_probs_, &values_, &rewards_, &bootstrap_values_, &advantages_, &returns_})
+        v->assign(static_cast<std::size_t>(n), 0.0f);
+    last_values_.assign(static_cast<std::size_t>(copies), 0.0f);
+    const Eigen::Index sequences = static_cast<Eigen::Index>(copies) * sequences_per_copy();
+    sequence_actor_.setZero(policy_.actor().state_size(), sequences);
+    sequence_critic_.setZero(policy_.critic().state_size(), sequences);
+    step_actions_.assign(static_cast<std::size_t>(copies * k), 0);
+    zeros_.assign(static_cast<std::size_t>(copies), 0);
+    order_.resize(static_cast<std::size_t>(sequences));
+    column_scratch_ = Vector::Zero(action_space().size());
+    envs_.reset();
+}
+
+template <Environment E>
+IterationStats RecurrentPpo<E>::iterate() {
+    IterationStats stats = detail::timed_iteration([this] { collect_rollout(); },
+                                                   [this](IterationStats& s) { update_policy(s); });
+    ++iterations_;
+    stats.total_steps = total_steps_;
+    stats.episodes = envs_.take_finished_episodes();
+    return stats;
+}
+
+// As Ppo's: an exception while collecting discards the rollout, and every copy (with its
+// memory) starts afresh at the next collection.
+template <Environment E>
+void RecurrentPpo<E>::collect_rollout() {
+    detail::collect_or_discard(total_steps_, envs_need_reset_, envs_, [this] {
+        if (envs_need_reset_) {
+            reset_copies();
+            envs_need_reset_ = false;
+        }
+        collect_steps();
+    });
+}
+
+template <Environment E>
+void RecurrentPpo<E>::collect_steps() {
+    const int n_envs = config_.n_envs, length = recurrent_.sequence_length;
+    const FlushDenormals flush(config_.flush_denormals);
+    RecurrentNet& actor = policy_.actor();
+    RecurrentNet& critic = policy_.critic();
+    for (int t = 0; t < config_.n_steps; ++t) {
+        const auto obs = envs_.observations();
+        observations_.middleCols(index(t, 0), n_envs) = obs;
+        for (int e = 0; e < n_envs; ++e) {
+            if (next_starts_[e]) state_.reset(e);
+            starts_[index(t, e)] = next_starts_[e];
+        }
+        if (t % length == 0) {  // a sequence begins: keep the states it starts from
+            for (int e = 0; e < n_envs; ++e) {
+                const Eigen::Index s = static_cast<Eigen::Index>(e) * sequences_per_copy() +
+                                       t / length;
+                if (actor.recurrent()) sequence_actor_.col(s) = state_.actor.col(e);
+                if (critic.recurrent()) sequence_critic_.col(s) = state_.critic.col(e);
+            }
+        }
+        const Matrix& logits = actor.forward(obs, zeros_, state_.actor, actor_ws_);
+        sample_actions(logits, t);
+        if (actor.recurrent()) state_.actor = actor.states(actor_ws_);
+        const Matrix& values = critic.forward(obs, zeros_, state_.critic, critic_ws_);
+        for (int e = 0; e < n_envs; ++e) values_[index(t, e)] = values(0, e);
+        if (critic.recurrent()) state_.critic = critic.states(critic_ws_);
+        masks_.middleCols(index(t, 0), n_envs) = envs_.masks();
+        for (int e = 0; e < n_envs; ++e) {
+            const auto k = static_cast<std::size_t>(components());
+            const auto i = static_cast<std::size_t>(index(t, e));
+            std::copy_n(step_actions_.begin() + e * k, k, actions_.begin() + i * k);
+        }
+        try {
+            envs_.step(step_actions_);
+        } catch (const NonFiniteError& err) {
+            throw NonFiniteError("recurrent PPO update " + std::to_string(iterations_ + 1) +
+                                 " (collection): " + err.what());
+        }
+        for (int e = 0; e < n_envs; ++e) {
+            const Eigen::Index i = index(t, e);
+            rewards_[i] = envs_.rewards()(e) * config_.reward_scale;
+            ends_[i] = detail::step_end(envs_, e);
+            if (ends_[i] == StepEnd::truncated) {
+                // the final observation is read with the state its episode reached
+                const std::uint8_t no_start = 0;
+                const Matrix initial = critic.recurrent() ? Matrix(state_.critic.col(e))
+                                                          : Matrix(0, 1);
+                bootstrap_values_[i] = critic.forward(envs_.final_observations().col(e),
+                                                      {&no_start, 1}, initial, bootstrap_ws_)(0, 0);
+            }
+            next_starts_[e] = ends_[i] != StepEnd::none;
+        }
+        total_steps_ += n_envs;
+    }
+    // the value of what follows the rollout, from the state the next collection starts with
+    for (int e = 0; e < n_envs; ++e)
+        if (next_starts_[e]) state_.reset(e);
+    const Matrix& last = critic.forward(envs_.observations(), next_starts_, state_.critic,
+                                        bootstrap_ws_);
+    for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
+}
+
+// Every copy's action for the current step from `logits`, with the trainer's generator in copy
+// order; conditional masks are decided one component at a time, as Ppo does.
+template <Environment E>
+void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
+    const int m = config_.n_envs;
+    const auto k = static_cast<std::size_t>(components());
+    const std::span<const int> nvec = action_space().nvec;
+    if constexpr (VecEnv<E>::conditional_masks) {
+        dist_.prepare(logits, envs_.masks(), nvec);
+        for (int c = 0; c < components(); ++c) {
+            for (int e = 0; e < m; ++e)
+                envs_.component_mask(e, std::span<const int>(step_actions_).subspan(e * k, k), c);
+            dist_.compute_component(logits, envs_.masks(), c);
+            for (int b = 0; b < m; ++b)
+                step_actions_[b * k + c] = dist_.sample_component(b, c, rng_);
+        }
+    } else {
+        dist_.compute(logits, envs_.masks(), nvec);
+        for (int b = 0; b < m; ++b)
+            dist_.sample(b, rng_, std::span<int>(step_actions_).subspan(b * k, k));
+    }
+    for (int b = 0; b < m; ++b) {
+        const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(b * k, k);
+        log_probs_[index(t, b)] = dist_.log_prob(b, chosen);
+    }
+}
+
+// ---- Phases 2 and 3 ------------------------------------------------------------------------
+
+template <Environment E>
+void RecurrentPpo<E>::update_policy(IterationStats& stats) {
+    compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
+                config_.gamma, config_.gae_lambda, advantages_, returns_);
+    stats.learning_rate = current_learning_rate();
+    update(stats);
+}
+
+// Lays out the minibatch of `sequences` (each copy e's sequence s numbered
+// e * sequences_per_copy() + s) time-major: column t * S + b is step t of sequence b. Steps past
+// the rollout's end are padding: zero observation, every action allowed, a restart, and no part
+// in the loss. Returns the number of valid columns.
+template <Environment E>
+Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
+    const auto count = static_cast<Eigen::Index>(sequences.size());
+    const int length = recurrent_.sequence_length, per_copy = sequences_per_copy();
+    const Eigen::Index columns = count * length;
+    mb_observations_.resize(observation_size(), columns);
+    mb_masks_.resize(action_space().size(), columns);
+    mb_starts_.assign(static_cast<std::size_t>(columns), 0);
+    mb_actor_initial_.resize(policy_.actor().state_size(), count);
+    mb_critic_initial_.resize(policy_.critic().state_size(), count);
+    mb_valid_.clear();
+    mb_columns_.clear();
+    for (Eigen::Index b = 0; b < count; ++b) {
+        const Eigen::Index q = sequences[static_cast<std::size_t>(b)];
+        const int e = static_cast<int>(q / per_copy), s = static_cast<int>(q % per_copy);
+        if (policy_.actor().recurrent()) mb_actor_initial_.col(b) = sequence_actor_.col(q);
+        if (policy_.critic().recurrent()) mb_critic_initial_.col(b) = sequence_critic_.col(q);
+        for (int tau = 0; tau < length; ++tau) {
+            const int t = s * length + tau;
+            const Eigen::Index c = static_cast<Eigen::Index>(tau) * count + b;
+            if (t < config_.n_steps) {
+                const Eigen::Index i = index(t, e);
+                mb_observations_.col(c) = observations_.col(i);
+                mb_masks_.col(c) = masks_.col(i);
+                mb_starts_[static_cast<std::size_t>(c)] = starts_[static_cast<std::size_t>(i)];
+            } else {
+                mb_observations_.col(c).setZero();
+                mb_masks_.col(c).setConstant(true);
+                mb_starts_[static_cast<std::size_t>(c)] = 1;
+            }
+        }
+    }
+    // the valid columns in column order, and their rollout indices
+    for (Eigen::Index c = 0; c < columns; ++c) {
+        const Eigen::Index b = c % count, tau = c / count;
+        const Eigen::Index q = sequences[static_cast<std::size_t>(b)];
+        const int t = static_cast<int>((q % per_copy) * length + tau);
+        if (t >= config_.n_steps) continue;
+        mb_columns_.push_back(c);
+        mb_valid_.push_back(index(t, static_cast<int>(q / per_copy)));
+    }
+    const auto valid = static_cast<Eigen::Index>(mb_valid_.size());
+    const Eigen::Index k = components();
+    mb_logits_.resize(action_space().size(), valid);
+    mb_values_.resize(1, valid);
+    mb_d_logits_.resize(action_space().size(), valid);
+    mb_d_values_.resize(1, valid);
+    mb_valid_masks_.resize(action_space().size(), valid);
+    mb_advantages_.resize(valid);
+    mb_old_log_probs_.resize(valid);
+    mb_old_values_.resize(valid);
+    mb_returns_.resize(valid);
+    mb_actions_.resize(static_cast<std::size_t>(valid * k));
+    for (Eigen::Index j = 0; j < valid; ++j) {
+        const auto i = static_cast<std::size_t>(mb_valid_[static_cast<std::size_t>(j)]);
+        mb_valid_masks_.col(j) = masks_.col(static_cast<Eigen::Index>(i));
+        mb_advantages_(j) = advantages_[i];
+        mb_old_log_probs_(j) = log_probs_[i];
+        mb_old_values_(j) = values_[i];
+        mb_returns_(j) = returns_[i];
+        std::copy_n(actions_.begin() + static_cast<std::ptrdiff_t>(i * k), k,
+                    mb_actions_.begin() + j * k);
+    }
+    return valid;
+}
+
+template <Environment E>
+void RecurrentPpo<E>::update(IterationStats& stats) {
+    using clock = std::chrono::steady_clock;
+    const FlushDenormals flush(config_.flush_denormals);
+    const float lr = stats.learning_rate;
+    const auto sequences = static_cast<Eigen::Index>(order_.size());
+    const Eigen::Index per_minibatch = sequences_per_minibatch();
+    RecurrentNet& actor = policy_.actor();
+    RecurrentNet& critic = policy_.critic();
+    for (Eigen::Index q = 0; q < sequences; ++q) order_[static_cast<std::size_t>(q)] = q;
+    detail::UpdateTotals totals;
+    bool keep_training = true;
+    for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
+        detail::shuffle_in_place(order_, rng_);
+        double kl_sum = 0;
+        long long kl_count = 0;
+        for (Eigen::Index start = 0; start < sequences; start += per_minibatch) {
+            const Eigen::Index count = std::min(per_minibatch, sequences - start);
+            const Eigen::Index valid = gather(std::span<const Eigen::Index>(order_).subspan(
+                static_cast<std::size_t>(start), static_cast<std::size_t>(count)));
+            if (config_.normalize_advantage && valid > 1)
+                detail::normalize_advantages(mb_advantages_);
+            const auto forward_start = clock::now();
+            const Matrix& logits =
+                actor.forward(mb_observations_, mb_starts_, mb_actor_initial_, actor_ws_);
+            const Matrix& values =
+                critic.forward(mb_observations_, mb_starts_, mb_critic_initial_, critic_ws_);
+            stats.products_seconds +=
+                std::chrono::duration<double>(clock::now() - forward_start).count();
+            for (Eigen::Index j = 0; j < valid; ++j) {
+                const Eigen::Index c = mb_columns_[static_cast<std::size_t>(j)];
+                mb_logits_.col(j) = logits.col(c);
+                mb_values_(0, j) = values(0, c);
+            }
+            dist_.compute(mb_logits_, mb_valid_masks_, action_space().nvec);
+            const MinibatchLoss r = ppo_loss(dist_, mb_values_, mb_actions_, mb_old_log_probs_,
+                                             mb_advantages_, mb_returns_, mb_old_values_, config_,
+                                             mb_d_logits_, mb_d_values_, column_scratch_);
+            if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
+                !std::isfinite(r.entropy))
+                throw NonFiniteLossError("recurrent PPO update " + std::to_string(iterations_ + 1) +
+                                         ": non-finite loss (policy " +
+                                         std::to_string(r.policy_loss) + ", value " +
+                                         std::to_string(r.value_loss) + ", entropy " +
+                                         std::to_string(r.entropy) + ")");
+            kl_sum += r.approx_kl;
+            ++kl_count;
+            if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
+                keep_training = false;
+                break;
+            }
+            d_logits_full_.setZero(action_space().size(), mb_observations_.cols());
+            d_values_full_.setZero(1, mb_observations_.cols());
+            for (Eigen::Index j = 0; j < valid; ++j) {
+                const Eigen::Index c = mb_columns_[static_cast<std::size_t>(j)];
+                d_logits_full_.col(c) = mb_d_logits_.col(j);
+                d_values_full_(0, c) = mb_d_values_(0, j);
+            }
+            const auto backward_start = clock::now();
+            const double actor_sq =
+                actor.backward(d_logits_full_, mb_starts_, mb_observations_, actor_ws_);
+            const double critic_sq =
+                critic.backward(d_values_full_, mb_starts_, mb_observations_, critic_ws_);
+            stats.products_seconds +=
+                std::chrono::duration<double>(clock::now() - backward_start).count();
+            const auto step_start = clock::now();
+            clip_and_step(lr, actor_sq, critic_sq);
+            stats.optimiser_seconds +=
+                std::chrono::duration<double>(clock::now() - step_start).count();
+            totals.add(r.policy_loss, r.value_loss, r.entropy * static_cast<double>(valid),
+                       static_cast<double>(r.clipped), valid);
+        }
+        stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
+        if (keep_training) ++stats.epochs_run;
+    }
+    totals.write(stats);
+    stats.explained_variance = explained_variance();
+}
+
+template <Environment E>
+void RecurrentPpo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
+    if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
+        throw NonFiniteLossError("recurrent PPO update " + std::to_string(iterations_ + 1) +
+                                 ": non-finite gradient (" +
+                                 (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
+    const auto scale = [&](double squared) {
+        return detail::clip_scale(squared, config_.max_grad_norm);
+    };
+    const bool apart = config_.clip_grad_per_network;
+    const float actor_scale = scale(apart ? actor_sq : actor_sq + critic_sq);
+    const float critic_scale = scale(apart ? critic_sq : actor_sq + critic_sq);
+    const AdamConfig adam{.eps = config_.adam_eps};
+    const auto step = [&](auto& layer, AdamState& state, float s) {
+        if (layer.parameters().size() > 0)
+            adam_step(layer.parameters(), layer.gradients(), state, lr, adam, s);
+    };
+    step(policy_.actor().gru(), actor_gru_adam_, actor_scale);
+    step(policy_.actor().head(), actor_head_adam_, actor_scale);
+    step(policy_.critic().gru(), critic_gru_adam_, critic_scale);
+    step(policy_.critic().head(), critic_head_adam_, critic_scale);
+}
+
+template <Environment E>
+float RecurrentPpo<E>::explained_variance() const {
+    return detail::explained_variance(returns_, values_, 1, [](double*, std::size_t) {});
+}
+
+}  // namespace maskrl
