@@ -115,3 +115,32 @@ TEST_CASE("ppo/train/mlp-small") {
     Ppo<envs::nav::NavEnv> trainer(hardest_stage(), small_paper_config(), 4);
     BENCHMARK("ppo/train/mlp-small") { return trainer.iterate().total_steps; };
 }
+
+// The same pair at the shape of the robot's recipe (docs/RESULTS.md): the quick preset's 16
+// copies of 512 steps, minibatches of 1 024 (64 sequences of 16), 4 epochs, [256, 256] heads.
+namespace {
+
+PpoConfig recipe_config() {
+    PpoConfig c;
+    c.n_envs = 16;
+    c.n_steps = 512;
+    c.batch_size = 1024;
+    c.n_epochs = 4;
+    c.gamma = 0.999f;
+    c.ent_coef = 0.001f;
+    c.network = {{256, 256}, {256, 256}, Activation::tanh};
+    return c;
+}
+
+}  // namespace
+
+TEST_CASE("ppo/train/gru-recipe") {
+    RecurrentPpo<envs::nav::NavEnv> trainer(hardest_stage(), recipe_config(),
+                                            {.hidden = 64, .sequence_length = 16}, 4);
+    BENCHMARK("ppo/train/gru-recipe") { return trainer.iterate().total_steps; };
+}
+
+TEST_CASE("ppo/train/mlp-recipe") {
+    Ppo<envs::nav::NavEnv> trainer(hardest_stage(), recipe_config(), 4);
+    BENCHMARK("ppo/train/mlp-recipe") { return trainer.iterate().total_steps; };
+}
