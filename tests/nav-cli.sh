@@ -44,6 +44,13 @@ expect_error "seed '-1' is not a whole number" train --seed -1 --out "$work/x"
 expect_error "--reward: 'kind' is not authors or progress" train --reward kind --out "$work/x"
 expect_error "--decision-steps" train --decision-steps 0 --out "$work/x"
 expect_error "--decision-steps" train --decision-steps 65 --out "$work/x"
+expect_error "--policy: 'lstm' is not mlp or gru" train --policy lstm --out "$work/x"
+expect_error "--learner-threads 2: a GRU policy trains on one thread" \
+    train --policy gru --learner-threads 2 --out "$work/x"
+expect_error "'policy' = \"cnn\", expected mlp or gru" \
+    train --out "$work/x" --config <(echo '{"policy": "cnn"}')
+expect_error "'gru.sequence_length' = 0" \
+    train --out "$work/x" --config <(echo '{"gru": {"sequence_length": 0}}')
 expect_error "--eval-every" train --eval-every -3 --out "$work/x"
 expect_error "--eval-maps-per-set" train --eval-maps-per-set 0 --out "$work/x"
 expect_error "--eval-every cannot be combined with --resume" train --resume "$work/good" --eval-every 9
