@@ -2,3 +2,14 @@ maskrl_require(Catch2 catch2 2)
 file(GLOB MASKRL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench-*.cpp)
 add_executable(maskrl-bench main.cpp ${MASKRL_BENCH_SOURCES})
 target_link_libraries(maskrl-bench PRIVATE maskrl_programs_core maskrl_program_flags Catch2::Catch2)
+
+# The exported C policies of the shipped agent (tests/CMakeLists.txt generates them): the time
+# per decision on this CPU, in a program of its own so that maskrl-bench needs no C export.
+if(TARGET maskrl-exported-c)
+    add_executable(maskrl-bench-export main.cpp export/bench-export-c.cpp)
+    target_link_libraries(maskrl-bench-export PRIVATE maskrl_programs_core maskrl_program_flags
+        Catch2::Catch2 maskrl-exported-c)
+endif()
+if(TARGET maskrl-bench-export)
+    target_compile_definitions(maskrl-bench-export PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

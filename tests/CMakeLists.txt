@@ -84,6 +84,51 @@ if(MASKRL_BUILD_EXAMPLES)
     add_test(NAME maskrl-nav-cli
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
+
+    # The C export (docs/DEPLOY.md): the shipped agent exported at build time by maskrl-nav,
+    # compiled as strict C99, and checked against the library.
+    enable_language(C)
+    set(MASKRL_EXPORT_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c)
+    set(MASKRL_EXPORTED_C ${MASKRL_EXPORT_DIR}/nav_policy.c ${MASKRL_EXPORT_DIR}/nav_policy_q8.c
+        ${MASKRL_EXPORT_DIR}/nav_robot.c)
+    add_custom_command(OUTPUT ${MASKRL_EXPORTED_C}
+        COMMAND maskrl-nav export --agent ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
+                --format c --out ${MASKRL_EXPORT_DIR} --force
+        COMMAND maskrl-nav export --agent ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
+                --format c --weights int8 --prefix nav_policy_q8 --out ${MASKRL_EXPORT_DIR}
+                --force
+        DEPENDS maskrl-nav ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
+        COMMENT "maskrl-nav export --format c (float32 and int8) of the shipped agent")
+    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C})
+    set_target_properties(maskrl-exported-c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
+        C_EXTENSIONS OFF)
+    target_compile_options(maskrl-exported-c PRIVATE -Wall -Wextra -Werror -pedantic)
+    target_include_directories(maskrl-exported-c PUBLIC ${MASKRL_EXPORT_DIR})
+    target_link_libraries(maskrl-exported-c PUBLIC m)
+    add_executable(maskrl-export-tests main.cpp export/unit-export-c.cpp)
+    maskrl_test_program(maskrl-export-tests)
+    target_include_directories(maskrl-export-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
+    target_link_libraries(maskrl-export-tests PRIVATE maskrl-exported-c
+        nlohmann_json::nlohmann_json)
+    target_compile_definitions(maskrl-export-tests PRIVATE
+        MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    doctest_discover_tests(maskrl-export-tests TEST_PREFIX "export/")
+    # the 600-map protocol driven by the exported C policies (a measurement, not a test; a
+    # smoke run of 2 maps per set is)
+    add_executable(maskrl-export-protocol export/protocol.cpp)
+    target_include_directories(maskrl-export-protocol PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
+    target_link_libraries(maskrl-export-protocol PRIVATE maskrl::maskrl maskrl-exported-c
+        nlohmann_json::nlohmann_json)
+    target_compile_definitions(maskrl-export-protocol PRIVATE
+        MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    add_test(NAME export/protocol-smoke COMMAND maskrl-export-protocol 2)
+    # a Cortex-M4F build of the exported files, where Debian's gcc-arm-none-eabi is installed
+    find_program(MASKRL_ARM_GCC arm-none-eabi-gcc)
+    if(MASKRL_ARM_GCC)
+        add_test(NAME export/cortex-m4-build
+            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/export/cortex-m4.sh ${MASKRL_ARM_GCC}
+                    ${MASKRL_EXPORT_DIR} ${CMAKE_CURRENT_BINARY_DIR}/export-m4)
+    endif()
 endif()
 
 # The soak program (not a ctest test; scripts/soak.sh runs it, under the sanitizers).

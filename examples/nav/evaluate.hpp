@@ -297,7 +297,7 @@ inline Evaluation evaluate(const std::optional<NavPolicy>& policy, const EvalOpt
                 for (int a = 0; a < NavEnv::action_count; ++a) masks(a, b) = mask.allowed(a);
                 active_rngs[static_cast<std::size_t>(b)] = &rngs[active[b]];
             }
-            if (policy && o.value_radius > 0) {
+            if (policy && policy->has_critic() && o.value_radius > 0) {
                 near.clear();
                 for (int b = 0; b < m; ++b)
                     if (envs[active[b]].distance_to_target() < o.value_radius) near.push_back(b);

@@ -1,6 +1,7 @@
 #pragma once
-// The policy of a maskrl-nav agent: an MLP actor-critic (maskrl::ActorCritic) or one with memory
-// (maskrl::RecurrentActorCritic, `train --policy gru`). Evaluation, rendering, search and export
+// The policy of a maskrl-nav agent: an MLP actor-critic (maskrl::ActorCritic), one with memory
+// (maskrl::RecurrentActorCritic, `train --policy gru`), or an actor from outside the library
+// (an exported C policy called through a bridge, NavPolicy::External). Evaluation, rendering, search and export
 // take either through this class; with memory, each episode's GRU state lives in a Memory slot
 // that starts at zero with the episode and is carried from step to step.
 
@@ -12,6 +13,7 @@
 #include <maskrl/recurrent_policy.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -37,13 +39,21 @@ class NavPolicy {
         std::vector<std::uint8_t> no_starts;
     };
 
+    /// An actor from outside: writes the action for one observation under its mask (nonzero:
+    /// allowed), drawing from the generator unless `deterministic`. It has no critic.
+    using External = std::function<int(const float* observation, const unsigned char* mask,
+                                        maskrl::Rng& rng, bool deterministic)>;
+
     NavPolicy() = default;
     NavPolicy(maskrl::ActorCritic policy) : mlp_(std::move(policy)) {}
     NavPolicy(maskrl::RecurrentActorCritic policy) : gru_(std::move(policy)) {}
+    /// `name` says what it is (kind()).
+    NavPolicy(External external, std::string name)
+        : external_(std::move(external)), external_name_(std::move(name)) {}
 
     bool recurrent() const { return gru_.has_value(); }
-    /// "mlp" or "gru".
-    std::string kind() const { return recurrent() ? "gru" : "mlp"; }
+    /// "mlp", "gru", or an external policy's name.
+    std::string kind() const { return external_ ? external_name_ : recurrent() ? "gru" : "mlp"; }
     const maskrl::ActorCritic* mlp() const { return mlp_ ? &*mlp_ : nullptr; }
     const maskrl::RecurrentActorCritic* gru() const { return gru_ ? &*gru_ : nullptr; }
 
@@ -61,6 +71,8 @@ class NavPolicy {
     /// Whether values() must see every step of an episode (a critic with memory), not only
     /// the steps whose value is wanted.
     bool critic_needs_every_step() const { return gru_ && gru_->critic().recurrent(); }
+    /// Whether values() can be asked (an external policy has no critic).
+    bool has_critic() const { return !external_; }
 
     /// One action per column of `obs` under its column of `masks` (sampled from *rngs[b], or
     /// the most probable allowed one), column b belonging to memory slot slots[b], whose actor
@@ -69,6 +81,17 @@ class NavPolicy {
              std::span<maskrl::Rng* const> rngs, bool deterministic, std::span<int> actions,
              std::span<const int> slots, Memory& memory, Workspace& ws) const {
         if (mlp_) return mlp_->act(obs, masks, rngs, deterministic, actions, ws.mlp);
+        if (external_) {
+            std::vector<unsigned char> mask(static_cast<std::size_t>(masks.rows()));
+            for (Eigen::Index b = 0; b < obs.cols(); ++b) {
+                for (Eigen::Index a = 0; a < masks.rows(); ++a)
+                    mask[static_cast<std::size_t>(a)] = masks(a, b) ? 1 : 0;
+                actions[static_cast<std::size_t>(b)] =
+                    external_(obs.col(b).data(), mask.data(), *rngs[static_cast<std::size_t>(b)],
+                              deterministic);
+            }
+            return;
+        }
         const maskrl::RecurrentNet& actor = gru_->actor();
         const maskrl::Matrix& logits =
             actor.forward(obs, no_starts(ws, obs.cols()), gather(memory.actor, slots, ws.actor_state),
@@ -88,6 +111,8 @@ class NavPolicy {
     const maskrl::Matrix& values(const maskrl::Matrix& obs, std::span<const int> slots,
                                  Memory& memory, Workspace& ws) const {
         if (mlp_) return mlp_->critic().forward(obs, ws.mlp.network);
+        if (external_)
+            throw std::logic_error("NavPolicy: " + external_name_ + " has no critic");
         const maskrl::RecurrentNet& critic = gru_->critic();
         const maskrl::Matrix& v =
             critic.forward(obs, no_starts(ws, obs.cols()),
@@ -102,6 +127,8 @@ class NavPolicy {
             maskrl::store_policy(sections, *mlp_);
         else if (gru_)
             maskrl::store_policy(sections, *gru_);
+        else if (external_)
+            throw std::logic_error("NavPolicy: " + external_name_ + " cannot be stored");
         else
             throw std::logic_error("NavPolicy: storing an empty policy");
     }
@@ -127,6 +154,8 @@ class NavPolicy {
 
     std::optional<maskrl::ActorCritic> mlp_;
     std::optional<maskrl::RecurrentActorCritic> gru_;
+    External external_;
+    std::string external_name_;
 };
 
 /// Reads the policy of a checkpoint, with or without memory, checked against the observation

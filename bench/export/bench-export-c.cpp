@@ -1,0 +1,54 @@
+// Time per decision of the shipped agent (48 x 128 x 128 x 5, tanh) exported as C, float32 and
+// int8, against the library's one-observation inference, on the same observation and mask.
+#define CATCH_CONFIG_ENABLE_BENCHMARKING
+#include <catch2/catch.hpp>
+
+#include <array>
+#include <maskrl/checkpoint.hpp>
+#include <maskrl/random.hpp>
+#include <string>
+
+extern "C" {
+#include "nav_policy.h"
+#include "nav_policy_q8.h"
+}
+
+namespace {
+
+std::array<float, nav_policy_OBSERVATIONS> observation() {
+    maskrl::Rng rng(5);
+    std::array<float, nav_policy_OBSERVATIONS> o{};
+    for (float& x : o) x = static_cast<float>(rng.uniform());
+    return o;
+}
+
+const unsigned char mask[nav_policy_MASK_SIZE] = {1, 0, 1, 1, 1};
+
+}  // namespace
+
+TEST_CASE("export/c-float32-decision") {
+    const auto o = observation();
+    BENCHMARK("export/c-float32-decision") {
+        int a = -1;
+        nav_policy_act_greedy(o.data(), mask, &a);
+        return a;
+    };
+}
+
+TEST_CASE("export/c-int8-decision") {
+    const auto o = observation();
+    BENCHMARK("export/c-int8-decision") {
+        int a = -1;
+        nav_policy_q8_act_greedy(o.data(), mask, &a);
+        return a;
+    };
+}
+
+TEST_CASE("export/library-decision") {
+    const auto policy = maskrl::load_policy(
+        maskrl::read_checkpoint_file(std::string(MASKRL_SOURCE_DIR) + "/models/nav-advanced.mrl"),
+        "nav-advanced.mrl");
+    const auto o = observation();
+    const std::array<bool, nav_policy_MASK_SIZE> allowed{true, false, true, true, true};
+    BENCHMARK("export/library-decision") { return policy.act_greedy(o, allowed); };
+}

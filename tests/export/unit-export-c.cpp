@@ -1,0 +1,179 @@
+// The exported C policy (maskrl::export_c through `maskrl-nav export --format c`, generated from
+// the shipped agent at build time and compiled as C99 with -Wall -Wextra -Werror -pedantic)
+// against the library: the same actions on the states of evaluation episodes, the C mask and
+// frame buffer against the simulator's, and never an action outside the mask.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include <maskrl/envs/nav/map.hpp>
+#include <maskrl/envs/nav/nav_env.hpp>
+#include <maskrl/export_c.hpp>
+
+#include "agent.hpp"
+#include "evaluate.hpp"
+
+extern "C" {
+#include "nav_policy.h"
+#include "nav_policy_q8.h"
+#include "nav_robot.h"
+}
+
+using namespace nav_example;
+namespace nav = maskrl::envs::nav;
+
+namespace {
+
+/// States of sampled-action episodes of the shipped agent (their first 300 steps) on maps of all
+/// six evaluation sets in turn (seeds from 777, not the protocol's), with their masks, and the C
+/// mask and frame buffer run beside them.
+struct Recorded {
+    std::vector<std::array<float, nav::NavEnv::observation_size>> observations;
+    std::vector<std::array<unsigned char, nav::action_count>> masks;
+    long long mask_differences = 0, frame_differences = 0;
+    double largest_frame_error = 0;
+};
+
+Recorded record(const maskrl::ActorCritic& policy, int states) {
+    Recorded r;
+    EvalOptions o;
+    nav::NavEnv env(evaluation_config(o));
+    std::array<float, nav::NavEnv::observation_size> obs{};
+    std::array<unsigned char, nav::action_count> c_mask{};
+    std::array<bool, nav::action_count> mask{};
+    float c_obs[NAV_OBSERVATIONS];
+    for (int k = 0; static_cast<int>(r.observations.size()) < states; ++k) {
+        // episode k: a map of evaluation set k % 6, from a plan of one map per set
+        EvaluationPlan plan(777 + static_cast<std::uint64_t>(k / 6), 1);
+        for (int skip = 0; skip < k % 6; ++skip) (void)plan.next();
+        auto [map, rng] = plan.next();
+        env.reset(map, rng.split(), obs);
+        nav_latch latch{0, 0};
+        nav_frames frames;
+        nav_frames_reset(&frames);
+        // the episode's first mask, from the sensors read at reset
+        const auto sensors = [&] {
+            nav_sensors s{};
+            for (int i = 0; i < NAV_SONARS; ++i) s.readings[i] = env.sonar_readings()[i];
+            s.touch_left = env.touch().left;
+            s.touch_right = env.touch().right;
+            s.wheel_left = static_cast<float>(env.wheel_speeds().left);
+            s.wheel_right = static_cast<float>(env.wheel_speeds().right);
+            s.target_angle = static_cast<float>(env.target_angle());
+            return s;
+        };
+        for (int step = 0; step < 300 && !env.episode().done(); ++step) {
+            const nav_sensors s = sensors();
+            nav_advanced_mask(&s, &latch, c_mask.data());
+            const auto m = env.action_mask();
+            for (int a = 0; a < nav::action_count; ++a) {
+                mask[a] = m.allowed(a);
+                r.mask_differences += (c_mask[a] != 0) != mask[a];
+            }
+            nav_observation(&frames, c_obs);
+            for (int k = 0; k < NAV_OBSERVATIONS; ++k) {
+                const double e = std::abs(static_cast<double>(c_obs[k]) - obs[k]);
+                r.largest_frame_error = std::max(r.largest_frame_error, e);
+                r.frame_differences += e > 1e-6;
+            }
+            r.observations.push_back(obs);
+            std::array<unsigned char, nav::action_count> allowed{};
+            for (int a = 0; a < nav::action_count; ++a) allowed[a] = mask[a];
+            r.masks.push_back(allowed);
+            const int action = policy.act_sampled(obs, mask, rng);
+            env.step(action, obs);
+            nav_frames_push(&frames, static_cast<float>(std::clamp(
+                                         env.distance_to_target() / env.initial_distance(), 0.0, 1.0)),
+                            static_cast<float>(env.target_angle()),
+                            static_cast<float>(env.wheel_speeds().left),
+                            static_cast<float>(env.wheel_speeds().right), env.touch().left,
+                            env.touch().right, action, env.sonar_readings().data());
+        }
+    }
+    return r;
+}
+
+}  // namespace
+
+TEST_CASE("export c: the C policy acts as the library's on 12 000 evaluation states") {
+    const LoadedAgent agent = load_agent(default_agent_path());
+    REQUIRE(agent.policy.mlp());
+    const maskrl::ActorCritic& policy = *agent.policy.mlp();
+    const Recorded r = record(policy, 12000);
+    REQUIRE(r.observations.size() >= 12000);
+    long long float_same = 0, int8_same = 0, outside = 0;
+    double largest_logit_error = 0;
+    float logits[nav_policy_MASK_SIZE];
+    std::array<bool, nav::action_count> mask{};
+    for (std::size_t i = 0; i < r.observations.size(); ++i) {
+        for (int a = 0; a < nav::action_count; ++a) mask[a] = r.masks[i][a] != 0;
+        const int library = policy.act_greedy(r.observations[i], mask);
+        int c_float = -1, c_int8 = -1;
+        REQUIRE(nav_policy_act_greedy(r.observations[i].data(), r.masks[i].data(), &c_float) == 0);
+        REQUIRE(nav_policy_q8_act_greedy(r.observations[i].data(), r.masks[i].data(), &c_int8) == 0);
+        float_same += c_float == library;
+        int8_same += c_int8 == library;
+        outside += !mask[c_float] + !mask[c_int8];
+        // sampling: a u just below 1 takes the last allowed choice, never a masked one
+        const float u = 0.99999994f;
+        int sampled = -1;
+        REQUIRE(nav_policy_q8_act_sample(r.observations[i].data(), r.masks[i].data(), &u, &sampled) == 0);
+        outside += !mask[sampled];
+        nav_policy_logits(r.observations[i].data(), logits);
+        maskrl::Matrix column(NAV_OBSERVATIONS, 1);
+        for (int k = 0; k < NAV_OBSERVATIONS; ++k) column(k, 0) = r.observations[i][k];
+        maskrl::MlpWorkspace ws;
+        const maskrl::Matrix& lib = policy.actor().forward(column, ws);
+        for (int a = 0; a < nav_policy_MASK_SIZE; ++a)
+            largest_logit_error = std::max(largest_logit_error,
+                                           std::abs(static_cast<double>(logits[a]) - lib(a, 0)));
+    }
+    const double n = static_cast<double>(r.observations.size());
+    MESSAGE("states ", r.observations.size(), ": float32 argmax equal ", float_same, ", int8 ",
+            int8_same, " (", 100.0 * int8_same / n, " %), largest float32 logit difference ",
+            largest_logit_error);
+    CHECK(float_same == static_cast<long long>(r.observations.size()));
+    CHECK(int8_same >= 0.99 * n);
+    CHECK(outside == 0);
+    CHECK(largest_logit_error < 1e-4);
+    // the C mask and frame buffer are the simulator's
+    CHECK(r.mask_differences == 0);
+    CHECK(r.frame_differences == 0);
+    MESSAGE("largest frame difference ", r.largest_frame_error);
+}
+
+TEST_CASE("export c: a fully masked component is refused, the action left as it was") {
+    const float observation[NAV_OBSERVATIONS] = {0};
+    const unsigned char none[nav_policy_MASK_SIZE] = {0};
+    int action = 42;
+    CHECK(nav_policy_act_greedy(observation, none, &action) == -1);
+    CHECK(nav_policy_q8_act_greedy(observation, none, &action) == -1);
+    const float u = 0.5f;
+    CHECK(nav_policy_act_sample(observation, none, &u, &action) == -1);
+    CHECK(action == 42);
+    unsigned char only_one[nav_policy_MASK_SIZE] = {0};
+    only_one[NAV_TURN_RIGHT] = 1;
+    CHECK(nav_policy_act_sample(observation, only_one, &u, &action) == 0);
+    CHECK(action == NAV_TURN_RIGHT);
+}
+
+TEST_CASE("export_c: bad prefixes and non-finite weights are refused") {
+    maskrl::Rng rng(1);
+    maskrl::ActorCritic policy(4, maskrl::ActionSpace::multi_discrete({2, 3}),
+                               {{8}, {8}, maskrl::Activation::relu});
+    policy.init(rng);
+    CHECK_THROWS_WITH_AS(maskrl::export_c(policy, {.prefix = "9lives"}),
+                         doctest::Contains("not a C identifier"), std::invalid_argument);
+    CHECK_THROWS_AS(maskrl::export_c(policy, {.prefix = "a-b"}), std::invalid_argument);
+    const maskrl::ExportedC ok = maskrl::export_c(policy, {.prefix = "md"});
+    CHECK(ok.header.find("#define md_COMPONENTS 2") != std::string::npos);
+    CHECK(ok.macs == 4 * 8 + 8 * 5);
+    CHECK(ok.parameters == policy.actor().parameters().size());
+    policy.actor().parameters()(3) = std::nanf("");
+    CHECK_THROWS_WITH_AS(maskrl::export_c(policy), doctest::Contains("non-finite"),
+                         std::invalid_argument);
+}
