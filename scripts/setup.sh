@@ -2,7 +2,7 @@
 # Installs the Debian packages maskrl needs (only those missing), as root or through sudo.
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev doctest-dev catch2 libcli11-dev nlohmann-json3-dev
-    libdnnl-dev libopenmpi-dev openmpi-bin)
+    libdnnl-dev libopenmpi-dev openmpi-bin gcc-arm-none-eabi libnewlib-arm-none-eabi)
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -43,4 +43,13 @@ echo "arm-none-eabi size (text = flash: code and constants; bss = RAM: static sc
     "$work/nav_policy_q8.o" "$work/nav_robot.o" -lm -o "$work/both.elf"
 echo "a bare program calling both policies, the mask and the frame buffer (newlib's libm linked):"
 "$size" "$work/both.elf" | tail -1
+# clang 14's thumbv7em target with newlib's headers, the same strict flags
+if command -v clang > /dev/null; then
+    for f in nav_policy nav_policy_q8 nav_robot; do
+        clang --target=thumbv7em-none-eabi -mcpu=cortex-m4 -mfloat-abi=hard -mfpu=fpv4-sp-d16 \
+            -std=c99 -Wall -Wextra -Werror -pedantic -O2 -isystem /usr/lib/arm-none-eabi/include \
+            -I"$src" -c "$src/$f.c" -o "$work/$f.clang.o"
+    done
+    echo "clang --target=thumbv7em-none-eabi: ok"
+fi
 echo "cortex-m4 build: ok"
