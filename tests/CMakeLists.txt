@@ -91,6 +91,17 @@ if(MASKRL_BUILD_EXAMPLES)
     set(MASKRL_EXPORT_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c)
     set(MASKRL_EXPORTED_C ${MASKRL_EXPORT_DIR}/nav_policy.c ${MASKRL_EXPORT_DIR}/nav_policy_q8.c
         ${MASKRL_EXPORT_DIR}/nav_robot.c)
+    # the small agent (actor 64 x 64) too; its nav_robot.{h,c} (a decision every 4 steps) stay
+    # in their own folder, unused here
+    set(MASKRL_SMALL_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-small)
+    set(MASKRL_SMALL_C ${MASKRL_SMALL_DIR}/nav_small.c ${MASKRL_SMALL_DIR}/nav_small_q8.c)
+    add_custom_command(OUTPUT ${MASKRL_SMALL_C}
+        COMMAND maskrl-nav export --agent ${PROJECT_SOURCE_DIR}/models/nav-small64.mrl
+                --format c --prefix nav_small --out ${MASKRL_SMALL_DIR} --force
+        COMMAND maskrl-nav export --agent ${PROJECT_SOURCE_DIR}/models/nav-small64.mrl
+                --format c --weights int8 --prefix nav_small_q8 --out ${MASKRL_SMALL_DIR} --force
+        DEPENDS maskrl-nav ${PROJECT_SOURCE_DIR}/models/nav-small64.mrl
+        COMMENT "maskrl-nav export --format c (float32 and int8) of the small agent")
     add_custom_command(OUTPUT ${MASKRL_EXPORTED_C}
         COMMAND maskrl-nav export --agent ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
                 --format c --out ${MASKRL_EXPORT_DIR} --force
@@ -99,15 +110,17 @@ if(MASKRL_BUILD_EXAMPLES)
                 --force
         DEPENDS maskrl-nav ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
         COMMENT "maskrl-nav export --format c (float32 and int8) of the shipped agent")
-    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C})
+    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C} ${MASKRL_SMALL_C})
     set_target_properties(maskrl-exported-c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
         C_EXTENSIONS OFF)
     target_compile_options(maskrl-exported-c PRIVATE -Wall -Wextra -Werror -pedantic)
     target_include_directories(maskrl-exported-c PUBLIC ${MASKRL_EXPORT_DIR})
+    target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR})
     target_link_libraries(maskrl-exported-c PUBLIC m)
     add_executable(maskrl-export-tests main.cpp export/unit-export-c.cpp)
     maskrl_test_program(maskrl-export-tests)
-    target_include_directories(maskrl-export-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
+    target_include_directories(maskrl-export-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav
+        ${MASKRL_SMALL_DIR})
     target_link_libraries(maskrl-export-tests PRIVATE maskrl-exported-c
         nlohmann_json::nlohmann_json)
     target_compile_definitions(maskrl-export-tests PRIVATE
@@ -121,7 +134,8 @@ if(MASKRL_BUILD_EXAMPLES)
         nlohmann_json::nlohmann_json)
     target_compile_definitions(maskrl-export-protocol PRIVATE
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    add_test(NAME export/protocol-smoke COMMAND maskrl-export-protocol 2)
+    target_include_directories(maskrl-export-protocol PRIVATE ${MASKRL_SMALL_DIR})
+    add_test(NAME export/protocol-smoke COMMAND maskrl-export-protocol 1)
     # a Cortex-M4F build of the exported files, where Debian's gcc-arm-none-eabi is installed
     find_program(MASKRL_ARM_GCC arm-none-eabi-gcc)
     if(MASKRL_ARM_GCC)

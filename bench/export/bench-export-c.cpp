@@ -1,5 +1,6 @@
-// Time per decision of the shipped agent (48 x 128 x 128 x 5, tanh) exported as C, float32 and
-// int8, against the library's one-observation inference, on the same observation and mask.
+// Time per decision of the shipped agent (actor 48 x 128 x 128 x 5, tanh) and of the small one
+// (48 x 64 x 64 x 5) exported as C, float32 and int8, against the library's one-observation
+// inference, on the same observation and mask.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
 
@@ -11,6 +12,8 @@
 extern "C" {
 #include "nav_policy.h"
 #include "nav_policy_q8.h"
+#include "nav_small.h"
+#include "nav_small_q8.h"
 }
 
 namespace {
@@ -51,4 +54,22 @@ TEST_CASE("export/library-decision") {
     const auto o = observation();
     const std::array<bool, nav_policy_MASK_SIZE> allowed{true, false, true, true, true};
     BENCHMARK("export/library-decision") { return policy.act_greedy(o, allowed); };
+}
+
+TEST_CASE("export/c-small-float32-decision") {
+    const auto o = observation();
+    BENCHMARK("export/c-small-float32-decision") {
+        int a = -1;
+        nav_small_act_greedy(o.data(), mask, &a);
+        return a;
+    };
+}
+
+TEST_CASE("export/c-small-int8-decision") {
+    const auto o = observation();
+    BENCHMARK("export/c-small-int8-decision") {
+        int a = -1;
+        nav_small_q8_act_greedy(o.data(), mask, &a);
+        return a;
+    };
 }

@@ -21,6 +21,8 @@ extern "C" {
 #include "nav_policy.h"
 #include "nav_policy_q8.h"
 #include "nav_robot.h"
+#include "nav_small.h"
+#include "nav_small_q8.h"
 }
 
 using namespace nav_example;
@@ -28,19 +30,20 @@ namespace nav = maskrl::envs::nav;
 
 namespace {
 
-/// States of sampled-action episodes of the shipped agent (their first 300 steps) on maps of all
-/// six evaluation sets in turn (seeds from 777, not the protocol's), with their masks, and the C
-/// mask and frame buffer run beside them.
+/// States of sampled-action episodes of the shipped agent (the first 300 steps of each) on maps
+/// of all six evaluation sets in turn (seeds from 777, not the protocol's), with their masks;
+/// the C mask (with the stall escape) and frame buffer run beside the whole episodes.
 struct Recorded {
     std::vector<std::array<float, nav::NavEnv::observation_size>> observations;
     std::vector<std::array<unsigned char, nav::action_count>> masks;
-    long long mask_differences = 0, frame_differences = 0;
+    long long mask_differences = 0, frame_differences = 0, stalls = 0;
     double largest_frame_error = 0;
 };
 
 Recorded record(const maskrl::ActorCritic& policy, int states) {
     Recorded r;
     EvalOptions o;
+    o.stall_escape = true;  // the C mask with the escape against the simulator's
     nav::NavEnv env(evaluation_config(o));
     std::array<float, nav::NavEnv::observation_size> obs{};
     std::array<unsigned char, nav::action_count> c_mask{};
@@ -66,9 +69,11 @@ Recorded record(const maskrl::ActorCritic& policy, int states) {
             s.target_angle = static_cast<float>(env.target_angle());
             return s;
         };
-        for (int step = 0; step < 300 && !env.episode().done(); ++step) {
+        for (int step = 0; !env.episode().done(); ++step) {
+            r.stalls += nav_stalled(&frames, static_cast<float>(env.wheel_speeds().left),
+                                  static_cast<float>(env.wheel_speeds().right));
             const nav_sensors s = sensors();
-            nav_advanced_mask(&s, &latch, c_mask.data());
+            nav_agent_mask(&s, &latch, &frames, 1, c_mask.data());
             const auto m = env.action_mask();
             for (int a = 0; a < nav::action_count; ++a) {
                 mask[a] = m.allowed(a);
@@ -80,10 +85,12 @@ Recorded record(const maskrl::ActorCritic& policy, int states) {
                 r.largest_frame_error = std::max(r.largest_frame_error, e);
                 r.frame_differences += e > 1e-6;
             }
-            r.observations.push_back(obs);
-            std::array<unsigned char, nav::action_count> allowed{};
-            for (int a = 0; a < nav::action_count; ++a) allowed[a] = mask[a];
-            r.masks.push_back(allowed);
+            if (step < 300 && static_cast<int>(r.observations.size()) < states) {
+                r.observations.push_back(obs);
+                std::array<unsigned char, nav::action_count> allowed{};
+                for (int a = 0; a < nav::action_count; ++a) allowed[a] = mask[a];
+                r.masks.push_back(allowed);
+            }
             const int action = policy.act_sampled(obs, mask, rng);
             env.step(action, obs);
             nav_frames_push(&frames, static_cast<float>(std::clamp(
@@ -106,7 +113,7 @@ TEST_CASE("export c: the C policy acts as the library's on 12 000 evaluation sta
     const Recorded r = record(policy, 12000);
     REQUIRE(r.observations.size() >= 12000);
     long long float_same = 0, int8_same = 0, outside = 0;
-    double largest_logit_error = 0;
+    double largest_logit_error = 0, largest_int8_error = 0;
     float logits[nav_policy_MASK_SIZE];
     std::array<bool, nav::action_count> mask{};
     for (std::size_t i = 0; i < r.observations.size(); ++i) {
@@ -131,19 +138,52 @@ TEST_CASE("export c: the C policy acts as the library's on 12 000 evaluation sta
         for (int a = 0; a < nav_policy_MASK_SIZE; ++a)
             largest_logit_error = std::max(largest_logit_error,
                                            std::abs(static_cast<double>(logits[a]) - lib(a, 0)));
+        nav_policy_q8_logits(r.observations[i].data(), logits);
+        for (int a = 0; a < nav_policy_MASK_SIZE; ++a)
+            largest_int8_error = std::max(largest_int8_error,
+                                          std::abs(static_cast<double>(logits[a]) - lib(a, 0)));
     }
     const double n = static_cast<double>(r.observations.size());
     MESSAGE("states ", r.observations.size(), ": float32 argmax equal ", float_same, ", int8 ",
-            int8_same, " (", 100.0 * int8_same / n, " %), largest float32 logit difference ",
-            largest_logit_error);
+            int8_same, " (", 100.0 * int8_same / n, " %), largest logit difference: float32 ",
+            largest_logit_error, ", int8 ", largest_int8_error);
     CHECK(float_same == static_cast<long long>(r.observations.size()));
     CHECK(int8_same >= 0.99 * n);
     CHECK(outside == 0);
     CHECK(largest_logit_error < 1e-4);
+    CHECK(largest_int8_error > 1e-3);  // the int8 products are really quantised
     // the C mask and frame buffer are the simulator's
     CHECK(r.mask_differences == 0);
     CHECK(r.frame_differences == 0);
-    MESSAGE("largest frame difference ", r.largest_frame_error);
+    CHECK(r.stalls > 0);  // the escape was compared too
+    MESSAGE("largest frame difference ", r.largest_frame_error, "; stalled steps ", r.stalls);
+}
+
+TEST_CASE("export c: the small agent's C policy acts as its library policy on the same states") {
+    const LoadedAgent shipped = load_agent(default_agent_path());
+    const LoadedAgent small = load_agent(std::string(MASKRL_SOURCE_DIR) + "/models/nav-small64.mrl");
+    REQUIRE(small.policy.mlp());
+    CHECK(small.policy.mlp()->actor().sizes() == std::vector<int>{48, 64, 64, 5});
+    const maskrl::ActorCritic& policy = *small.policy.mlp();
+    const Recorded r = record(*shipped.policy.mlp(), 12000);
+    long long float_same = 0, int8_same = 0, outside = 0;
+    std::array<bool, nav::action_count> mask{};
+    for (std::size_t i = 0; i < r.observations.size(); ++i) {
+        for (int a = 0; a < nav::action_count; ++a) mask[a] = r.masks[i][a] != 0;
+        const int library = policy.act_greedy(r.observations[i], mask);
+        int c_float = -1, c_int8 = -1;
+        REQUIRE(nav_small_act_greedy(r.observations[i].data(), r.masks[i].data(), &c_float) == 0);
+        REQUIRE(nav_small_q8_act_greedy(r.observations[i].data(), r.masks[i].data(), &c_int8) == 0);
+        float_same += c_float == library;
+        int8_same += c_int8 == library;
+        outside += !mask[c_float] + !mask[c_int8];
+    }
+    const double n = static_cast<double>(r.observations.size());
+    MESSAGE("small agent, states ", r.observations.size(), ": float32 argmax equal ", float_same,
+            ", int8 ", int8_same, " (", 100.0 * int8_same / n, " %)");
+    CHECK(float_same == static_cast<long long>(r.observations.size()));
+    CHECK(int8_same >= 0.99 * n);
+    CHECK(outside == 0);
 }
 
 TEST_CASE("export c: a fully masked component is refused, the action left as it was") {

@@ -46,7 +46,7 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
         *a.policy.mlp(), {.prefix = o.prefix,
                           .weights = o.weights == "int8" ? maskrl::CWeights::int8
                                                          : maskrl::CWeights::float32});
-    const NavRobotC robot = nav_robot_c();
+    const NavRobotC robot = nav_robot_c(a.decision_steps, a.stall_escape);
     const fs::path dir(o.out);
     require_writable_dir(dir);
     const std::pair<std::string, const std::string*> files[] = {
