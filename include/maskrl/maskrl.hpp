@@ -9,6 +9,7 @@
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
 #include "maskrl/evaluate.hpp"
+#include "maskrl/export_c.hpp"
 #include "maskrl/float_mode.hpp"
 #include "maskrl/gae.hpp"
 #include "maskrl/gru.hpp"
