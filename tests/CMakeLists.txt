@@ -110,17 +110,28 @@ if(MASKRL_BUILD_EXAMPLES)
                 --force
         DEPENDS maskrl-nav ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
         COMMENT "maskrl-nav export --format c (float32 and int8) of the shipped agent")
-    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C} ${MASKRL_SMALL_C})
+    # a GRU policy trained on the cue corridor, exported by the library directly
+    add_executable(maskrl-export-cue export/cue_gen.cpp)
+    target_link_libraries(maskrl-export-cue PRIVATE maskrl::maskrl)
+    set(MASKRL_CUE_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-cue)
+    set(MASKRL_CUE_C ${MASKRL_CUE_DIR}/cue_gru.c ${MASKRL_CUE_DIR}/cue_gru_q8.c)
+    add_custom_command(OUTPUT ${MASKRL_CUE_C} ${MASKRL_CUE_DIR}/cue_gru.mrl
+        COMMAND maskrl-export-cue ${MASKRL_CUE_DIR}
+        DEPENDS maskrl-export-cue
+        COMMENT "a GRU policy of the cue corridor, exported to C")
+    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C} ${MASKRL_SMALL_C} ${MASKRL_CUE_C})
     set_target_properties(maskrl-exported-c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
         C_EXTENSIONS OFF)
     target_compile_options(maskrl-exported-c PRIVATE -Wall -Wextra -Werror -pedantic)
     target_include_directories(maskrl-exported-c PUBLIC ${MASKRL_EXPORT_DIR})
-    target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR})
+    target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR})
     target_link_libraries(maskrl-exported-c PUBLIC m)
     add_executable(maskrl-export-tests main.cpp export/unit-export-c.cpp)
     maskrl_test_program(maskrl-export-tests)
     target_include_directories(maskrl-export-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav
-        ${MASKRL_SMALL_DIR})
+        ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR})
+    target_compile_definitions(maskrl-export-tests PRIVATE
+        MASKRL_CUE_POLICY="${MASKRL_CUE_DIR}/cue_gru.mrl")
     target_link_libraries(maskrl-export-tests PRIVATE maskrl-exported-c
         nlohmann_json::nlohmann_json)
     target_compile_definitions(maskrl-export-tests PRIVATE

@@ -19,8 +19,10 @@
 #include <vector>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/policy.hpp"
+#include "maskrl/recurrent_policy.hpp"
 
 namespace maskrl {
 
@@ -75,107 +77,158 @@ std::string c_array_body(const std::vector<T>& values, Format&& format) {
 
 }  // namespace detail
 
-/// Writes `policy`'s actor as C99 (see the file comment). The header declares, for prefix P:
-///
-///     #define P_OBSERVATIONS, P_MASK_SIZE (the flat mask's entries), P_COMPONENTS
-///     void P_logits(const float *observation, float *logits);
-///     int P_act_greedy(const float *observation, const unsigned char *mask, int *action);
-///     int P_act_sample(const float *observation, const unsigned char *mask, const float *u,
-///                      int *action);
-///
-/// `mask` holds P_MASK_SIZE entries (nonzero: allowed); `action` receives one choice per
-/// component; `u` holds one uniform draw in [0, 1) per component (the caller's generator). Both
-/// return 0, or -1 when a component has no allowed choice (the action is then untouched).
-/// Throws std::invalid_argument for a bad prefix or a non-finite parameter.
-inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& options = {}) {
+namespace detail {
+
+/// Emits matrix `w` (rows x cols) as the C arrays `id`_w (row-major; int8 with `id`_s, one
+/// scale per row) into `data`, counting its bytes.
+template <class M>
+void emit_weights(const std::string& id, const M& w, bool int8, std::string& data,
+                  ExportedC& out) {
+    const int rows = static_cast<int>(w.rows()), cols = static_cast<int>(w.cols());
+    if (!int8) {
+        std::vector<float> row_major(static_cast<std::size_t>(rows) * cols);
+        for (int r = 0; r < rows; ++r)
+            for (int c = 0; c < cols; ++c) row_major[static_cast<std::size_t>(r) * cols + c] = w(r, c);
+        data += "static const float " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
+                c_array_body(row_major, c_float) + "};\n";
+        out.weight_bytes += 4LL * rows * cols;
+        return;
+    }
+    std::vector<int> q(static_cast<std::size_t>(rows) * cols);
+    std::vector<float> scale(static_cast<std::size_t>(rows));
+    for (int r = 0; r < rows; ++r) {
+        float largest = 0.0f;
+        for (int c = 0; c < cols; ++c) largest = std::max(largest, std::abs(static_cast<float>(w(r, c))));
+        const float sc = largest > 0.0f ? largest / 127.0f : 1.0f;
+        scale[static_cast<std::size_t>(r)] = sc;
+        for (int c = 0; c < cols; ++c)
+            q[static_cast<std::size_t>(r) * cols + c] =
+                static_cast<int>(std::clamp(std::lround(w(r, c) / sc), -127L, 127L));
+    }
+    data += "static const signed char " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
+            c_array_body(q, [](int v) { return std::to_string(v); }) + "};\n";
+    data += "static const float " + id + "_s[" + std::to_string(rows) + "] = {" +
+            c_array_body(scale, c_float) + "};\n";
+    out.weight_bytes += 1LL * rows * cols + 4LL * rows;
+}
+
+/// Emits a bias vector as `id`_b.
+template <class V>
+void emit_bias(const std::string& id, const V& b, std::string& data, ExportedC& out) {
+    std::vector<float> bias(static_cast<std::size_t>(b.size()));
+    for (Eigen::Index i = 0; i < b.size(); ++i) bias[static_cast<std::size_t>(i)] = b(i);
+    data += "static const float " + id + "_b[" + std::to_string(b.size()) + "] = {" +
+            c_array_body(bias, c_float) + "};\n";
+    out.weight_bytes += 4LL * static_cast<long long>(b.size());
+}
+
+/// A call of the dense routine: out = act(W in + b).
+inline std::string dense_call(const std::string& P, bool int8, const std::string& in, int n_in,
+                              const std::string& dst, int n_out, const std::string& id,
+                              const std::string& act) {
+    return "    " + P + (int8 ? "_dense_q8(" : "_dense(") + in + ", " + std::to_string(n_in) +
+           ", " + dst + ", " + std::to_string(n_out) + ", " + id + "_w, " +
+           (int8 ? id + "_s, " : "") + id + "_b, " + act + ");\n";
+}
+
+/// The C files for an actor made of an optional GRU and an MLP head (see export_c).
+inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSpace& space,
+                                 const ExportCOptions& options) {
     const std::string& P = options.prefix;
-    if (!detail::valid_c_prefix(P))
+    if (!valid_c_prefix(P))
         throw std::invalid_argument("export_c: prefix '" + P.substr(0, 60) +
                                     "' is not a C identifier of 1 to 40 characters");
-    const Mlp& actor = policy.actor();
-    const ActionSpace& space = policy.action_space();
+    for (Eigen::Index i = 0; i < head.parameters().size(); ++i)
+        if (!std::isfinite(head.parameters()(i)))
+            throw std::invalid_argument("export_c: a non-finite parameter in the actor");
+    if (gru)
+        for (Eigen::Index i = 0; i < gru->parameters().size(); ++i)
+            if (!std::isfinite(gru->parameters()(i)))
+                throw std::invalid_argument("export_c: a non-finite parameter in the GRU");
     const bool int8 = options.weights == CWeights::int8;
+    const int inputs = gru ? gru->input_size() : head.input_size();
+    const int units = gru ? gru->hidden_size() : 0;
     ExportedC out;
-    out.parameters = static_cast<long long>(actor.parameters().size());
-    int widest = 0;
-    for (int l = 0; l < actor.layer_count(); ++l) widest = std::max(widest, actor.sizes()[l + 1]);
-    widest = std::max(widest, actor.input_size());
+    out.parameters = static_cast<long long>(head.parameters().size()) +
+                     (gru ? static_cast<long long>(gru->parameters().size()) : 0);
+    int widest = head.input_size();
+    for (int l = 0; l < head.layer_count(); ++l) widest = std::max(widest, head.sizes()[l + 1]);
+    const int quantised = std::max({widest, inputs, units});
 
-    std::string data, layers;
-    for (int l = 0; l < actor.layer_count(); ++l) {
-        const auto w = actor.weight(l);  // rows (outputs) x cols (inputs)
-        const auto b = actor.bias(l);
+    std::string data, layers, gru_step;
+    if (gru) {
+        const std::string id_i = P + "_gru_i", id_h = P + "_gru_h";
+        emit_weights(id_i, gru->input_weights(), int8, data, out);
+        emit_bias(id_i, gru->input_bias(), data, out);
+        emit_weights(id_h, gru->hidden_weights(), int8, data, out);
+        emit_bias(id_h, gru->hidden_bias(), data, out);
+        out.macs += 3LL * units * (inputs + units);
+        const std::string H = std::to_string(units), G = std::to_string(3 * units);
+        data += "static float " + P + "_h[" + H + "], " + P + "_gx[" + G + "], " + P + "_gh[" + G +
+                "];\n";
+        out.scratch_bytes += 4LL * (units + 6 * units);
+        gru_step =
+            "\n/* One GRU step (gates r, z, n): h = (1 - z) n + z h. */\n"
+            "static void " + P + "_gru_step(const float *x) {\n"
+            "    int i;\n" +
+            dense_call(P, int8, "x", inputs, P + "_gx", 3 * units, id_i, "0") +
+            dense_call(P, int8, P + "_h", units, P + "_gh", 3 * units, id_h, "0") +
+            "    for (i = 0; i < " + H + "; ++i) {\n"
+            "        const float r = 1.0f / (1.0f + expf(-(" + P + "_gx[i] + " + P + "_gh[i])));\n"
+            "        const float z = 1.0f / (1.0f + expf(-(" + P + "_gx[" + H + " + i] + " + P +
+            "_gh[" + H + " + i])));\n"
+            "        const float n = tanhf(" + P + "_gx[" + G + " - " + H + " + i] + r * " + P +
+            "_gh[" + G + " - " + H + " + i]);\n"
+            "        " + P + "_gx[i] = (1.0f - z) * n + z * " + P + "_h[i];\n"
+            "    }\n"
+            "    for (i = 0; i < " + H + "; ++i) " + P + "_h[i] = " + P + "_gx[i];\n"
+            "}\n";
+    }
+    for (int l = 0; l < head.layer_count(); ++l) {
+        const auto w = head.weight(l);
         const int rows = static_cast<int>(w.rows()), cols = static_cast<int>(w.cols());
         const std::string id = P + "_layer" + std::to_string(l);
-        std::vector<float> bias(b.data(), b.data() + rows);
+        emit_weights(id, w, int8, data, out);
+        emit_bias(id, head.bias(l), data, out);
         out.macs += static_cast<long long>(rows) * cols;
-        if (!int8) {
-            std::vector<float> row_major(static_cast<std::size_t>(rows) * cols);
-            for (int r = 0; r < rows; ++r)
-                for (int c = 0; c < cols; ++c)
-                    row_major[static_cast<std::size_t>(r) * cols + c] = w(r, c);
-            data += "static const float " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
-                    detail::c_array_body(row_major, detail::c_float) + "};\n";
-            out.weight_bytes += 4LL * rows * cols;
-        } else {
-            std::vector<int> q(static_cast<std::size_t>(rows) * cols);
-            std::vector<float> scale(static_cast<std::size_t>(rows));
-            for (int r = 0; r < rows; ++r) {
-                const float largest = w.row(r).cwiseAbs().maxCoeff();
-                const float s = largest > 0.0f ? largest / 127.0f : 1.0f;
-                scale[static_cast<std::size_t>(r)] = s;
-                for (int c = 0; c < cols; ++c)
-                    q[static_cast<std::size_t>(r) * cols + c] = static_cast<int>(
-                        std::clamp(std::lround(w(r, c) / s), -127L, 127L));
-            }
-            data += "static const signed char " + id + "_w[" + std::to_string(rows * cols) +
-                    "] = {" +
-                    detail::c_array_body(q, [](int v) { return std::to_string(v); }) + "};\n";
-            data += "static const float " + id + "_s[" + std::to_string(rows) + "] = {" +
-                    detail::c_array_body(scale, detail::c_float) + "};\n";
-            out.weight_bytes += 1LL * rows * cols + 4LL * rows;
-        }
-        data += "static const float " + id + "_b[" + std::to_string(rows) + "] = {" +
-                detail::c_array_body(bias, detail::c_float) + "};\n";
-        out.weight_bytes += 4LL * rows;
-        const bool hidden = l + 1 < actor.layer_count();
-        const std::string act = !hidden ? "0" : actor.activation() == Activation::relu ? "1" : "2";
+        const bool hidden = l + 1 < head.layer_count();
+        const std::string act = !hidden ? "0" : head.activation() == Activation::relu ? "1" : "2";
         const std::string in = l % 2 == 0 ? P + "_a" : P + "_b";
-        const std::string dst = l + 1 == actor.layer_count() ? "logits" : (l % 2 == 0 ? P + "_b" : P + "_a");
-        layers += "    " + P + (int8 ? "_dense_q8(" : "_dense(") + in + ", " + std::to_string(cols) +
-                  ", " + dst + ", " + std::to_string(rows) + ", " + id + "_w, " +
-                  (int8 ? id + "_s, " : "") + id + "_b, " + act + ");\n";
+        const std::string dst =
+            l + 1 == head.layer_count() ? "logits" : (l % 2 == 0 ? P + "_b" : P + "_a");
+        layers += dense_call(P, int8, in, cols, dst, rows, id, act);
     }
     const std::string widest_s = std::to_string(widest);
-    out.scratch_bytes = (actor.layer_count() > 1 ? 2LL : 1LL) * 4 * widest +
-                        (int8 ? 1LL * widest : 0) + 4LL * space.size();
+    out.scratch_bytes += (head.layer_count() > 1 ? 2LL : 1LL) * 4 * widest +
+                         (int8 ? 1LL * quantised : 0) + 4LL * space.size();
 
     // ---- header ----
     std::string guard = P + "_H";
     for (char& c : guard) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    std::string nvec;
+    std::string nvec, shape = std::to_string(inputs);
     for (std::size_t c = 0; c < space.nvec.size(); ++c)
         nvec += (c ? ", " : "") + std::to_string(space.nvec[c]);
+    if (gru) shape += " -> GRU " + std::to_string(units);
+    for (std::size_t i = 1; i < head.sizes().size(); ++i) shape += " x " + std::to_string(head.sizes()[i]);
+    const std::string memory =
+        gru ? " * It has memory: " + P + "_logits and the act functions advance the GRU state;\n"
+              " * call " + P + "_reset() when an episode starts.\n"
+            : "";
     out.header =
         "/* " + P + ".h: a masked policy exported by maskrl (" +
         (int8 ? "int8 weights, per-channel scales, int32 accumulation" : "float32 weights") +
-        ").\n"
-        " * Actor " +
-        [&] {
-            std::string s;
-            for (std::size_t i = 0; i < actor.sizes().size(); ++i)
-                s += (i ? " x " : "") + std::to_string(actor.sizes()[i]);
-            return s;
-        }() +
-        (actor.activation() == Activation::relu ? ", ReLU" : ", tanh") + "; action space " +
-        space.describe() + ".\n"
+        ").\n * Actor " + shape + (head.activation() == Activation::relu ? ", ReLU" : ", tanh") +
+        "; action space " + space.describe() + ".\n" + memory +
         " * No heap; static scratch: not re-entrant. C99, <math.h> only. */\n"
         "#ifndef " + guard + "\n#define " + guard + "\n\n#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
-        "#define " + P + "_OBSERVATIONS " + std::to_string(actor.input_size()) + "\n"
+        "#define " + P + "_OBSERVATIONS " + std::to_string(inputs) + "\n"
         "#define " + P + "_MASK_SIZE " + std::to_string(space.size()) + "\n"
-        "#define " + P + "_COMPONENTS " + std::to_string(space.components()) + "\n\n"
+        "#define " + P + "_COMPONENTS " + std::to_string(space.components()) + "\n"
+        "#define " + P + "_STATE_SIZE " + std::to_string(units) + "\n\n"
         "/* Choices per component, in order: " + nvec + ". */\n"
         "extern const int " + P + "_choices[" + P + "_COMPONENTS];\n\n"
+        "/* Forgets the memory (zero state; nothing to do without a GRU). */\n"
+        "void " + P + "_reset(void);\n\n"
         "/* The actor's output for one observation (" + P + "_MASK_SIZE logits). */\n"
         "void " + P + "_logits(const float *observation, float *logits);\n\n"
         "/* The most probable allowed choice of each component into action[" + P +
@@ -195,7 +248,7 @@ inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& optio
     s += "#include \"" + P + ".h\"\n\n#include <math.h>\n\n";
     s += "const int " + P + "_choices[" + P + "_COMPONENTS] = {" + nvec + "};\n\n";
     s += data + "\n";
-    if (actor.layer_count() > 1)
+    if (head.layer_count() > 1)
         s += "static float " + P + "_a[" + widest_s + "], " + P + "_b[" + widest_s + "];\n";
     else
         s += "static float " + P + "_a[" + widest_s + "];\n";
@@ -214,7 +267,7 @@ inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& optio
              "    }\n"
              "}\n";
     } else {
-        s += "static signed char " + P + "_q[" + widest_s + "];\n";
+        s += "static signed char " + P + "_q[" + std::to_string(quantised) + "];\n";
         s += "\n/* The int8 layer: the input quantised with one scale (its largest magnitude / 127),\n"
              " * int32 sums of int8 products, then each row's weight scale, the bias and act. */\n"
              "static void " + P + "_dense_q8(const float *in, int n_in, float *out, int n_out,\n"
@@ -239,23 +292,30 @@ inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& optio
              "    }\n"
              "}\n";
     }
+    s += gru_step;
+    s += "\nvoid " + P + "_reset(void) {\n";
+    s += gru ? "    int i;\n    for (i = 0; i < " + std::to_string(units) + "; ++i) " + P +
+                   "_h[i] = 0.0f;\n"
+             : "";
+    s += "}\n";
     s += "\nvoid " + P + "_logits(const float *observation, float *logits) {\n"
-         "    int i;\n"
-         "    for (i = 0; i < " + P + "_OBSERVATIONS; ++i) " + P + "_a[i] = observation[i];\n" +
-         layers + "}\n";
-    s += "\n/* u < 0: the most probable allowed choice; else drawn with u from the masked softmax. */\n"
+         "    int i;\n";
+    if (gru)
+        s += "    " + P + "_gru_step(observation);\n"
+             "    for (i = 0; i < " + std::to_string(units) + "; ++i) " + P + "_a[i] = " + P + "_h[i];\n";
+    else
+        s += "    for (i = 0; i < " + P + "_OBSERVATIONS; ++i) " + P + "_a[i] = observation[i];\n";
+    s += layers + "}\n";
+    s += "\n/* u == 0: the most probable allowed choice; else drawn with u from the masked softmax. */\n"
          "static int " + P + "_choose(const float *observation, const unsigned char *mask,\n"
          "                         const float *u, int *action) {\n"
          "    int c, a, first = 0;\n"
          "    " + P + "_logits(observation, " + P + "_out);\n"
          "    for (c = 0; c < " + P + "_COMPONENTS; ++c) {\n"
          "        const int n = " + P + "_choices[c];\n"
-         "        int best = -1;\n"
-         "        for (a = 0; a < n; ++a)\n"
-         "            if (mask[first + a] && (best < 0 || " + P + "_out[first + a] > " + P +
-         "_out[first + best]))\n"
-         "                best = a;\n"
-         "        if (best < 0) return -1;\n"
+         "        int any = 0;\n"
+         "        for (a = 0; a < n; ++a) any = any || mask[first + a];\n"
+         "        if (!any) return -1;\n"
          "        first += n;\n"
          "    }\n"
          "    first = 0;\n"
@@ -292,6 +352,36 @@ inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& optio
          "    return " + P + "_choose(observation, mask, u, action);\n}\n";
     out.source = std::move(s);
     return out;
+}
+
+}  // namespace detail
+
+/// Writes `policy`'s actor as C99 (see the file comment). The header declares, for prefix P:
+///
+///     #define P_OBSERVATIONS, P_MASK_SIZE (the flat mask's entries), P_COMPONENTS,
+///             P_STATE_SIZE (0: no memory)
+///     void P_reset(void);
+///     void P_logits(const float *observation, float *logits);
+///     int P_act_greedy(const float *observation, const unsigned char *mask, int *action);
+///     int P_act_sample(const float *observation, const unsigned char *mask, const float *u,
+///                      int *action);
+///
+/// `mask` holds P_MASK_SIZE entries (nonzero: allowed); `action` receives one choice per
+/// component; `u` holds one uniform draw in [0, 1) per component (the caller's generator). Both
+/// return 0, or -1 when a component has no allowed choice (the action is then untouched; with
+/// memory, the state has still advanced). Throws std::invalid_argument for a bad prefix or a
+/// non-finite parameter.
+inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& options = {}) {
+    return detail::export_policy_c(policy.actor(), nullptr, policy.action_space(), options);
+}
+
+/// The same for a recurrent policy's actor: its GRU's state lives in the C file (P_STATE_SIZE
+/// floats), advanced by every P_logits / act call and zeroed by P_reset(), which the caller
+/// runs where an episode starts, as RecurrentState::reset.
+inline ExportedC export_c(const RecurrentActorCritic& policy, const ExportCOptions& options = {}) {
+    const RecurrentNet& actor = policy.actor();
+    return detail::export_policy_c(actor.head(), actor.recurrent() ? &actor.gru() : nullptr,
+                                   policy.action_space(), options);
 }
 
 }  // namespace maskrl

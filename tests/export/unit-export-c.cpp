@@ -10,14 +10,19 @@
 #include <cstdio>
 #include <vector>
 
+#include <maskrl/checkpoint.hpp>
+#include <maskrl/envs/cue_corridor.hpp>
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/export_c.hpp>
+#include <maskrl/recurrent_policy.hpp>
 
 #include "agent.hpp"
 #include "evaluate.hpp"
 
 extern "C" {
+#include "cue_gru.h"
+#include "cue_gru_q8.h"
 #include "nav_policy.h"
 #include "nav_policy_q8.h"
 #include "nav_robot.h"
@@ -216,4 +221,77 @@ TEST_CASE("export_c: bad prefixes and non-finite weights are refused") {
     policy.actor().parameters()(3) = std::nanf("");
     CHECK_THROWS_WITH_AS(maskrl::export_c(policy), doctest::Contains("non-finite"),
                          std::invalid_argument);
+}
+
+TEST_CASE("export c: a GRU policy keeps its memory in C (the cue corridor)") {
+    // cue_gru.{h,c}: a recurrent policy trained on the cue corridor by maskrl-export-cue, whose
+    // fork can be taken right only by remembering the cue of the first step. Over 1 000 episodes
+    // the C policy (float32 and int8), reset at each episode's start, must choose as the library
+    // with its state carried, at every step, and solve the task.
+    const maskrl::RecurrentActorCritic policy = maskrl::load_recurrent_policy(
+        maskrl::read_checkpoint_file(MASKRL_CUE_POLICY), "cue_gru.mrl");
+    REQUIRE(cue_gru_STATE_SIZE == policy.actor().state_size());
+    maskrl::envs::CueCorridor env(8);
+    std::array<float, 4> obs{};
+    maskrl::Matrix column(4, 1), state(policy.actor().state_size(), 1);
+    maskrl::RecurrentWorkspace ws;
+    const std::uint8_t no_start = 0;
+    long long steps = 0, float_same = 0, int8_same = 0;
+    int solved_float = 0, solved_int8 = 0;
+    double largest = 0;
+    float logits[cue_gru_MASK_SIZE];
+    for (int episode = 0; episode < 1000; ++episode) {
+        env.reset(900000 + static_cast<std::uint64_t>(episode), obs);
+        state.setZero();
+        cue_gru_reset();
+        cue_gru_q8_reset();
+        bool right_float = false, right_int8 = false;
+        for (bool done = false; !done;) {
+            for (int k = 0; k < 4; ++k) column(k, 0) = obs[static_cast<std::size_t>(k)];
+            const maskrl::Matrix lib = policy.actor().forward(column, {&no_start, 1}, state, ws);
+            state = policy.actor().states(ws);
+            const auto m = env.action_mask();
+            unsigned char mask[3];
+            int library = -1;
+            for (int a = 0; a < 3; ++a) {
+                mask[a] = m.allowed(a);
+                if (mask[a] && (library < 0 || lib(a, 0) > lib(library, 0))) library = a;
+            }
+            int c_float = -1, c_int8 = -1;
+            REQUIRE(cue_gru_act_greedy(obs.data(), mask, &c_float) == 0);
+            REQUIRE(cue_gru_q8_act_greedy(obs.data(), mask, &c_int8) == 0);
+            float_same += c_float == library;
+            int8_same += c_int8 == library;
+            ++steps;
+            const bool fork = m.allowed(maskrl::envs::CueCorridor::left);
+            if (fork) {
+                right_float = c_float == env.cue();
+                right_int8 = c_int8 == env.cue();
+            }
+            done = env.step(library, obs).terminated;
+        }
+        solved_float += right_float;
+        solved_int8 += right_int8;
+    }
+    // the logits themselves, on one more episode (a fresh state in both)
+    env.reset(5, obs);
+    state.setZero();
+    cue_gru_reset();
+    for (int t = 0; t < 9; ++t) {
+        for (int k = 0; k < 4; ++k) column(k, 0) = obs[static_cast<std::size_t>(k)];
+        const maskrl::Matrix lib = policy.actor().forward(column, {&no_start, 1}, state, ws);
+        state = policy.actor().states(ws);
+        cue_gru_logits(obs.data(), logits);
+        for (int a = 0; a < 3; ++a)
+            largest = std::max(largest, std::abs(static_cast<double>(logits[a]) - lib(a, 0)));
+        env.step(maskrl::envs::CueCorridor::forward, obs);
+    }
+    MESSAGE("cue corridor in C: ", steps, " steps, argmax equal float32 ", float_same, ", int8 ",
+            int8_same, "; solved float32 ", solved_float, ", int8 ", solved_int8,
+            " of 1000; largest logit difference ", largest);
+    CHECK(float_same == steps);
+    CHECK(int8_same >= 0.99 * static_cast<double>(steps));
+    CHECK(solved_float >= 950);
+    CHECK(solved_int8 >= 950);
+    CHECK(largest < 1e-4);
 }
