@@ -176,6 +176,30 @@ void collect_or_discard(long long& total_steps, bool& need_reset, Envs& envs, Co
     }
 }
 
+/// Draws the actions of copies first .. first + m - 1 of `envs` from the actor's `logits` (one
+/// column each) under their masks into `chosen` (each copy's choices at copy * components),
+/// with `rng` in copy order; `dist` keeps the distributions. With conditional masks each
+/// component is drawn once its mask is known, the mask following the choices before it.
+template <Environment E>
+void draw_actions(VecEnv<E>& envs, MaskedCategorical& dist, const Matrix& logits, int first, int m,
+                  std::vector<int>& chosen, Rng& rng) {
+    const auto k = static_cast<std::size_t>(envs.action_space().components());
+    const std::span<const int> nvec = envs.action_space().nvec;
+    if constexpr (VecEnv<E>::conditional_masks) {
+        dist.prepare(logits, envs.masks().middleCols(first, m), nvec);
+        for (int c = 0; c < static_cast<int>(k); ++c) {
+            for (int e = first; e < first + m; ++e)
+                envs.component_mask(e, std::span<const int>(chosen).subspan(e * k, k), c);
+            dist.compute_component(logits, envs.masks().middleCols(first, m), c);
+            for (int b = 0; b < m; ++b) chosen[(first + b) * k + c] = dist.sample_component(b, c, rng);
+        }
+    } else {
+        dist.compute(logits, envs.masks().middleCols(first, m), nvec);
+        for (int b = 0; b < m; ++b)
+            dist.sample(b, rng, std::span<int>(chosen).subspan((first + b) * k, k));
+    }
+}
+
 /// Fisher-Yates over `order` with `rng`.
 inline void shuffle_in_place(std::vector<Eigen::Index>& order, Rng& rng) {
     for (Eigen::Index i = static_cast<Eigen::Index>(order.size()) - 1; i > 0; --i)
@@ -471,26 +495,11 @@ template <Environment E>
 void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
     const int m = config_.n_envs / parallel_.shards;
     const std::size_t k = static_cast<std::size_t>(components());
-    const std::span<const int> nvec = action_space().nvec;
     for (int l = 0; l < parallel_.shards; ++l) {
         const int first = l * m;
         Rng& rng = shard_rng(l);
         const Matrix& logits = policy_.actor().forward(obs.middleCols(first, m), actor_ws_);
-        if constexpr (VecEnv<E>::conditional_masks) {
-            dist_.prepare(logits, envs_.masks().middleCols(first, m), nvec);
-            for (int c = 0; c < components(); ++c) {
-                for (int e = first; e < first + m; ++e)
-                    envs_.component_mask(e, std::span<const int>(step_actions_).subspan(e * k, k),
-                                         c);
-                dist_.compute_component(logits, envs_.masks().middleCols(first, m), c);
-                for (int b = 0; b < m; ++b)
-                    step_actions_[(first + b) * k + c] = dist_.sample_component(b, c, rng);
-            }
-        } else {
-            dist_.compute(logits, envs_.masks().middleCols(first, m), nvec);
-            for (int b = 0; b < m; ++b)
-                dist_.sample(b, rng, std::span<int>(step_actions_).subspan((first + b) * k, k));
-        }
+        detail::draw_actions(envs_, dist_, logits, first, m, step_actions_, rng);
         for (int b = 0; b < m; ++b) {
             const std::span<const int> chosen =
                 std::span<const int>(step_actions_).subspan((first + b) * k, k);

@@ -90,7 +90,8 @@ class RecurrentPpo {
     RecurrentActorCritic& policy() { return policy_; }
     const RecurrentActorCritic& policy() const { return policy_; }
     VecEnv<E>& envs() { return envs_; }
-    /// The copies' current memory (what the next collection starts from).
+    /// The copies' current memory (what the next collection starts from; a copy whose next
+    /// step starts an episode is zeroed when that step is taken).
     const RecurrentState& state() const { return state_; }
     Rng& rng() { return rng_; }
     long long total_steps() const { return total_steps_; }
@@ -313,34 +314,19 @@ void RecurrentPpo<E>::collect_steps() {
         total_steps_ += n_envs;
     }
     // the value of what follows the rollout, from the state the next collection starts with
-    for (int e = 0; e < n_envs; ++e)
-        if (next_starts_[e]) state_.reset(e);
+    // (zero where an episode starts: the flags restart those columns)
     const Matrix& last = critic.forward(envs_.observations(), next_starts_, state_.critic,
                                         bootstrap_ws_);
     for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
 }
 
 // Every copy's action for the current step from `logits`, with the trainer's generator in copy
-// order; conditional masks are decided one component at a time, as Ppo does.
+// order (detail::draw_actions, as Ppo draws), and its log-probability.
 template <Environment E>
 void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
     const int m = config_.n_envs;
     const auto k = static_cast<std::size_t>(components());
-    const std::span<const int> nvec = action_space().nvec;
-    if constexpr (VecEnv<E>::conditional_masks) {
-        dist_.prepare(logits, envs_.masks(), nvec);
-        for (int c = 0; c < components(); ++c) {
-            for (int e = 0; e < m; ++e)
-                envs_.component_mask(e, std::span<const int>(step_actions_).subspan(e * k, k), c);
-            dist_.compute_component(logits, envs_.masks(), c);
-            for (int b = 0; b < m; ++b)
-                step_actions_[b * k + c] = dist_.sample_component(b, c, rng_);
-        }
-    } else {
-        dist_.compute(logits, envs_.masks(), nvec);
-        for (int b = 0; b < m; ++b)
-            dist_.sample(b, rng_, std::span<int>(step_actions_).subspan(b * k, k));
-    }
+    detail::draw_actions(envs_, dist_, logits, 0, m, step_actions_, rng_);
     for (int b = 0; b < m; ++b) {
         const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(b * k, k);
         log_probs_[index(t, b)] = dist_.log_prob(b, chosen);
