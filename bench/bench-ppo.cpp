@@ -7,6 +7,7 @@
 #include <maskrl/maskrl.hpp>
 
 #include "bench_threads.hpp"
+#include "nav_configs.hpp"
 
 #include <cstdio>
 #include <string>
@@ -15,13 +16,6 @@ using namespace maskrl;
 using namespace maskrl::envs::nav;
 
 namespace {
-
-PpoConfig update_config(bool paper_networks) {
-    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
-    if (!paper_networks) c.network = {{64, 64}, {64, 64}, Activation::relu};
-    c.learner_threads = paper_networks ? bench_threads() : 1;
-    return c;
-}
 
 void bench_update(const char* name, MaskKind mask, bool paper_networks) {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = mask});
@@ -100,18 +94,8 @@ TEST_CASE("ppo/train/small-unmasked") {
 }
 
 TEST_CASE("ppo/train/quick") {
-    // The quick preset of maskrl-nav (examples/nav/settings.hpp), restated here so the
-    // benchmark needs no JSON or CLI dependency.
-    PpoConfig c;
-    c.n_envs = 16;
-    c.n_steps = 512;
-    c.batch_size = 1024;
-    c.n_epochs = 4;
-    c.gamma = 0.999f;
-    c.ent_coef = 0.001f;
-    c.network = {{128, 128}, {128, 128}, Activation::tanh};
-    NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-    Ppo<NavEnv> trainer(env, c, 5);
+    Ppo<NavEnv> trainer(hardest_stage(),
+                        quick_preset_config({{128, 128}, {128, 128}, Activation::tanh}), 5);
     BENCHMARK("ppo/train/quick") { return trainer.iterate().total_steps; };
 }
 

@@ -10,6 +10,8 @@
 #include <maskrl/ppo.hpp>
 #include <maskrl/random.hpp>
 #include <maskrl/recurrent_ppo.hpp>
+
+#include "nav_configs.hpp"
 #include <vector>
 
 using namespace maskrl;
@@ -88,49 +90,18 @@ TEST_CASE("recurrent/mlp-backward-same-width") {
 // Whole training iterations on the navigation task with recurrent masked PPO against Maskable
 // PPO at the same settings (the paper's: one copy, 2 048 steps, minibatch 64, 10 epochs;
 // [64, 64] heads, the advanced mask): the GRU of 64 units in front of both heads, sequences of
-// 16 steps (4 to a minibatch).
-namespace {
-
-PpoConfig small_paper_config() {
-    PpoConfig c = PpoConfig::paper(envs::nav::training_curriculum_steps);
-    c.network = {{64, 64}, {64, 64}, Activation::relu};
-    c.learner_threads = 1;
-    return c;
-}
-
-envs::nav::NavEnv hardest_stage() {
-    using namespace envs::nav;
-    return NavEnv({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-}
-
-}  // namespace
-
+// 16 steps (4 to a minibatch). Its MLP counterpart is ppo/train/small (bench-ppo.cpp).
 TEST_CASE("ppo/train/gru-small") {
-    RecurrentPpo<envs::nav::NavEnv> trainer(hardest_stage(), small_paper_config(),
+    RecurrentPpo<envs::nav::NavEnv> trainer(hardest_stage(), update_config(false),
                                             {.hidden = 64, .sequence_length = 16}, 4);
     BENCHMARK("ppo/train/gru-small") { return trainer.iterate().total_steps; };
-}
-
-TEST_CASE("ppo/train/mlp-small") {
-    Ppo<envs::nav::NavEnv> trainer(hardest_stage(), small_paper_config(), 4);
-    BENCHMARK("ppo/train/mlp-small") { return trainer.iterate().total_steps; };
 }
 
 // The same pair at the shape of the robot's recipe (docs/RESULTS.md): the quick preset's 16
 // copies of 512 steps, minibatches of 1 024 (64 sequences of 16), 4 epochs, [256, 256] heads.
 namespace {
 
-PpoConfig recipe_config() {
-    PpoConfig c;
-    c.n_envs = 16;
-    c.n_steps = 512;
-    c.batch_size = 1024;
-    c.n_epochs = 4;
-    c.gamma = 0.999f;
-    c.ent_coef = 0.001f;
-    c.network = {{256, 256}, {256, 256}, Activation::tanh};
-    return c;
-}
+PpoConfig recipe_config() { return quick_preset_config({{256, 256}, {256, 256}, Activation::tanh}); }
 
 }  // namespace
 

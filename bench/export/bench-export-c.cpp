@@ -27,24 +27,27 @@ std::array<float, nav_policy_OBSERVATIONS> observation() {
 
 const unsigned char mask[nav_policy_MASK_SIZE] = {1, 0, 1, 1, 1};
 
-}  // namespace
-
-TEST_CASE("export/c-float32-decision") {
+/// One decision of an exported policy's greedy act function.
+void bench_decision(const char* name, int (*act)(const float*, const unsigned char*, int*)) {
     const auto o = observation();
-    BENCHMARK("export/c-float32-decision") {
+    BENCHMARK(name) {
         int a = -1;
-        nav_policy_act_greedy(o.data(), mask, &a);
+        act(o.data(), mask, &a);
         return a;
     };
 }
 
-TEST_CASE("export/c-int8-decision") {
-    const auto o = observation();
-    BENCHMARK("export/c-int8-decision") {
-        int a = -1;
-        nav_policy_q8_act_greedy(o.data(), mask, &a);
-        return a;
-    };
+}  // namespace
+
+TEST_CASE("export/c-float32-decision") {
+    bench_decision("export/c-float32-decision", nav_policy_act_greedy);
+}
+TEST_CASE("export/c-int8-decision") { bench_decision("export/c-int8-decision", nav_policy_q8_act_greedy); }
+TEST_CASE("export/c-small-float32-decision") {
+    bench_decision("export/c-small-float32-decision", nav_small_act_greedy);
+}
+TEST_CASE("export/c-small-int8-decision") {
+    bench_decision("export/c-small-int8-decision", nav_small_q8_act_greedy);
 }
 
 TEST_CASE("export/library-decision") {
@@ -54,22 +57,4 @@ TEST_CASE("export/library-decision") {
     const auto o = observation();
     const std::array<bool, nav_policy_MASK_SIZE> allowed{true, false, true, true, true};
     BENCHMARK("export/library-decision") { return policy.act_greedy(o, allowed); };
-}
-
-TEST_CASE("export/c-small-float32-decision") {
-    const auto o = observation();
-    BENCHMARK("export/c-small-float32-decision") {
-        int a = -1;
-        nav_small_act_greedy(o.data(), mask, &a);
-        return a;
-    };
-}
-
-TEST_CASE("export/c-small-int8-decision") {
-    const auto o = observation();
-    BENCHMARK("export/c-small-int8-decision") {
-        int a = -1;
-        nav_small_q8_act_greedy(o.data(), mask, &a);
-        return a;
-    };
 }

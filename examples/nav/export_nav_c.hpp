@@ -10,7 +10,6 @@
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/export_c.hpp>
 
-#include <cstdio>
 #include <string>
 
 namespace nav_example {
@@ -25,13 +24,7 @@ struct NavRobotC {
 inline NavRobotC nav_robot_c(int decision_steps = 1, bool stall_escape = false) {
     namespace nav = maskrl::envs::nav;
     using nav::NavEnv;
-    const auto n = [](double x) {
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%.9g", x);
-        std::string s = buf;
-        if (s.find_first_of(".eE") == std::string::npos) s += ".0";
-        return s + "f";
-    };
+    const auto n = [](float x) { return maskrl::detail::c_float(x); };
     std::string thresholds;
     for (int i = 0; i < nav::sonar_count; ++i)
         thresholds += (i ? ", " : "") + n(nav::sonar_thresholds[static_cast<std::size_t>(i)]);

@@ -37,6 +37,7 @@ class NavPolicy {
         maskrl::MaskedCategorical distribution;
         maskrl::Matrix actor_state, critic_state;
         std::vector<std::uint8_t> no_starts;
+        std::vector<unsigned char> external_mask;  ///< one column's mask for an External policy
     };
 
     /// An actor from outside: writes the action for one observation under its mask (nonzero:
@@ -82,7 +83,8 @@ class NavPolicy {
              std::span<const int> slots, Memory& memory, Workspace& ws) const {
         if (mlp_) return mlp_->act(obs, masks, rngs, deterministic, actions, ws.mlp);
         if (external_) {
-            std::vector<unsigned char> mask(static_cast<std::size_t>(masks.rows()));
+            std::vector<unsigned char>& mask = ws.external_mask;
+            mask.resize(static_cast<std::size_t>(masks.rows()));
             for (Eigen::Index b = 0; b < obs.cols(); ++b) {
                 for (Eigen::Index a = 0; a < masks.rows(); ++a)
                     mask[static_cast<std::size_t>(a)] = masks(a, b) ? 1 : 0;

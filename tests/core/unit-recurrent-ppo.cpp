@@ -305,3 +305,45 @@ TEST_CASE("recurrent checkpoints: a resumed run ends with the uninterrupted run'
     CHECK_THROWS_WITH_AS(restore_training(decode_checkpoint(bytes, "ck"), "ck", third),
                          doctest::Contains("gamma"), CheckpointError);
 }
+
+TEST_CASE("recurrent act: a batch stepped with a RecurrentState acts as each copy alone") {
+    // Two copies stepped together with act() (greedy) choose at every step what each copy's own
+    // GRU state, carried one column at a time, makes most probable under its mask.
+    RecurrentPpo<CueCorridor> trainer(CueCorridor(8), cue_config(), {.hidden = 16}, 4);
+    for (int i = 0; i < 3; ++i) trainer.iterate();
+    const RecurrentActorCritic& policy = trainer.policy();
+    CueCorridor envs[2] = {CueCorridor(8), CueCorridor(8)};
+    std::array<std::array<float, 4>, 2> obs{};
+    for (int c = 0; c < 2; ++c) envs[c].reset(static_cast<std::uint64_t>(c) + 1, obs[c]);
+    RecurrentState state = policy.initial_state(2);
+    RecurrentActWorkspace ws;
+    RecurrentWorkspace alone_ws;
+    Matrix columns(4, 2), alone_state[2] = {Matrix::Zero(16, 1), Matrix::Zero(16, 1)};
+    MaskMatrix masks(3, 2);
+    std::array<int, 2> actions{};
+    const std::uint8_t no_start = 0;
+    int compared = 0;
+    for (int step = 0; step < 9; ++step) {  // both episodes last 9 steps
+        for (int c = 0; c < 2; ++c)
+            for (int k = 0; k < 4; ++k) columns(k, c) = obs[c][static_cast<std::size_t>(k)];
+        for (int c = 0; c < 2; ++c)
+            for (int a = 0; a < 3; ++a) masks(a, c) = envs[c].action_mask().allowed(a);
+        policy.act(columns, masks, state, nullptr, true, actions, ws);
+        for (int c = 0; c < 2; ++c) {
+            const Matrix logits =
+                policy.actor().forward(columns.col(c), {&no_start, 1}, alone_state[c], alone_ws);
+            alone_state[c] = policy.actor().states(alone_ws);
+            int best = -1;
+            for (int a = 0; a < 3; ++a)
+                if (masks(a, c) && (best < 0 || logits(a, 0) > logits(best, 0))) best = a;
+            CHECK(actions[static_cast<std::size_t>(c)] == best);
+            CHECK((state.actor.col(c) - alone_state[c]).cwiseAbs().maxCoeff() < 1e-6f);
+            ++compared;
+            envs[c].step(actions[static_cast<std::size_t>(c)], obs[c]);
+        }
+    }
+    CHECK(compared == 18);
+    CHECK(state.actor.col(0) != state.actor.col(1));  // two episodes, two memories
+    CHECK_THROWS_AS(policy.act(columns, masks, state, nullptr, false, actions, ws),
+                    std::invalid_argument);  // sampling needs a generator
+}
