@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
 """Summarises a reproduction directory (scripts/reproduce.sh) as Markdown tables:
-Table 1 (mean +- std over training seeds per mask) and Table 2 (ablations of one agent)."""
+Table 1 (mean +- std over training seeds per mask) and Table 2 (ablations of one agent).
+Usage: summarise.py [ROOT] [EVAL]: EVAL is the evaluation folder of each run (default "eval";
+"eval-777" for the second evaluation seed of MASKRL_EVAL_SEED2=777)."""
 import json
 import statistics
 import sys
 from pathlib import Path
 
 root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/repro")
+eval_dir = sys.argv[2] if len(sys.argv) > 2 else "eval"
 
 
 def load(path):
@@ -21,7 +24,7 @@ def fmt(values, scale, digits=1):
 
 
 masks = ["none", "simple", "advanced"]
-rows = {m: sorted(root.glob(f"{m}-*/eval/eval.json")) for m in masks}
+rows = {m: sorted(root.glob(f"{m}-*/{eval_dir}/eval.json")) for m in masks}
 print("| | " + " | ".join(f"{m} mask ({len(rows[m])} seeds)" for m in masks) + " |")
 print("|---|" + "---|" * len(masks))
 for label, key, scale in [("success %", "success_rate", 100), ("reward (x100)", "reward_mean", 0.01),

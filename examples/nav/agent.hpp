@@ -21,7 +21,9 @@ struct LoadedAgent {
     maskrl::envs::nav::MaskKind mask = maskrl::envs::nav::MaskKind::advanced;
     nlohmann::json meta;  ///< the checkpoint's "meta" section
     int decision_steps = 1;  ///< simulator steps per decision it was trained with
-    bool stall_escape = false;  ///< whether it was trained with the stall escape
+    /// Whether it acts with the stall escape outside training (field
+    /// "settings.eval_stall_escape", else as it was trained: "settings.stall_escape").
+    bool stall_escape = false;
 };
 
 namespace detail {
@@ -78,6 +80,17 @@ inline bool stall_escape_of_metadata(const nlohmann::json& meta, const std::stri
     return field.get<bool>();
 }
 
+/// The stall escape a checkpoint's agent acts with outside training: field
+/// "settings.eval_stall_escape" where it is true or false, else as in training.
+inline bool acting_stall_escape_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+    const nlohmann::json field = detail::setting_of_metadata(meta, "eval_stall_escape");
+    if (field.is_null()) return stall_escape_of_metadata(meta, origin);
+    if (!field.is_boolean())
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.eval_stall_escape' = " +
+                                      detail::shown(field) + ", expected true, false or null");
+    return field.get<bool>();
+}
+
 /// Reads the agent in `path`; throws CheckpointError naming the file and the problem.
 inline LoadedAgent load_agent(const std::filesystem::path& path) {
     using maskrl::envs::nav::NavEnv;
@@ -90,7 +103,7 @@ inline LoadedAgent load_agent(const std::filesystem::path& path) {
     a.meta = parse_json_limited(it->second, path.string() + " (meta)");
     a.mask = mask_of_metadata(a.meta, path.string());
     a.decision_steps = decision_steps_of_metadata(a.meta, path.string());
-    a.stall_escape = stall_escape_of_metadata(a.meta, path.string());
+    a.stall_escape = acting_stall_escape_of_metadata(a.meta, path.string());
     return a;
 }
 

@@ -78,9 +78,15 @@ struct TrainSettings {
     int decision_steps = 1;
     /// The stall escape on top of the mask (NavConfig::stall_escape; off: the paper's masks).
     bool stall_escape = false;
+    /// The stall escape the agent acts with outside training (eval, render, search, export and
+    /// the periodic evaluation); unset: as in training (`stall_escape`).
+    std::optional<bool> eval_stall_escape;
     /// MLPs, or a GRU in front of them (its shape in `gru`; the heads are ppo.network's).
     PolicyKind policy = PolicyKind::mlp;
     maskrl::RecurrentConfig gru;
+
+    /// Whether the agent acts with the stall escape outside training.
+    bool acting_stall_escape() const { return eval_stall_escape.value_or(stall_escape); }
 
     long long total_steps() const {
         long long n = 0;
@@ -158,19 +164,37 @@ inline TrainSettings quick_preset() {
     return s;
 }
 
-/// The preset of that name, or nullopt.
-inline std::optional<TrainSettings> preset_by_name(const std::string& name) {
-    if (name == "paper") return paper_preset();
-    if (name == "quick") return quick_preset();
-    return std::nullopt;
-}
-
 /// Scales every stage so that the curriculum totals `steps` (each stage at least one update).
 inline void scale_curriculum(TrainSettings& s, long long steps) {
     const double factor = static_cast<double>(steps) / static_cast<double>(s.total_steps());
     const long long rollout = static_cast<long long>(s.ppo.n_steps) * s.ppo.n_envs;
     for (auto& stage : s.curriculum)
         stage.steps = whole_rollouts(std::llround(stage.steps * factor), rollout);
+}
+
+/// Ours, the agent that beats the paper (docs/RESULTS.md, issue 15): the quick preset's learner
+/// with a decision every 4 simulator steps, actor and critic of 256 x 256 units, the curriculum
+/// scaled to 1 M decisions, and the stall escape outside training (not while training).
+inline TrainSettings tuned_preset() {
+    TrainSettings s = quick_preset();
+    s.preset = "tuned";
+    s.decision_steps = 4;
+    s.ppo.network.actor_hidden = {256, 256};
+    s.ppo.network.critic_hidden = {256, 256};
+    scale_curriculum(s, 1'000'000);
+    s.eval_stall_escape = true;
+    return s;
+}
+
+/// The names preset_by_name() knows, for messages.
+inline constexpr const char* preset_names = "quick, paper or tuned";
+
+/// The preset of that name, or nullopt.
+inline std::optional<TrainSettings> preset_by_name(const std::string& name) {
+    if (name == "paper") return paper_preset();
+    if (name == "quick") return quick_preset();
+    if (name == "tuned") return tuned_preset();
+    return std::nullopt;
 }
 
 namespace detail {
@@ -307,7 +331,7 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     detail::ObjectReader top(j, "", origin);
     top.visit("preset", [&](const json& v, const std::string& n) {  // a label of the record
         if (!v.is_string() || !preset_by_name(v.get<std::string>()))
-            top.fail(n, "quick or paper", v);
+            top.fail(n, preset_names, v);
         s.preset = v.get<std::string>();
     });
     top.visit("mask", [&](const json& v, const std::string& n) {
@@ -324,6 +348,10 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     });
     top.boolean("sonar_noise", s.sonar_noise);
     top.boolean("stall_escape", s.stall_escape);
+    top.visit("eval_stall_escape", [&](const json& v, const std::string& n) {
+        if (!v.is_null() && !v.is_boolean()) top.fail(n, "true, false or null (as in training)", v);
+        s.eval_stall_escape = v.is_null() ? std::nullopt : std::optional<bool>(v.get<bool>());
+    });
     top.integer("rolling_window", maskrl::SettingRange::integers(1, 100000), s.rolling_window);
     top.integer("decision_steps", maskrl::SettingRange::integers(1, max_decision_steps),
                 s.decision_steps);
@@ -505,6 +533,7 @@ inline json to_json(const TrainSettings& s) {
           {"progress", s.reward.progress}}},
         {"decision_steps", s.decision_steps},
         {"stall_escape", s.stall_escape},
+        {"eval_stall_escape", s.eval_stall_escape ? json(*s.eval_stall_escape) : json()},
         {"policy", to_string(s.policy)},
         {"gru",
          {{"hidden", s.gru.hidden},

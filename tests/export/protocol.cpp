@@ -2,9 +2,10 @@
 // agent's mask) driven three ways for each of two agents: by the library's policy, and by the
 // agent exported as C with float32 and with int8 weights, called through a small bridge that
 // hands each step's observation, mask and a uniform draw of the episode's generator to the C
-// function. The agents: the shipped one (models/nav-advanced.mrl, actor 128 x 128, a decision
-// every step), and the small one (models/nav-small64.mrl, actor 64 x 64, a decision every 4
-// steps, evaluated with the stall escape as docs/RESULTS.md's recipe).
+// function. The agents: the shipped one (models/nav-advanced.mrl, the tuned preset: actor
+// 256 x 256, a decision every 4 steps, the stall escape it records for evaluation), and the
+// small one (models/nav-small64.mrl, actor 64 x 64, a decision every 4 steps, evaluated with
+// the stall escape as docs/RESULTS.md's recipe).
 //
 //     build/tests/maskrl-export-protocol [maps per set, default 100]
 #include <cstdio>
@@ -71,7 +72,7 @@ int main(int argc, char** argv) {
         }
     };
     const std::string models = std::string(MASKRL_SOURCE_DIR) + "/models/";
-    run("shipped (128 x 128)", models + "nav-advanced.mrl", false,
+    run("shipped (256 x 256, escape)", models + "nav-advanced.mrl", true,
         bridge<nav_policy_act_sample, nav_policy_act_greedy>("C float32"),
         bridge<nav_policy_q8_act_sample, nav_policy_q8_act_greedy>("C int8"));
     run("small (64 x 64, escape)", models + "nav-small64.mrl", true,

@@ -88,7 +88,7 @@ Recorded record(const maskrl::ActorCritic& policy, int states) {
             for (int k = 0; k < NAV_OBSERVATIONS; ++k) {
                 const double e = std::abs(static_cast<double>(c_obs[k]) - obs[k]);
                 r.largest_frame_error = std::max(r.largest_frame_error, e);
-                r.frame_differences += e > 1e-6;
+                r.frame_differences += e != 0.0;  // bit for bit: nav_stalled compares frames exactly
             }
             if (step < 300 && static_cast<int>(r.observations.size()) < states) {
                 r.observations.push_back(obs);
@@ -100,7 +100,7 @@ Recorded record(const maskrl::ActorCritic& policy, int states) {
             env.step(action, obs);
             nav_frames_push(&frames, static_cast<float>(std::clamp(
                                          env.distance_to_target() / env.initial_distance(), 0.0, 1.0)),
-                            static_cast<float>(env.target_angle()),
+                            env.target_angle(),
                             static_cast<float>(env.wheel_speeds().left),
                             static_cast<float>(env.wheel_speeds().right), env.touch().left,
                             env.touch().right, action, env.sonar_readings().data());

@@ -3,27 +3,21 @@
 
 #include <doctest/doctest.h>
 
-#include <maskrl/checkpoint.hpp>
+#include <string>
 
+#include "agent.hpp"
 #include "search/run_searches.hpp"
 
 using namespace nav_example;
 
-namespace {
-
-maskrl::ActorCritic shipped_agent() {
-    const auto sections =
-        maskrl::read_checkpoint_file(std::string(MASKRL_MODELS_DIR) + "/nav-advanced.mrl");
-    return maskrl::load_policy(sections, "nav-advanced.mrl", maskrl::envs::nav::NavEnv::observation_size,
-                               maskrl::envs::nav::NavEnv::action_count);
-}
-
-}  // namespace
-
 TEST_CASE("search example: the shipped agent finds the duck on a fixed seed") {
-    const maskrl::ActorCritic agent = shipped_agent();
+    // as `maskrl-nav search` runs it: the agent's decision rate and stall escape
+    const LoadedAgent shipped = load_agent(std::string(MASKRL_MODELS_DIR) + "/nav-advanced.mrl");
+    const NavPolicy& agent = shipped.policy;
     SearchOptions o;
-    o.seed = 7;  // both maps of this seed are found, in 3 277 and 12 532 steps
+    o.decision_steps = shipped.decision_steps;
+    o.stall_escape = shipped.stall_escape;
+    o.seed = 7;  // both maps of this seed are found, in 3 211 and 7 157 steps
     o.maps = 2;
     o.threads = 1;
     o.pictures = 1;

@@ -418,6 +418,63 @@ TEST_CASE("settings: decision_steps and the shaping weights are read, checked an
                       doctest::Contains("field 'settings.stall_escape' = \"yes\""));
 }
 
+TEST_CASE("settings: the stall escape outside training is its own setting, as in training unless set") {
+    TrainSettings s = quick_preset();
+    CHECK_FALSE(s.eval_stall_escape.has_value());
+    CHECK_FALSE(s.acting_stall_escape());
+    CHECK_FALSE(acting_stall_escape_of_metadata(agent_metadata(s, 1, 100), "a.mrl"));
+    s.stall_escape = true;  // unset: the agent acts as it was trained
+    CHECK(s.acting_stall_escape());
+    CHECK(acting_stall_escape_of_metadata(agent_metadata(s, 1, 100), "a.mrl"));
+    apply_json(json::parse(R"({"stall_escape": false, "eval_stall_escape": true})"), "cfg.json", s);
+    CHECK(s.acting_stall_escape());
+    const json meta = agent_metadata(s, 1, 100);
+    CHECK_FALSE(stall_escape_of_metadata(meta, "a.mrl"));
+    CHECK(acting_stall_escape_of_metadata(meta, "a.mrl"));
+    TrainSettings back = quick_preset();
+    apply_json(to_json(s), "config.json", back);
+    CHECK(back.eval_stall_escape == std::optional<bool>(true));
+    apply_json(json::parse(R"({"eval_stall_escape": null})"), "cfg.json", back);
+    CHECK_FALSE(back.eval_stall_escape.has_value());
+    CHECK(settings_error(R"({"eval_stall_escape": "on"})")
+              .find("'eval_stall_escape' = \"on\", expected true, false or null") != std::string::npos);
+    json bad = meta;
+    bad["settings"]["eval_stall_escape"] = 1;
+    CHECK_THROWS_WITH(acting_stall_escape_of_metadata(bad, "a.mrl"),
+                      doctest::Contains("a.mrl (meta): field 'settings.eval_stall_escape' = 1"));
+    // agents written before the setting existed act as they were trained
+    json old = meta;
+    old["settings"].erase("eval_stall_escape");
+    CHECK_FALSE(acting_stall_escape_of_metadata(old, "a.mrl"));
+}
+
+TEST_CASE("settings: the tuned preset is the recipe of docs/RESULTS.md") {
+    const auto t = preset_by_name("tuned");
+    REQUIRE(t.has_value());
+    const TrainSettings q = quick_preset();
+    CHECK(t->preset == "tuned");
+    CHECK(t->decision_steps == 4);
+    CHECK(t->ppo.network.actor_hidden == std::vector<int>{256, 256});
+    CHECK(t->ppo.network.critic_hidden == std::vector<int>{256, 256});
+    CHECK_FALSE(t->stall_escape);  // not while training
+    CHECK(t->acting_stall_escape());
+    // the quick preset's learner and reward, its curriculum scaled to 1 M decisions: the same
+    // stages as `--preset quick --steps 1000000`
+    CHECK(t->ppo.n_envs == q.ppo.n_envs);
+    CHECK(t->ppo.batch_size == q.ppo.batch_size);
+    CHECK(t->reward.collision == q.reward.collision);
+    TrainSettings scaled = q;
+    scale_curriculum(scaled, 1'000'000);
+    REQUIRE(t->curriculum.size() == scaled.curriculum.size());
+    for (std::size_t k = 0; k < scaled.curriculum.size(); ++k)
+        CHECK(t->curriculum[k].steps == scaled.curriculum[k].steps);
+    CHECK(std::abs(t->total_steps() - 1'000'000) < 8192 * 6);
+    // a tuned agent's recorded settings read back as the tuned preset
+    const TrainSettings back =
+        settings_of_metadata(agent_metadata(*t, 6, t->total_steps()).dump(), "a.mrl");
+    CHECK(to_json(back).dump() == to_json(*t).dump());
+}
+
 TEST_CASE("eval: failures are told apart by how the episode ended") {
     using maskrl::envs::nav::EpisodeInfo;
     using maskrl::envs::nav::EpisodeOutcome;

@@ -55,7 +55,7 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
     for (const auto& [name, text] : files) write_text_file(dir / name, *text);
     std::printf("wrote %s/{%s.h, %s.c, nav_robot.h, nav_robot.c}: %s weights, %lld parameters, "
                 "%lld bytes of constants, %lld bytes of static scratch, %lld multiply-adds per "
-                "decision; trained with mask %s, a decision every %d step(s), stall escape %s\n",
+                "decision; mask %s, a decision every %d step(s), stall escape %s (as the agent acts)\n",
                 dir.c_str(), o.prefix.c_str(), o.prefix.c_str(), o.weights.c_str(),
                 policy.parameters, policy.weight_bytes, policy.scratch_bytes, policy.macs,
                 std::string(maskrl::envs::nav::to_string(a.mask)).c_str(), a.decision_steps,

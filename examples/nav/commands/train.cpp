@@ -90,7 +90,7 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         settings = settings_of_checkpoint(out / "agent.mrl");
     } else {
         settings = preset_by_name(o.preset);
-        if (!settings) throw UsageError("--preset: '" + o.preset + "' is not quick or paper");
+        if (!settings) throw UsageError("--preset: '" + o.preset + "' is not " + preset_names);
         if (!o.config.empty()) apply_json(read_json_file(o.config), o.config, *settings);
         // flags given on the command line win over the config file
         if (cmd.count("--seed") > 0) settings->seed = o.seed;
@@ -194,7 +194,8 @@ void setup_train(CLI::App& app) {
     auto* cmd = app.add_subcommand("train", "train an agent through the curriculum");
     cmd->add_option("--mask", o->mask, "action mask: none, simple or advanced")
         ->capture_default_str();
-    cmd->add_option("--preset", o->preset, "quick (ours) or paper (the authors')")
+    cmd->add_option("--preset", o->preset, "quick (ours), paper (the authors') or tuned (ours, beyond the paper: a decision every 4 "
+                    "steps, 256 x 256 networks, 1 M decisions, the stall escape outside training)")
         ->capture_default_str();
     cmd->add_option("--seed", o->seed, "training seed")->check(seed_value)->capture_default_str();
     cmd->add_option("--out", o->out, "output directory");
