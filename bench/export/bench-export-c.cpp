@@ -1,4 +1,4 @@
-// Time per decision of the shipped agent (actor 48 x 128 x 128 x 5, tanh) and of the small one
+// Time per decision of the shipped agent (actor 48 x 256 x 256 x 5, tanh) and of the small one
 // (48 x 64 x 64 x 5) exported as C, float32 and int8, against the library's one-observation
 // inference, on the same observation and mask.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING

@@ -201,8 +201,8 @@ TEST_CASE("files: checkpoint metadata that maskrl-nav did not write is refused b
     CHECK_THROWS_WITH_AS(settings_of_metadata(R"({"mask": "none"})", "a.mrl"),
                          "a.mrl (meta): no field 'settings'", maskrl::CheckpointError);
     CHECK_THROWS_WITH_AS(settings_of_metadata(R"({"settings": {"preset": ["quick"]}})", "a.mrl"),
-                         "a.mrl (meta): field 'settings.preset' = [\"quick\"], expected quick or "
-                         "paper",
+                         "a.mrl (meta): field 'settings.preset' = [\"quick\"], expected quick, "
+                         "paper or tuned",
                          maskrl::CheckpointError);
     CHECK_THROWS_WITH_AS(
         settings_of_metadata(R"({"settings": {"preset": "quick", "ppo": {"gamma": "x"}}})",
