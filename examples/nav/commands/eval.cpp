@@ -111,7 +111,8 @@ void setup_eval(CLI::App& app) {
     cmd->add_flag("--no-touch", o->no_touch, "deny the touch sensors");
     cmd->add_option("--stall-escape", o->stall_escape,
                     "on or off: the stall escape on top of the mask (ours, not the paper's; "
-                    "default: as the agent was trained)");
+                    "default: as the agent acts, its setting eval_stall_escape, else as it was "
+                    "trained)");
     cmd->add_flag("--deterministic", o->deterministic, "take the most probable action");
     cmd->add_option("--threads", o->threads, "threads stepping environments")
         ->check(CLI::Range(1, 64))

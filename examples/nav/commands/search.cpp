@@ -97,8 +97,8 @@ void setup_search(CLI::App& app) {
         ->check(CLI::Range(0, 1000))
         ->capture_default_str();
     cmd->add_option("--stall-escape", o->stall_escape,
-                    "on or off: the stall escape on top of the mask (default: as the agent was "
-                    "trained)");
+                    "on or off: the stall escape on top of the mask (default: as the agent acts, "
+                    "its setting eval_stall_escape, else as it was trained)");
     cmd->add_flag("--deterministic", so.deterministic, "take the most probable action");
     cmd->add_option("--threads", so.threads, "searches run side by side")
         ->check(CLI::Range(1, 64))
