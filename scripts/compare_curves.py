@@ -8,7 +8,8 @@ Usage:
   compare_curves.py --authors AUTHORS.csv OUT.svg LABEL=train.csv [...]
   compare_curves.py --authors-stats [--authors AUTHORS.csv]
 
-train.csv is what `maskrl-nav train` writes into its --out directory. --authors-stats prints
+train.csv is what `maskrl-nav train` writes into its --out directory; where it has the periodic
+evaluation (`train --eval-every`), its success is drawn too, dashed. --authors-stats prints
 the figures docs/RESULTS.md quotes from the authors' log (per stage: episodes, successes,
 rolling episode length, wall time; and the PPO statistics over all updates) and draws nothing.
 The older form `compare_curves.py OUT.svg AUTHORS.csv LABEL=train.csv ...` still works."""
@@ -80,11 +81,17 @@ def draw(out, authors, labelled):
                    [int(r["step"]) for r in rows], [val(r, "success_cumulative") for r in rows],
                    [-val(r, "entropy_loss") for r in rows]))
     colours = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a"]
+    evaluations = []  # (colour, steps, success) of the runs with a periodic evaluation
     for i, arg in enumerate(labelled):
         label, path = arg.split("=", 1)
         rs = read_rows(path)
-        series.append((label, colours[i % len(colours)], [int(r["total_steps"]) for r in rs],
+        colour = colours[i % len(colours)]
+        series.append((label, colour, [int(r["total_steps"]) for r in rs],
                        [val(r, "success_rate") for r in rs], [val(r, "entropy") for r in rs]))
+        done = [r for r in rs if not math.isnan(val(r, "eval_success_rate"))]
+        if done:
+            evaluations.append((colour, [int(r["total_steps"]) for r in done],
+                                [val(r, "eval_success_rate") for r in done]))
 
     W, PH, L, R, T, G = 780, 220, 70, 20, 50, 60
     H = T + 2 * (PH + G) + 20 * len(series)
@@ -109,9 +116,20 @@ def draw(out, authors, labelled):
             pts = " ".join(f"{px(x):.1f},{py(y):.1f}" for x, y in zip(xs, ys[idx - 3])
                            if not math.isnan(y))
             svg.append(f"<polyline fill='none' stroke='{colour}' stroke-width='1.5' points='{pts}'/>")
+        if idx == 3:  # the periodic evaluation: dashed, a dot per evaluation
+            for colour, xs, ys in evaluations:
+                pts = [(px(x), py(y)) for x, y in zip(xs, ys)]
+                svg.append(f"<polyline fill='none' stroke='{colour}' stroke-width='1.2' "
+                           "stroke-dasharray='5,3' points='" +
+                           " ".join(f"{x:.1f},{y:.1f}" for x, y in pts) + "'/>")
+                svg.extend(f"<circle cx='{x:.1f}' cy='{y:.1f}' r='2.5' fill='{colour}'/>"
+                           for x, y in pts)
     yl = T + 2 * (PH + G) - 20
     for i, (label, colour, *_) in enumerate(series):
         svg.append(f"<text x='{L}' y='{yl + 18*i}' fill='{colour}'>{label}</text>")
+    if evaluations:
+        svg.append(f"<text x='{W-R}' y='{yl + 18}' text-anchor='end'>dashed with dots: periodic "
+                   "evaluation (60 maps)</text>")
     svg.append(f"<text x='{W-R}' y='{yl}' text-anchor='end'>environment steps</text></svg>")
     Path(out).write_text("\n".join(svg) + "\n")
 
