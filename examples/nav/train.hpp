@@ -394,7 +394,8 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     // in flight on wait in `pending` until its result fills the first of them.
     const PeriodicEvalSettings& pe = s.periodic_eval;
     std::optional<PeriodicEvaluator> evaluator;
-    if (pe.every > 0 && root) evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape());
+    if (pe.every > 0 && root)
+        evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape());
     long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
     double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl") : -1.0;
     std::vector<std::string> pending;  // rows without their newline; the first awaits the eval

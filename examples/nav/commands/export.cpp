@@ -53,13 +53,14 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
         {"nav_robot.h", &robot.header}, {"nav_robot.c", &robot.source}};
     for (const auto& [name, text] : files) require_new_output(dir / name, o.force, "--out");
     for (const auto& [name, text] : files) write_text_file(dir / name, *text);
-    std::printf("wrote %s/{%s.h, %s.c, nav_robot.h, nav_robot.c}: %s weights, %lld parameters, "
-                "%lld bytes of constants, %lld bytes of static scratch, %lld multiply-adds per "
-                "decision; mask %s, a decision every %d step(s), stall escape %s (as the agent acts)\n",
-                dir.c_str(), o.prefix.c_str(), o.prefix.c_str(), o.weights.c_str(),
-                policy.parameters, policy.weight_bytes, policy.scratch_bytes, policy.macs,
-                std::string(maskrl::envs::nav::to_string(a.mask)).c_str(), a.decision_steps,
-                a.stall_escape ? "on" : "off");
+    std::printf(
+        "wrote %s/{%s.h, %s.c, nav_robot.h, nav_robot.c}: %s weights, %lld parameters, "
+        "%lld bytes of constants, %lld bytes of static scratch, %lld multiply-adds per "
+        "decision; mask %s, a decision every %d step(s), stall escape %s (as the agent acts)\n",
+        dir.c_str(), o.prefix.c_str(), o.prefix.c_str(), o.weights.c_str(), policy.parameters,
+        policy.weight_bytes, policy.scratch_bytes, policy.macs,
+        std::string(maskrl::envs::nav::to_string(a.mask)).c_str(), a.decision_steps,
+        a.stall_escape ? "on" : "off");
 }
 
 void run_export(const ExportOptions& o) {

@@ -194,8 +194,10 @@ void setup_train(CLI::App& app) {
     auto* cmd = app.add_subcommand("train", "train an agent through the curriculum");
     cmd->add_option("--mask", o->mask, "action mask: none, simple or advanced")
         ->capture_default_str();
-    cmd->add_option("--preset", o->preset, "quick (ours), paper (the authors') or tuned (ours, beyond the paper: a decision every 4 "
-                    "steps, 256 x 256 networks, 1 M decisions, the stall escape outside training)")
+    cmd->add_option("--preset", o->preset,
+                    "quick (ours), paper (the authors') or tuned (ours, beyond the paper: a "
+                    "decision every 4 steps, 256 x 256 networks, 1 M decisions, the stall escape "
+                    "outside training)")
         ->capture_default_str();
     cmd->add_option("--seed", o->seed, "training seed")->check(seed_value)->capture_default_str();
     cmd->add_option("--out", o->out, "output directory");
