@@ -68,11 +68,13 @@ inline std::string bf16_unavailable_reason() {
 /// Whether a layer of `outputs` x `inputs` weights over `batch` columns runs its products in
 /// bf16 when a network asks for it. A one-column product is bound by reading the weights
 /// (Eigen's float32 is faster there, measured on AVX-512 BF16: 44 against 29 GFLOP/s for
-/// 1024 x 512), and a narrow layer by converting its operands and calling oneDNN: the quick
-/// preset's [64, 64] networks at minibatch 1024 trained 1.4 times slower with them in bf16.
-/// Layers of 128 outputs and more at 16 columns and more gain 2.3 to 3.6 times.
+/// 1024 x 512), and a narrow layer by converting its operands and calling oneDNN: measured on
+/// AVX-512 BF16 without AMX (forward and backward of two layers, bf16 time over float32),
+/// 128 outputs cost 1.1 to 1.7 times float32 at 256 to 2 048 columns (the quick preset's
+/// [128, 128] networks trained 1.2 times slower with them in bf16), while 256 outputs took
+/// 0.5 to 0.9 times at 64 to 1 024 columns and 512 to 2 048 outputs 0.4 to 0.7 times.
 inline bool bf16_pays(std::int64_t outputs, std::int64_t inputs, std::int64_t batch) {
-    return batch >= 16 && outputs >= 128 &&
+    return batch >= 16 && outputs >= 256 &&
            static_cast<double>(outputs) * static_cast<double>(inputs) * static_cast<double>(batch) >=
                double{1 << 21};
 }

@@ -59,10 +59,13 @@ TEST_CASE("bf16: dispatch keeps float32 for one column and for small products") 
     CHECK_FALSE(bf16_pays(1024, 512, 1));  // one column: bound by reading the weights
     CHECK_FALSE(bf16_pays(1024, 512, 8));
     CHECK_FALSE(bf16_pays(64, 64, 1024));   // [64, 64] layers, even at minibatch 1024
+    CHECK_FALSE(bf16_pays(128, 128, 1024)); // the quick preset's [128, 128] at minibatch 1024
+    CHECK_FALSE(bf16_pays(128, 48, 1024));
     CHECK_FALSE(bf16_pays(6, 256, 4096));   // an output layer
     CHECK(bf16_pays(1024, 48, 64));         // the paper's first layers
     CHECK(bf16_pays(512, 1024, 64));        // the paper's actor at minibatch 64
     CHECK(bf16_pays(256, 256, 64));
+    CHECK(bf16_pays(256, 256, 1024));       // the tuned preset's [256, 256] at minibatch 1024
     Mlp net({48, 64, 64, 6}, Activation::tanh);
     CHECK_FALSE(net.layer_uses_bf16(1, 4096));  // float32 network: never
 }
@@ -128,8 +131,8 @@ TEST_CASE("bf16: gradients through a deep network stay close to float32's") {
         MESSAGE("skipped: " << bf16_unavailable_reason());
         return;
     }
-    // The paper's critic shape, narrower: the hidden layers' products run in bf16 (the output
-    // layer stays float32, as in the paper's networks). Each product's
+    // The paper's critic shape, narrower: the products of the 512 and 256 layers run in bf16
+    // (the 128 layer and the output layer stay float32, as the dispatch rule says). Each product's
     // relative error is below 2^-7 (above); through four layers forward and back the errors
     // add to a few times that, so the gradient must agree to 2^-5 (3 %) in norm and point the
     // same way (cosine above 0.999). (Measured: 0.0086 and 0.99996.)
