@@ -214,6 +214,46 @@ done
 "$nav" train --resume "$work/limited" --progress 0 >/dev/null 2>&1 && [ -s "$work/limited/train.csv" ] ||
     { echo "FAIL: --resume after the write error"; failures=$((failures + 1)); }
 
+# An earlier run's files are never replaced without --force, even without its agent.mrl.
+small='{"ppo": {"n_envs": 2, "n_steps": 256, "batch_size": 128, "n_epochs": 1}, "network":
+    {"actor": [8], "critic": [8]}}'
+rm -rf "$work/earlier" && mkdir -p "$work/earlier"
+cp "$work/good/config.json" "$work/good/train.csv" "$work/earlier/"
+expect_error "already holds config.json of an earlier run; pass --force" \
+    train --steps 2048 --out "$work/earlier" --config <(echo "$small")
+cmp -s "$work/good/config.json" "$work/earlier/config.json" ||
+    { echo "FAIL: a refused train replaced config.json"; failures=$((failures + 1)); }
+# ... with --force, none of it stays behind once the new run has its own files
+"$nav" train --steps 2048 --out "$work/earlier" --config <(echo "$small") --force --seed 5 \
+    --stop-after-stages 1 --progress 0 >/dev/null 2>&1 ||
+    { echo "FAIL: train --force over an earlier run"; failures=$((failures + 1)); }
+[ ! -e "$work/earlier/train.csv" ] && grep -q '"seed": 5' "$work/earlier/config.json" ||
+    { echo "FAIL: train --force left the earlier run's log or config"; failures=$((failures + 1)); }
+# ... --stop-after-stages on --resume must lie past the stages done
+expect_error "has 1 of 6 stages done already" \
+    train --resume "$work/earlier" --stop-after-stages 1
+# A link where a run will write is refused before the training, not after it.
+rm -rf "$work/linked" && mkdir -p "$work/linked"
+ln -s "$work/good.copy" "$work/linked/agent.mrl"
+expect_error "linked/agent.mrl is a symbolic link" \
+    train --steps 400000 --out "$work/linked" --force
+[ ! -e "$work/linked/config.json" ] ||
+    { echo "FAIL: a refused train wrote config.json"; failures=$((failures + 1)); }
+# A GRU too large for the memory limit is refused by name, not with std::bad_alloc.
+out=$( (ulimit -v 1500000; "$nav" train --policy gru --out "$work/x" \
+    --config <(echo '{"gru": {"hidden": 4096}}') 2>&1 >/dev/null) )
+rc=$?
+if [ $rc -eq 0 ] || ! grep -qF "PpoConfig: n_envs 16 x n_steps 512 with these networks needs" <<<"$out"; then
+    echo "FAIL: a GRU beyond the memory limit (exit $rc): $out"
+    failures=$((failures + 1))
+fi
+# export --format c never replaces its own input, even with --force
+mkdir -p "$work/xc" && cp "$good" "$work/xc/nav_robot.c"
+expect_error "is the input file itself" \
+    export --agent "$work/xc/nav_robot.c" --format c --out "$work/xc" --force
+cmp -s "$good" "$work/xc/nav_robot.c" ||
+    { echo "FAIL: export --format c replaced its input"; failures=$((failures + 1)); }
+
 cmp -s "$good" "$work/good.copy" || {
     echo "FAIL: a failed command changed the earlier good agent"
     failures=$((failures + 1))
@@ -238,6 +278,13 @@ for key in episodes success_rate steps_mean steps_std explored_fraction_mean; do
 done
 [ -s "$work/s1/map-0.svg" ] && [ ! -e "$work/s1/map-1.svg" ] ||
     { echo "FAIL: search --pictures 1 should draw map-0.svg only"; failures=$((failures + 1)); }
+# ... and a later search into the same folder leaves none of an earlier one's pictures
+touch "$work/s1/map-01.svg" "$work/s1/notes.svg"
+"$nav" search --maps 2 --seed 8 --out "$work/s1" --progress 0 --pictures 0 --baseline random \
+    >/dev/null || { echo "FAIL: search --pictures 0"; failures=$((failures + 1)); }
+[ ! -e "$work/s1/map-0.svg" ] && [ -e "$work/s1/map-01.svg" ] && [ -e "$work/s1/notes.svg" ] ||
+    { echo "FAIL: a search kept an earlier search's map-0.svg, or removed a file not its own"
+      failures=$((failures + 1)); }
 if [ $failures -gt 0 ]; then
     echo "$failures CLI check(s) failed"
     exit 1

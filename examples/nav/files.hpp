@@ -7,6 +7,7 @@
 #include <ctime>
 #include <fcntl.h>
 #include <filesystem>
+#include <initializer_list>
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -197,6 +198,22 @@ inline void require_new_output(const fs::path& out, bool force, const std::strin
         throw UsageError(flag + " " + out.string() + ": is the input file itself");
     if (fs::exists(fs::symlink_status(out, ec)) && !force)
         throw UsageError(flag + " " + out.string() + ": already exists; pass --force to replace it");
+}
+
+/// Refuses, before any work, the outputs `names` in `dir` (given as `flag`) that the writes at
+/// the end would refuse: a path there that is a directory, symbolic link, device, FIFO or
+/// socket (only a regular file or a new path is written).
+inline void require_replaceable_outputs(const fs::path& dir,
+                                        std::initializer_list<const char*> names,
+                                        const std::string& flag) {
+    for (const char* name : names) {
+        const fs::path path = dir / name;
+        std::error_code ec;
+        const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
+        if (!kind.empty())
+            throw UsageError(flag + " " + dir.string() + ": " + path.string() + " is " + kind +
+                             "; only a regular file or a new path is written there");
+    }
 }
 
 /// Largest config file read, and deepest nesting of arrays and objects accepted in any JSON

@@ -209,17 +209,41 @@ inline bool parse_log_row(const std::string& line, double (&values)[log_columns]
     return true;
 }
 
+/// Whether parsed row `v` can be one that training wrote after a row at `previous_steps`: a
+/// whole step count above that and at most `max_steps`, a stage below `stages`, no infinity,
+/// and the rates (success, the evaluation's success and failure shares) NaN or in [0, 1].
+inline bool plausible_log_row(const double (&v)[log_columns], double previous_steps,
+                              long long max_steps, std::size_t stages) {
+    const double steps = v[0], stage = v[1];
+    if (!(steps > previous_steps) || steps > static_cast<double>(max_steps) ||
+        steps != std::floor(steps))
+        return false;
+    if (!(stage >= 0) || stage >= static_cast<double>(stages) || stage != std::floor(stage))
+        return false;
+    for (const double x : v)
+        if (std::isinf(x)) return false;
+    const auto rate = [](double x) { return std::isnan(x) || (x >= 0 && x <= 1); };
+    if (!rate(v[3])) return false;  // the rolling success
+    for (int i = log_training_columns; i < log_training_columns + 1; ++i)
+        if (!rate(v[i])) return false;  // the evaluation's success
+    for (int i = log_training_columns + 4; i < log_training_columns + 9; ++i)
+        if (!rate(v[i])) return false;  // its failure shares
+    return true;
+}
+
 /// The rows of the partial log `part` (if there is one) up to `max_steps` steps, whole rows of
-/// numbers only (a row cut by a crash or a full disk is dropped), each with all the evaluation
-/// columns (a row of an older log gets empty ones, or "nan" for the fields its evaluation did
-/// not have); each kept row goes into `curves`.
-inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
+/// numbers only (a row cut by a crash or a full disk is dropped) that training can have written
+/// (plausible_log_row: steps rising, a stage of the `stages`, rates in [0, 1]), each with all
+/// the evaluation columns (a row of an older log gets empty ones, or "nan" for the fields its
+/// evaluation did not have); each kept row goes into `curves`.
+inline std::string log_rows_up_to(const fs::path& part, long long max_steps, std::size_t stages,
                                   TrainingCurves& curves) {
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(part, ec))) return {};
     const std::string text =
         maskrl::read_regular_file(part, maskrl::max_checkpoint_bytes, part.string());
     std::string kept;
+    double previous_steps = 0;
     std::size_t begin = 0;
     while (begin < text.size()) {
         const std::size_t end = text.find('\n', begin);
@@ -229,7 +253,8 @@ inline std::string log_rows_up_to(const fs::path& part, long long max_steps,
         double values[log_columns] = {};
         bool has_eval = false;
         if (!parse_log_row(line, values, has_eval)) continue;  // the header, or not a whole row
-        if (values[0] <= 0 || values[0] > static_cast<double>(max_steps)) continue;
+        if (!plausible_log_row(values, previous_steps, max_steps, stages)) continue;
+        previous_steps = values[0];
         const auto fields = std::count(line.begin(), line.end(), ',') + 1;
         if (fields == log_training_columns)
             line += std::string(log_eval_columns, ',');
@@ -317,11 +342,6 @@ inline void train(const TrainSettings& s, const fs::path& out, double progress_s
     if (s.policy == PolicyKind::gru && control.ranks)
         throw SettingsError("policy gru: recurrent training runs in one process (not under "
                             "mpirun)");
-    if (!control.resume && root) {
-        write_text_file(out / "config.json", json_file_text(to_json(s)));
-        std::error_code ignored;  // a best.mrl of an earlier run in `out` is not this run's
-        fs::remove(out / "best.mrl", ignored);
-    }
     maskrl::PpoConfig ppo = s.ppo;
     ppo.lr_schedule = lr_schedule(s);
     ppo.lr_horizon = lr_horizon(s, 0);
@@ -369,6 +389,12 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
         first_stage = stages_done.get<std::size_t>();
         if (first_stage == s.curriculum.size())
             throw std::runtime_error(agent.string() + ": training already finished");
+        if (control.stop_after_stages > 0 &&
+            static_cast<std::size_t>(control.stop_after_stages) <= first_stage)
+            throw UsageError("--stop-after-stages " + std::to_string(control.stop_after_stages) +
+                             ": " + agent.string() + " has " + std::to_string(first_stage) +
+                             " of " + std::to_string(s.curriculum.size()) +
+                             " stages done already; give a later stage or leave it out");
         // a checkpoint is written when a stage is done: its step count lies in the last
         // iteration past that stage's end
         const long long done_at = stage_end(s, first_stage - 1);
@@ -380,7 +406,16 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                 std::to_string(first_stage) + " of the recorded curriculum ends at " +
                 std::to_string(done_at) + " steps");
         // keep the whole log rows up to the checkpoint, and redraw the curves from them
-        kept_rows = log_rows_up_to(part, trainer.total_steps(), curves);
+        kept_rows = log_rows_up_to(part, trainer.total_steps(), s.curriculum.size(), curves);
+    }
+    if (!control.resume && root) {
+        // the trainer exists, so the settings are good: this run's files replace an earlier
+        // run's (the command refuses them without --force), and none of that run stays behind
+        write_text_file(out / "config.json", json_file_text(to_json(s)));
+        for (const char* stale : {"best.mrl", "train.csv", "curves.svg"}) {
+            std::error_code ignored;
+            fs::remove(out / stale, ignored);
+        }
     }
     // on --resume the kept rows replace the old log in one atomic step, and the run appends
     std::optional<LogFile> csv;  // rank 0's

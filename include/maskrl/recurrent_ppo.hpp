@@ -36,6 +36,7 @@
 #include "maskrl/ppo_config.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/recurrent_policy.hpp"
+#include "maskrl/training_memory.hpp"
 #include "maskrl/vec_env.hpp"
 
 namespace maskrl {
@@ -196,7 +197,17 @@ template <Environment E>
 RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentConfig recurrent,
                               std::uint64_t seed)
     : config_((config.validate(), std::move(config))),
-      recurrent_((recurrent.validate(), recurrent)),
+      recurrent_((recurrent.validate(),
+                  check_training_memory(
+                      estimate_recurrent_training_memory(
+                          observation_size_of(prototype), action_space_of(prototype), config_,
+                          {.hidden = recurrent.hidden,
+                           .networks = int{recurrent.actor_recurrent} +
+                                       int{recurrent.critic_recurrent},
+                           .sequence_length = recurrent.sequence_length},
+                          sizeof(E)),
+                      config_),
+                  recurrent)),
       envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
       policy_(envs_.observation_size(), envs_.action_space(), config_.network, recurrent_),
       rng_(seed) {

@@ -88,6 +88,44 @@ inline TrainingMemory estimate_training_memory(int observation_size, const Actio
     return m;
 }
 
+/// The shape of the GRUs of a recurrent trainer (RecurrentConfig, recurrent_policy.hpp), as
+/// estimate_recurrent_training_memory needs it.
+struct RecurrentShape {
+    int hidden = 0;           ///< GRU units of each recurrent network
+    int networks = 0;         ///< how many of actor and critic have a GRU (0 to 2)
+    int sequence_length = 1;  ///< steps per training sequence
+};
+
+/// estimate_training_memory for RecurrentPpo: the MLP heads' figures, plus for each GRU its
+/// parameters, gradients and Adam moments, the heads' wider first layer (they read the GRU's
+/// state, not the observation), the state kept at every sequence start, and the activations of
+/// a minibatch and of a collection step (8 values per unit and column: the three gates, the
+/// candidate, the states before and after, and two gradients).
+inline TrainingMemory estimate_recurrent_training_memory(int observation_size,
+                                                         const ActionSpace& space,
+                                                         const PpoConfig& config,
+                                                         const RecurrentShape& gru,
+                                                         double env_bytes) {
+    constexpr double f = sizeof(float);
+    TrainingMemory m = estimate_training_memory(observation_size, space, config, env_bytes);
+    const double h = gru.hidden, obs = observation_size, g = 3 * h;
+    const auto first_width = [&](const std::vector<int>& hidden, double out) {
+        return hidden.empty() ? out : static_cast<double>(hidden.front());
+    };
+    const double head_growth =
+        std::max(0.0, h - obs) * std::max(first_width(config.network.actor_hidden,
+                                                      static_cast<double>(space.size())),
+                                          first_width(config.network.critic_hidden, 1));
+    const double parameters = g * obs + g * h + 2 * g + head_growth;
+    const double copies = config.n_envs, batch = config.batch_size;
+    const double sequences =
+        copies * (static_cast<double>(config.n_steps) / std::max(1, gru.sequence_length) + 1);
+    m.networks += gru.networks * 4 * f * parameters;
+    m.workspaces += gru.networks * 8 * f * h * (batch + 2 * copies);
+    m.rollout += gru.networks * f * h * (sequences + copies);
+    return m;
+}
+
 /// The memory this process may use: the machine's physical memory, or the address-space limit
 /// (`ulimit -v`) where that is lower; the largest double where neither can be read.
 inline double usable_memory_bytes() {

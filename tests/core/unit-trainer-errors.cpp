@@ -15,6 +15,7 @@
 
 #include "cartpole.hpp"
 #include "maskrl/ppo.hpp"
+#include "maskrl/recurrent_ppo.hpp"
 #include "maskrl/training_memory.hpp"
 
 using namespace maskrl;
@@ -109,12 +110,44 @@ TEST_CASE("training memory: the parts follow the settings") {
     CHECK(m.total() == doctest::Approx(m.rollout + m.networks + m.workspaces + m.environments));
 }
 
+TEST_CASE("training memory: a recurrent trainer's GRUs are counted") {
+    PpoConfig c = small_config();
+    c.network = {{64, 64}, {64, 64}, Activation::tanh};
+    const TrainingMemory mlp = estimate_training_memory(4, ActionSpace::discrete(2), c, 100);
+    const TrainingMemory gru = estimate_recurrent_training_memory(
+        4, ActionSpace::discrete(2), c, {.hidden = 256, .networks = 2, .sequence_length = 4}, 100);
+    // each GRU 4 -> 256 holds 3 x 256 x (4 + 256) + 2 x 768 = 201 216 parameters, and the
+    // heads' first layers read 256 values instead of 4 (252 x 64 more weights); 16 bytes each
+    CHECK(gru.networks == doctest::Approx(mlp.networks + 2 * 16.0 * (201216 + 252 * 64)));
+    CHECK(gru.workspaces > mlp.workspaces);
+    CHECK(gru.rollout > mlp.rollout);  // the states kept at the sequence starts
+    const TrainingMemory actor_only = estimate_recurrent_training_memory(
+        4, ActionSpace::discrete(2), c, {.hidden = 256, .networks = 1, .sequence_length = 4}, 100);
+    CHECK(actor_only.total() > mlp.total());
+    CHECK(actor_only.total() < gru.total());
+    // a GRU of 4 096 units cannot pass for a few kilobytes (it did when only the heads counted)
+    const TrainingMemory big = estimate_recurrent_training_memory(
+        48, ActionSpace::discrete(5), c, {.hidden = 4096, .networks = 2, .sequence_length = 16},
+        100);
+    CHECK(big.networks > 1.6e9);
+    CHECK_THROWS_WITH_AS(check_training_memory(big, c, 7e8), doctest::Contains("networks 1.6"),
+                         std::invalid_argument);
+}
+
 TEST_CASE("training memory: an impossible configuration is refused by name before allocating") {
     PpoConfig c;
     c.n_envs = 4096;
     c.n_steps = 1 << 24;  // 2^36 steps of 4 floats: about 3 TB
     const auto make = [&] { Ppo<testing::CartPole> trainer(testing::CartPole{}, c, 1); };
     CHECK_THROWS_WITH_AS(make(),
+                         doctest::Contains("PpoConfig: n_envs 4096 x n_steps 16777216 with these "
+                                           "networks needs about"),
+                         std::invalid_argument);
+    // the recurrent trainer checks before allocating too
+    const auto make_recurrent = [&] {
+        RecurrentPpo<testing::CartPole> trainer(testing::CartPole{}, c, {.hidden = 8}, 1);
+    };
+    CHECK_THROWS_WITH_AS(make_recurrent(),
                          doctest::Contains("PpoConfig: n_envs 4096 x n_steps 16777216 with these "
                                            "networks needs about"),
                          std::invalid_argument);
@@ -154,6 +187,35 @@ TEST_CASE("training memory: the estimate covers what a trainer holds") {
             INFO("paper networks " << paper_networks << ": estimate " << m.total() << " held "
                                    << held);
             // measured: 1.13 times what is held for both (3.0 MB and 80 MB estimated)
+            CHECK(m.total() >= 0.95 * held);
+            CHECK(m.total() <= 1.5 * held);
+        }
+    }
+}
+
+TEST_CASE("training memory: the recurrent estimate covers what a recurrent trainer holds") {
+    for (const int hidden : {256, 1024}) {
+        PpoConfig c;
+        c.n_envs = 8;
+        c.n_steps = 64;
+        c.n_epochs = 1;
+        c.batch_size = 64;
+        c.network = {{64, 64}, {64, 64}, Activation::tanh};
+        const TrainingMemory m = estimate_recurrent_training_memory(
+            4, ActionSpace::discrete(2), c, {.hidden = hidden, .networks = 2, .sequence_length = 16},
+            sizeof(testing::CartPole));
+        const auto in_use = [] {
+            const struct mallinfo2 info = mallinfo2();
+            return static_cast<double>(info.uordblks + info.hblkhd);
+        };
+        const double before = in_use();
+        {
+            RecurrentPpo<testing::CartPole> trainer(testing::CartPole{}, c,
+                                                    {.hidden = hidden, .sequence_length = 16}, 1);
+            trainer.iterate();
+            const double held = in_use() - before;
+            INFO("hidden " << hidden << ": estimate " << m.total() << " held " << held);
+            // measured: 1.13 and 1.02 times what is held (9.6 MB and 110 MB estimated)
             CHECK(m.total() >= 0.95 * held);
             CHECK(m.total() <= 1.5 * held);
         }

@@ -136,9 +136,23 @@ TEST_CASE("files: resuming keeps the whole rows of the partial log only") {
                         "210,0,2,1,2,3,4,5,6,7,8,9,10,12,0.5,,,\n" +  // evaluation half there
                         "215,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,,\n" +     // one field too many
                         "216,0,2,1,2,3,4,5,6,7,8,9,10,12,1,2,3,4,5,6,7,8,9\n" +  // one too few
-                        row3 + "\n" + "garbage\n" + row4 + row5 + later + "400,1,4,1,2,3");
+                        row3 + "\n" + "garbage\n" +
+                        // rows training cannot have written: steps not a whole number above
+                        // the last row's, a stage past the curriculum's 2, infinities, rates
+                        // outside [0, 1]
+                        "nan,0,2,1,2,3,4,5,6,7,8,9,10,12\n" + row3 + "\n" +
+                        "210,0,2,1,2,3,4,5,6,7,8,9,10,12\n" +
+                        "225.5,0,2,1,2,3,4,5,6,7,8,9,10,12\n" +
+                        "225,2,2,1,2,3,4,5,6,7,8,9,10,12\n" +
+                        "225,-1,2,1,2,3,4,5,6,7,8,9,10,12\n" +
+                        "225,0,2,inf,2,3,4,5,6,7,8,9,10,12\n" +
+                        "225,0,2,1.5,2,3,4,5,6,7,8,9,10,12\n" +
+                        "225,0,2,1,2,3,4,-inf,6,7,8,9,10,12\n" +
+                        "225,0,2,1,2,3,4,5,6,7,8,9,10,12,2,700,900,3,0.5,0,0.25,0,0,1\n" +
+                        "225,0,2,1,2,3,4,5,6,7,8,9,10,12,0.5,700,900,3,0.5,-0.1,0.25,0,0,1\n" +
+                        row4 + row5 + later + "400,1,4,1,2,3");
     TrainingCurves curves;
-    const std::string kept = log_rows_up_to(dir / "log.part", 250, curves);
+    const std::string kept = log_rows_up_to(dir / "log.part", 250, 2, curves);
     CHECK(kept == row1 + ",,,,,,,,,,\n" + row2 + ",nan,nan,nan,nan,nan,nan\n" + row3 +
                       ",,,,,,\n" + row4 + row5);
     CHECK(curves.success.x == std::vector<double>{100, 200, 220, 230, 240});
@@ -165,7 +179,7 @@ TEST_CASE("files: resuming keeps the whole rows of the partial log only") {
         at = end + 1;
     }
     TrainingCurves none;
-    CHECK(log_rows_up_to(dir / "absent.part", 250, none).empty());
+    CHECK(log_rows_up_to(dir / "absent.part", 250, 2, none).empty());
 }
 
 TEST_CASE("files: JSON too deep, numbers beyond double and bad text, each named") {

@@ -51,7 +51,8 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
     const std::pair<std::string, const std::string*> files[] = {
         {o.prefix + ".h", &policy.header}, {o.prefix + ".c", &policy.source},
         {"nav_robot.h", &robot.header}, {"nav_robot.c", &robot.source}};
-    for (const auto& [name, text] : files) require_new_output(dir / name, o.force, "--out");
+    for (const auto& [name, text] : files)
+        require_new_output(dir / name, o.force, "--out", o.agent);
     for (const auto& [name, text] : files) write_text_file(dir / name, *text);
     std::printf(
         "wrote %s/{%s.h, %s.c, nav_robot.h, nav_robot.c}: %s weights, %lld parameters, "

@@ -1,9 +1,13 @@
 // maskrl-nav search: find a rubber duck in unknown maps (the paper's section 3.4).
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstddef>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
+#include <system_error>
 
 #include "agent.hpp"
 #include "commands/commands.hpp"
@@ -20,6 +24,16 @@ struct SearchCommandOptions {
     std::string agent = default_agent_path(), out, baseline = "none", stall_escape;
     SearchOptions search;
 };
+
+/// The index i of a picture name map-<i>.svg: `digits` is i written the way the search writes
+/// it (decimal, no leading zero), at most 9 digits.
+bool parse_picture_index(const std::string& digits, std::size_t& index) {
+    if (digits.empty() || digits.size() > 9 ||
+        !std::all_of(digits.begin(), digits.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+        return false;
+    index = std::stoul(digits);
+    return std::to_string(index) == digits;
+}
 
 void run_search_command(SearchCommandOptions c) {
     SearchOptions& so = c.search;
@@ -39,6 +53,7 @@ void run_search_command(SearchCommandOptions c) {
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
+    require_replaceable_outputs(out, {"search.json"}, "--out");
     const auto runs = run_searches(a.policy, so);
     json report = search_report(runs);
     report["config"] = {{"agent", c.agent},
@@ -63,6 +78,18 @@ void run_search_command(SearchCommandOptions c) {
                         render_search_svg(tasks[i], *runs[i].trace, title));
     }
     write_text_file(out / "search.json", json_file_text(report));
+    // the pictures of an earlier search past this one's count would pass for this one's
+    std::size_t drawn = 0;
+    for (const auto& run : runs) drawn += run.trace ? 1 : 0;
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(out, ec)) {
+        const std::string name = entry.path().filename().string();
+        std::size_t index = 0;
+        if (name.size() > 8 && name.starts_with("map-") && name.ends_with(".svg") &&
+            parse_picture_index(name.substr(4, name.size() - 8), index) && index >= drawn &&
+            entry.is_regular_file(ec) && !entry.is_symlink(ec))
+            fs::remove(entry.path(), ec);
+    }
     std::printf(
         "search (%s targets) over %d maps: success %.1f %%, steps %.0f ± %.0f, "
         "explored %.1f %%, duck seen in %.1f %%\n",

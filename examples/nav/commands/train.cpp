@@ -14,6 +14,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 
 #include "commands/commands.hpp"
 #include "commands/options.hpp"
@@ -95,7 +96,16 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         // flags given on the command line win over the config file
         if (cmd.count("--seed") > 0) settings->seed = o.seed;
         if (cmd.count("--mask") > 0) settings->mask = parse_mask_option(o.mask);
-        if (o.steps > 0) scale_curriculum(*settings, o.steps);
+        if (o.steps > 0) {
+            scale_curriculum(*settings, o.steps);
+            if (settings->total_steps() > o.steps)  // each stage is at least one rollout
+                std::fprintf(stderr,
+                             "note: --steps %lld: every stage is whole rollouts of %lld steps, "
+                             "at least one, so the curriculum totals %lld steps\n",
+                             o.steps,
+                             static_cast<long long>(settings->ppo.n_steps) * settings->ppo.n_envs,
+                             settings->total_steps());
+        }
         if (cmd.count("--precision") > 0) {
             const auto p = maskrl::parse_precision(o.precision);
             if (!p) throw UsageError("--precision: '" + o.precision + "' is not fp32 or bf16");
@@ -160,17 +170,33 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     if (is_root(ranks)) {
         require_writable_dir(out, flag);
         lock.emplace(out, "maskrl-nav train, started " + utc_now(), flag);
+        // what a run writes into its folder: a link or special file there is refused now, not
+        // after the training, and without --force an earlier run's files are not replaced
+        // (rank 0's check alone: the others would race with its first writes)
+        const auto outputs = {"agent.mrl",  "best.mrl",       "config.json",
+                              "train.csv", "train.csv.part", "curves.svg"};
+        require_replaceable_outputs(out, outputs, flag);
+        if (!control.resume && !o.force)
+            for (const char* name : outputs)
+                if (std::error_code ec; fs::exists(fs::symlink_status(out / name, ec)))
+                    throw UsageError("--out " + out.string() + " already holds " + name +
+                                     " of an earlier run; pass --force to replace that run, "
+                                     "or --resume to continue it");
     }
     if (ranks) (void)ranks->all_gather({});
-    if (!control.resume && fs::exists(out / "agent.mrl") && !o.force)
-        throw UsageError("--out " + out.string() + " already holds agent.mrl; pass " +
-                         "--force to overwrite it, or --resume to continue it");
     // refuse before training what would otherwise end in bad_alloc
     try {
+        const auto space = maskrl::ActionSpace::discrete(NavEnv::action_count);
+        const maskrl::RecurrentShape gru{
+            .hidden = settings->gru.hidden,
+            .networks = int{settings->gru.actor_recurrent} + int{settings->gru.critic_recurrent},
+            .sequence_length = settings->gru.sequence_length};
         maskrl::check_training_memory(
-            maskrl::estimate_training_memory(NavEnv::observation_size,
-                                             maskrl::ActionSpace::discrete(NavEnv::action_count),
-                                             settings->ppo, sizeof(NavEnv)),
+            settings->policy == PolicyKind::gru
+                ? maskrl::estimate_recurrent_training_memory(NavEnv::observation_size, space,
+                                                             settings->ppo, gru, sizeof(NavEnv))
+                : maskrl::estimate_training_memory(NavEnv::observation_size, space,
+                                                   settings->ppo, sizeof(NavEnv)),
             settings->ppo);
     } catch (const std::invalid_argument& e) {
         throw UsageError((o.config.empty() ? std::string("settings") : "--config " + o.config) +
@@ -181,6 +207,13 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
     const double secs =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!is_root(ranks)) return;
+    if (control.stop_after_stages > 0 &&
+        static_cast<std::size_t>(control.stop_after_stages) < settings->curriculum.size()) {
+        std::printf("stopped after stage %d of %zu in %s: %s (continue with --resume %s)\n",
+                    control.stop_after_stages, settings->curriculum.size(),
+                    format_duration(secs).c_str(), (out / "agent.mrl").c_str(), out.c_str());
+        return;
+    }
     std::printf("trained %s-mask agent (%s preset, seed %llu) in %s: %s\n",
                 std::string(maskrl::envs::nav::to_string(settings->mask)).c_str(),
                 settings->preset.c_str(), static_cast<unsigned long long>(settings->seed),
