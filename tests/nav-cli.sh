@@ -104,6 +104,7 @@ expect_error "exactly one of --out DIR or --resume DIR" train
 expect_error "--seed cannot be combined with --resume" train --resume "$work/good" --seed 4
 expect_error "training already finished" train --resume "$work/good"
 expect_error "cannot open" train --resume "$work/nowhere"
+expect_error "is a file; --resume takes the run's folder" train --resume "$good"
 
 # Killing training at any moment leaves a readable checkpoint (or none yet): saves are atomic.
 for delay in 0.2 0.5 0.9 1.3 1.7; do

@@ -202,8 +202,8 @@ TEST_CASE("training memory: the recurrent estimate covers what a recurrent train
         c.batch_size = 64;
         c.network = {{64, 64}, {64, 64}, Activation::tanh};
         const TrainingMemory m = estimate_recurrent_training_memory(
-            4, ActionSpace::discrete(2), c, {.hidden = hidden, .networks = 2, .sequence_length = 16},
-            sizeof(testing::CartPole));
+            4, ActionSpace::discrete(2), c,
+            {.hidden = hidden, .networks = 2, .sequence_length = 16}, sizeof(testing::CartPole));
         const auto in_use = [] {
             const struct mallinfo2 info = mallinfo2();
             return static_cast<double>(info.uordblks + info.hblkhd);

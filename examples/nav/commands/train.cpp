@@ -88,6 +88,10 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
                 throw UsageError(std::string(flag) +
                                  " cannot be combined with --resume "
                                  "(the run continues with its recorded settings)");
+        if (std::error_code ec; fs::is_regular_file(out, ec))
+            throw UsageError("--resume " + out.string() +
+                             ": is a file; --resume takes the run's folder (the one holding "
+                             "agent.mrl)");
         settings = settings_of_checkpoint(out / "agent.mrl");
     } else {
         settings = preset_by_name(o.preset);
@@ -280,7 +284,8 @@ void setup_train(CLI::App& app) {
                     "actor and critic, its shape in the config's \"gru\" object; one thread, "
                     "fp32)")
         ->capture_default_str();
-    cmd->add_flag("--force", o->force, "overwrite an existing agent in --out");
+    cmd->add_flag("--force", o->force,
+                  "replace an earlier run in --out (its agent, best.mrl, config, log and curves)");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(CLI::Range(0.0, 1e6))
         ->capture_default_str();
