@@ -223,9 +223,7 @@ inline bool plausible_log_row(const double (&v)[log_columns], double previous_st
     for (const double x : v)
         if (std::isinf(x)) return false;
     const auto rate = [](double x) { return std::isnan(x) || (x >= 0 && x <= 1); };
-    if (!rate(v[3])) return false;  // the rolling success
-    for (int i = log_training_columns; i < log_training_columns + 1; ++i)
-        if (!rate(v[i])) return false;  // the evaluation's success
+    if (!rate(v[3]) || !rate(v[log_training_columns])) return false;  // the two successes
     for (int i = log_training_columns + 4; i < log_training_columns + 9; ++i)
         if (!rate(v[i])) return false;  // its failure shares
     return true;
