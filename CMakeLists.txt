@@ -34,37 +34,42 @@ target_include_directories(maskrl INTERFACE
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 
+# Optional dependencies are tried in a child CMake run first (cmake/MaskrlProbe.cmake): one that
+# is missing, or installed but broken, turns its part off with one line; it never fails here.
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/MaskrlProbe.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/MaskrlOptional.cmake)
+
 # The optional oneDNN backend: the header-only core never needs it. oneDNN runs its products on
 # OpenMP threads, whose count maskrl sets per product (so it links libgomp, not -fopenmp).
 set(MASKRL_HAVE_DNNL OFF)
 if(MASKRL_DNNL)
-    find_package(dnnl CONFIG QUIET)
-    if(dnnl_FOUND)
+    maskrl_find_dnnl(MASKRL_HAVE_DNNL)
+    if(MASKRL_HAVE_DNNL)
         add_library(maskrl_dnnl INTERFACE)
         add_library(maskrl::dnnl ALIAS maskrl_dnnl)
         set_target_properties(maskrl_dnnl PROPERTIES EXPORT_NAME dnnl)
         target_link_libraries(maskrl_dnnl INTERFACE maskrl DNNL::dnnl gomp)
         target_compile_definitions(maskrl_dnnl INTERFACE MASKRL_WITH_DNNL)
-        set(MASKRL_HAVE_DNNL ON)
         message(STATUS "maskrl: oneDNN ${dnnl_VERSION} found: the bf16 backend (maskrl::dnnl) is built")
-    else()
-        message(STATUS "maskrl: oneDNN not found (apt-get install libdnnl-dev): bf16 products off")
     endif()
 endif()
-# The optional MPI part (data-parallel training, maskrl/mpi.hpp): the core never needs it.
+# The optional MPI part (data-parallel training, maskrl/mpi.hpp): the core never needs it. Our
+# tests run it under mpirun, so without mpirun (Debian: openmpi-bin) it is off here, while an
+# installed maskrl only needs the library.
 set(MASKRL_HAVE_MPI OFF)
 if(MASKRL_MPI)
-    find_package(MPI COMPONENTS CXX QUIET)
-    if(MPI_CXX_FOUND)
+    maskrl_find_mpi(MASKRL_HAVE_MPI)
+    if(MASKRL_HAVE_MPI AND NOT MPIEXEC_EXECUTABLE)
+        message(STATUS "maskrl: MPI is installed without mpirun (apt-get install openmpi-bin): data-parallel training off")
+        set(MASKRL_HAVE_MPI OFF)
+    endif()
+    if(MASKRL_HAVE_MPI)
         add_library(maskrl_mpi INTERFACE)
         add_library(maskrl::mpi ALIAS maskrl_mpi)
         set_target_properties(maskrl_mpi PROPERTIES EXPORT_NAME mpi)
         target_link_libraries(maskrl_mpi INTERFACE maskrl MPI::MPI_CXX)
         target_compile_definitions(maskrl_mpi INTERFACE MASKRL_WITH_MPI)
-        set(MASKRL_HAVE_MPI ON)
         message(STATUS "maskrl: MPI ${MPI_CXX_VERSION} found: data-parallel training (maskrl::mpi) is built")
-    else()
-        message(STATUS "maskrl: MPI not found (apt-get install libopenmpi-dev openmpi-bin): data-parallel training off")
     endif()
 endif()
 
@@ -132,5 +137,6 @@ if(MASKRL_INSTALL)
     write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/maskrlConfigVersion.cmake
         COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
     install(FILES ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfig.cmake
-        ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfigVersion.cmake DESTINATION ${MASKRL_CMAKE_DIR})
+        ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfigVersion.cmake cmake/MaskrlProbe.cmake
+        cmake/MaskrlOptional.cmake DESTINATION ${MASKRL_CMAKE_DIR})
 endif()

@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
-# Installs the Debian packages maskrl needs (only those missing), as root or through sudo.
+# Installs the Debian packages maskrl needs (only those missing), as root or through sudo: the
+# build tools and libraries, every optional dependency the tests and examples use, and what
+# those need that Debian only recommends (ocl-icd-opencl-dev: the OpenCL files oneDNN's CMake
+# package requires). scripts/check-setup.sh checks this list against what a build used.
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev doctest-dev catch2 libcli11-dev nlohmann-json3-dev
-    libdnnl-dev libopenmpi-dev openmpi-bin gcc-arm-none-eabi libnewlib-arm-none-eabi)
+    libdnnl-dev ocl-icd-opencl-dev libopenmpi-dev openmpi-bin libopenblas-dev
+    gcc-arm-none-eabi libnewlib-arm-none-eabi)
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -69,6 +69,11 @@ add_test(NAME maskrl-packaging
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/packaging)
 
+# A oneDNN whose package config is broken turns the backend off, in our configure and a consumer's.
+add_test(NAME maskrl-packaging-broken-dnnl
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-dnnl.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/broken-dnnl)
+
 # The maskrl-nav example: its parts and its command line.
 if(MASKRL_BUILD_EXAMPLES)
     file(GLOB MASKRL_EXAMPLE_TESTS CONFIGURE_DEPENDS
@@ -148,8 +153,24 @@ if(MASKRL_BUILD_EXAMPLES)
     target_include_directories(maskrl-export-protocol PRIVATE ${MASKRL_SMALL_DIR})
     add_test(NAME export/protocol-smoke COMMAND maskrl-export-protocol 1)
     # a Cortex-M4F build of the exported files, where Debian's gcc-arm-none-eabi is installed
+    # (and its newlib: a bare program must link)
     find_program(MASKRL_ARM_GCC arm-none-eabi-gcc)
+    set(MASKRL_ARM_USABLE OFF)
     if(MASKRL_ARM_GCC)
+        set(probe ${CMAKE_CURRENT_BINARY_DIR}/arm-probe)
+        file(WRITE ${probe}.c "#include <math.h>\nint main(void) { return (int)sqrtf(4.0f); }\n")
+        execute_process(COMMAND ${MASKRL_ARM_GCC} -mcpu=cortex-m4 -mthumb -mfloat-abi=hard
+            -mfpu=fpv4-sp-d16 --specs=nosys.specs ${probe}.c -lm -o ${probe}.elf
+            RESULT_VARIABLE arm_rc OUTPUT_QUIET ERROR_QUIET)
+        if(arm_rc EQUAL 0)
+            set(MASKRL_ARM_USABLE ON)
+        else()
+            message(STATUS "maskrl: arm-none-eabi-gcc cannot link a program (apt-get install libnewlib-arm-none-eabi): the Cortex-M4 build test off")
+        endif()
+    else()
+        message(STATUS "maskrl: arm-none-eabi-gcc not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi): the Cortex-M4 build test off")
+    endif()
+    if(MASKRL_ARM_USABLE)
         add_test(NAME export/cortex-m4-build
             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/export/cortex-m4.sh ${MASKRL_ARM_GCC}
                     ${MASKRL_EXPORT_DIR} ${CMAKE_CURRENT_BINARY_DIR}/export-m4)
