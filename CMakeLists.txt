@@ -86,6 +86,16 @@ if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYP
     set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
+# Our programs with several source files compile them in batches ("unity" builds): each batch
+# parses Eigen once and instantiates the trainer once per environment type, which is where the
+# build's time goes (docs/BENCHMARKS.md, "Build time"). -DMASKRL_UNITY=OFF builds file by file.
+option(MASKRL_UNITY "Compile our multi-file programs in batches (faster builds)" ON)
+function(maskrl_unity target batch)
+    if(MASKRL_UNITY)
+        set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE ${batch})
+    endif()
+endfunction()
+
 # Flags for our own programs (examples, benchmarks), never for the INTERFACE target.
 add_library(maskrl_program_flags INTERFACE)
 target_compile_options(maskrl_program_flags INTERFACE $<$<CONFIG:Release>:-O3>)

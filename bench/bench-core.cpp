@@ -7,6 +7,8 @@
 
 #include "bench_threads.hpp"
 
+#include "bench_data.hpp"
+
 using namespace maskrl;
 
 namespace {
@@ -14,12 +16,7 @@ namespace {
 constexpr int batch = 64;
 constexpr int nav_observation_size = 48;
 
-Matrix random_matrix(Eigen::Index rows, Eigen::Index cols, std::uint64_t seed) {
-    Rng rng(seed);
-    Matrix m(rows, cols);
-    for (Eigen::Index i = 0; i < m.size(); ++i) m(i) = static_cast<float>(rng.normal());
-    return m;
-}
+using bench_data::random_matrix;
 
 Mlp paper_net(const std::vector<int>& hidden, int outputs) {
     std::vector<int> sizes{nav_observation_size};

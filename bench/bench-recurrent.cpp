@@ -14,18 +14,15 @@
 #include "nav_configs.hpp"
 #include <vector>
 
+#include "bench_data.hpp"
+
 using namespace maskrl;
 
 namespace {
 
 constexpr int sequences = 16, steps = 32, inputs = 48, width = 64;
 
-Matrix random_matrix(Eigen::Index rows, Eigen::Index cols, std::uint64_t seed) {
-    Rng rng(seed);
-    Matrix m(rows, cols);
-    for (Eigen::Index i = 0; i < m.size(); ++i) m(i) = static_cast<float>(rng.normal());
-    return m;
-}
+using bench_data::random_matrix;
 
 // an episode start every 100 samples or so, as in a rollout
 std::vector<std::uint8_t> restarts() {

@@ -5,12 +5,19 @@ target_link_libraries(maskrl-demo PRIVATE maskrl::maskrl maskrl_program_flags)
 add_executable(maskrl-othello othello/main.cpp)
 target_link_libraries(maskrl-othello PRIVATE maskrl_programs_core maskrl_program_flags CLI11::CLI11)
 
+# maskrl-nav-core: the training loop (nav/train.cpp), the one translation unit that instantiates
+# the trainers for NavEnv; maskrl-nav and the example's tests link it instead of compiling it.
+add_library(maskrl-nav-core STATIC nav/train.cpp)
+target_include_directories(maskrl-nav-core PUBLIC nav)
+target_link_libraries(maskrl-nav-core PUBLIC maskrl_programs_core maskrl_program_flags
+    nlohmann_json::nlohmann_json)
+
 # maskrl-nav: main.cpp wires up one file per subcommand (nav/commands/).
 add_executable(maskrl-nav nav/main.cpp nav/commands/train.cpp nav/commands/eval.cpp
     nav/commands/render.cpp nav/commands/export.cpp nav/commands/search.cpp)
 target_include_directories(maskrl-nav PRIVATE nav)
-target_link_libraries(maskrl-nav PRIVATE maskrl_programs_core maskrl_program_flags CLI11::CLI11
-    nlohmann_json::nlohmann_json)
+maskrl_unity(maskrl-nav 3)
+target_link_libraries(maskrl-nav PRIVATE maskrl-nav-core CLI11::CLI11)
 target_compile_definitions(maskrl-nav PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # `mpirun -np K maskrl-nav train ...` trains one agent with K processes where MPI is there
 if(MASKRL_HAVE_MPI)

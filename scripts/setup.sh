@@ -7,6 +7,11 @@ set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev doctest-dev catch2 libcli11-dev nlohmann-json3-dev
     libdnnl-dev ocl-icd-opencl-dev libopenmpi-dev openmpi-bin libopenblas-dev
     gcc-arm-none-eabi libnewlib-arm-none-eabi)
+# --list: print the packages, one a line, and install nothing (scripts/check-setup.sh reads them).
+if [ "${1:-}" = "--list" ]; then
+    printf '%s\n' "${packages[@]}"
+    exit 0
+fi
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -23,6 +23,7 @@ endfunction()
 file(GLOB MASKRL_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/unit-*.cpp)
 add_executable(maskrl-core-tests main.cpp ${MASKRL_CORE_TESTS})
 maskrl_test_program(maskrl-core-tests)
+maskrl_unity(maskrl-core-tests 6)
 # counts malloc calls for the allocation test (core/unit-inference-allocations.cpp)
 target_link_options(maskrl-core-tests PRIVATE -Wl,--wrap=malloc)
 doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/")
@@ -30,6 +31,7 @@ doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/")
 file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/unit-*.cpp)
 add_executable(maskrl-env-tests main.cpp ${MASKRL_NAV_TESTS})
 maskrl_test_program(maskrl-env-tests)
+maskrl_unity(maskrl-env-tests 9)
 target_compile_definitions(maskrl-env-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
 doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
@@ -74,14 +76,21 @@ add_test(NAME maskrl-packaging-broken-dnnl
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-dnnl.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/broken-dnnl)
 
+# scripts/check-setup.sh names a package that a build used and setup.sh does not install.
+add_test(NAME check-setup-names-missing-package
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/setup/check-setup-test.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/check-setup)
+set_tests_properties(check-setup-names-missing-package PROPERTIES SKIP_RETURN_CODE 77)
+
 # The maskrl-nav example: its parts and its command line.
 if(MASKRL_BUILD_EXAMPLES)
     file(GLOB MASKRL_EXAMPLE_TESTS CONFIGURE_DEPENDS
         ${CMAKE_CURRENT_SOURCE_DIR}/nav-example/unit-*.cpp)
     add_executable(maskrl-nav-tests main.cpp ${MASKRL_EXAMPLE_TESTS})
     maskrl_test_program(maskrl-nav-tests)
-    target_include_directories(maskrl-nav-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
-    target_link_libraries(maskrl-nav-tests PRIVATE nlohmann_json::nlohmann_json)
+    maskrl_unity(maskrl-nav-tests 4)
+    # the training loop comes compiled, with the program's flags (one set of flags per binary)
+    target_link_libraries(maskrl-nav-tests PRIVATE maskrl-nav-core)
     target_compile_definitions(maskrl-nav-tests PRIVATE
         MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -133,6 +142,7 @@ if(MASKRL_BUILD_EXAMPLES)
     target_link_libraries(maskrl-exported-c PUBLIC m)
     add_executable(maskrl-export-tests main.cpp export/unit-export-c.cpp)
     maskrl_test_program(maskrl-export-tests)
+    maskrl_unity(maskrl-export-tests 2)
     target_include_directories(maskrl-export-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav
         ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR})
     target_compile_definitions(maskrl-export-tests PRIVATE
@@ -194,6 +204,7 @@ endif()
 if(MASKRL_HAVE_MPI)
     add_executable(maskrl-mpi-tests mpi/main.cpp mpi/unit-mpi.cpp)
     maskrl_test_program(maskrl-mpi-tests)
+    maskrl_unity(maskrl-mpi-tests 2)
     target_link_libraries(maskrl-mpi-tests PRIVATE maskrl_mpi)
     add_test(NAME mpi/equivalence-2-ranks
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/run.sh 2 $<TARGET_FILE:maskrl-mpi-tests>)

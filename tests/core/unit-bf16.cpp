@@ -21,7 +21,7 @@ using namespace maskrl;
 namespace {
 bool bf16_here() { return bf16_unavailable_reason().empty(); }
 
-Matrix random_matrix(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
+Matrix bf16_random_matrix(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
     Matrix m(rows, cols);
     for (Eigen::Index j = 0; j < cols; ++j)
         for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = static_cast<float>(rng.normal());
@@ -101,7 +101,7 @@ TEST_CASE("bf16: a layer's products stay within bf16's rounding of float32") {
     Mlp bf16 = fp32;
     bf16.set_precision(Precision::bf16);
     REQUIRE(bf16.layer_uses_bf16(0, 64));
-    const Matrix x = random_matrix(512, 64, rng);
+    const Matrix x = bf16_random_matrix(512, 64, rng);
     MlpWorkspace ws32, ws16;
     const Matrix z32 = fp32.forward(x, ws32), z16 = bf16.forward(x, ws16);
     const Matrix bound = fp32.weight(0).cwiseAbs() * x.cwiseAbs();
@@ -112,7 +112,7 @@ TEST_CASE("bf16: a layer's products stay within bf16's rounding of float32") {
     CHECK(worst <= 0x1p-7);
     CHECK(worst > 0);  // the bf16 path did run
     // the gradients of the same layer, by the same argument on each product
-    const Matrix d = random_matrix(1024, 64, rng);
+    const Matrix d = bf16_random_matrix(1024, 64, rng);
     fp32.backward(d, ws32, GradientMode::overwrite);
     bf16.backward(d, ws16, GradientMode::overwrite);
     const Matrix gw32 = Eigen::Map<const Matrix>(fp32.gradients().data(), 1024, 512);
@@ -141,7 +141,7 @@ TEST_CASE("bf16: gradients through a deep network stay close to float32's") {
     fp32.init_orthogonal(rng, std::sqrt(2.0f), 1.0f);
     Mlp bf16 = fp32;
     bf16.set_precision(Precision::bf16);
-    const Matrix x = random_matrix(48, 256, rng);
+    const Matrix x = bf16_random_matrix(48, 256, rng);
     MlpWorkspace ws32, ws16;
     const Matrix y32 = fp32.forward(x, ws32);
     const Matrix y16 = bf16.forward(x, ws16);
@@ -165,8 +165,8 @@ TEST_CASE("bf16: gradients through a deep network stay close to float32's") {
 
 TEST_CASE("bf16: the optimiser step writes the bf16 copy of what it wrote") {
     Rng rng(2);
-    Vector p = random_matrix(70000, 1, rng);  // more than one optimiser chunk
-    const Vector g = random_matrix(70000, 1, rng);
+    Vector p = bf16_random_matrix(70000, 1, rng);  // more than one optimiser chunk
+    const Vector g = bf16_random_matrix(70000, 1, rng);
     AdamState state;
     state.reset(p.size());
     std::vector<std::uint16_t> copy(static_cast<std::size_t>(p.size()));

@@ -17,7 +17,7 @@ namespace {
 using GruD = BasicGru<double>;
 using MatrixD = MatrixOf<double>;
 
-MatrixD random_matrix(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
+MatrixD gru_random_matrix(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
     MatrixD m(rows, cols);
     for (Eigen::Index j = 0; j < cols; ++j)
         for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = rng.normal();
@@ -35,9 +35,9 @@ TEST_CASE("gru: the gradients of parameters and inputs match finite differences"
     gru.init_orthogonal(rng);
     for (Eigen::Index i = 0; i < gru.parameters().size(); ++i)
         gru.parameters()(i) += 0.3 * rng.normal();  // biases and all, away from the symmetric start
-    MatrixD input = random_matrix(3, 10, rng);
-    const MatrixD initial = random_matrix(4, 2, rng);
-    const MatrixD weights = random_matrix(4, 10, rng);  // loss = sum(weights .* outputs)
+    MatrixD input = gru_random_matrix(3, 10, rng);
+    const MatrixD initial = gru_random_matrix(4, 2, rng);
+    const MatrixD weights = gru_random_matrix(4, 10, rng);  // loss = sum(weights .* outputs)
     BasicGruWorkspace<double> ws;
     const auto loss = [&] { return gru.forward(input, starts, initial, ws).cwiseProduct(weights).sum(); };
     (void)loss();
@@ -79,8 +79,8 @@ TEST_CASE("gru: a restart forgets the state before it") {
     Rng rng(5);
     GruD gru(3, 4);
     gru.init_orthogonal(rng);
-    const MatrixD input = random_matrix(3, 10, rng);
-    const MatrixD initial = random_matrix(4, 2, rng);
+    const MatrixD input = gru_random_matrix(3, 10, rng);
+    const MatrixD initial = gru_random_matrix(4, 2, rng);
     BasicGruWorkspace<double> ws, alone;
     const MatrixD out = gru.forward(input, starts, initial, ws);
     // sequence 1 from step 3 on, run alone from a zero state: the same states

@@ -16,7 +16,7 @@ using namespace maskrl::envs::nav;
 
 namespace {
 
-constexpr double pi = std::numbers::pi;
+using std::numbers::pi;
 
 struct RayCase {
     std::string name;

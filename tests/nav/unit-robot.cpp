@@ -14,7 +14,7 @@ using namespace maskrl::envs::nav;
 
 namespace {
 
-constexpr double pi = std::numbers::pi;
+using std::numbers::pi;
 
 World world_of(const std::vector<Shape>& shapes) {
     World w;
