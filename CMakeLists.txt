@@ -9,11 +9,12 @@ option(MASKRL_BUILD_TESTS "Build the maskrl unit tests" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_BUILD_EXAMPLES "Build the maskrl examples (maskrl-nav)" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_BUILD_BENCHMARKS "Build the maskrl benchmarks (maskrl-bench)" ${PROJECT_IS_TOP_LEVEL})
 option(MASKRL_INSTALL "Generate maskrl's install rules" ${PROJECT_IS_TOP_LEVEL})
-option(MASKRL_NATIVE "Build our examples and benchmarks with -march=native (never the library)" ON)
+option(MASKRL_NATIVE "Build our examples, tests and benchmarks with -march=native (never the library)" ON)
 option(MASKRL_OPENMP "Link our programs with OpenMP (Eigen's own threading; off: maskrl's ThreadTeam threads the products)" OFF)
 option(MASKRL_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MASKRL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(MASKRL_DNNL "Build the optional oneDNN backend, maskrl::dnnl (bf16 products; Debian: libdnnl-dev)" ON)
+option(MASKRL_BLAS "Build the optional OpenBLAS products, maskrl::blas (Eigen's EIGEN_USE_BLAS; Debian: libopenblas-dev), and use them in our programs" ON)
 option(MASKRL_MPI "Build the optional MPI part, maskrl::mpi (data-parallel training; Debian: libopenmpi-dev openmpi-bin)" ON)
 
 # A missing dependency stops configuration with the Debian package that provides it.
@@ -73,13 +74,35 @@ if(MASKRL_MPI)
     endif()
 endif()
 
-# What our own programs and tests link: the core, plus the backend when it is there.
-add_library(maskrl_programs_core INTERFACE)
-if(MASKRL_HAVE_DNNL)
-    target_link_libraries(maskrl_programs_core INTERFACE maskrl_dnnl)
-else()
-    target_link_libraries(maskrl_programs_core INTERFACE maskrl)
+# The optional OpenBLAS products (maskrl/blas.hpp): Eigen's EIGEN_USE_BLAS in every file of a
+# target that links maskrl::blas. The core never needs it.
+set(MASKRL_HAVE_BLAS OFF)
+if(MASKRL_BLAS)
+    maskrl_find_openblas(MASKRL_HAVE_BLAS)
+    if(MASKRL_HAVE_BLAS)
+        add_library(maskrl_blas INTERFACE)
+        add_library(maskrl::blas ALIAS maskrl_blas)
+        set_target_properties(maskrl_blas PROPERTIES EXPORT_NAME blas)
+        target_link_libraries(maskrl_blas INTERFACE maskrl BLAS::BLAS)
+        target_compile_definitions(maskrl_blas INTERFACE EIGEN_USE_BLAS MASKRL_WITH_BLAS)
+        message(STATUS "maskrl: OpenBLAS found: the network products go to OpenBLAS (maskrl::blas)")
+    endif()
 endif()
+
+# What our own programs and tests link: the core, plus the backends that are there.
+# maskrl_programs_eigen is the same without OpenBLAS (maskrl-bench-eigen, for side-by-side runs).
+add_library(maskrl_programs_eigen INTERFACE)
+if(MASKRL_HAVE_DNNL)
+    target_link_libraries(maskrl_programs_eigen INTERFACE maskrl_dnnl)
+else()
+    target_link_libraries(maskrl_programs_eigen INTERFACE maskrl)
+endif()
+add_library(maskrl_programs_backends INTERFACE)
+target_link_libraries(maskrl_programs_backends INTERFACE maskrl_programs_eigen)
+if(MASKRL_HAVE_BLAS)
+    target_link_libraries(maskrl_programs_backends INTERFACE maskrl_blas)
+endif()
+
 
 # A build type of our own only when maskrl is the top-level project (never leaked into a parent).
 if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -96,18 +119,37 @@ function(maskrl_unity target batch)
     endif()
 endfunction()
 
+# The instruction set of our own programs and tests (never of the INTERFACE target). One for
+# every file of a binary: Eigen's alignment, and so its allocations, depend on it, so a binary
+# that mixes -march=native and generic files frees memory the other kind allocated.
+add_library(maskrl_arch_flags INTERFACE)
+if(MASKRL_NATIVE)
+    target_compile_options(maskrl_arch_flags INTERFACE -march=native)
+endif()
 # Flags for our own programs (examples, benchmarks), never for the INTERFACE target.
 add_library(maskrl_program_flags INTERFACE)
 target_compile_options(maskrl_program_flags INTERFACE $<$<CONFIG:Release>:-O3>)
-if(MASKRL_NATIVE)
-    target_compile_options(maskrl_program_flags INTERFACE -march=native)
-endif()
+target_link_libraries(maskrl_program_flags INTERFACE maskrl_arch_flags)
 if(MASKRL_OPENMP)
     find_package(OpenMP COMPONENTS CXX)
     if(OpenMP_CXX_FOUND)
         target_link_libraries(maskrl_program_flags INTERFACE OpenMP::OpenMP_CXX)
     endif()
 endif()
+
+# The float networks compiled once (src/instances.cpp) for every program and test of ours that
+# links maskrl_programs_core: the headers then declare them extern (MASKRL_EXTERN_TEMPLATES),
+# which takes about a third off each file that trains (docs/BENCHMARKS.md, "Build time").
+add_library(maskrl_instances STATIC src/instances.cpp)
+target_link_libraries(maskrl_instances PUBLIC maskrl_programs_backends maskrl_arch_flags
+    PRIVATE maskrl_program_flags)
+target_compile_definitions(maskrl_instances PUBLIC MASKRL_EXTERN_TEMPLATES)
+if(MASKRL_SANITIZE)
+    target_compile_options(maskrl_instances PRIVATE -fsanitize=address,undefined
+        -fno-omit-frame-pointer -fno-sanitize-recover=all)
+endif()
+add_library(maskrl_programs_core INTERFACE)
+target_link_libraries(maskrl_programs_core INTERFACE maskrl_instances)
 
 if(MASKRL_BUILD_EXAMPLES)
     # found here so that the example's tests (tests/) see the imported targets too
@@ -132,6 +174,11 @@ if(MASKRL_INSTALL)
     if(MASKRL_HAVE_DNNL)
         install(TARGETS maskrl_dnnl EXPORT maskrlDnnlTargets)
         install(EXPORT maskrlDnnlTargets NAMESPACE maskrl::
+            DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
+    endif()
+    if(MASKRL_HAVE_BLAS)
+        install(TARGETS maskrl_blas EXPORT maskrlBlasTargets)
+        install(EXPORT maskrlBlasTargets NAMESPACE maskrl::
             DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
     endif()
     if(MASKRL_HAVE_MPI)

@@ -1,8 +1,17 @@
 maskrl_require(Catch2 catch2 2)
 file(GLOB MASKRL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench-*.cpp)
 add_executable(maskrl-bench main.cpp ${MASKRL_BENCH_SOURCES})
-maskrl_unity(maskrl-bench 7)
+maskrl_unity(maskrl-bench 4)
 target_link_libraries(maskrl-bench PRIVATE maskrl_programs_core maskrl_program_flags Catch2::Catch2)
+# The same benchmarks on Eigen's own kernels, where maskrl-bench uses OpenBLAS: EIGEN_USE_BLAS is
+# one choice per program, so the two backends are two programs, run side by side
+# (scripts/bench-report.py --bench-eigen).
+if(MASKRL_HAVE_BLAS)
+    add_executable(maskrl-bench-eigen main.cpp ${MASKRL_BENCH_SOURCES})
+    maskrl_unity(maskrl-bench-eigen 4)
+    target_link_libraries(maskrl-bench-eigen PRIVATE maskrl_programs_eigen maskrl_program_flags
+        Catch2::Catch2)
+endif()
 
 # The exported C policies of the shipped agent (tests/CMakeLists.txt generates them): the time
 # per decision on this CPU, in a program of its own so that maskrl-bench needs no C export.

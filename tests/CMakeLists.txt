@@ -26,7 +26,10 @@ maskrl_test_program(maskrl-core-tests)
 maskrl_unity(maskrl-core-tests 6)
 # counts malloc calls for the allocation test (core/unit-inference-allocations.cpp)
 target_link_options(maskrl-core-tests PRIVATE -Wl,--wrap=malloc)
-doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/")
+# a case that cannot run on this CPU (bf16 without AVX-512 BF16 or AMX) says "skipped: <why>"
+# and counts as skipped
+doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/"
+    PROPERTIES SKIP_REGULAR_EXPRESSION "MESSAGE: skipped: ")
 
 file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/unit-*.cpp)
 add_executable(maskrl-env-tests main.cpp ${MASKRL_NAV_TESTS})
@@ -67,14 +70,19 @@ add_test(NAME compile-fail/mask-declared-absent-compiles COMMAND ${MASKRL_SYNTAX
     -DMISTAKE=8 COMMAND_EXPAND_LISTS)
 
 # The packaging itself: an outside project consumes maskrl three ways.
-add_test(NAME maskrl-packaging
-    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}
-            ${CMAKE_CURRENT_BINARY_DIR}/packaging)
+foreach(via subdirectory fetchcontent package)
+    add_test(NAME maskrl-packaging-${via}
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/run.sh ${PROJECT_SOURCE_DIR}
+                ${CMAKE_CURRENT_BINARY_DIR}/packaging-${via} ${via})
+    # the slowest tests (they configure and build projects of their own) start first
+    set_tests_properties(maskrl-packaging-${via} PROPERTIES COST 1000)
+endforeach()
 
 # A oneDNN whose package config is broken turns the backend off, in our configure and a consumer's.
 add_test(NAME maskrl-packaging-broken-dnnl
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-dnnl.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/broken-dnnl)
+set_tests_properties(maskrl-packaging-broken-dnnl PROPERTIES COST 500)
 
 # scripts/check-setup.sh names a package that a build used and setup.sh does not install.
 add_test(NAME check-setup-names-missing-package
@@ -89,7 +97,7 @@ if(MASKRL_BUILD_EXAMPLES)
     add_executable(maskrl-nav-tests main.cpp ${MASKRL_EXAMPLE_TESTS})
     maskrl_test_program(maskrl-nav-tests)
     maskrl_unity(maskrl-nav-tests 4)
-    # the training loop comes compiled, with the program's flags (one set of flags per binary)
+    # the training loop comes compiled (maskrl-nav-core, with the program's flags)
     target_link_libraries(maskrl-nav-tests PRIVATE maskrl-nav-core)
     target_compile_definitions(maskrl-nav-tests PRIVATE
         MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
@@ -98,6 +106,7 @@ if(MASKRL_BUILD_EXAMPLES)
     add_test(NAME maskrl-nav-cli
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
+    set_tests_properties(maskrl-nav-cli PROPERTIES COST 300)
 
     # The C export (docs/DEPLOY.md): the shipped agent exported at build time by maskrl-nav,
     # compiled as strict C99, and checked against the library.
@@ -126,7 +135,7 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMENT "maskrl-nav export --format c (float32 and int8) of the shipped agent")
     # a GRU policy trained on the cue corridor, exported by the library directly
     add_executable(maskrl-export-cue export/cue_gen.cpp)
-    target_link_libraries(maskrl-export-cue PRIVATE maskrl::maskrl)
+    target_link_libraries(maskrl-export-cue PRIVATE maskrl_programs_core)
     set(MASKRL_CUE_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-cue)
     set(MASKRL_CUE_C ${MASKRL_CUE_DIR}/cue_gru.c ${MASKRL_CUE_DIR}/cue_gru_q8.c)
     add_custom_command(OUTPUT ${MASKRL_CUE_C} ${MASKRL_CUE_DIR}/cue_gru.mrl
@@ -156,7 +165,7 @@ if(MASKRL_BUILD_EXAMPLES)
     # smoke run of 2 maps per set is)
     add_executable(maskrl-export-protocol export/protocol.cpp)
     target_include_directories(maskrl-export-protocol PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
-    target_link_libraries(maskrl-export-protocol PRIVATE maskrl::maskrl maskrl-exported-c
+    target_link_libraries(maskrl-export-protocol PRIVATE maskrl_programs_core maskrl-exported-c
         nlohmann_json::nlohmann_json)
     target_compile_definitions(maskrl-export-protocol PRIVATE
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -187,8 +196,9 @@ if(MASKRL_BUILD_EXAMPLES)
     endif()
 endif()
 
-# The soak program (not a ctest test; scripts/soak.sh runs it, under the sanitizers).
-add_executable(maskrl-soak soak/soak.cpp)
+# The soak program (not a ctest test; scripts/soak.sh builds and runs it, under the sanitizers;
+# `--target maskrl-soak` builds it, as .ci/run does).
+add_executable(maskrl-soak EXCLUDE_FROM_ALL soak/soak.cpp)
 target_link_libraries(maskrl-soak PRIVATE maskrl::maskrl)
 target_compile_options(maskrl-soak PRIVATE -Wall -Wextra -Wno-missing-field-initializers
     $<$<CONFIG:Release>:-O2>)

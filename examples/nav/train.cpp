@@ -154,10 +154,11 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     };
 
     if (progress_seconds > 0)
-        std::fprintf(stderr, "training %s policy with %s network products, %d learner thread(s)\n",
+        std::fprintf(stderr,
+                     "training %s policy with %s network products (%s), %d learner thread(s)\n",
                      s.policy == PolicyKind::gru ? "a GRU" : "an MLP",
                      std::string(maskrl::to_string(s.ppo.precision)).c_str(),
-                     s.ppo.learner_threads);
+                     maskrl::products_backend().c_str(), s.ppo.learner_threads);
     EpisodeWindow window(s.rolling_window);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;

@@ -233,4 +233,10 @@ private:
 /// The float distribution PPO trains with.
 using MaskedCategorical = BasicMaskedCategorical<float>;
 
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses them.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template class BasicMaskedCategorical<float>;
+#endif
+
 }  // namespace maskrl

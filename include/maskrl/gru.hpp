@@ -206,4 +206,10 @@ class BasicGru {
 using Gru = BasicGru<float>;
 using GruWorkspace = BasicGruWorkspace<float>;
 
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses them.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template class BasicGru<float>;
+#endif
+
 }  // namespace maskrl

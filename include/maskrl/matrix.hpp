@@ -1,11 +1,14 @@
 #pragma once
 /// \file
-/// The matrix and vector types maskrl computes with (a leaf header: Eigen's core only).
+/// The matrix and vector types maskrl computes with (Eigen's core, and blas.hpp for the
+/// optional OpenBLAS products).
 ///
 /// A batch is a matrix with one *column* per sample (features x batch), so every network
 /// layer is one product `W * A` with no transposes.
 
 #include <Eigen/Core>
+
+#include "maskrl/blas.hpp"
 
 namespace maskrl {
 

@@ -513,4 +513,10 @@ using Mlp = BasicMlp<float>;
 /// Buffers of an Mlp's passes.
 using MlpWorkspace = BasicMlpWorkspace<float>;
 
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses them.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template class BasicMlp<float>;
+#endif
+
 }  // namespace maskrl

@@ -31,4 +31,10 @@ MatrixOf<T> random_orthogonal(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
     return q.transpose();
 }
 
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses them.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template MatrixOf<float> random_orthogonal<float>(Eigen::Index, Eigen::Index, Rng&);
+#endif
+
 }  // namespace maskrl

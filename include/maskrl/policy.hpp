@@ -244,4 +244,10 @@ using ActorCritic = BasicActorCritic<float>;
 /// Scratch of ActorCritic::act.
 using ActWorkspace = BasicActWorkspace<float>;
 
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses them.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template class BasicActorCritic<float>;
+#endif
+
 }  // namespace maskrl

@@ -310,4 +310,11 @@ EvaluationResult evaluate(const RecurrentActorCritic& policy, E env,
         [&] { state.setZero(); });
 }
 
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses them.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template class BasicRecurrentNet<float>;
+extern template class BasicRecurrentActorCritic<float>;
+#endif
+
 }  // namespace maskrl
