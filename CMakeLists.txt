@@ -140,7 +140,7 @@ endif()
 # The float networks compiled once (src/instances.cpp) for every program and test of ours that
 # links maskrl_programs_core: the headers then declare them extern (MASKRL_EXTERN_TEMPLATES),
 # which takes about a third off each file that trains (docs/BENCHMARKS.md, "Build time").
-add_library(maskrl_instances STATIC src/instances.cpp)
+add_library(maskrl_instances STATIC EXCLUDE_FROM_ALL src/instances.cpp)
 target_link_libraries(maskrl_instances PUBLIC maskrl_programs_backends maskrl_arch_flags
     PRIVATE maskrl_program_flags)
 target_compile_definitions(maskrl_instances PUBLIC MASKRL_EXTERN_TEMPLATES)
@@ -187,6 +187,8 @@ if(MASKRL_INSTALL)
             DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
     endif()
     install(DIRECTORY include/maskrl DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+    # the float networks' explicit instantiations, for programs that compile them once
+    install(FILES src/instances.cpp DESTINATION ${CMAKE_INSTALL_DATADIR}/maskrl)
     set(MASKRL_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
     install(EXPORT maskrlTargets NAMESPACE maskrl:: DESTINATION ${MASKRL_CMAKE_DIR})
     configure_package_config_file(cmake/maskrlConfig.cmake.in
