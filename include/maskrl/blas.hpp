@@ -46,7 +46,8 @@ inline const bool openblas_single_threaded = [] {
 /// "Eigen".
 inline std::string products_backend() {
 #if defined(MASKRL_WITH_BLAS)
-    return std::string("OpenBLAS ") + openblas_get_config();
+    const std::string config = openblas_get_config();  // "OpenBLAS 0.3.21 DYNAMIC_ARCH ..."
+    return config.rfind("OpenBLAS", 0) == 0 ? config : "OpenBLAS " + config;
 #else
     return "Eigen";
 #endif
