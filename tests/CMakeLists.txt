@@ -40,34 +40,66 @@ target_compile_definitions(maskrl-env-tests PRIVATE
 doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
 
 # Compile-fail tests: a mask declared almost right must stop compilation with a message that
-# names the expected signature (tests/compile-fail/mask-mistakes.cpp); MISTAKE 0 and 8 are
-# correct declarations and must compile.
+# names the mistake and the accepted forms for the environment's kind
+# (tests/compile-fail/mask-mistakes.cpp); MISTAKE 0 and 100 on are correct declarations and must
+# compile. Each entry: number|name|what the message says|kind (compile-time or run-time).
 get_target_property(MASKRL_EIGEN_INCLUDES Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
 list(TRANSFORM MASKRL_EIGEN_INCLUDES PREPEND -I)
 set(MASKRL_SYNTAX_CHECK ${CMAKE_CXX_COMPILER} -std=c++20 -fsyntax-only
     -I${PROJECT_SOURCE_DIR}/include ${MASKRL_EIGEN_INCLUDES}
     ${CMAKE_CURRENT_SOURCE_DIR}/compile-fail/mask-mistakes.cpp)
 set(MASKRL_MASK_MISTAKES
-    "1|sb3-contrib-name|has action_masks\\(\\) \\(sb3-contrib's name\\)"
-    "2|not-const|action_mask\\(\\) is not const"
-    "3|array-of-bool|does not return maskrl::Mask<action_count>"
-    "4|vector-of-bool|does not return maskrl::Mask<action_count>"
-    "5|mask-of-another-size|does not return maskrl::Mask<action_count>"
-    "6|get-action-mask|has get_action_mask\\(\\)"
-    "7|declared-but-missing|says has_action_mask = true")
+    "1|sb3-contrib-name|has action_masks \\(sb3-contrib's name\\)|compile-time"
+    "2|not-const|action_mask\\(\\) is not const|compile-time"
+    "3|array-of-bool|does not return maskrl::Mask<action_count>|compile-time"
+    "4|vector-of-bool|does not return maskrl::Mask<action_count>|compile-time"
+    "5|mask-of-another-size|does not return maskrl::Mask<action_count>|compile-time"
+    "6|get-action-mask|has get_action_mask|compile-time"
+    "7|declared-but-missing|says has_action_mask = true but has no accepted|compile-time"
+    "8|overload-set|is overloaded and no overload is an accepted form|compile-time"
+    "9|member-template|is a member template|compile-time"
+    "10|per-action-query|takes arguments, a compile-time mask takes none|compile-time"
+    "11|data-member|is not a member function \\(a data member\\?\\)|compile-time"
+    "12|misspelt-name|has no accepted action_mask \\(a misspelt name\\?\\)|compile-time"
+    "13|non-const-twin|has overloads beside the accepted one|compile-time"
+    "14|free-function|a free function action_mask\\(env, ...\\) is never read|compile-time"
+    "20|run-time-overloads|is overloaded and no overload is an accepted form|run-time"
+    "21|run-time-sb3-contrib-name|has action_masks \\(sb3-contrib's name\\)|run-time"
+    "22|run-time-not-const|action_mask is not const|run-time"
+    "23|run-time-compile-time-form|takes other parameters than an accepted form|run-time"
+    "24|run-time-member-template|is a member template|run-time"
+    "25|run-time-returns-bool|does not return void|run-time"
+    "26|run-time-size-t-component|takes other parameters than an accepted form|run-time"
+    "27|run-time-misspelt-name|says has_action_mask = true but has no accepted action_mask|run-time"
+    "28|run-time-extra-arity|has overloads beside the accepted one|run-time"
+    "29|run-time-free-function|a free function action_mask\\(env, ...\\) is never read|run-time")
 foreach(mistake IN LISTS MASKRL_MASK_MISTAKES)
     string(REPLACE "|" ";" parts "${mistake}")
     list(GET parts 0 number)
     list(GET parts 1 name)
     list(GET parts 2 message)
+    list(GET parts 3 kind)
     add_test(NAME compile-fail/mask-${name} COMMAND ${MASKRL_SYNTAX_CHECK} -DMISTAKE=${number}
         COMMAND_EXPAND_LISTS)
-    set_tests_properties(compile-fail/mask-${name} PROPERTIES PASS_REGULAR_EXPRESSION "${message}")
+    # the message names the mistake, then the accepted forms of the environment's kind
+    set_tests_properties(compile-fail/mask-${name} PROPERTIES
+        PASS_REGULAR_EXPRESSION "${message}; a ${kind} environment declares exactly")
 endforeach()
-add_test(NAME compile-fail/mask-correct-compiles COMMAND ${MASKRL_SYNTAX_CHECK} -DMISTAKE=0
-    COMMAND_EXPAND_LISTS)
-add_test(NAME compile-fail/mask-declared-absent-compiles COMMAND ${MASKRL_SYNTAX_CHECK}
-    -DMISTAKE=8 COMMAND_EXPAND_LISTS)
+foreach(correct "0|correct" "100|declared-absent" "101|const-reference" "102|noexcept"
+        "103|inherited" "120|run-time-flat" "121|run-time-conditional")
+    string(REPLACE "|" ";" parts "${correct}")
+    list(GET parts 0 number)
+    list(GET parts 1 name)
+    add_test(NAME compile-fail/mask-${name}-compiles COMMAND ${MASKRL_SYNTAX_CHECK}
+        -DMISTAKE=${number} COMMAND_EXPAND_LISTS)
+endforeach()
+# the same check where a user meets it, with Eigen: VecEnv refuses an overload set
+add_test(NAME compile-fail/mask-overload-set-through-vec-env COMMAND ${MASKRL_SYNTAX_CHECK}
+    -DMISTAKE=8 -DTHROUGH_VEC_ENV COMMAND_EXPAND_LISTS)
+set_tests_properties(compile-fail/mask-overload-set-through-vec-env PROPERTIES
+    PASS_REGULAR_EXPRESSION "is overloaded and no overload is an accepted form")
+add_test(NAME compile-fail/mask-correct-through-vec-env-compiles COMMAND ${MASKRL_SYNTAX_CHECK}
+    -DMISTAKE=0 -DTHROUGH_VEC_ENV COMMAND_EXPAND_LISTS)
 
 # The packaging itself: an outside project consumes maskrl three ways.
 foreach(via subdirectory fetchcontent package)

@@ -117,7 +117,7 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
                         static_cast<std::size_t>(space.offset(c)),
                         static_cast<std::size_t>(space.nvec[c]));
                     std::fill(part.begin(), part.end(), true);
-                    env.action_mask(std::span<const int>(action).first(c), c, part);
+                    detail::call_action_mask(env, std::span<const int>(action).first(c), c, part);
                     if (std::none_of(part.begin(), part.end(), [](bool b) { return b; }))
                         throw AllMaskedError(0, length, c);
                     if (options.use_mask)

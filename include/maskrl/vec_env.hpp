@@ -124,8 +124,8 @@ public:
         const Eigen::Index r0 = offsets_[c], n = space_.nvec[c];
         auto column = masks_.col(i).segment(r0, n);
         column.setConstant(true);
-        envs_[i].action_mask(chosen.first(static_cast<std::size_t>(c)), c,
-                             std::span<bool>(column.data(), static_cast<std::size_t>(n)));
+        detail::call_action_mask(envs_[i], chosen.first(static_cast<std::size_t>(c)), c,
+                                 std::span<bool>(column.data(), static_cast<std::size_t>(n)));
         if (!column.any()) throw AllMaskedError(i, episode_lengths_[i], c);
     }
     /// Rewards of the last step.

@@ -30,6 +30,9 @@ template <UnitMasking Masking>
 class UnitCommands {
 public:
     static constexpr int units = 4, commands = 6, step_limit = 32;
+    /// The `none` variant declares its (constrained-away) masks absent, since any member
+    /// named action_mask is otherwise read as a mask declared wrong.
+    static constexpr bool has_action_mask = Masking != UnitMasking::none;
 
     int observation_size() const { return units + commands + units * commands; }
     ActionSpace action_space() const { return ActionSpace::multi_discrete({units, commands}); }
