@@ -575,11 +575,25 @@ inline ActionSpace checked_space(const CheckpointSections& sections, const std::
                          observation_size, action_count);
 }
 
+/// `recorded` (the file's space) against the space the caller acts in: a file with a "space"
+/// section must name exactly `expected`; one written before the section existed records only
+/// the head's size (`recorded` is then Discrete(outputs)) and takes `expected` when the sizes
+/// agree.
+inline ActionSpace expected_space(const CheckpointSections& sections, const std::string& origin,
+                                  const ActionSpace& recorded, const ActionSpace& expected) {
+    expected.validate();
+    if (sections.count("space") == 0 ? recorded.size() != expected.size() : recorded != expected)
+        throw CheckpointError(origin + ": the policy acts in " + recorded.describe() +
+                              ", the environment in " + expected.describe());
+    return expected;
+}
+
 }  // namespace detail
 
 /// Reads the policy from `sections` (its shapes come from the file), checking that it fits
 /// `observation_size` and `action_count` (pass 0 to skip a check). Files written before the
-/// "space" section existed are read from the networks' shapes alone.
+/// "space" section existed are read from the networks' shapes alone. Sizes alone cannot tell
+/// MultiDiscrete([4, 3, 5]) from MultiDiscrete([6, 6]): prefer the overload with the space.
 inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
                                int observation_size = 0, int action_count = 0) {
     if (sections.count("actor.gru") || sections.count("critic.gru"))
@@ -594,6 +608,23 @@ inline ActorCritic load_policy(const CheckpointSections& sections, const std::st
     return ActorCritic(std::move(actor), std::move(critic), std::move(space));
 }
 
+/// Reads the policy from `sections` for an environment of `observation_size` values acting in
+/// `space`: a policy recorded for another space (its kind or any component's size) is refused
+/// by name, as CheckpointError. A file without a "space" section (written before it existed)
+/// is read as a policy for `space` when its head has space.size() outputs.
+inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
+                               int observation_size, const ActionSpace& space) {
+    ActorCritic loaded = load_policy(sections, origin, observation_size, 0);
+    ActionSpace checked = detail::expected_space(sections, origin, loaded.action_space(), space);
+    return ActorCritic(std::move(loaded.actor()), std::move(loaded.critic()), std::move(checked));
+}
+
+/// Reads the policy for `env`: its observation size and action space (see above).
+template <Environment E>
+ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
+                        const E& env) {
+    return load_policy(sections, origin, observation_size_of(env), action_space_of(env));
+}
 
 /// Serialises a GRU layer: inputs, units, parameters.
 inline std::string encode_gru(const Gru& gru) {
@@ -673,6 +704,17 @@ inline RecurrentActorCritic load_recurrent_policy(const CheckpointSections& sect
     ActionSpace space = detail::checked_space(sections, origin, actor.input_size(),
                                               actor.output_size(), observation_size, action_count);
     return RecurrentActorCritic(std::move(actor), std::move(critic), std::move(space));
+}
+
+/// load_recurrent_policy for an environment of `observation_size` values acting in `space`,
+/// refusing a policy recorded for another space by name (as load_policy does).
+inline RecurrentActorCritic load_recurrent_policy(const CheckpointSections& sections,
+                                                  const std::string& origin, int observation_size,
+                                                  const ActionSpace& space) {
+    RecurrentActorCritic loaded = load_recurrent_policy(sections, origin, observation_size, 0);
+    ActionSpace checked = detail::expected_space(sections, origin, loaded.action_space(), space);
+    return RecurrentActorCritic(std::move(loaded.actor()), std::move(loaded.critic()),
+                                std::move(checked));
 }
 
 }  // namespace maskrl

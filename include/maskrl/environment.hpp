@@ -33,13 +33,17 @@
 /// states `static constexpr bool has_action_mask = false;`. The name is found whatever its
 /// signature (see mask_declared_correctly()).
 
+#include <bit>
+#include <cmath>
 #include <concepts>
 #include <cstdint>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <type_traits>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/errors.hpp"
 #include "maskrl/mask.hpp"
 
 namespace maskrl {
@@ -297,9 +301,10 @@ consteval bool mask_declared_correctly() {
     if constexpr (DeclaresNoMask<E>) {
         return true;
     } else if constexpr (accepted) {
-        if constexpr (detail::action_mask_has_extras<E>())
+        if constexpr (detail::action_mask_has_extras<E>()) {
             MASKRL_REFUSE_MASK("the environment's action_mask has overloads beside the accepted "
                                "one (another arity or a non-const twin)");
+        }
     } else if constexpr (detail::names_action_mask<E>) {
         if constexpr (detail::action_mask_is_template<E>) {
             MASKRL_REFUSE_MASK("the environment's action_mask is a member template");
@@ -428,5 +433,45 @@ void write_mask_of(const E& env, std::span<bool> mask) {
         if constexpr (FlatMaskedEnvironment<E>) detail::call_action_mask(env, mask);
     }
 }
+
+namespace detail {
+
+// The checks training (VecEnv), evaluation (evaluate) and acting with an environment share, so
+// that an environment's mistake is the same error wherever it shows.
+
+/// A quiet NaN with a payload of its own, kept in one slot just past an observation: no
+/// observation is written as these bits, so a write of one value past the end changes it.
+inline float observation_guard_value() { return std::bit_cast<float>(std::uint32_t{0x7fa5f00d}); }
+
+/// Throws std::out_of_range when `guard` (the slot past an observation of `observation_size`
+/// values) was overwritten in `call`, and restores it; `name()` names the environment.
+template <class Name>
+void check_observation_guard(float& guard, int observation_size, const char* call,
+                             long long step, Name&& name) {
+    if (std::bit_cast<std::uint32_t>(guard) ==
+        std::bit_cast<std::uint32_t>(observation_guard_value()))
+        return;
+    guard = observation_guard_value();
+    throw std::out_of_range(name() + " wrote past its " + std::to_string(observation_size) +
+                            "-value observation in " + call + " at episode step " +
+                            std::to_string(step));
+}
+
+/// Throws NonFiniteError when `reward` or an entry of `observation` is NaN or infinite;
+/// `name()` names the environment.
+template <class Name>
+void check_finite_step(std::span<const float> observation, float reward, long long step,
+                       Name&& name) {
+    if (!std::isfinite(reward))
+        throw NonFiniteError(name() + " returned a non-finite reward at episode step " +
+                             std::to_string(step));
+    for (std::size_t k = 0; k < observation.size(); ++k)
+        if (!std::isfinite(observation[k]))
+            throw NonFiniteError(name() + " returned a non-finite observation (entry " +
+                                 std::to_string(k) + ") at episode step " +
+                                 std::to_string(step));
+}
+
+}  // namespace detail
 
 }  // namespace maskrl

@@ -8,6 +8,11 @@
 /// read, so that the actions it would have forbidden are counted: Huang and Ontañón's "masking
 /// removed" evaluation, and sb3-contrib's `evaluate_policy(use_masking=False)`. The
 /// environment receives those actions as chosen.
+///
+/// The checks are training's (VecEnv's), with the same error types: a NaN or infinite
+/// observation or reward raises NonFiniteError, a write past the observation's end
+/// std::out_of_range, a mask (or a component's) that allows nothing AllMaskedError; each names
+/// the episode and its step.
 
 #include <algorithm>
 #include <cstdint>
@@ -86,47 +91,43 @@ void check_evaluation(int n_obs, const ActionSpace& space, const E& env,
 template <Environment E, class LogitsOf, class BeginEpisode>
 EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf&& logits_of,
                                 BeginEpisode&& begin_episode) {
+    static_assert(mask_declared_correctly<E>());
     const int n_obs = observation_size_of(env);
     const ActionSpace space = action_space_of(env);
     Rng seeds(options.seed), sampler(options.seed ^ 0x6576616c75617465ULL);
-    std::vector<float> observation(static_cast<std::size_t>(n_obs));
+    // the observation and one guard slot past it, checked as training checks it
+    std::vector<float> buffer(static_cast<std::size_t>(n_obs) + 1, observation_guard_value());
+    const std::span<float> observation(buffer.data(), static_cast<std::size_t>(n_obs));
     const auto mask_size = static_cast<std::size_t>(space.size());
-    // a bool array without std::vector<bool>'s packing, so it can be a span
-    const std::unique_ptr<bool[]> allowed(new bool[mask_size]);
-    const std::span<bool> allowed_span(allowed.get(), mask_size);
+    MaskBuffer allowed(mask_size);
+    const std::span<bool> allowed_span = allowed;
     std::vector<int> action(static_cast<std::size_t>(space.components()));
     Matrix obs_column(n_obs, 1);
     MaskMatrix mask_column(space.size(), 1);
     MaskedCategorical dist;
     EvaluationResult result;
     for (int k = 0; k < options.episodes; ++k) {
+        long long length = 0;
+        const auto name = [&] { return "maskrl::evaluate: the environment (episode " +
+                                       std::to_string(k) + ")"; };
         env.reset(seeds.split(), observation);
+        check_observation_guard(buffer.back(), n_obs, "reset()", 0, name);
+        check_finite_step(observation, 0.0f, 0, name);
         begin_episode();
         double episode_return = 0.0;
-        long long length = 0;
         bool ended = false;
         while (!ended && length < options.max_episode_steps) {
             for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
             const Matrix& logits = logits_of(obs_column);
             if constexpr (ConditionalMaskedEnvironment<E>) {
                 // the logits once, then each component under the mask its turn gives
-                mask_column.setConstant(true);
-                dist.prepare(logits, mask_column, space.nvec);
-                for (int c = 0; c < space.components(); ++c) {
-                    const std::span<bool> part = allowed_span.subspan(
-                        static_cast<std::size_t>(space.offset(c)),
-                        static_cast<std::size_t>(space.nvec[c]));
-                    std::fill(part.begin(), part.end(), true);
-                    detail::call_action_mask(env, std::span<const int>(action).first(c), c, part);
-                    if (std::none_of(part.begin(), part.end(), [](bool b) { return b; }))
-                        throw AllMaskedError(0, length, c);
-                    if (options.use_mask)
-                        for (int j = 0; j < space.nvec[c]; ++j)
-                            mask_column(space.offset(c) + j, 0) = part[j];
-                    dist.compute_component(logits, mask_column, c);
-                    action[c] = options.deterministic ? dist.argmax_component(0, c)
-                                                      : dist.sample_component(0, c, sampler);
-                }
+                const auto mask_of = [&](std::span<const int> chosen, int c, std::span<bool> m) {
+                    call_action_mask(env, chosen, c, m);
+                };
+                choose_conditional(dist, logits, space, allowed_span, mask_column,
+                                   options.use_mask, options.deterministic ? nullptr : &sampler,
+                                   std::span<int>(action), mask_of,
+                                   [&](int c) { throw AllMaskedError(0, length, c); });
             } else {
                 write_mask_of(env, allowed_span);
                 for (int c = 0; c < space.components(); ++c) {
@@ -149,8 +150,10 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
                     break;
                 }
             const StepResult r = step_of(env, action, observation);
-            episode_return += r.reward;
             ++length;
+            check_observation_guard(buffer.back(), n_obs, "step()", length, name);
+            check_finite_step(observation, r.reward, length, name);
+            episode_return += r.reward;
             ended = r.terminated || r.truncated;
         }
         result.returns.push_back(episode_return);

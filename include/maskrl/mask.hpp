@@ -7,10 +7,13 @@
 /// functions from old ones, so a safety mask can be stacked on a task mask without either knowing
 /// of the other.
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstdint>
 #include <initializer_list>
+#include <memory>
+#include <span>
 #include <stdexcept>
 #include <string>
 
@@ -177,30 +180,83 @@ constexpr auto mask_override(F base, G overrider) {
 }
 
 /// Thrown when a state allows no action at all (or, in a space of several components, no
-/// choice of one component): the policy would have nothing to choose from.
+/// choice of one component): the policy would have nothing to choose from. Training and
+/// evaluation name the environment copy and the episode step; inference names the call.
 class AllMaskedError : public std::runtime_error {
 public:
     AllMaskedError(int env_index, long long step, int component = -1)
-        : std::runtime_error("every " +
-                             (component >= 0 ? "choice of component " + std::to_string(component)
-                                             : std::string("action")) +
-                             " is masked in environment " + std::to_string(env_index) +
-                             " at step " + std::to_string(step) +
+        : std::runtime_error(what_is_masked(component) + " is masked in environment " +
+                             std::to_string(env_index) + " at step " + std::to_string(step) +
                              ": a mask must leave at least one action allowed"),
           env_index_(env_index),
           step_(step),
           component_(component) {}
-    /// Index of the environment copy that produced the empty mask.
+    /// A mask given to an inference call (`where`, e.g. "ActorCritic::act_greedy"), which has
+    /// no environment copy or step (both -1).
+    AllMaskedError(const std::string& where, int component)
+        : std::runtime_error(what_is_masked(component) + " is masked in the mask given to " +
+                             where + ": a mask must leave at least one action allowed"),
+          env_index_(-1),
+          step_(-1),
+          component_(component) {}
+    /// Index of the environment copy that produced the empty mask (-1: an inference call).
     int env_index() const { return env_index_; }
-    /// Step (counted from the start of the episode) at which it happened.
+    /// Step (counted from the start of the episode) at which it happened (-1: inference).
     long long step() const { return step_; }
     /// The component whose choices were all masked (-1: the whole action).
     int component() const { return component_; }
 
 private:
+    static std::string what_is_masked(int component) {
+        return "every " + (component >= 0 ? "choice of component " + std::to_string(component)
+                                          : std::string("action"));
+    }
+
     int env_index_;
     long long step_;
     int component_;
+};
+
+/// A mask whose size is known at run time, for the inference calls and for environments that
+/// build a flat mask themselves: a contiguous array of bool (true = allowed) that converts to
+/// `std::span<bool>` and `std::span<const bool>`, which `std::vector<bool>` (packed bits)
+/// cannot.
+class MaskBuffer {
+public:
+    MaskBuffer() = default;
+    /// `size` entries, each `allowed`.
+    explicit MaskBuffer(std::size_t size, bool allowed = true)
+        : data_(new bool[size]), size_(size) {
+        fill(allowed);
+    }
+    MaskBuffer(const MaskBuffer& o) : MaskBuffer(o.size_) {
+        std::copy(o.begin(), o.end(), begin());
+    }
+    MaskBuffer(MaskBuffer&&) noexcept = default;
+    MaskBuffer& operator=(MaskBuffer o) noexcept {
+        std::swap(data_, o.data_);
+        std::swap(size_, o.size_);
+        return *this;
+    }
+
+    /// Sets every entry.
+    void fill(bool allowed) { std::fill(begin(), end(), allowed); }
+    std::size_t size() const { return size_; }
+    bool* data() { return data_.get(); }
+    const bool* data() const { return data_.get(); }
+    bool* begin() { return data_.get(); }
+    bool* end() { return data_.get() + size_; }
+    const bool* begin() const { return data_.get(); }
+    const bool* end() const { return data_.get() + size_; }
+    /// Entry i (unchecked, as a span's).
+    bool& operator[](std::size_t i) { return data_[i]; }
+    bool operator[](std::size_t i) const { return data_[i]; }
+    operator std::span<bool>() { return {data_.get(), size_}; }
+    operator std::span<const bool>() const { return {data_.get(), size_}; }
+
+private:
+    std::unique_ptr<bool[]> data_;
+    std::size_t size_ = 0;
 };
 
 /// Throws AllMaskedError if `mask` allows nothing.

@@ -3,8 +3,10 @@
 /// The actor-critic pair PPO trains: separate actor (logits) and critic (value) networks, and
 /// acting with them under a mask.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <concepts>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -12,6 +14,8 @@
 
 #include "maskrl/action_space.hpp"
 #include "maskrl/distribution.hpp"
+#include "maskrl/environment.hpp"
+#include "maskrl/errors.hpp"
 #include "maskrl/mask.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
@@ -28,6 +32,40 @@ struct NetworkConfig {
     /// The paper's networks: actor [1024, 512, 256], critic [2048, 1024, 512], ReLU.
     static NetworkConfig paper() { return {{1024, 512, 256}, {2048, 1024, 512}, Activation::relu}; }
 };
+
+namespace detail {
+
+/// Chooses the action of column 0 of `logits` one component at a time, as a conditional mask
+/// asks: `mask_of(chosen, c, part)` fills component c's entries of `allowed` (all true on
+/// entry) given the choices before it, `on_empty(c)` throws when they allow nothing, and the
+/// choice is the most probable allowed one (`rng` null) or drawn with `rng`. Under `use_mask`
+/// the distribution reads `allowed` through `mask_column` (flat mask entries x 1); without it
+/// the policy acts on its logits alone while `allowed` still receives the masks. Evaluation
+/// and inference share it, so both choose as training does.
+template <class T, class MaskOf, class OnEmpty>
+void choose_conditional(BasicMaskedCategorical<T>& dist, const MatrixOf<T>& logits,
+                        const ActionSpace& space, std::span<bool> allowed,
+                        MaskMatrix& mask_column, bool use_mask, Rng* rng, std::span<int> action,
+                        MaskOf& mask_of, OnEmpty&& on_empty) {
+    mask_column.setConstant(true);
+    dist.prepare(logits, mask_column, space.nvec);
+    for (int c = 0; c < space.components(); ++c) {
+        const auto offset = static_cast<std::size_t>(space.offset(c));
+        const std::span<bool> part =
+            allowed.subspan(offset, static_cast<std::size_t>(space.nvec[c]));
+        std::fill(part.begin(), part.end(), true);
+        mask_of(std::span<const int>(action.data(), static_cast<std::size_t>(c)), c, part);
+        if (std::none_of(part.begin(), part.end(), [](bool b) { return b; })) on_empty(c);
+        if (use_mask)
+            for (int j = 0; j < space.nvec[c]; ++j)
+                mask_column(static_cast<Eigen::Index>(offset) + j, 0) = part[j];
+        dist.compute_component(logits, mask_column, c);
+        action[c] = rng == nullptr ? dist.argmax_component(0, c)
+                                   : dist.sample_component(0, c, *rng);
+    }
+}
+
+}  // namespace detail
 
 /// Scratch of BasicActorCritic::act: keep one per thread, so acting allocates only when the
 /// batch size changes.
@@ -110,6 +148,7 @@ class BasicActorCritic {
                                         " choices each, but " + std::to_string(actions.size()) +
                                         " action slots and " + std::to_string(rngs.size()) +
                                         " generators");
+        check_batch(observations, masks);
         choose(observations, masks, deterministic, actions, ws,
                [&](std::size_t b) -> Rng& { return *rngs[b]; });
     }
@@ -120,6 +159,7 @@ class BasicActorCritic {
              const Eigen::Ref<const MaskMatrix>& masks, Rng& rng, bool deterministic,
              std::vector<int>& actions) {
         actions.resize(static_cast<std::size_t>(observations.cols() * components()));
+        check_batch(observations, masks);
         choose(observations, masks, deterministic, actions, ws_,
                [&](std::size_t) -> Rng& { return rng; });
     }
@@ -127,34 +167,86 @@ class BasicActorCritic {
     /// Inference for one observation: the most probable action its mask allows (`mask`: one
     /// entry per action, true = allowed), for a Discrete space. No Eigen types and no
     /// generator; const and safe to call from several threads; after the first call on a
-    /// thread (for a policy of this size) it allocates nothing.
+    /// thread (for a policy of this size) it allocates nothing. The checks are training's: a
+    /// NaN or infinite observation raises NonFiniteError, a mask that allows nothing (in any
+    /// component) AllMaskedError, a size that does not fit std::invalid_argument.
     int act_greedy(std::span<const float> observation, std::span<const bool> mask) const {
-        return act_one(observation, mask, nullptr);
+        return act_one(observation, mask, nullptr, "ActorCritic::act_greedy");
     }
-    /// The same for any space: one choice per component into `action` (components()).
+    /// The same for any space: one choice per component into `action` (components()), under
+    /// one flat mask (entries `action_space().offset(c)` on are component c's).
     void act_greedy(std::span<const float> observation, std::span<const bool> mask,
                     std::span<int> action) const {
-        act_one(observation, mask, nullptr, action);
+        act_one(observation, mask, nullptr, action, "ActorCritic::act_greedy");
     }
     /// Samples one choice per component into `action` (any space).
     void act_sampled(std::span<const float> observation, std::span<const bool> mask, Rng& rng,
                      std::span<int> action) const {
-        act_one(observation, mask, &rng, action);
+        act_one(observation, mask, &rng, action, "ActorCritic::act_sampled");
     }
     /// As act_greedy(), with the mask as a Mask<N>.
     template <int N>
     int act_greedy(std::span<const float> observation, Mask<N> mask) const {
-        return act_one(observation, mask_values(mask), nullptr);
+        return act_one(observation, mask_values(mask), nullptr, "ActorCritic::act_greedy");
     }
     /// Inference for one observation, sampling the masked policy with `rng`.
     int act_sampled(std::span<const float> observation, std::span<const bool> mask,
                     Rng& rng) const {
-        return act_one(observation, mask_values(mask), &rng);
+        return act_one(observation, mask, &rng, "ActorCritic::act_sampled");
     }
     /// As act_sampled(), with the mask as a Mask<N>.
     template <int N>
     int act_sampled(std::span<const float> observation, Mask<N> mask, Rng& rng) const {
-        return act_one(observation, mask_values(mask), &rng);
+        return act_one(observation, mask_values(mask), &rng, "ActorCritic::act_sampled");
+    }
+
+    /// Inference under a conditional mask, one component at a time, as training samples:
+    /// `mask_of(chosen, c, mask)` fills component c's entries (`mask`, nvec[c] of them, all
+    /// true on entry) given the choices `chosen` of the components before it; the most
+    /// probable allowed choice of each component goes into `action`.
+    template <class MaskOf>
+        requires std::invocable<MaskOf&, std::span<const int>, int, std::span<bool>>
+    void act_greedy(std::span<const float> observation, MaskOf&& mask_of,
+                    std::span<int> action) const {
+        act_conditional(observation, mask_of, nullptr, action, "ActorCritic::act_greedy");
+    }
+    /// As above, each component's choice drawn from its masked distribution with `rng`.
+    template <class MaskOf>
+        requires std::invocable<MaskOf&, std::span<const int>, int, std::span<bool>>
+    void act_sampled(std::span<const float> observation, MaskOf&& mask_of, Rng& rng,
+                     std::span<int> action) const {
+        act_conditional(observation, mask_of, &rng, action, "ActorCritic::act_sampled");
+    }
+
+    /// Inference with the environment's own mask, whatever its kind (a Mask<N>, a flat mask
+    /// or a conditional one, asked component by component): the most probable allowed action
+    /// for `observation` in `env`'s current state, into `action`. Throws
+    /// std::invalid_argument when the policy was made for another observation size or action
+    /// space than `env`'s.
+    template <Environment E>
+    void act_greedy(std::span<const float> observation, const E& env,
+                    std::span<int> action) const {
+        act_in(observation, env, nullptr, action, "ActorCritic::act_greedy");
+    }
+    /// As above, for a Discrete space: the action.
+    template <Environment E>
+    int act_greedy(std::span<const float> observation, const E& env) const {
+        int action = 0;
+        act_in(observation, env, nullptr, single(action), "ActorCritic::act_greedy");
+        return action;
+    }
+    /// As act_greedy(observation, env, action), sampling with `rng`.
+    template <Environment E>
+    void act_sampled(std::span<const float> observation, const E& env, Rng& rng,
+                     std::span<int> action) const {
+        act_in(observation, env, &rng, action, "ActorCritic::act_sampled");
+    }
+    /// As above, for a Discrete space: the action.
+    template <Environment E>
+    int act_sampled(std::span<const float> observation, const E& env, Rng& rng) const {
+        int action = 0;
+        act_in(observation, env, &rng, single(action), "ActorCritic::act_sampled");
+        return action;
     }
 
 private:
@@ -171,49 +263,134 @@ private:
         for (int a = 0; a < N; ++a) values[static_cast<std::size_t>(a)] = mask.allowed(a);
         return values;
     }
-    static std::span<const bool> mask_values(std::span<const bool> mask) { return mask; }
 
-    int act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng) const {
+    // The one action slot of a Discrete space (refusing a space of several components).
+    std::span<int> single(int& action) const {
         if (components() > 1)
             throw std::invalid_argument("ActorCritic: " + space_.describe() + " has " +
                                         std::to_string(components()) + " choices per action: "
                                         "pass a span for them");
+        return {&action, 1};
+    }
+
+    int act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
+                const char* caller) const {
         int action = 0;
-        act_one(observation, mask, rng, {&action, 1});
+        act_one(observation, mask, rng, single(action), caller);
         return action;
     }
 
-    void act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
-                 std::span<int> action) const {
+    // Checks the sizes and copies `observation` (refusing a non-finite value) into this
+    // thread's buffers, the mask sized and all allowed.
+    OneShot& one_shot(std::span<const float> observation, std::span<int> action,
+                      const char* caller) const {
         const auto inputs = static_cast<std::size_t>(observation_size());
-        const auto actions = static_cast<std::size_t>(action_count());
         if (action.size() != static_cast<std::size_t>(components()))
-            throw std::invalid_argument("ActorCritic: an action of " +
+            throw std::invalid_argument(std::string(caller) + ": an action of " +
                                         std::to_string(action.size()) + " choices for " +
                                         space_.describe());
-        if (observation.size() != inputs || mask.size() != actions)
-            throw std::invalid_argument("ActorCritic: got an observation of " +
-                                        std::to_string(observation.size()) + " values and a mask "
-                                        "of " + std::to_string(mask.size()) + ", the policy takes " +
-                                        std::to_string(inputs) + " and has " +
-                                        std::to_string(actions) + " actions");
+        if (observation.size() != inputs)
+            throw std::invalid_argument(std::string(caller) + ": got an observation of " +
+                                        std::to_string(observation.size()) +
+                                        " values, the policy takes " + std::to_string(inputs));
         thread_local OneShot one;
-        if (one.observation.rows() != observation_size()) one.observation.resize(observation_size(), 1);
+        if (one.observation.rows() != observation_size())
+            one.observation.resize(observation_size(), 1);
         if (one.mask.rows() != action_count()) one.mask.resize(action_count(), 1);
-        for (std::size_t k = 0; k < inputs; ++k)
+        one.mask.setConstant(true);
+        for (std::size_t k = 0; k < inputs; ++k) {
+            if (!std::isfinite(observation[k]))
+                throw NonFiniteError(std::string(caller) + ": observation entry " +
+                                     std::to_string(k) + " is not finite (NaN or infinite)");
             one.observation(static_cast<Eigen::Index>(k), 0) = static_cast<T>(observation[k]);
-        for (std::size_t a = 0; a < actions; ++a) one.mask(static_cast<Eigen::Index>(a), 0) = mask[a];
+        }
+        return one;
+    }
+
+    void act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
+                 std::span<int> action, const char* caller) const {
+        const auto actions = static_cast<std::size_t>(action_count());
+        if (mask.size() != actions)
+            throw std::invalid_argument(std::string(caller) + ": got a mask of " +
+                                        std::to_string(mask.size()) + " entries, the policy has " +
+                                        std::to_string(actions) + " (" + space_.describe() + ")");
+        OneShot& one = one_shot(observation, action, caller);
+        for (std::size_t a = 0; a < actions; ++a)
+            one.mask(static_cast<Eigen::Index>(a), 0) = mask[a];
+        require_allowed(one.mask, caller);
         choose(one.observation, one.mask, rng == nullptr, action, one.ws,
                [&](std::size_t) -> Rng& { return *rng; });
+    }
+
+    template <class MaskOf>
+    void act_conditional(std::span<const float> observation, MaskOf&& mask_of, Rng* rng,
+                         std::span<int> action, const char* caller) const {
+        require_networks();
+        OneShot& one = one_shot(observation, action, caller);
+        const std::span<bool> allowed(one.mask.data(), static_cast<std::size_t>(action_count()));
+        detail::choose_conditional(
+            one.ws.distribution, actor_.forward(one.observation, one.ws.network), space_, allowed,
+            one.mask, true, rng, action, mask_of,
+            [&](int c) { throw AllMaskedError(caller, components() > 1 ? c : -1); });
+    }
+
+    template <Environment E>
+    void act_in(std::span<const float> observation, const E& env, Rng* rng,
+                std::span<int> action, const char* caller) const {
+        static_assert(mask_declared_correctly<E>());
+        if (observation_size_of(env) != observation_size() || action_space_of(env) != space_)
+            throw std::invalid_argument(std::string(caller) + ": the policy takes " +
+                                        std::to_string(observation_size()) +
+                                        " observation values and acts in " + space_.describe() +
+                                        "; the environment has " +
+                                        std::to_string(observation_size_of(env)) + " and " +
+                                        action_space_of(env).describe());
+        if constexpr (ConditionalMaskedEnvironment<E>) {
+            act_conditional(observation,
+                            [&](std::span<const int> chosen, int c, std::span<bool> mask) {
+                                detail::call_action_mask(env, chosen, c, mask);
+                            },
+                            rng, action, caller);
+        } else {
+            thread_local MaskBuffer mask;
+            if (mask.size() != static_cast<std::size_t>(action_count()))
+                mask = MaskBuffer(static_cast<std::size_t>(action_count()));
+            write_mask_of(env, mask);
+            act_one(observation, mask, rng, action, caller);
+        }
+    }
+
+    // The batch calls' checks: finite observations, a choice allowed in every component.
+    void check_batch(const Eigen::Ref<const Matrix>& observations,
+                     const Eigen::Ref<const MaskMatrix>& masks) const {
+        if (!observations.allFinite())
+            throw NonFiniteError("ActorCritic::act: a NaN or infinite observation value");
+        if (masks.rows() == action_count() && masks.cols() == observations.cols())
+            require_allowed(masks, "ActorCritic::act");
+    }
+
+    void require_networks() const {
+        if (space_.nvec.empty())
+            throw std::logic_error("ActorCritic: acting with a default-constructed policy (it "
+                                   "has no networks)");
+    }
+
+    // Every column of `masks` must allow a choice in each component.
+    void require_allowed(const Eigen::Ref<const MaskMatrix>& masks, const char* caller) const {
+        for (Eigen::Index b = 0; b < masks.cols(); ++b)
+            for (int c = 0; c < components(); ++c)
+                if (!masks.col(b).segment(space_.offset(c), space_.nvec[c]).any())
+                    throw AllMaskedError(masks.cols() > 1 ? std::string(caller) + " (sample " +
+                                                                std::to_string(b) + ")"
+                                                          : std::string(caller),
+                                         components() > 1 ? c : -1);
     }
 
     template <class RngOf>
     void choose(const Eigen::Ref<const Matrix>& observations,
                 const Eigen::Ref<const MaskMatrix>& masks, bool deterministic,
                 std::span<int> actions, Workspace& ws, RngOf&& rng_of) const {
-        if (space_.nvec.empty())
-            throw std::logic_error("ActorCritic: acting with a default-constructed policy (it "
-                                   "has no networks)");
+        require_networks();
         auto& dist = ws.distribution;
         dist.compute(actor_.forward(observations, ws.network), masks, space_.nvec);
         const auto k = static_cast<std::size_t>(components());

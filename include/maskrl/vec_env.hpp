@@ -3,8 +3,6 @@
 /// N copies of an environment stepped in lockstep, with automatic reset and batched
 /// observation and mask matrices.
 
-#include <bit>
-#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -65,7 +63,7 @@ public:
         for (int i = 0; i < n; ++i) rngs_.emplace_back(master.split());
         // one guard row under every copy's observation: a write past its span lands there
         observations_.setZero(observation_size_ + 1, n);
-        observations_.row(observation_size_).setConstant(guard_value());
+        observations_.row(observation_size_).setConstant(detail::observation_guard_value());
         final_observations_.setZero(observation_size_, n);
         masks_.setConstant(space_.size(), n, true);
         offsets_.clear();
@@ -147,19 +145,13 @@ private:
         return {observations_.col(i).data(), static_cast<std::size_t>(observation_size_)};
     }
 
-    // A quiet NaN with a payload of its own: no observation is written as these bits.
-    static float guard_value() { return std::bit_cast<float>(std::uint32_t{0x7fa5f00d}); }
+    std::string name_of(int i) const { return "environment " + std::to_string(i); }
 
     // The environment must write within its observation; the guard row catches a write of one
     // value past it (which would otherwise land in the next copy's observation, silently).
     void check_guard(int i, const char* call) {
-        float& guard = observations_(observation_size_, i);
-        if (std::bit_cast<std::uint32_t>(guard) == std::bit_cast<std::uint32_t>(guard_value()))
-            return;
-        guard = guard_value();
-        throw std::out_of_range("environment " + std::to_string(i) + " wrote past its " +
-                                std::to_string(observation_size_) + "-value observation in " +
-                                call + " at episode step " + std::to_string(episode_lengths_[i]));
+        detail::check_observation_guard(observations_(observation_size_, i), observation_size_,
+                                        call, episode_lengths_[i], [&] { return name_of(i); });
     }
 
     void reset_one(int i) {
@@ -228,15 +220,10 @@ private:
     }
 
     void check_finite(int i, float reward) {
-        if (!std::isfinite(reward))
-            throw NonFiniteError("environment " + std::to_string(i) + " returned a non-finite " +
-                                 "reward at episode step " + std::to_string(episode_lengths_[i]));
-        for (int k = 0; k < observation_size_; ++k)
-            if (!std::isfinite(observations_(k, i)))
-                throw NonFiniteError("environment " + std::to_string(i) +
-                                     " returned a non-finite observation (entry " +
-                                     std::to_string(k) + ") at episode step " +
-                                     std::to_string(episode_lengths_[i]));
+        detail::check_finite_step(
+            std::span<const float>(observations_.col(i).data(),
+                                   static_cast<std::size_t>(observation_size_)),
+            reward, episode_lengths_[i], [&] { return name_of(i); });
     }
 
     std::vector<E> envs_;

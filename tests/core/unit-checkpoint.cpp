@@ -183,6 +183,42 @@ TEST_CASE("checkpoint: a policy file describes itself; its space must fit its ne
     CHECK_NOTHROW(load_policy(s, "old.mrl", 4, 2));
 }
 
+TEST_CASE("checkpoint: load_policy with an action space refuses another space by name") {
+    // issue 32: sizes alone (12 inputs, 12 outputs) let a MultiDiscrete([4, 3, 5]) policy load
+    // for a MultiDiscrete([6, 6]) environment
+    Rng rng(9);
+    ActorCritic p(12, ActionSpace::multi_discrete({4, 3, 5}), {{8}, {8}, Activation::tanh});
+    p.init(rng);
+    CheckpointSections s;
+    store_policy(s, p);
+    CHECK_THROWS_WITH_AS(load_policy(s, "units.mrl", 12, ActionSpace::multi_discrete({6, 6})),
+                         doctest::Contains("units.mrl: the policy acts in MultiDiscrete([4, 3, "
+                                           "5]), the environment in MultiDiscrete([6, 6])"),
+                         CheckpointError);
+    CHECK_THROWS_WITH_AS(load_policy(s, "units.mrl", 12, ActionSpace::discrete(12)),
+                         doctest::Contains("the environment in Discrete(12)"), CheckpointError);
+    CHECK_THROWS_WITH_AS(load_policy(s, "units.mrl", 11, ActionSpace::multi_discrete({4, 3, 5})),
+                         doctest::Contains("takes 12 observation values"), CheckpointError);
+    const ActorCritic q = load_policy(s, "units.mrl", 12, ActionSpace::multi_discrete({4, 3, 5}));
+    CHECK(q.action_space() == p.action_space());
+    CHECK(q.actor().parameters() == p.actor().parameters());
+    // MultiBinary(3) and MultiDiscrete([2, 2, 2]) have the same shape but are different spaces
+    ActorCritic b(2, ActionSpace::multi_binary(3), {{4}, {4}, Activation::tanh});
+    b.init(rng);
+    CheckpointSections sb;
+    store_policy(sb, b);
+    CHECK_THROWS_AS(load_policy(sb, "b.mrl", 2, ActionSpace::multi_discrete({2, 2, 2})),
+                    CheckpointError);
+    // a file from before the "space" section: read for the given space when the sizes agree
+    s.erase("space");
+    CHECK(load_policy(s, "old.mrl", 12, ActionSpace::multi_discrete({6, 6})).action_space() ==
+          ActionSpace::multi_discrete({6, 6}));
+    CHECK_THROWS_WITH_AS(load_policy(s, "old.mrl", 12, ActionSpace::discrete(11)),
+                         doctest::Contains("old.mrl: the policy acts in Discrete(12), the "
+                                           "environment in Discrete(11)"),
+                         CheckpointError);
+}
+
 TEST_CASE("checkpoint: PpoConfig is saved field by field and read back exactly") {
     PpoConfig c{.n_envs = 3, .n_steps = 64, .batch_size = 32, .gamma = 0.999f,
                 .clip_range_vf = 0.3f, .ent_coef = 1.0f / 3.0f};

@@ -80,8 +80,7 @@ TEST_CASE("inference: act_greedy is the batch argmax, needs no Eigen type, and c
           policy.act_sampled(observation, Mask<4>::only({1, 3}), b));
     const std::array<bool, 3> short_mask{true, true, true};
     CHECK_THROWS_AS((void)policy.act_greedy(observation, short_mask), std::invalid_argument);
-    CHECK_THROWS_AS((void)policy.act_greedy(observation, Mask<4>::none()),
-                    std::invalid_argument);
+    CHECK_THROWS_AS((void)policy.act_greedy(observation, Mask<4>::none()), AllMaskedError);
 }
 
 TEST_CASE("inference: a batch of MultiDiscrete actions, one choice per component") {
