@@ -31,4 +31,7 @@ cmake -S "$src/tests/packaging/consumer" -B "$work/package" "${gen[@]}" -DMASKRL
     -DCMAKE_PREFIX_PATH="$work/prefix" >"$work/package.log"
 cmake --build "$work/package" >>"$work/package.log"
 "$work/package/consumer"
+# train and save in one process, load and act in another
+"$work/package/squad" train "$work/package/squad.mrl"
+"$work/package/squad" act "$work/package/squad.mrl"
 echo "packaging: the ${only:-subdirectory, fetchcontent and find_package} consumer(s) built and ran"

@@ -24,3 +24,12 @@ endif()
 
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE maskrl::maskrl)
+
+# The installed package also gets a user's whole path: train, save, load in a second process,
+# act (squad.cpp, MultiDiscrete with a conditional mask; run.sh runs both modes). Optimised
+# here, as a user's release build would be; the one-way build keeps the other two quick.
+if(MASKRL_VIA STREQUAL "package")
+    add_executable(squad squad.cpp)
+    target_link_libraries(squad PRIVATE maskrl::maskrl)
+    target_compile_options(squad PRIVATE -O2)
+endif()
