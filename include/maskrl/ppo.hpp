@@ -268,8 +268,10 @@ public:
         config_ = std::move(c);
     }
 
+    /// The policy being trained (a reference: copy it to keep a snapshot).
     ActorCritic& policy() { return policy_; }
     const ActorCritic& policy() const { return policy_; }
+    /// The environment copies (`envs().env(i)` is copy i).
     VecEnv<E>& envs() { return envs_; }
     AdamState& actor_optimizer() { return actor_adam_; }
     AdamState& critic_optimizer() { return critic_adam_; }
