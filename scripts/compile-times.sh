@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Front-end cost of including maskrl's headers: user CPU seconds of `g++ -std=c++20 -O2
 # -fsyntax-only` on a one-line file per header (best of N runs, default 3), and of maskrl-nav's
-# heaviest source files. Usage: scripts/compile-times.sh [runs]
+# heaviest source files; then the whole compile (`-O3 -c`) of the README's sample beside
+# `#include <Eigen/Dense>` alone, with and without the networks compiled once elsewhere
+# (MASKRL_EXTERN_TEMPLATES, as a program linking share/maskrl/instances.cpp compiles it).
+# Usage: scripts/compile-times.sh [runs]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:-3}
@@ -10,10 +13,11 @@ flags=(-std=c++20 -O2 -fsyntax-only -Iinclude -I/usr/include/eigen3 -Iexamples/n
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
-best_of() {  # file: prints the smallest user CPU time over $runs runs
-    local best=""
+best_of() {  # file [extra flags]: prints the smallest user CPU time over $runs runs
+    local best="" file=$1
+    shift
     for _ in $(seq "$runs"); do
-        /usr/bin/time -f "%U" -o "$tmp/t" "$cxx" "${flags[@]}" "$1" >/dev/null
+        /usr/bin/time -f "%U" -o "$tmp/t" "$cxx" "${flags[@]}" "$@" "$file" >/dev/null
         t=$(cat "$tmp/t")
         if [ -z "$best" ] || awk "BEGIN{exit !($t < $best)}"; then best=$t; fi
     done
@@ -31,3 +35,13 @@ for f in examples/demo/masked_grid.cpp examples/nav/commands/train.cpp \
     examples/nav/commands/eval.cpp examples/nav/main.cpp; do
     printf "%-58s %s\n" "$f" "$(best_of "$f")"
 done
+
+# The README's sample, as a user compiles it (its first C++ block, kept in step with README.md).
+flags=(-std=c++20 -O3 -c -o /dev/null -Iinclude -I/usr/include/eigen3)
+awk '/^```cpp$/{f=1;next} /^```$/{if(f)exit} f' README.md >"$tmp/readme.cpp"
+printf '#include <Eigen/Dense>\nint main() {}\n' >"$tmp/dense.cpp"
+printf "\n%-58s %s\n" "whole compile, -O3 -c" "user CPU (s)"
+printf "%-58s %s\n" "#include <Eigen/Dense> alone" "$(best_of "$tmp/dense.cpp")"
+printf "%-58s %s\n" "README sample (Corridor + Ppo::iterate)" "$(best_of "$tmp/readme.cpp")"
+printf "%-58s %s\n" "README sample, networks compiled elsewhere" \
+    "$(best_of "$tmp/readme.cpp" -DMASKRL_EXTERN_TEMPLATES)"

@@ -34,7 +34,6 @@
 /// signature (see mask_declared_correctly()).
 
 #include <bit>
-#include <cmath>
 #include <concepts>
 #include <cstdint>
 #include <span>
@@ -457,16 +456,22 @@ void check_observation_guard(float& guard, int observation_size, const char* cal
                             std::to_string(step));
 }
 
+/// Whether `x` is neither NaN nor infinite, from its bits: it holds under -ffast-math (which
+/// lets std::isfinite answer true), and this header needs no <cmath>.
+inline bool finite_bits(float x) {
+    return (std::bit_cast<std::uint32_t>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
 /// Throws NonFiniteError when `reward` or an entry of `observation` is NaN or infinite;
 /// `name()` names the environment.
 template <class Name>
 void check_finite_step(std::span<const float> observation, float reward, long long step,
                        Name&& name) {
-    if (!std::isfinite(reward))
+    if (!finite_bits(reward))
         throw NonFiniteError(name() + " returned a non-finite reward at episode step " +
                              std::to_string(step));
     for (std::size_t k = 0; k < observation.size(); ++k)
-        if (!std::isfinite(observation[k]))
+        if (!finite_bits(observation[k]))
             throw NonFiniteError(name() + " returned a non-finite observation (entry " +
                                  std::to_string(k) + ") at episode step " +
                                  std::to_string(step));

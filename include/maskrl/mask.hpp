@@ -7,12 +7,10 @@
 /// functions from old ones, so a safety mask can be stacked on a task mask without either knowing
 /// of the other.
 
-#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstdint>
 #include <initializer_list>
-#include <memory>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -226,36 +224,47 @@ public:
     MaskBuffer() = default;
     /// `size` entries, each `allowed`.
     explicit MaskBuffer(std::size_t size, bool allowed = true)
-        : data_(new bool[size]), size_(size) {
+        : data_(size ? new bool[size] : nullptr), size_(size) {
         fill(allowed);
     }
     MaskBuffer(const MaskBuffer& o) : MaskBuffer(o.size_) {
-        std::copy(o.begin(), o.end(), begin());
+        for (std::size_t i = 0; i < size_; ++i) data_[i] = o.data_[i];
     }
-    MaskBuffer(MaskBuffer&&) noexcept = default;
+    MaskBuffer(MaskBuffer&& o) noexcept : data_(o.data_), size_(o.size_) {
+        o.data_ = nullptr;
+        o.size_ = 0;
+    }
     MaskBuffer& operator=(MaskBuffer o) noexcept {
-        std::swap(data_, o.data_);
-        std::swap(size_, o.size_);
+        bool* d = o.data_;
+        o.data_ = data_;
+        data_ = d;
+        const std::size_t n = o.size_;
+        o.size_ = size_;
+        size_ = n;
         return *this;
     }
+    // An owning array by hand: <memory> alone would triple this header's compile time.
+    ~MaskBuffer() { delete[] data_; }
 
     /// Sets every entry.
-    void fill(bool allowed) { std::fill(begin(), end(), allowed); }
+    void fill(bool allowed) {
+        for (std::size_t i = 0; i < size_; ++i) data_[i] = allowed;
+    }
     std::size_t size() const { return size_; }
-    bool* data() { return data_.get(); }
-    const bool* data() const { return data_.get(); }
-    bool* begin() { return data_.get(); }
-    bool* end() { return data_.get() + size_; }
-    const bool* begin() const { return data_.get(); }
-    const bool* end() const { return data_.get() + size_; }
+    bool* data() { return data_; }
+    const bool* data() const { return data_; }
+    bool* begin() { return data_; }
+    bool* end() { return data_ + size_; }
+    const bool* begin() const { return data_; }
+    const bool* end() const { return data_ + size_; }
     /// Entry i (unchecked, as a span's).
     bool& operator[](std::size_t i) { return data_[i]; }
     bool operator[](std::size_t i) const { return data_[i]; }
-    operator std::span<bool>() { return {data_.get(), size_}; }
-    operator std::span<const bool>() const { return {data_.get(), size_}; }
+    operator std::span<bool>() { return {data_, size_}; }
+    operator std::span<const bool>() const { return {data_, size_}; }
 
 private:
-    std::unique_ptr<bool[]> data_;
+    bool* data_ = nullptr;
     std::size_t size_ = 0;
 };
 
