@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "maskrl/envs/lava_grid.hpp"
 #include "maskrl/envs/unit_commands.hpp"
 #include "maskrl/evaluate.hpp"
 #include "maskrl/ppo.hpp"
@@ -274,4 +275,22 @@ TEST_CASE("MaskBuffer: a run-time mask that is a span of bool") {
     m.fill(false);
     CHECK((copy[0] && !copy[2]));
     CHECK_FALSE(m[0]);
+}
+
+TEST_CASE("inference: act_greedy with a compile-time environment reads its Mask") {
+    using envs::LavaGrid;
+    const ActorCritic policy = untrained(LavaGrid::observation_size,
+                                         ActionSpace::discrete(LavaGrid::action_count), 7);
+    LavaGrid env(true);
+    std::vector<float> obs(LavaGrid::observation_size);
+    env.reset(2, obs);
+    Rng a(4), b(4);
+    for (int k = 0; k < 20; ++k) {
+        const int greedy = policy.act_greedy(obs, env);
+        REQUIRE(greedy == policy.act_greedy(obs, env.action_mask()));
+        REQUIRE(env.action_mask().allowed(greedy));
+        REQUIRE(policy.act_sampled(obs, env, a) == policy.act_sampled(obs, env.action_mask(), b));
+        const StepResult r = env.step(greedy, obs);
+        if (r.terminated || r.truncated) env.reset(3 + static_cast<std::uint64_t>(k), obs);
+    }
 }
