@@ -1,13 +1,20 @@
 // Writes the crafted checkpoints of the fuzz corpus (fuzz/corpus/checkpoint/train-*): a valid
 // training state of the small trainer and one file per attack that a checksum does not stop,
 // each with the checksum fixed up and mode byte 5 (restore into the trainer) in front.
-// Usage: make-corpus DIR
+// With a second folder it also writes the agents of fuzz-agent's corpus there (agent-*): an MLP
+// and a GRU agent as training writes them, and each with a crafted `space` section whose
+// components add up to NavEnv's 5 actions (MultiDiscrete [2, 3], [1, 4], [5], [1, 1, 1, 1, 1])
+// or do not (MultiBinary(3), Discrete(4)), all with valid checksums and no mode byte.
+// Usage: make-corpus DIR [AGENT_DIR]
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <limits>
 #include <string>
+#include <utility>
+#include <vector>
 
+#include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/training_state.hpp>
 
 #include "tiny_trainer.hpp"
@@ -30,13 +37,52 @@ std::string progress(std::uint64_t steps, std::uint64_t iterations, bool trailin
     return s;
 }
 
+/// The agents of fuzz-agent's corpus, into `dir`.
+void write_agents(const std::string& dir) {
+    using maskrl::ActionSpace;
+    using maskrl::envs::nav::NavEnv;
+    const maskrl::NetworkConfig net{{8}, {8}, maskrl::Activation::tanh};
+    const auto nav_space = ActionSpace::discrete(NavEnv::action_count);
+    const std::vector<std::pair<std::string, ActionSpace>> crafted{
+        {"md-2-3", ActionSpace::multi_discrete({2, 3})},
+        {"md-1-4", ActionSpace::multi_discrete({1, 4})},
+        {"md-5", ActionSpace::multi_discrete({5})},
+        {"md-1x5", ActionSpace::multi_discrete({1, 1, 1, 1, 1})},
+        {"mb-3", ActionSpace::multi_binary(3)},
+        {"d-4", ActionSpace::discrete(4)}};
+    for (const bool recurrent : {false, true}) {
+        maskrl::CheckpointSections agent;
+        if (recurrent)
+            maskrl::store_policy(agent, maskrl::RecurrentActorCritic(
+                                            NavEnv::observation_size, nav_space, net, {.hidden = 4}));
+        else
+            maskrl::store_policy(agent,
+                                 maskrl::ActorCritic(NavEnv::observation_size, nav_space, net));
+        agent["meta"] = R"({"format": "maskrl-nav agent", "mask": "advanced"})";
+        const std::string kind = recurrent ? "gru" : "mlp";
+        const auto put = [&](const std::string& name, const maskrl::CheckpointSections& s) {
+            std::ofstream out(dir + "/agent-" + kind + "-" + name, std::ios::binary);
+            out << maskrl::encode_checkpoint(s);
+            if (!out) std::fprintf(stderr, "cannot write %s/agent-%s-%s\n", dir.c_str(),
+                                   kind.c_str(), name.c_str());
+        };
+        put("valid", agent);
+        for (const auto& [name, space] : crafted) {
+            auto s = agent;
+            s["space"] = maskrl::encode_spaces({NavEnv::observation_size, space});
+            put(name, s);
+        }
+    }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: %s DIR\n", argv[0]);
+    if (argc != 2 && argc != 3) {
+        std::fprintf(stderr, "usage: %s DIR [AGENT_DIR]\n", argv[0]);
         return 2;
     }
+    if (argc == 3) write_agents(argv[2]);
     const std::string dir = argv[1];
     maskrl::Ppo<fuzzing::TinyEnv> trainer(fuzzing::TinyEnv{}, fuzzing::tiny_config(), 7);
     trainer.iterate();

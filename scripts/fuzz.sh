@@ -11,15 +11,15 @@ seconds=${1:-600}
 max_len=${2:-262144}
 cmake -S . -B build-fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DMASKRL_FUZZ=ON \
     -DMASKRL_BUILD_TESTS=OFF -DMASKRL_BUILD_EXAMPLES=OFF -DMASKRL_BUILD_BENCHMARKS=OFF >/dev/null
-cmake --build build-fuzz --target fuzz-checkpoint fuzz-config fuzz-meta make-corpus
+cmake --build build-fuzz --target fuzz-checkpoint fuzz-config fuzz-meta fuzz-agent make-corpus
 mkdir -p fuzz/findings
-targets=(checkpoint config meta)
+targets=(checkpoint config meta agent)
 for target in "${targets[@]}"; do
     work=build-fuzz/corpus-$target
     mkdir -p "$work"
-    cp fuzz/corpus/$target/* "$work/"
+    if [ -d fuzz/corpus/$target ]; then cp fuzz/corpus/$target/* "$work/"; fi
 done
-build-fuzz/fuzz/make-corpus build-fuzz/corpus-checkpoint
+build-fuzz/fuzz/make-corpus build-fuzz/corpus-checkpoint build-fuzz/corpus-agent
 deep() {  # $1 opening text, $2 depth, $3 closing text
     awk -v head="$1" -v n="$2" -v tail="$3" 'BEGIN { printf "%s", head;
         for (i = 0; i < n; i++) printf "["; for (i = 0; i < n; i++) printf "]"; printf "%s", tail }'
@@ -37,7 +37,9 @@ run() {
 run checkpoint &
 run config &
 wait
-run meta
+run meta &
+run agent &
+wait
 for target in "${targets[@]}"; do
     echo "== $target"
     grep -E "^#[0-9]+.*(DONE|pulse)" "build-fuzz/fuzz-$target.log" | tail -1 || true

@@ -91,20 +91,28 @@ inline bool acting_stall_escape_of_metadata(const nlohmann::json& meta, const st
     return field.get<bool>();
 }
 
+/// The agent in checkpoint sections `sections` read from `origin` (a file name, for errors):
+/// its policy, checked against NavEnv's observation size and whole action space, and its
+/// metadata. Throws CheckpointError or UsageError naming `origin`.
+inline LoadedAgent agent_of_sections(const maskrl::CheckpointSections& sections,
+                                     const std::string& origin) {
+    using maskrl::envs::nav::NavEnv;
+    LoadedAgent a;
+    a.policy = load_nav_policy(sections, origin, NavEnv::observation_size,
+                               maskrl::ActionSpace::discrete(NavEnv::action_count));
+    const auto it = sections.find("meta");
+    if (it == sections.end()) throw maskrl::CheckpointError(origin + ": no 'meta' section");
+    a.meta = parse_json_limited(it->second, origin + " (meta)");
+    a.mask = mask_of_metadata(a.meta, origin);
+    a.decision_steps = decision_steps_of_metadata(a.meta, origin);
+    a.stall_escape = acting_stall_escape_of_metadata(a.meta, origin);
+    return a;
+}
+
 /// Reads the agent in `path`; throws CheckpointError naming the file and the problem.
 inline LoadedAgent load_agent(const std::filesystem::path& path) {
-    using maskrl::envs::nav::NavEnv;
-    const auto sections = maskrl::read_checkpoint_file(path);
-    LoadedAgent a;
-    a.policy = load_nav_policy(sections, path.string(), NavEnv::observation_size,
-                               NavEnv::action_count);
-    const auto it = sections.find("meta");
-    if (it == sections.end()) throw maskrl::CheckpointError(path.string() + ": no 'meta' section");
-    a.meta = parse_json_limited(it->second, path.string() + " (meta)");
-    a.mask = mask_of_metadata(a.meta, path.string());
-    a.decision_steps = decision_steps_of_metadata(a.meta, path.string());
-    a.stall_escape = acting_stall_escape_of_metadata(a.meta, path.string());
-    return a;
+    return naming_allocation_failure(
+        path.string(), [&] { return agent_of_sections(read_checkpoint_named(path), path.string()); });
 }
 
 /// The shipped agent: models/nav-advanced.mrl from the working directory, else from the source

@@ -1,13 +1,18 @@
 #pragma once
 // maskrl-nav's file helpers and its user-error type, in one place for every subcommand.
 
+#include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <fcntl.h>
 #include <filesystem>
+#include <algorithm>
 #include <initializer_list>
+#include <new>
+#include <vector>
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -37,9 +42,134 @@ inline std::string json_file_text(const json& j) {
     return j.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
+/// SIGINT and SIGTERM. maskrl-nav stops at the next safe point: `train` after the iteration
+/// in progress (it polls stop_signal()), every other subcommand at once unless it is writing
+/// its outputs, in which case once they are in place; either way with one line that says what
+/// was kept, and never with a temporary file left behind.
+namespace signals {
+
+/// The signal that asked the program to stop (0: none yet).
+inline std::atomic<int> received{0};
+/// Output writes in progress (WritingOutputs); a stop waits until there are none.
+inline std::atomic<int> writes{0};
+/// Whether the program polls `received` itself (train) instead of stopping at once.
+inline std::atomic<bool> polled{false};
+/// Ends the process after a stop with one line (async-signal-safe: write and _exit only).
+[[noreturn]] inline void exit_stopped(int sig, bool after_writes = false) {
+    const auto say = [](const char* text) {
+        std::size_t n = 0;
+        while (text[n] != '\0') ++n;
+        (void)!::write(STDERR_FILENO, text, n);
+    };
+    say("maskrl-nav: stopped by ");
+    say(sig == SIGINT ? "SIGINT" : "SIGTERM");
+    say(after_writes ? " while it wrote its outputs: stopped once those in progress were whole "
+                       "and in place (none is left half written)\n"
+                     : " before its outputs were written: none was written or changed\n");
+    ::_exit(128 + sig);
+}
+
+inline void on_signal(int sig) {
+    received.store(sig);
+    if (!polled.load() && writes.load() == 0) exit_stopped(sig);
+}
+
+/// Installs the handler for SIGINT and SIGTERM; with `poll`, they only set received().
+inline void install(bool poll) {
+    polled.store(poll);
+    struct sigaction action {};
+    action.sa_handler = on_signal;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESTART;
+    ::sigaction(SIGINT, &action, nullptr);
+    ::sigaction(SIGTERM, &action, nullptr);
+}
+
+/// "SIGINT", "SIGTERM" or "signal N".
+inline std::string name(int sig) {
+    return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "signal " + std::to_string(sig);
+}
+
+}  // namespace signals
+
+/// The signal that asked maskrl-nav to stop, or 0.
+inline int stop_signal() { return signals::received.load(); }
+
+/// A run stopped by SIGINT or SIGTERM at a safe point: what() says what was kept and how to go
+/// on; the process ends with status 128 + signal.
+struct StoppedBySignal : std::runtime_error {
+    StoppedBySignal(int sig, const std::string& what) : std::runtime_error(what), signal(sig) {}
+    int signal;
+};
+
+/// Holds back a stop by SIGINT or SIGTERM while outputs are written (their temporary files
+/// exist), and carries it out when the last write is done, unless the program polls for it.
+class WritingOutputs {
+  public:
+    WritingOutputs() { ++signals::writes; }
+    ~WritingOutputs() {
+        if (--signals::writes == 0 && !signals::polled.load())
+            if (const int sig = signals::received.load(); sig != 0)
+                signals::exit_stopped(sig, /*after_writes=*/true);
+    }
+    WritingOutputs(const WritingOutputs&) = delete;
+    WritingOutputs& operator=(const WritingOutputs&) = delete;
+};
+
 /// Writes `text` to `path` through a temporary file, so a crash never leaves half a file.
 inline void write_text_file(const fs::path& path, const std::string& text) {
+    const WritingOutputs writing;
     maskrl::write_file_atomically(path, text);
+}
+
+/// Files written all or nothing: each staged in a temporary file beside its name as it is
+/// added, and all renamed into place by commit(). Until then no name is touched; a failure
+/// (or the object's end without a commit) removes every temporary file.
+class StagedFiles {
+  public:
+    StagedFiles() = default;
+    StagedFiles(const StagedFiles&) = delete;
+    StagedFiles& operator=(const StagedFiles&) = delete;
+    ~StagedFiles() {
+        for (const auto& [path, tmp] : staged_) ::unlink(tmp.c_str());
+    }
+
+    /// Stages `bytes` for `path` (absent or a regular file; anything else is refused by name).
+    void add(const fs::path& path, std::string_view bytes) {
+        std::error_code ec;
+        const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
+        if (!kind.empty())
+            throw maskrl::CheckpointError(path.string() + ": is " + kind +
+                                          "; only a regular file or a new path is written");
+        staged_.emplace_back(path, maskrl::write_temporary_beside(path, bytes));
+    }
+
+    /// Renames every staged file into place. Renames do not fail in a folder where the
+    /// temporary files could be created, short of the disk failing; if one does, the ones
+    /// not yet renamed are removed and the error names the file.
+    void commit() {
+        for (std::size_t i = 0; i < staged_.size(); ++i) {
+            const auto& [path, tmp] = staged_[i];
+            if (::rename(tmp.c_str(), path.c_str()) != 0) {
+                const int error = errno;
+                staged_.erase(staged_.begin(), staged_.begin() + static_cast<long>(i));
+                throw maskrl::CheckpointError(path.string() + ": renaming its temporary file "
+                                              "failed (" + std::strerror(error) + ")");
+            }
+        }
+        for (const auto& [path, tmp] : staged_) maskrl::sync_folder_of(path);
+        staged_.clear();
+    }
+
+  private:
+    const WritingOutputs writing_;  // a stop waits until the temporary files are gone
+    std::vector<std::pair<fs::path, fs::path>> staged_;  // (name, its temporary file)
+};
+
+/// Refuses an empty output path up front (`flag` names the option), instead of failing after
+/// the work with an empty name.
+inline void require_output_path(const std::string& path, const std::string& flag) {
+    if (path.empty()) throw UsageError(flag + ": an empty path");
 }
 
 /// Creates `dir` if needed and checks that files can be written in it (`flag` names the
@@ -60,6 +190,9 @@ inline void require_writable_dir(const fs::path& dir, const std::string& flag = 
     ::unlink(probe.c_str());
 }
 
+/// Why a file of several names is never written through: its contents are another name's too.
+inline constexpr const char* shared_file_note = "its contents belong to another name as well";
+
 /// An exclusive lock on an output folder for as long as the object lives: a second run that
 /// asks for the same folder is refused, told which process holds it. The lock is the kernel's
 /// (flock on `DIR/.maskrl-lock`), so it goes with its process, even one killed with -9; the file
@@ -77,6 +210,14 @@ class FolderLock {
             ::close(fd_);
             throw UsageError(flag + " " + dir.string() + ": " + path.string() +
                              " is not a regular file");
+        }
+        // a hard link planted there would get the holder's text written into the file it
+        // shares; and a lock file of several names is no lock file this program made
+        if (st.st_nlink > 1) {
+            ::close(fd_);
+            throw UsageError(flag + " " + dir.string() + ": " + path.string() + " has " +
+                             std::to_string(st.st_nlink) + " hard links (" + shared_file_note +
+                             "); remove it and run again");
         }
         if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
             const int error = errno;
@@ -114,18 +255,27 @@ class LogFile {
     /// Opens `path` (a regular file or a new path; never through a symlink), emptied, or kept
     /// and written on at its end with `append`.
     explicit LogFile(const fs::path& path, bool append = false) : path_(path) {
+        // emptied only once it is known to be a file of this one name (O_TRUNC would empty
+        // the file a planted hard link shares before anything could be checked)
         fd_ = ::open(path.c_str(),
                      O_WRONLY | O_CREAT | O_NOFOLLOW | O_CLOEXEC | O_NONBLOCK |
-                         (append ? O_APPEND : O_TRUNC),
+                         (append ? O_APPEND : 0),
                      0644);
         if (fd_ < 0) fail("cannot open for writing");
         struct stat st {};
-        if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+        std::string refused;
+        if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode))
+            refused = "is not a regular file";
+        else if (st.st_nlink > 1)
+            refused = "has " + std::to_string(st.st_nlink) + " hard links (" + shared_file_note +
+                      "); not written";
+        if (refused.empty() && !append && ::ftruncate(fd_, 0) != 0) refused = "cannot empty it";
+        if (!refused.empty()) {
             ::close(fd_);
             fd_ = -1;
-            throw maskrl::CheckpointError(path_.string() + ": is not a regular file");
+            throw maskrl::CheckpointError(path_.string() + ": " + refused);
         }
-        size_ = static_cast<std::uint64_t>(st.st_size);
+        size_ = append ? static_cast<std::uint64_t>(st.st_size) : 0;
     }
     ~LogFile() {
         if (fd_ >= 0) ::close(fd_);
@@ -203,10 +353,10 @@ inline void require_new_output(const fs::path& out, bool force, const std::strin
 /// Refuses, before any work, the outputs `names` in `dir` (given as `flag`) that the writes at
 /// the end would refuse: a path there that is a directory, symbolic link, device, FIFO or
 /// socket (only a regular file or a new path is written).
-inline void require_replaceable_outputs(const fs::path& dir,
-                                        std::initializer_list<const char*> names,
-                                        const std::string& flag) {
-    for (const char* name : names) {
+template <class Names = std::initializer_list<const char*>>
+void require_replaceable_outputs(const fs::path& dir, const Names& names,
+                                 const std::string& flag) {
+    for (const auto& name : names) {
         const fs::path path = dir / name;
         std::error_code ec;
         const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
@@ -216,14 +366,33 @@ inline void require_replaceable_outputs(const fs::path& dir,
     }
 }
 
-/// Largest config file read, and deepest nesting of arrays and objects accepted in any JSON
-/// maskrl-nav reads (config files, checkpoint metadata): checked before parsing, so a hostile
-/// file cannot make anything recurse that deep.
-inline constexpr std::uint64_t max_config_bytes = std::uint64_t{16} << 20;
+/// require_replaceable_outputs for the one output file `path` (given as `flag`).
+inline void require_replaceable_output(const fs::path& path, const std::string& flag) {
+    std::error_code ec;
+    const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
+    if (!kind.empty())
+        throw UsageError(flag + " " + path.string() + ": is " + kind +
+                         "; only a regular file or a new path is written there");
+}
+
+/// Largest JSON text maskrl-nav reads (config files, checkpoint metadata), and deepest nesting
+/// of arrays and objects accepted in it: both checked before parsing, so a hostile file can
+/// neither make anything recurse that deep nor take gigabytes (a parsed document holds about
+/// 17 times its text). Configs and metadata are a few kilobytes.
+inline constexpr std::uint64_t max_json_bytes = std::uint64_t{1} << 20;
 inline constexpr int max_json_depth = 64;
 
-/// Parses `text` as JSON; `what` names its source in errors (cut to a readable length).
-inline json parse_json_limited(std::string_view text, const std::string& what) {
+namespace detail {
+
+/// Refuses a JSON text that is too large or nested too deep, or holds a NUL byte (the parser
+/// would take the NUL for the end and ignore whatever follows it).
+inline void check_json_text(std::string_view text, const std::string& what) {
+    if (text.size() > max_json_bytes)
+        throw UsageError(what + ": " + std::to_string(text.size()) + " bytes of JSON, more than " +
+                         "the " + std::to_string(max_json_bytes) + " (1 MiB) accepted");
+    if (const std::size_t nul = text.find('\0'); nul != std::string_view::npos)
+        throw UsageError(what + ": a NUL byte at offset " + std::to_string(nul) +
+                         " (JSON text holds none; nothing may follow the document)");
     int depth = 0;
     bool in_string = false, escaped = false;
     for (const char c : text) {
@@ -245,8 +414,56 @@ inline json parse_json_limited(std::string_view text, const std::string& what) {
             --depth;
         }
     }
+}
+
+/// A key or value text for an error message, cut to 80 characters.
+inline std::string cut_for_message(std::string text) {
+    return text.size() > 80 ? text.substr(0, 77) + "..." : text;
+}
+
+}  // namespace detail
+
+/// Parses `text` as JSON; `what` names its source in errors (cut to a readable length). Refused
+/// by name: more than max_json_bytes, deeper than max_json_depth, a NUL byte or any other text
+/// after the document, a key given twice in one object (the parser would keep the last one
+/// silently), a number beyond double, and running out of memory.
+inline json parse_json_limited(std::string_view text, const std::string& what) {
+    detail::check_json_text(text, what);
+    // keys seen in each open object (an array's entry stays empty), and the path to the key
+    std::vector<std::vector<std::string>> keys;
+    std::vector<std::string> path;
+    const json::parser_callback_t no_duplicates = [&](int, json::parse_event_t event,
+                                                      json& parsed) {
+        switch (event) {
+            case json::parse_event_t::object_start:
+            case json::parse_event_t::array_start:
+                keys.emplace_back();
+                path.emplace_back(event == json::parse_event_t::array_start ? "[]" : "");
+                break;
+            case json::parse_event_t::object_end:
+            case json::parse_event_t::array_end:
+                keys.pop_back();
+                path.pop_back();
+                break;
+            case json::parse_event_t::key: {
+                const std::string& key = parsed.get_ref<const std::string&>();
+                std::vector<std::string>& seen = keys.back();
+                path.back() = key;
+                if (std::find(seen.begin(), seen.end(), key) != seen.end()) {
+                    std::string where;
+                    for (const std::string& part : path) where += (where.empty() ? "" : ".") + part;
+                    throw UsageError(what + ": key '" + detail::cut_for_message(where) +
+                                     "' given twice (a JSON object holds each key once)");
+                }
+                seen.push_back(key);
+                break;
+            }
+            case json::parse_event_t::value: break;
+        }
+        return true;
+    };
     try {
-        return json::parse(text);
+        return json::parse(text, no_duplicates);
     } catch (const json::out_of_range& e) {  // a number beyond double: 1e999, 400 digits
         std::string message = e.what();
         if (message.size() > 200) message = message.substr(0, 200) + "...";
@@ -255,16 +472,37 @@ inline json parse_json_limited(std::string_view text, const std::string& what) {
         std::string message = e.what();
         if (message.size() > 200) message = message.substr(0, 200) + "...";
         throw UsageError(what + ": not valid JSON (" + message + ")");
+    } catch (const std::bad_alloc&) {
+        throw UsageError(what + ": not enough memory to parse its " +
+                         std::to_string(text.size()) + " bytes of JSON");
     }
 }
 
+/// Runs `read`, a reader of the file `origin`, so that running out of memory reads as an error
+/// that names the file instead of a bare std::bad_alloc.
+template <class Read>
+auto naming_allocation_failure(const std::string& origin, Read&& read) -> decltype(read()) {
+    try {
+        return read();
+    } catch (const std::bad_alloc&) {
+        throw maskrl::CheckpointError(origin + ": not enough memory to read it");
+    }
+}
+
+/// maskrl::read_checkpoint_file, with an allocation failure named by the file.
+inline maskrl::CheckpointSections read_checkpoint_named(const fs::path& path) {
+    return naming_allocation_failure(path.string(),
+                                     [&] { return maskrl::read_checkpoint_file(path); });
+}
+
 /// Parses the JSON file `path` (given as `--config`): a regular file or a pipe (`<(...)`), of
-/// at most max_config_bytes.
+/// at most max_json_bytes.
 inline json read_json_file(const fs::path& path) {
+    if (path.empty()) throw UsageError("--config: an empty path (leave the flag out for none)");
     const std::string what = "--config " + path.string();
     std::string text;
     try {
-        text = maskrl::read_regular_file(path, max_config_bytes, what, /*allow_pipe=*/true);
+        text = maskrl::read_regular_file(path, max_json_bytes, what, /*allow_pipe=*/true);
     } catch (const maskrl::CheckpointError& e) {
         throw UsageError(e.what());
     }

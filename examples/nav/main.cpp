@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "commands/commands.hpp"
+#include "files.hpp"
 #include "parallel.hpp"
 #ifdef MASKRL_WITH_MPI
 #include <maskrl/mpi.hpp>
@@ -32,6 +33,11 @@ int main(int argc, char** argv) {
         }
     }
 #endif
+    // SIGINT and SIGTERM: train stops after the iteration in progress, the others at once or
+    // once the outputs they are writing are in place (files.hpp); under mpirun, where each
+    // rank would stop at a different iteration, they keep their default
+    if (!nav_example::parallel_ranks())
+        nav_example::signals::install(/*poll=*/argc >= 2 && std::strcmp(argv[1], "train") == 0);
     CLI::App app{"maskrl-nav: Maskable PPO for a differential-drive robot with 13 sonars and a "
                  "bumper (Tsampazis et al.), in maskrl's kinematic simulator"};
     app.require_subcommand(1);
@@ -40,6 +46,9 @@ int main(int argc, char** argv) {
         app.parse(argc, argv);  // the chosen subcommand runs in its callback
     } catch (const CLI::ParseError& e) {
         return app.exit(e);  // every rank parses the same line: all of them end here
+    } catch (const nav_example::StoppedBySignal& e) {
+        std::fprintf(stderr, "maskrl-nav: %s\n", e.what());
+        return 128 + e.signal;
     } catch (const std::exception& e) {
         if (const maskrl::Reducer* r = nav_example::parallel_ranks()) {
             // the other ranks may wait in a collective call: end them all

@@ -57,6 +57,13 @@ class NavPolicy {
     std::string kind() const { return external_ ? external_name_ : recurrent() ? "gru" : "mlp"; }
     const maskrl::ActorCritic* mlp() const { return mlp_ ? &*mlp_ : nullptr; }
     const maskrl::RecurrentActorCritic* gru() const { return gru_ ? &*gru_ : nullptr; }
+    /// The action space of an MLP or recurrent policy; throws std::logic_error for an
+    /// external or empty one (it records none).
+    const maskrl::ActionSpace& action_space() const {
+        if (mlp_) return mlp_->action_space();
+        if (gru_) return gru_->action_space();
+        throw std::logic_error("NavPolicy: " + kind() + " records no action space");
+    }
 
     /// Zero memory for `slots` episodes.
     Memory memory(int slots) const {
@@ -161,13 +168,25 @@ class NavPolicy {
 };
 
 /// Reads the policy of a checkpoint, with or without memory, checked against the observation
-/// size and action count (maskrl::load_policy / load_recurrent_policy).
+/// size and the environment's whole action space `space`: its kind and every component, not
+/// only the count of logits (maskrl::load_policy / load_recurrent_policy check that much). A
+/// crafted file whose `space` section says MultiDiscrete([2, 3]) fits a 5-logit head, and acting
+/// with it would write one choice per component into a buffer sized for one: refused here,
+/// naming `origin`, before any output exists.
 inline NavPolicy load_nav_policy(const maskrl::CheckpointSections& sections,
                                  const std::string& origin, int observation_size,
-                                 int action_count) {
-    if (maskrl::holds_recurrent_policy(sections))
-        return maskrl::load_recurrent_policy(sections, origin, observation_size, action_count);
-    return maskrl::load_policy(sections, origin, observation_size, action_count);
+                                 const maskrl::ActionSpace& space) {
+    NavPolicy policy =
+        maskrl::holds_recurrent_policy(sections)
+            ? NavPolicy(maskrl::load_recurrent_policy(sections, origin, observation_size,
+                                                      space.size()))
+            : NavPolicy(maskrl::load_policy(sections, origin, observation_size, space.size()));
+    const maskrl::ActionSpace& got = policy.action_space();
+    if (got != space)
+        throw maskrl::CheckpointError(origin + " (space): the policy's action space is " +
+                                      got.describe() + ", the environment's is " +
+                                      space.describe());
+    return policy;
 }
 
 }  // namespace nav_example

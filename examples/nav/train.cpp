@@ -40,6 +40,23 @@ void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
     }
 }
 
+/// The one line of a run stopped by `sig` at `steps` steps (stage `stage` of `stages` under
+/// way), `stages_done` of them checkpointed.
+static std::string stopped_line(int sig, const fs::path& out, long long steps, std::size_t stage,
+                                std::size_t stages, int stages_done, long long checkpoint_steps) {
+    const std::string at = "stopped by " + signals::name(sig) + " at " + std::to_string(steps) +
+                           " steps (stage " + std::to_string(stage) + " of " +
+                           std::to_string(stages) + ")";
+    if (stages_done == 0)
+        return at + ", before the first stage ended: no checkpoint to resume from (the partial "
+                    "log " + (out / "train.csv.part").string() + " only); start again with: "
+                    "maskrl-nav train --out " + out.string() + " --force";
+    return at + ": kept " + (out / "agent.mrl").string() + ", the checkpoint at the end of stage " +
+           std::to_string(stages_done) + " (" + std::to_string(checkpoint_steps) +
+           " steps), with the log and best.mrl up to it; continue with: maskrl-nav train "
+           "--resume " + out.string();
+}
+
 /// train()'s loop with either trainer.
 template <class Trainer>
 void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
@@ -48,12 +65,13 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     const long long total = s.total_steps();
     TrainingCurves curves;
     std::size_t first_stage = 0;
+    std::string run_id;  // this run's (new_run_id); empty when resuming a run from before them
     const fs::path csv_path = out / "train.csv";
     const std::string part = csv_path.string() + ".part";
     std::string kept_rows;
     if (control.resume) {
         const fs::path agent = out / "agent.mrl";
-        const auto sections = maskrl::read_checkpoint_file(agent);
+        const auto sections = read_checkpoint_named(agent);
         maskrl::restore_training(sections, agent.string(), trainer);
         const json meta = parse_json_limited(
             maskrl::require_section(sections, "meta", agent.string()), agent.string() + " (meta)");
@@ -64,6 +82,19 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                 agent.string() + " (meta): field 'stages_done' = " + stages_done.dump().substr(0, 40) +
                 ", expected 1 to " + std::to_string(s.curriculum.size()));
         first_stage = stages_done.get<std::size_t>();
+        // the folder's other files must be this run's (files from before run ids have none)
+        run_id = run_id_of(meta, agent.string() + " (meta)");
+        if (!run_id.empty() && root) {
+            const fs::path config = out / "config.json";
+            if (std::error_code ec; fs::exists(fs::symlink_status(config, ec))) {
+                const std::string text = maskrl::read_regular_file(config, max_json_bytes,
+                                                                   config.string());
+                require_same_run(config.string(),
+                                 run_id_of(parse_json_limited(text, config.string()),
+                                           config.string()),
+                                 run_id, agent.string());
+            }
+        }
         if (first_stage == s.curriculum.size())
             throw std::runtime_error(agent.string() + ": training already finished");
         if (control.stop_after_stages > 0 &&
@@ -83,17 +114,27 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                 std::to_string(first_stage) + " of the recorded curriculum ends at " +
                 std::to_string(done_at) + " steps");
         // keep the whole log rows up to the checkpoint, and redraw the curves from them
-        kept_rows = log_rows_up_to(part, trainer.total_steps(), s.curriculum.size(), curves);
+        kept_rows = log_rows_up_to(part, trainer.total_steps(), s.curriculum.size(), curves,
+                                   run_id, agent.string());
     }
     if (!control.resume && root) {
         // the trainer exists, so the settings are good: this run's files replace an earlier
-        // run's (the command refuses them without --force), and none of that run stays behind
-        write_text_file(out / "config.json", json_file_text(to_json(s)));
-        for (const char* stale : {"best.mrl", "train.csv", "curves.svg"}) {
-            std::error_code ignored;
-            fs::remove(out / stale, ignored);
+        // run's (the command refuses them without --force). Every file of that run goes before
+        // the first of this one is written, so a run stopped at any moment leaves no mix of
+        // two runs behind (with no agent.mrl yet, --resume refuses the folder)
+        for (const char* stale : run_file_names) {
+            std::error_code ec;
+            if (!fs::remove(out / stale, ec) && ec)
+                throw maskrl::CheckpointError((out / stale).string() +
+                                              ": cannot remove the earlier run's file (" +
+                                              ec.message() + ")");
         }
+        run_id = new_run_id();
+        json config = to_json(s);
+        config["run_id"] = run_id;
+        write_text_file(out / "config.json", json_file_text(config));
     }
+    const std::string id_field = run_id.empty() ? "" : "," + run_id;  // a log row's last
     // on --resume the kept rows replace the old log in one atomic step, and the run appends
     std::optional<LogFile> csv;  // rank 0's
     if (root) {
@@ -109,7 +150,9 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     if (pe.every > 0 && root)
         evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape());
     long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
-    double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl") : -1.0;
+    double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl", run_id,
+                                                                      (out / "agent.mrl").string())
+                                              : -1.0;
     std::vector<std::string> pending;  // rows without their newline; the first awaits the eval
     int stages_done = static_cast<int>(first_stage);
     double eval_wait_seconds = 0;
@@ -131,7 +174,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
         row.resize(row.size() - (log_eval_columns - 1));
         row += fields;
         curves.add_eval(static_cast<double>(r.total_steps), values.data());
-        for (const auto& line : pending) csv->write(line + "\n");
+        for (const auto& line : pending) csv->write(line + id_field + "\n");
         pending.clear();
         if (progress_seconds > 0)
             std::fprintf(stderr,
@@ -143,7 +186,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
             best_eval = r.success_rate;
             maskrl::CheckpointSections sections;
             policy.store(sections);
-            json meta = agent_metadata(s, stages_done, r.total_steps);
+            json meta = agent_metadata(s, stages_done, r.total_steps, run_id);
             meta["periodic_eval"] = {{"success_rate", r.success_rate},
                                      {"episodes", r.episodes},
                                      {"seed", pe.seed},
@@ -163,6 +206,14 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     const long long start_steps = trainer.total_steps();
+    long long checkpoint_steps = start_steps;  // of the last checkpoint (on --resume, its own)
+    // SIGINT / SIGTERM (polled between iterations; under MPI the signals keep their default)
+    const auto stop_if_asked = [&](std::size_t stage) {
+        if (const int sig = stop_signal(); sig != 0 && !control.ranks)
+            throw StoppedBySignal(sig, stopped_line(sig, out, trainer.total_steps(), stage + 1,
+                                                    s.curriculum.size(), stages_done,
+                                                    checkpoint_steps));
+    };
     for (std::size_t k = first_stage; k < s.curriculum.size(); ++k) {
         const auto& stage = s.curriculum[k];
         for (int i = 0; i < trainer.envs().size(); ++i)
@@ -195,7 +246,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
             if (evaluator && evaluator->busy())
                 pending.emplace_back(row);
             else if (csv)
-                csv->write(row + "\n");
+                csv->write(row + id_field + "\n");
             const auto now = std::chrono::steady_clock::now();
             if (progress_seconds > 0 &&
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
@@ -208,13 +259,16 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                              format_duration(elapsed).c_str(),
                              format_duration((total - st.total_steps) / rate).c_str());
             }
+            // the iteration that ends a stage goes on to write its checkpoint first
+            if (trainer.total_steps() < stage_end(s, k)) stop_if_asked(k);
         }
         // the log and best.mrl are complete up to the checkpoint before it is written
         finish_eval(true);
         stages_done = static_cast<int>(k + 1);
         maskrl::CheckpointSections sections;
         maskrl::store_training(sections, trainer);  // every rank: it gathers their generators
-        sections["meta"] = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps()).dump();
+        sections["meta"] =
+            agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps(), run_id).dump();
         if (root) {
             maskrl::write_checkpoint_file(out / "agent.mrl", sections);
             std::fprintf(stderr,
@@ -223,6 +277,8 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                          k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
                          s.rolling_window, (out / "agent.mrl").c_str());
         }
+        checkpoint_steps = trainer.total_steps();
+        if (k + 1 < s.curriculum.size()) stop_if_asked(k);
         if (control.stop_after_stages > 0 &&
             k + 1 == static_cast<std::size_t>(control.stop_after_stages) &&
             k + 1 < s.curriculum.size())

@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <limits>
 #include <optional>
+#include <random>
+#include <unistd.h>
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
@@ -32,14 +34,59 @@ namespace nav_example {
 namespace fs = std::filesystem;
 using maskrl::envs::nav::NavEnv;
 
-/// The checkpoint's metadata section: what an evaluator needs to know about the agent.
-inline json agent_metadata(const TrainSettings& s, int stages_done, long long steps) {
-    return {{"format", "maskrl-nav agent"},
-            {"mask", std::string(maskrl::envs::nav::to_string(s.mask))},
-            {"observation_size", NavEnv::observation_size},
-            {"stages_done", stages_done},
-            {"total_steps", steps},
-            {"settings", to_json(s)}};
+/// The checkpoint's metadata section: what an evaluator needs to know about the agent, and the
+/// id of the run that wrote it (`run_id`; none when empty).
+inline json agent_metadata(const TrainSettings& s, int stages_done, long long steps,
+                           const std::string& run_id = {}) {
+    json meta = {{"format", "maskrl-nav agent"},
+                 {"mask", std::string(maskrl::envs::nav::to_string(s.mask))},
+                 {"observation_size", NavEnv::observation_size},
+                 {"stages_done", stages_done},
+                 {"total_steps", steps},
+                 {"settings", to_json(s)}};
+    if (!run_id.empty()) meta["run_id"] = run_id;
+    return meta;
+}
+
+/// The files a run writes into its folder (besides the lock): an earlier run's are refused
+/// without --force and removed with it before the new run writes anything.
+inline constexpr std::array<const char*, 6> run_file_names{
+    "agent.mrl", "best.mrl", "config.json", "train.csv", "train.csv.part", "curves.svg"};
+
+/// A new run's id: 16 hexadecimal digits from the system's entropy, the clock and the process,
+/// written with its config.json, in every row of its log and in every checkpoint, so that
+/// --resume can tell one run's files from another's. It never touches the training's bits.
+inline std::string new_run_id() {
+    std::random_device entropy;
+    std::uint64_t id = (std::uint64_t{entropy()} << 32) ^ entropy();
+    id ^= static_cast<std::uint64_t>(
+        std::chrono::steady_clock::now().time_since_epoch().count());
+    id ^= static_cast<std::uint64_t>(::getpid()) << 20;
+    char text[17];
+    std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(id));
+    return text;
+}
+
+/// The run id a file's JSON `j` records (field "run_id"; empty in files from before run ids);
+/// `origin` names the file in errors.
+inline std::string run_id_of(const json& j, const std::string& origin) {
+    if (!j.is_object() || !j.contains("run_id")) return {};
+    const json& field = j["run_id"];
+    if (!field.is_string() || !valid_run_id(field.get<std::string>()))
+        throw maskrl::CheckpointError(origin + ": field 'run_id' = " + detail::cut_for_message(field.dump()) +
+                                      ", expected 16 hexadecimal digits");
+    return field.get<std::string>();
+}
+
+/// Refuses the file `origin` when it records run `found`, not the checkpoint's run `expected`
+/// (the checkpoint is `agent`): the folder mixes two runs.
+inline void require_same_run(const std::string& origin, const std::string& found,
+                             const std::string& expected, const std::string& agent) {
+    if (found == expected) return;
+    throw maskrl::CheckpointError(
+        origin + ": of run " + (found.empty() ? std::string("(none recorded)") : found) +
+        ", but " + agent + " is of run " + expected +
+        ": the folder mixes two runs, and resuming would continue one under the other's files");
 }
 
 /// Rolling means over the last `window` finished episodes.
@@ -98,13 +145,14 @@ inline std::string percent(double fraction) {
 /// train.csv's columns: the training's own (the rolling means over finished episodes), then
 /// the periodic evaluation's, empty in the rows where none was due: success, reward, length and
 /// steps in contact, the shares of the maps failed by each cause, and the critic's mean value
-/// near the target ("nan" where no episode came within near_target_m).
+/// near the target ("nan" where no episode came within near_target_m); last the run's id
+/// (new_run_id; not counted in log_columns, which are the numbers).
 inline constexpr std::string_view log_header =
     "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
     "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
     "steps_per_second,eval_success_rate,eval_reward_mean,eval_length_mean,"
     "eval_contact_steps_mean,eval_pressed_on_obstacle,eval_wedged,eval_parked_near_target,"
-    "eval_parked_elsewhere,eval_moving,eval_value_near_target\n";
+    "eval_parked_elsewhere,eval_moving,eval_value_near_target,run_id\n";
 inline constexpr int log_training_columns = 14;
 inline constexpr int log_eval_columns = 10;
 /// The periodic evaluation's columns of logs written before the failure shares and the value
@@ -234,8 +282,12 @@ inline bool plausible_log_row(const double (&v)[log_columns], double previous_st
 /// (plausible_log_row: steps rising, a stage of the `stages`, rates in [0, 1]), each with all
 /// the evaluation columns (a row of an older log gets empty ones, or "nan" for the fields its
 /// evaluation did not have); each kept row goes into `curves`.
+///
+/// With `run_id` (the checkpoint's, `agent` names it), every whole row must end in that id: a
+/// row of another run, or of none, is refused naming both files. The kept rows end in it.
 inline std::string log_rows_up_to(const fs::path& part, long long max_steps, std::size_t stages,
-                                  TrainingCurves& curves) {
+                                  TrainingCurves& curves, const std::string& run_id = {},
+                                  const std::string& agent = {}) {
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(part, ec))) return {};
     const std::string text =
@@ -243,14 +295,24 @@ inline std::string log_rows_up_to(const fs::path& part, long long max_steps, std
     std::string kept;
     double previous_steps = 0;
     std::size_t begin = 0;
-    while (begin < text.size()) {
+    for (long long line_number = 1; begin < text.size(); ++line_number) {
         const std::size_t end = text.find('\n', begin);
         if (end == std::string::npos) break;  // no newline: the last row was cut
         std::string line = text.substr(begin, end - begin);
         begin = end + 1;
+        std::string row_run;
+        if (const std::size_t comma = line.rfind(','); comma != std::string::npos &&
+                                                       valid_run_id(line.substr(comma + 1))) {
+            row_run = line.substr(comma + 1);
+            line.resize(comma);
+        }
+
         double values[log_columns] = {};
         bool has_eval = false;
         if (!parse_log_row(line, values, has_eval)) continue;  // the header, or not a whole row
+        if (!run_id.empty())
+            require_same_run(part.string() + " (line " + std::to_string(line_number) + ")",
+                             row_run, run_id, agent);
         if (!plausible_log_row(values, previous_steps, max_steps, stages)) continue;
         previous_steps = values[0];
         const auto fields = std::count(line.begin(), line.end(), ',') + 1;
@@ -258,20 +320,30 @@ inline std::string log_rows_up_to(const fs::path& part, long long max_steps, std
             line += std::string(log_eval_columns, ',');
         else
             for (auto i = fields; i < log_columns; ++i) line += has_eval ? ",nan" : ",";
-        kept += line + "\n";
+        kept += line + (run_id.empty() ? "" : "," + run_id) + "\n";
         curves.add(values, has_eval);
     }
     return kept;
 }
 
 /// The periodic evaluation's success recorded in `best` (a best.mrl), or -1 when there is none
-/// yet; a file that is there but unreadable is an error naming it.
-inline double best_periodic_success(const fs::path& best) {
+/// yet; a file that is there but unreadable, or whose policy does not load, is an error naming
+/// it.
+///
+/// With `run_id` (the checkpoint `agent`'s), best.mrl must be of that run.
+inline double best_periodic_success(const fs::path& best, const std::string& run_id = {},
+                                    const std::string& agent = {}) {
     std::error_code ec;
     if (!fs::exists(fs::symlink_status(best, ec))) return -1.0;
-    const auto sections = maskrl::read_checkpoint_file(best);
+    const auto sections = read_checkpoint_named(best);
+    // its policy too, as eval would read it: a NaN weight or a crafted space in it would
+    // otherwise stay the best agent of the resumed run
+    (void)load_nav_policy(sections, best.string(), NavEnv::observation_size,
+                          maskrl::ActionSpace::discrete(NavEnv::action_count));
     const json meta = parse_json_limited(maskrl::require_section(sections, "meta", best.string()),
                                          best.string() + " (meta)");
+    if (!run_id.empty())
+        require_same_run(best.string(), run_id_of(meta, best.string() + " (meta)"), run_id, agent);
     const json pe = meta.is_object() && meta.contains("periodic_eval") ? meta["periodic_eval"]
                                                                        : json();
     const json rate = pe.is_object() && pe.contains("success_rate") ? pe["success_rate"] : json();
@@ -315,7 +387,7 @@ inline TrainSettings settings_of_metadata(std::string_view meta_text, const std:
 
 /// Reads the settings recorded in a checkpoint's metadata (for --resume).
 inline TrainSettings settings_of_checkpoint(const fs::path& agent) {
-    const auto sections = maskrl::read_checkpoint_file(agent);
+    const auto sections = read_checkpoint_named(agent);
     return settings_of_metadata(maskrl::require_section(sections, "meta", agent.string()),
                                 agent.string());
 }

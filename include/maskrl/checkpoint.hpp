@@ -205,7 +205,10 @@ inline CheckpointSections decode_checkpoint(std::string_view bytes, const std::s
         std::string name(body.bytes(name_size));
         const std::uint64_t size = body.u64();
         if (size > body.remaining()) body.fail("section '" + name + "' runs past the end");
-        sections[name] = std::string(body.bytes(static_cast<std::size_t>(size)));
+        // a second section of one name would replace the first without a word
+        if (!sections.emplace(name, std::string(body.bytes(static_cast<std::size_t>(size))))
+                 .second)
+            body.fail("section '" + name.substr(0, 80) + "' appears twice");
     }
     if (body.remaining() != 0) fail("trailing bytes after the last section");
     return sections;
@@ -231,21 +234,15 @@ inline std::string special_file_kind(const std::filesystem::file_status& st) {
 
 }  // namespace detail
 
-/// Writes `bytes` to `path` atomically. `path` must be absent or a regular file (a directory,
-/// symbolic link, device, FIFO or socket is refused by name, never replaced). The bytes go to
-/// a temporary file of a unique name beside it, created exclusively and without following
-/// links (a planted link cannot redirect the write), then flushed, synced, renamed over `path`,
-/// and the folder synced; on any failure the temporary file is removed and `path` is as
-/// before.
-inline void write_file_atomically(const std::filesystem::path& path, std::string_view bytes) {
-    namespace fs = std::filesystem;
-    std::error_code ec;
-    const std::string kind = detail::special_file_kind(fs::symlink_status(path, ec));
-    if (!kind.empty())
-        throw CheckpointError(path.string() + ": is " + kind +
-                              "; only a regular file or a new path is written");
-    const fs::path folder = path.has_parent_path() ? path.parent_path() : fs::path(".");
 #if __has_include(<unistd.h>) && __has_include(<fcntl.h>)
+/// The first half of write_file_atomically: `bytes` in a new temporary file beside `path` (a
+/// unique name, created exclusively and without following links), written, synced and closed.
+/// Returns its name; on any failure it is removed and the error names `path`. A caller that
+/// writes several files all or nothing stages each this way, then renames them all.
+inline std::filesystem::path write_temporary_beside(const std::filesystem::path& path,
+                                                    std::string_view bytes) {
+    namespace fs = std::filesystem;
+    const fs::path folder = path.has_parent_path() ? path.parent_path() : fs::path(".");
     static std::atomic<unsigned> counter{0};
     fs::path tmp;
     int fd = -1;
@@ -276,12 +273,43 @@ inline void write_file_atomically(const std::filesystem::path& path, std::string
         fd = -1;
         fail("closing");
     }
-    fd = -1;
-    if (::rename(tmp.c_str(), path.c_str()) != 0) fail("renaming the temporary file");
+    return tmp;
+}
+
+/// Syncs the folder of `path`, so that a rename into it is on disk; a folder that refuses
+/// fsync is no error.
+inline void sync_folder_of(const std::filesystem::path& path) {
+    const std::filesystem::path folder =
+        path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
     if (const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir >= 0) {
-        ::fsync(dir);  // the rename itself on disk; a folder that refuses fsync is no error
+        ::fsync(dir);
         ::close(dir);
     }
+}
+#endif
+
+/// Writes `bytes` to `path` atomically. `path` must be absent or a regular file (a directory,
+/// symbolic link, device, FIFO or socket is refused by name, never replaced). The bytes go to
+/// a temporary file of a unique name beside it, created exclusively and without following
+/// links (a planted link cannot redirect the write), then flushed, synced, renamed over `path`,
+/// and the folder synced; on any failure the temporary file is removed and `path` is as
+/// before.
+inline void write_file_atomically(const std::filesystem::path& path, std::string_view bytes) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const std::string kind = detail::special_file_kind(fs::symlink_status(path, ec));
+    if (!kind.empty())
+        throw CheckpointError(path.string() + ": is " + kind +
+                              "; only a regular file or a new path is written");
+#if __has_include(<unistd.h>) && __has_include(<fcntl.h>)
+    const fs::path tmp = write_temporary_beside(path, bytes);
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+        const int error = errno;
+        ::unlink(tmp.c_str());
+        throw CheckpointError(path.string() + ": renaming the temporary file failed (" +
+                              std::strerror(error) + "); the previous file is unchanged");
+    }
+    sync_folder_of(path);
 #else
     const fs::path tmp = path.string() + ".tmp";
     std::FILE* f = std::fopen(tmp.string().c_str(), "wb");

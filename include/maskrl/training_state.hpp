@@ -5,6 +5,7 @@
 
 #include <charconv>
 #include <cstdio>
+#include <limits>
 #include <optional>
 #include <span>
 #include <sstream>
@@ -64,7 +65,11 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
         const auto space = line.find(' ');
         if (space == std::string::npos) throw CheckpointError(what + ": malformed line '" +
                                                               line.substr(0, 80) + "'");
-        lines.emplace_back(line.substr(0, space), line.substr(space + 1));
+        std::string key = line.substr(0, space);
+        for (const auto& seen : lines)  // the first would win over a second without a word
+            if (seen.first == key)
+                throw CheckpointError(what + ": field '" + key.substr(0, 80) + "' appears twice");
+        lines.emplace_back(std::move(key), line.substr(space + 1));
     }
     const auto value_of = [&](std::string_view name) -> const std::string& {
         for (const auto& [key, value] : lines)
@@ -79,6 +84,18 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
                                   text.substr(0, 40) + "' is not a number");
         return x;
     };
+    // integer fields are read as integers: "4.5", "1e300" or "nan" is no count of anything,
+    // and converting them would truncate or be undefined
+    const auto integer = [&](std::string_view name, const std::string& text, long long lowest,
+                             long long highest) {
+        long long x = 0;
+        const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), x);
+        if (ec != std::errc() || end != text.data() + text.size() || x < lowest || x > highest)
+            throw CheckpointError(what + ": field '" + std::string(name) + "' = '" +
+                                  text.substr(0, 40) + "', expected an integer in [" +
+                                  std::to_string(lowest) + ", " + std::to_string(highest) + "]");
+        return x;
+    };
     PpoConfig c;
     std::size_t known = 3;  // the network lines
     PpoConfig::for_each_field(c, [&](const PpoField& f, auto& member) {
@@ -91,7 +108,14 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
             else
                 member = static_cast<float>(number(f.name, text));
         } else if constexpr (std::is_same_v<T, bool>) {
-            member = number(f.name, text) != 0;
+            member = integer(f.name, text, 0, 1) != 0;
+        } else if constexpr (std::is_integral_v<T>) {
+            constexpr long long lowest = std::numeric_limits<T>::min();
+            constexpr long long highest =
+                std::numeric_limits<T>::max() > std::numeric_limits<long long>::max()
+                    ? std::numeric_limits<long long>::max()
+                    : static_cast<long long>(std::numeric_limits<T>::max());
+            member = static_cast<T>(integer(f.name, text, lowest, highest));
         } else {
             member = static_cast<T>(number(f.name, text));
         }
@@ -115,15 +139,13 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
         if (list == "-") return sizes;
         std::istringstream items(list);
         for (std::string item; std::getline(items, item, ',');)
-            sizes.push_back(static_cast<int>(number(name, item)));
+            sizes.push_back(static_cast<int>(integer(name, item, 1, 1 << 20)));
         return sizes;
     };
     c.network.actor_hidden = layers("network.actor_hidden");
     c.network.critic_hidden = layers("network.critic_hidden");
-    const double activation = number("network.activation", value_of("network.activation"));
-    if (activation != 0 && activation != 1)
-        throw CheckpointError(what + ": unknown network.activation " + value_of("network.activation"));
-    c.network.activation = static_cast<Activation>(static_cast<int>(activation));
+    c.network.activation = static_cast<Activation>(
+        integer("network.activation", value_of("network.activation"), 0, 1));
     try {
         c.validate();
     } catch (const std::invalid_argument& e) {

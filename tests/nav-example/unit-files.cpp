@@ -16,6 +16,7 @@
 #include "agent.hpp"
 #include "evaluate.hpp"
 #include "files.hpp"
+#include "scratch_files.hpp"
 #include "train.hpp"
 
 using namespace nav_example;
@@ -23,19 +24,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-fs::path scratch(const std::string& name) {
-    const fs::path dir = fs::temp_directory_path() / ("maskrl-files-" + name);
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
-
-std::string read_all(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
+using testing::read_all;
+using testing::scratch;
 
 /// Lowers the file-size limit for its lifetime, with SIGXFSZ ignored (writes then fail with
 /// EFBIG instead of killing the process).

@@ -229,14 +229,16 @@ std::vector<std::string> lines_of(const fs::path& file) {
     return out;
 }
 
-/// The periodic evaluation's fields of a train.csv row (its last log_eval_columns).
+/// The periodic evaluation's fields of a train.csv row (its last log_eval_columns before the
+/// run id).
 std::string eval_fields(const std::string& row) {
-    std::size_t at = row.size();
+    const std::size_t id = row.rfind(',');
+    std::size_t at = id;
     for (int commas = 0; commas < log_eval_columns && at > 0;) {
         --at;
         if (row[at] == ',') ++commas;
     }
-    return row.substr(at + 1);
+    return row.substr(at + 1, id - at - 1);
 }
 
 }  // namespace
@@ -263,7 +265,7 @@ TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training le
     CHECK(rows[0].ends_with(",eval_success_rate,eval_reward_mean,eval_length_mean,"
                             "eval_contact_steps_mean,eval_pressed_on_obstacle,eval_wedged,"
                             "eval_parked_near_target,eval_parked_elsewhere,eval_moving,"
-                            "eval_value_near_target"));
+                            "eval_value_near_target,run_id"));
     // due at 256 and 512 steps: those rows hold the evaluation's numbers, the others empty
     // fields
     int evaluated = 0;
@@ -271,7 +273,7 @@ TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training le
         const std::string fields = eval_fields(rows[i]);
         const bool due = rows[i].rfind("256,", 0) == 0 || rows[i].rfind("512,", 0) == 0;
         CAPTURE(rows[i]);
-        CHECK(std::count(rows[i].begin(), rows[i].end(), ',') == log_columns - 1);
+        CHECK(std::count(rows[i].begin(), rows[i].end(), ',') == log_columns);  // and the id
         if (!due) {
             CHECK(fields == std::string(log_eval_columns - 1, ','));
             continue;

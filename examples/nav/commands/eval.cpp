@@ -61,6 +61,7 @@ void run_eval(const EvalCommandOptions& c) {
         throw UsageError("eval needs --agent FILE or --policy random");
     if (!c.policy.empty() && c.policy != "random")
         throw UsageError("--policy: '" + c.policy + "' is not random");
+    require_output_path(c.out, "--out");
     EvalOptions o;
     o.seed = c.seed;
     o.episodes_per_set = c.per_set;
@@ -73,6 +74,8 @@ void run_eval(const EvalCommandOptions& c) {
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());
+    // what the end would refuse, refused before the evaluation
+    require_replaceable_outputs(out, {"episodes.csv", "eval.json"}, "--out");
     const Evaluation results = evaluate(policy, o);
     json report = eval_report(results);
     report["config"] = {{"agent", c.agent.empty() ? "random" : c.agent},
@@ -85,8 +88,10 @@ void run_eval(const EvalCommandOptions& c) {
                         {"deterministic", c.deterministic},
                         {"decision_steps", o.decision_steps},
                         {"stall_escape", o.stall_escape}};
-    write_text_file(out / "episodes.csv", episodes_csv(results));
-    write_text_file(out / "eval.json", json_file_text(report));
+    StagedFiles files;  // both or neither
+    files.add(out / "episodes.csv", episodes_csv(results));
+    files.add(out / "eval.json", json_file_text(report));
+    files.commit();
     std::printf("%s", eval_table(report).c_str());
 }
 
@@ -119,7 +124,7 @@ void setup_eval(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--out", o->out, "output directory")->required();
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
-        ->check(CLI::Range(0.0, 1e6))
+        ->check(progress_seconds_value)
         ->capture_default_str();
     cmd->callback([o] { run_eval(*o); });
 }

@@ -28,8 +28,9 @@ void export_mrl(const ExportOptions& o, const LoadedAgent& a) {
     sections["meta"] = a.meta.dump();
     const fs::path out(o.out);
     require_new_output(out, o.force, "--out", o.agent);
+    require_replaceable_output(out, "--out");
     require_writable_parent(out);
-    maskrl::write_checkpoint_file(out, sections);
+    write_text_file(out, maskrl::encode_checkpoint(sections));
     std::printf("wrote %s (policy of %s)\n", out.c_str(), o.agent.c_str());
 }
 
@@ -51,9 +52,14 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
     const std::pair<std::string, const std::string*> files[] = {
         {o.prefix + ".h", &policy.header}, {o.prefix + ".c", &policy.source},
         {"nav_robot.h", &robot.header}, {"nav_robot.c", &robot.source}};
-    for (const auto& [name, text] : files)
+    // all four checked before any is written, then written all or none
+    for (const auto& [name, text] : files) {
         require_new_output(dir / name, o.force, "--out", o.agent);
-    for (const auto& [name, text] : files) write_text_file(dir / name, *text);
+        require_replaceable_output(dir / name, "--out");
+    }
+    StagedFiles staged;
+    for (const auto& [name, text] : files) staged.add(dir / name, *text);
+    staged.commit();
     std::printf(
         "wrote %s/{%s.h, %s.c, nav_robot.h, nav_robot.c}: %s weights, %lld parameters, "
         "%lld bytes of constants, %lld bytes of static scratch, %lld multiply-adds per "
@@ -67,6 +73,7 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
 void run_export(const ExportOptions& o) {
     if (o.format != "mrl" && o.format != "c")
         throw UsageError("--format: '" + o.format + "' is not mrl or c");
+    require_output_path(o.out, "--out");
     const LoadedAgent a = load_agent(o.agent);
     if (o.format == "mrl")
         export_mrl(o, a);

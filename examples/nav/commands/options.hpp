@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/policy.hpp>
@@ -26,6 +27,20 @@ inline const CLI::Validator seed_value(
         return {};
     },
     "SEED");
+
+/// Seconds between progress lines: a finite number in [0, 10^6]. (CLI::Range alone lets NaN
+/// through, since every comparison with it is false, and NaN then meant "never".)
+inline const CLI::Validator progress_seconds_value(
+    [](std::string& text) -> std::string {
+        double value = 0;
+        const char* end = text.data() + text.size();
+        const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+        if (text.empty() || ec != std::errc() || ptr != end || !std::isfinite(value) ||
+            value < 0 || value > 1e6)
+            return "--progress '" + text + "' is not a number of seconds in [0, 1000000]";
+        return {};
+    },
+    "SECONDS");
 
 /// The mask named by `--mask`.
 inline maskrl::envs::nav::MaskKind parse_mask_option(const std::string& name) {

@@ -27,6 +27,7 @@ struct RenderOptions {
 };
 
 void run_render(const RenderOptions& r) {
+    require_output_path(r.out, "--out");
     EvalOptions o;
     o.seed = r.seed;
     o.episodes_per_set = 100;
@@ -34,6 +35,7 @@ void run_render(const RenderOptions& r) {
     const std::optional<NavPolicy> policy = policy_and_mask(r.agent, r.mask, o);
     const fs::path out(r.out);
     require_new_output(out, r.force, "--out", r.agent);
+    require_replaceable_output(out, "--out");
     require_writable_parent(out);
     const int index = r.set * o.episodes_per_set + r.index;
     SvgOptions svg;

@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 #include <system_error>
+#include <vector>
 
 #include "agent.hpp"
 #include "commands/commands.hpp"
@@ -41,6 +42,7 @@ void run_search_command(SearchCommandOptions c) {
         so.targets = TargetSource::random;
     else if (c.baseline != "none")
         throw UsageError("--baseline: '" + c.baseline + "' is not none or random");
+    require_output_path(c.out, "--out");
     const LoadedAgent a = load_agent(c.agent);
     if (a.mask != maskrl::envs::nav::MaskKind::advanced)
         std::fprintf(stderr,
@@ -53,7 +55,11 @@ void run_search_command(SearchCommandOptions c) {
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
-    require_replaceable_outputs(out, {"search.json"}, "--out");
+    // everything the end writes, refused now rather than after the searches
+    std::vector<std::string> outputs{"search.json"};
+    for (int i = 0; i < std::min(so.pictures, so.maps); ++i)
+        outputs.push_back("map-" + std::to_string(i) + ".svg");
+    require_replaceable_outputs(out, outputs, "--out");
     const auto runs = run_searches(a.policy, so);
     json report = search_report(runs);
     report["config"] = {{"agent", c.agent},
@@ -65,6 +71,7 @@ void run_search_command(SearchCommandOptions c) {
                         {"stall_escape", so.stall_escape}};
     const char* targets = c.baseline == "random" ? "random" : "frontier";
     const auto tasks = search_tasks(so.seed, so.maps);
+    StagedFiles files;  // the pictures and search.json, all or none
     for (std::size_t i = 0; i < runs.size(); ++i) {
         if (!runs[i].trace) continue;
         const auto& r = runs[i].result;
@@ -74,10 +81,11 @@ void run_search_command(SearchCommandOptions c) {
                       static_cast<unsigned long long>(so.seed), targets,
                       r.success ? "found the duck" : "not found", r.steps,
                       100 * r.explored_fraction);
-        write_text_file(out / ("map-" + std::to_string(i) + ".svg"),
-                        render_search_svg(tasks[i], *runs[i].trace, title));
+        files.add(out / ("map-" + std::to_string(i) + ".svg"),
+                  render_search_svg(tasks[i], *runs[i].trace, title));
     }
-    write_text_file(out / "search.json", json_file_text(report));
+    files.add(out / "search.json", json_file_text(report));
+    files.commit();
     // the pictures of an earlier search past this one's count would pass for this one's
     std::size_t drawn = 0;
     for (const auto& run : runs) drawn += run.trace ? 1 : 0;
@@ -131,7 +139,7 @@ void setup_search(CLI::App& app) {
         ->check(CLI::Range(1, 64))
         ->capture_default_str();
     cmd->add_option("--progress", so.progress_seconds, "seconds between progress lines (0: none)")
-        ->check(CLI::Range(0.0, 1e6))
+        ->check(progress_seconds_value)
         ->capture_default_str();
     cmd->callback([o] { run_search_command(*o); });
 }

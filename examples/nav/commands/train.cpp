@@ -92,11 +92,20 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
             throw UsageError("--resume " + out.string() +
                              ": is a file; --resume takes the run's folder (the one holding "
                              "agent.mrl)");
+        if (std::error_code ec; fs::is_directory(out, ec) &&
+                                !fs::exists(fs::symlink_status(out / "agent.mrl", ec)) &&
+                                fs::exists(fs::symlink_status(out / "config.json", ec)))
+            throw UsageError("--resume " + out.string() +
+                             ": holds no checkpoint (agent.mrl) yet: the run stopped before "
+                             "its first stage ended; start it again with --out " +
+                             out.string() + " --force");
         settings = settings_of_checkpoint(out / "agent.mrl");
     } else {
         settings = preset_by_name(o.preset);
         if (!settings) throw UsageError("--preset: '" + o.preset + "' is not " + preset_names);
-        if (!o.config.empty()) apply_json(read_json_file(o.config), o.config, *settings);
+        // an empty --config "" is refused by name, not taken for no config
+        if (cmd.count("--config") > 0)
+            apply_json(read_json_file(o.config), o.config, *settings);
         // flags given on the command line win over the config file
         if (cmd.count("--seed") > 0) settings->seed = o.seed;
         if (cmd.count("--mask") > 0) settings->mask = parse_mask_option(o.mask);
@@ -177,11 +186,9 @@ void run_train(const TrainOptions& o, const CLI::App& cmd) {
         // what a run writes into its folder: a link or special file there is refused now, not
         // after the training, and without --force an earlier run's files are not replaced
         // (rank 0's check alone: the others would race with its first writes)
-        const auto outputs = {"agent.mrl",  "best.mrl",       "config.json",
-                              "train.csv", "train.csv.part", "curves.svg"};
-        require_replaceable_outputs(out, outputs, flag);
+        require_replaceable_outputs(out, run_file_names, flag);
         if (!control.resume && !o.force)
-            for (const char* name : outputs)
+            for (const char* name : run_file_names)
                 if (std::error_code ec; fs::exists(fs::symlink_status(out / name, ec)))
                     throw UsageError("--out " + out.string() + " already holds " + name +
                                      " of an earlier run; pass --force to replace that run, "
@@ -287,7 +294,7 @@ void setup_train(CLI::App& app) {
     cmd->add_flag("--force", o->force,
                   "replace an earlier run in --out (its agent, best.mrl, config, log and curves)");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
-        ->check(CLI::Range(0.0, 1e6))
+        ->check(progress_seconds_value)
         ->capture_default_str();
     cmd->add_flag("--list-settings", o->list_settings,
                   "print every PPO setting of --config files (default, range, meaning) and exit");
