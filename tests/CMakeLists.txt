@@ -107,6 +107,12 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
     set_tests_properties(maskrl-nav-cli PROPERTIES COST 300)
+    # issue 33: a crafted agent, hard links, outputs checked first, strict flags, mixed runs,
+    # SIGINT and SIGTERM
+    add_test(NAME maskrl-nav-reliability
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-reliability.sh $<TARGET_FILE:maskrl-nav>
+                ${CMAKE_CURRENT_BINARY_DIR}/nav-reliability)
+    set_tests_properties(maskrl-nav-reliability PROPERTIES COST 100)
 
     # The C export (docs/DEPLOY.md): the shipped agent exported at build time by maskrl-nav,
     # compiled as strict C99, and checked against the library.

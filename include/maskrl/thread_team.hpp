@@ -5,8 +5,12 @@
 ///
 /// Work is described as chunks whose boundaries depend only on the problem's shape, never on
 /// the number of threads, and each chunk is computed the same way whoever runs it; so a team of
-/// any size gives bit-identical results. Workers spin briefly after a job (the next job of a
-/// training loop usually follows within microseconds, 200 µs at most), then sleep on a futex.
+/// any size gives bit-identical results. Chunks go to whichever thread claims them first, the
+/// caller included, so a job never waits for a worker the system has not scheduled (on a busy
+/// machine a fixed share per thread made 2 threads slower than 1 many times over). Waiting
+/// threads poll briefly (the next job of a training loop usually follows within microseconds,
+/// 100 µs at most; not at all when the team has more threads than the machine has cores), then
+/// sleep on a futex: the workers until the next job, the caller until its last chunk is done.
 ///
 /// Workers compute under the caller's floating-point mode (see float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
@@ -19,6 +23,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <exception>
 #include <mutex>
 #include <stdexcept>
@@ -40,9 +45,14 @@ public:
                                         " is out of range: expected 1..256");
         size_ = threads;
         if (threads > 1) Eigen::setNbThreads(1);
+        // more threads than cores: a spinning thread only keeps a working one off its core
+        const unsigned cores = std::thread::hardware_concurrency();
+        spin_time_ = cores != 0 && static_cast<unsigned>(threads) > cores
+                         ? std::chrono::microseconds(0)
+                         : max_spin_time;
         workers_.reserve(static_cast<std::size_t>(threads - 1));
         try {
-            for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
+            for (int t = 1; t < threads; ++t) workers_.emplace_back([this] { work(); });
         } catch (...) {  // a thread failed to start: stop the ones that did, then report it
             stop_workers();
             throw;
@@ -55,10 +65,11 @@ public:
     /// Number of threads, the caller included.
     int size() const { return size_; }
 
-    /// Calls `f(c)` for every chunk c in [0, chunks): thread t runs the contiguous range
-    /// [chunks * t / size, chunks * (t + 1) / size). Returns when all calls are done and
-    /// rethrows the first exception one of them raised. One caller at a time: a call from a
-    /// second thread, or from inside `f`, while a job runs throws std::logic_error.
+    /// Calls `f(c)` once for every chunk c in [0, chunks), each on whichever thread of the team
+    /// takes it first (the caller takes chunks too, so a job never waits for a worker that has
+    /// not woken up). Returns when all calls are done and rethrows the first exception one of
+    /// them raised. One caller at a time: a call from a second thread, or from inside `f`,
+    /// while a job runs throws std::logic_error.
     template <class F>
     void parallel_for(int chunks, F&& f) {
         if (size_ == 1 || chunks <= 1) {
@@ -75,25 +86,62 @@ public:
         using Job = std::remove_reference_t<F>;
         job_ = const_cast<void*>(static_cast<const void*>(&f));
         invoke_ = [](void* job, int c) { (*static_cast<Job*>(job))(c); };
-        chunks_ = chunks;
         mode_ = float_mode();
         error_ = nullptr;
-        pending_.store(size_ - 1, std::memory_order_relaxed);
+        done_.store(0, std::memory_order_relaxed);
+        // publishing the ticket publishes the job: a chunk is claimed from it before the
+        // job's fields are read
+        ticket_.store(ticket(0, chunks), std::memory_order_release);
         generation_.fetch_add(1, std::memory_order_release);
         generation_.notify_all();
-        run_share(0);
+        run_chunks_claimed();
+        // the chunks other threads took: poll briefly, then sleep until the last one is done
         const auto start = std::chrono::steady_clock::now();
-        for (unsigned polls = 1; pending_.load(std::memory_order_acquire) != 0; ++polls)
-            if (polls % 128 == 0 && std::chrono::steady_clock::now() - start > spin_time)
-                std::this_thread::yield();
+        for (unsigned polls = 1;; ++polls) {
+            const int done = done_.load(std::memory_order_acquire);
+            if (done == chunks) break;
+            if (polls % 64 == 0 && std::chrono::steady_clock::now() - start > spin_time_)
+                done_.wait(done, std::memory_order_acquire);
+        }
         if (error_) std::rethrow_exception(error_);
     }
 
 private:
-    // How long a waiting thread polls before it gives up its core: longer than the serial
-    // stretches of a training loop between two products (tens of microseconds), so the
-    // workers are awake when the next job comes, without a futex wake-up.
-    static constexpr std::chrono::microseconds spin_time{200};
+    // How long a waiting thread polls before it sleeps: longer than the serial stretches of a
+    // training loop between two products (tens of microseconds), so that the workers are
+    // awake when the next job comes, without a futex wake-up. None when the team has more
+    // threads than the machine has cores.
+    static constexpr std::chrono::microseconds max_spin_time{100};
+
+    // A job's ticket: the next chunk to claim (high half) and the chunk count (low half).
+    static std::uint64_t ticket(int next, int chunks) {
+        return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(next)) << 32) |
+               static_cast<std::uint32_t>(chunks);
+    }
+
+    // Claims and runs chunks of the job in the ticket until none is left. A claim succeeds
+    // only while the job has unclaimed chunks, and the caller waits for every claimed chunk,
+    // so the job's fields stay valid for as long as they are read here.
+    void run_chunks_claimed() {
+        std::uint64_t t = ticket_.load(std::memory_order_acquire);
+        for (;;) {
+            const auto next = static_cast<int>(t >> 32), chunks = static_cast<int>(t & 0xffffffffu);
+            if (next >= chunks) return;
+            if (!ticket_.compare_exchange_weak(t, ticket(next + 1, chunks),
+                                               std::memory_order_acq_rel,
+                                               std::memory_order_acquire))
+                continue;  // `t` holds the ticket as it is now
+            if (float_mode() != mode_) set_float_mode(mode_);
+            try {
+                invoke_(job_, next);
+            } catch (...) {
+                std::lock_guard lock(error_mutex_);
+                if (!error_) error_ = std::current_exception();
+            }
+            if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks) done_.notify_one();
+            t = ticket_.load(std::memory_order_acquire);
+        }
+    }
 
     void stop_workers() {
         stopping_.store(true, std::memory_order_relaxed);
@@ -103,23 +151,13 @@ private:
         workers_.clear();
     }
 
-    void run_share(int t) {
-        const int begin = chunks_ * t / size_, end = chunks_ * (t + 1) / size_;
-        try {
-            for (int c = begin; c < end; ++c) invoke_(job_, c);
-        } catch (...) {
-            std::lock_guard lock(error_mutex_);
-            if (!error_) error_ = std::current_exception();
-        }
-    }
-
-    void work(int t) {
+    void work() {
         unsigned long long seen = 0;
         for (;;) {
             unsigned long long now = generation_.load(std::memory_order_acquire);
             const auto start = std::chrono::steady_clock::now();
             for (unsigned polls = 1; now == seen; ++polls) {
-                if (polls % 128 == 0 && std::chrono::steady_clock::now() - start > spin_time)
+                if (polls % 64 == 0 && std::chrono::steady_clock::now() - start > spin_time_)
                     break;
                 now = generation_.load(std::memory_order_acquire);
             }
@@ -129,21 +167,20 @@ private:
             }
             seen = now;
             if (stopping_.load(std::memory_order_relaxed)) return;
-            if (float_mode() != mode_) set_float_mode(mode_);
-            run_share(t);
-            pending_.fetch_sub(1, std::memory_order_acq_rel);
+            run_chunks_claimed();
         }
     }
 
     int size_ = 1;
+    std::chrono::microseconds spin_time_ = max_spin_time;
     std::vector<std::thread> workers_;
-    std::atomic<unsigned long long> generation_{0};
-    std::atomic<int> pending_{0};
+    std::atomic<unsigned long long> generation_{0};  // one more per job: wakes the workers
+    std::atomic<std::uint64_t> ticket_{0};           // the job's next chunk and chunk count
+    std::atomic<int> done_{0};                       // chunks of the job finished
     std::atomic<bool> stopping_{false};
     std::atomic<bool> busy_{false};  // a job is running
     void* job_ = nullptr;
     void (*invoke_)(void*, int) = nullptr;
-    int chunks_ = 0;
     unsigned mode_ = 0;  // the caller's floating-point mode for this job
     std::mutex error_mutex_;
     std::exception_ptr error_;

@@ -2,6 +2,8 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <chrono>
+#include <thread>
 #include <stdexcept>
 #include <vector>
 
@@ -53,4 +55,32 @@ TEST_CASE("thread team: a second job while one runs is refused, not run wrong") 
     std::atomic<int> sum = 0;
     team.parallel_for(4, [&](int c) { sum += c; });  // still usable afterwards
     CHECK(sum.load() == 6);
+}
+
+TEST_CASE("thread team: any thread runs the chunks left, so none waits for a fixed share") {
+    // Chunk 0 waits until every other chunk has run. With a fixed share per thread (chunks
+    // [0, 4) for the caller, [4, 8) for the worker) chunks 1 to 3 would wait behind chunk 0
+    // on the same thread; with chunks claimed one at a time the other thread runs them all.
+    ThreadTeam team(2);
+    for (int round = 0; round < 20; ++round) {
+        std::atomic<int> others{0};
+        std::atomic<bool> waited_out{false};
+        team.parallel_for(8, [&](int c) {
+            if (c != 0) {
+                ++others;
+                others.notify_all();
+                return;
+            }
+            const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+            while (others.load() < 7) {
+                if (std::chrono::steady_clock::now() > give_up) {
+                    waited_out = true;
+                    return;
+                }
+                std::this_thread::yield();
+            }
+        });
+        REQUIRE_FALSE(waited_out.load());
+        CHECK(others.load() == 7);
+    }
 }
