@@ -5,12 +5,13 @@
 ///
 /// Work is described as chunks whose boundaries depend only on the problem's shape, never on
 /// the number of threads, and each chunk is computed the same way whoever runs it; so a team of
-/// any size gives bit-identical results. Chunks go to whichever thread claims them first, the
-/// caller included, so a job never waits for a worker the system has not scheduled (on a busy
-/// machine a fixed share per thread made 2 threads slower than 1 many times over). Waiting
-/// threads poll briefly (the next job of a training loop usually follows within microseconds,
-/// 100 µs at most; not at all when the team has more threads than the machine has cores), then
-/// sleep on a futex: the workers until the next job, the caller until its last chunk is done.
+/// any size gives bit-identical results. Each thread starts on a share of its own, and one done
+/// with it takes the chunks left in the others', the caller included, so a job never waits for
+/// a worker the system has not scheduled (on a busy machine, a fixed share per thread made 2
+/// threads slower than 1 many times over). Waiting threads poll briefly (the next job of a
+/// training loop usually follows within microseconds; 100 µs at most, and not at all when the
+/// team has more threads than the machine has cores), then sleep on a futex: the workers until
+/// the next job, the caller until its last chunk is done.
 ///
 /// Workers compute under the caller's floating-point mode (see float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
@@ -50,9 +51,10 @@ public:
         spin_time_ = cores != 0 && static_cast<unsigned>(threads) > cores
                          ? std::chrono::microseconds(0)
                          : max_spin_time;
+        tickets_ = std::vector<Ticket>(static_cast<std::size_t>(threads));
         workers_.reserve(static_cast<std::size_t>(threads - 1));
         try {
-            for (int t = 1; t < threads; ++t) workers_.emplace_back([this] { work(); });
+            for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
         } catch (...) {  // a thread failed to start: stop the ones that did, then report it
             stop_workers();
             throw;
@@ -65,9 +67,11 @@ public:
     /// Number of threads, the caller included.
     int size() const { return size_; }
 
-    /// Calls `f(c)` once for every chunk c in [0, chunks), each on whichever thread of the team
-    /// takes it first (the caller takes chunks too, so a job never waits for a worker that has
-    /// not woken up). Returns when all calls are done and rethrows the first exception one of
+    /// Calls `f(c)` once for every chunk c in [0, chunks). Thread t (the caller is 0) starts on
+    /// its own share, the contiguous range [chunks * t / size, chunks * (t + 1) / size), so
+    /// that it reads the same weights job after job; a thread done with its share takes the
+    /// chunks still left in the others', so a job never waits for a worker the system has not
+    /// scheduled yet. Returns when all calls are done and rethrows the first exception one of
     /// them raised. One caller at a time: a call from a second thread, or from inside `f`,
     /// while a job runs throws std::logic_error.
     template <class F>
@@ -88,13 +92,16 @@ public:
         invoke_ = [](void* job, int c) { (*static_cast<Job*>(job))(c); };
         mode_ = float_mode();
         error_ = nullptr;
+        chunks_ = chunks;
         done_.store(0, std::memory_order_relaxed);
-        // publishing the ticket publishes the job: a chunk is claimed from it before the
+        // publishing the tickets publishes the job: a chunk is claimed from one before the
         // job's fields are read
-        ticket_.store(ticket(0, chunks), std::memory_order_release);
+        for (int t = 0; t < size_; ++t)
+            tickets_[static_cast<std::size_t>(t)].next_and_end.store(
+                ticket(chunks * t / size_, chunks * (t + 1) / size_), std::memory_order_release);
         generation_.fetch_add(1, std::memory_order_release);
         generation_.notify_all();
-        run_chunks_claimed();
+        run_chunks_claimed(0);
         // the chunks other threads took: poll briefly, then sleep until the last one is done
         const auto start = std::chrono::steady_clock::now();
         for (unsigned polls = 1;; ++polls) {
@@ -113,33 +120,43 @@ private:
     // threads than the machine has cores.
     static constexpr std::chrono::microseconds max_spin_time{100};
 
-    // A job's ticket: the next chunk to claim (high half) and the chunk count (low half).
-    static std::uint64_t ticket(int next, int chunks) {
+    // A share's ticket: its next chunk to claim (high half) and its end (low half); a cache
+    // line each, so that claims in one share do not slow down another's.
+    struct alignas(64) Ticket {
+        std::atomic<std::uint64_t> next_and_end{0};
+    };
+    static std::uint64_t ticket(int next, int end) {
         return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(next)) << 32) |
-               static_cast<std::uint32_t>(chunks);
+               static_cast<std::uint32_t>(end);
     }
 
-    // Claims and runs chunks of the job in the ticket until none is left. A claim succeeds
-    // only while the job has unclaimed chunks, and the caller waits for every claimed chunk,
-    // so the job's fields stay valid for as long as they are read here.
-    void run_chunks_claimed() {
-        std::uint64_t t = ticket_.load(std::memory_order_acquire);
-        for (;;) {
-            const auto next = static_cast<int>(t >> 32), chunks = static_cast<int>(t & 0xffffffffu);
-            if (next >= chunks) return;
-            if (!ticket_.compare_exchange_weak(t, ticket(next + 1, chunks),
-                                               std::memory_order_acq_rel,
-                                               std::memory_order_acquire))
-                continue;  // `t` holds the ticket as it is now
-            if (float_mode() != mode_) set_float_mode(mode_);
-            try {
-                invoke_(job_, next);
-            } catch (...) {
-                std::lock_guard lock(error_mutex_);
-                if (!error_) error_ = std::current_exception();
+    // Claims and runs chunks until none is left: thread t's own share first, then the others'.
+    // A claim succeeds only while its share has unclaimed chunks, and the caller waits for
+    // every claimed chunk, so the job's fields stay valid for as long as they are read here.
+    void run_chunks_claimed(int t) {
+        for (int k = 0; k < size_; ++k) {
+            std::atomic<std::uint64_t>& share =
+                tickets_[static_cast<std::size_t>((t + k) % size_)].next_and_end;
+            std::uint64_t now = share.load(std::memory_order_acquire);
+            for (;;) {
+                const auto next = static_cast<int>(now >> 32);
+                const auto end = static_cast<int>(now & 0xffffffffu);
+                if (next >= end) break;
+                if (!share.compare_exchange_weak(now, ticket(next + 1, end),
+                                                 std::memory_order_acq_rel,
+                                                 std::memory_order_acquire))
+                    continue;  // `now` holds the ticket as it is now
+                if (float_mode() != mode_) set_float_mode(mode_);
+                try {
+                    invoke_(job_, next);
+                } catch (...) {
+                    std::lock_guard lock(error_mutex_);
+                    if (!error_) error_ = std::current_exception();
+                }
+                if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks_)
+                    done_.notify_one();
+                now = share.load(std::memory_order_acquire);
             }
-            if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks) done_.notify_one();
-            t = ticket_.load(std::memory_order_acquire);
         }
     }
 
@@ -151,7 +168,7 @@ private:
         workers_.clear();
     }
 
-    void work() {
+    void work(int t) {
         unsigned long long seen = 0;
         for (;;) {
             unsigned long long now = generation_.load(std::memory_order_acquire);
@@ -167,7 +184,7 @@ private:
             }
             seen = now;
             if (stopping_.load(std::memory_order_relaxed)) return;
-            run_chunks_claimed();
+            run_chunks_claimed(t);
         }
     }
 
@@ -175,12 +192,13 @@ private:
     std::chrono::microseconds spin_time_ = max_spin_time;
     std::vector<std::thread> workers_;
     std::atomic<unsigned long long> generation_{0};  // one more per job: wakes the workers
-    std::atomic<std::uint64_t> ticket_{0};           // the job's next chunk and chunk count
+    std::vector<Ticket> tickets_;                    // one per thread's share of the job
     std::atomic<int> done_{0};                       // chunks of the job finished
     std::atomic<bool> stopping_{false};
     std::atomic<bool> busy_{false};  // a job is running
     void* job_ = nullptr;
     void (*invoke_)(void*, int) = nullptr;
+    int chunks_ = 0;     // the job's chunk count
     unsigned mode_ = 0;  // the caller's floating-point mode for this job
     std::mutex error_mutex_;
     std::exception_ptr error_;
