@@ -5,19 +5,26 @@
 # thread team splits). Each case is run ROUNDS times; the median wall time is printed. The
 # results must not depend on the threads: eval's episodes.csv, and train.csv (but for its
 # steps/s and run id columns) with the exported actor, are compared byte for byte.
-# Usage: scripts/thread-timings.sh [MASKRL_NAV] [EPISODES_PER_SET] [ROUNDS]
+# With KEEP=DIR the outputs stay in DIR (to compare two builds' bits afterwards).
+# Usage: scripts/thread-timings.sh [MASKRL_NAV] [EPISODES_PER_SET] [ROUNDS] [TRAIN_STEPS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-nav=${1:-build/examples/maskrl-nav}
-per_set=${2:-5}
+nav=$(realpath "${1:-build/examples/maskrl-nav}")
+per_set=${2:-20}
 rounds=${3:-3}
-work=$(mktemp -d /tmp/maskrl-thread-timings-XXXXXX)
+train_steps=${4:-16384}
+if [ -n "${KEEP:-}" ]; then
+    work=$KEEP
+    rm -rf "$work" && mkdir -p "$work"
+else
+    work=$(mktemp -d /tmp/maskrl-thread-timings-XXXXXX)
+fi
 busy=()
 stop_busy() {
     for pid in "${busy[@]}"; do kill "$pid" 2>/dev/null || true; done
     busy=()
 }
-trap 'stop_busy; rm -rf "$work"' EXIT
+trap 'stop_busy; [ -n "${KEEP:-}" ] || rm -rf "$work"' EXIT
 echo '{"ppo": {"n_envs": 4, "n_steps": 256, "batch_size": 256, "n_epochs": 2},
        "network": {"actor": [256, 256], "critic": [256, 256]}}' >"$work/train.json"
 
@@ -48,7 +55,7 @@ for load in idle busy; do
                         --episodes-per-set "$per_set" --threads "$threads" --progress 0 \
                         --out "$out")")
                 else
-                    times+=("$(seconds "$nav" train --steps 4096 --seed 3 --progress 0 \
+                    times+=("$(seconds "$nav" train --steps "$train_steps" --seed 3 --progress 0 \
                         --learner-threads "$threads" --config "$work/train.json" --out "$out")")
                 fi
             done

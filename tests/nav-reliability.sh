@@ -112,6 +112,14 @@ links "$work/l-train" agent.mrl best.mrl config.json train.csv train.csv.part cu
 # the victim keeps its own name and the three lock files: every other name was replaced
 [ "$(stat -c %h "$work/victim")" = 4 ] || fail "victim has $(stat -c %h "$work/victim") links, not 4"
 
+# 3. Running out of memory while reading an agent names the file (a sparse 900 MB file under
+# a 500 MB address-space limit), instead of a bare std::bad_alloc.
+truncate -s 900M "$work/huge.mrl"
+out=$( (ulimit -v 500000; "$nav" eval --agent "$work/huge.mrl" --seed 1 --out "$work/x" 2>&1 >/dev/null) )
+grep -qF "$work/huge.mrl: not enough memory to read it" <<<"$out" ||
+    fail "out of memory reading an agent: $out"
+rm -f "$work/huge.mrl"
+
 # 5. Outputs checked before the work, written all or none; empty paths refused up front.
 mkdir -p "$work/o-eval" && ln -s "$work/victim" "$work/o-eval/eval.json"
 expect_error "o-eval/eval.json is a symbolic link" \
