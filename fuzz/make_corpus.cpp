@@ -53,8 +53,9 @@ void write_agents(const std::string& dir) {
     for (const bool recurrent : {false, true}) {
         maskrl::CheckpointSections agent;
         if (recurrent)
-            maskrl::store_policy(agent, maskrl::RecurrentActorCritic(
-                                            NavEnv::observation_size, nav_space, net, {.hidden = 4}));
+            maskrl::store_policy(agent, maskrl::RecurrentActorCritic(NavEnv::observation_size,
+                                                                     nav_space, net,
+                                                                     {.hidden = 4}));
         else
             maskrl::store_policy(agent,
                                  maskrl::ActorCritic(NavEnv::observation_size, nav_space, net));

@@ -57,7 +57,8 @@ cp "$good" "$crafted"
 at=$(grep -obUa "space" "$crafted" | head -1 | cut -d: -f1)
 printf '\001' | dd of="$crafted" bs=1 seek=$((at + 5 + 8 + 4)) conv=notrunc status=none
 repair_checksum "$crafted"
-why="$crafted (space): the policy's action space is MultiDiscrete([5]), the environment's is Discrete(5)"
+why="$crafted (space): the policy's action space is MultiDiscrete([5]), the environment's is"
+why+=" Discrete(5)"
 expect_error "$why" eval --agent "$crafted" --seed 1 --out "$work/c-eval"
 expect_error "$why" search --agent "$crafted" --seed 1 --maps 1 --out "$work/c-search"
 expect_error "$why" render --agent "$crafted" --set 0 --seed 1 --out "$work/c-render.svg"
@@ -110,12 +111,14 @@ links "$work/l-train" agent.mrl best.mrl config.json train.csv train.csv.part cu
     --progress 0 --config "$work/tiny.json" >/dev/null 2>&1 || fail "train --force over hard links"
 [ "$(cat "$work/victim")" = precious ] || fail "a write went through a hard link"
 # the victim keeps its own name and the three lock files: every other name was replaced
-[ "$(stat -c %h "$work/victim")" = 4 ] || fail "victim has $(stat -c %h "$work/victim") links, not 4"
+links_now=$(stat -c %h "$work/victim")
+[ "$links_now" = 4 ] || fail "victim has $links_now links, not 4"
 
 # 3. Running out of memory while reading an agent names the file (a sparse 900 MB file under
 # a 500 MB address-space limit), instead of a bare std::bad_alloc.
 truncate -s 900M "$work/huge.mrl"
-out=$( (ulimit -v 500000; "$nav" eval --agent "$work/huge.mrl" --seed 1 --out "$work/x" 2>&1 >/dev/null) )
+out=$( (ulimit -v 500000
+    "$nav" eval --agent "$work/huge.mrl" --seed 1 --out "$work/x" 2>&1 >/dev/null) )
 grep -qF "$work/huge.mrl: not enough memory to read it" <<<"$out" ||
     fail "out of memory reading an agent: $out"
 rm -f "$work/huge.mrl"
@@ -176,13 +179,16 @@ wait $pid
 rc=$?
 [ $rc -eq 143 ] || fail "train after SIGTERM: exit $rc, not 143"
 grep -qF "stopped by SIGTERM at" "$work/stopped.err" &&
-    grep -qF "kept $work/stopped/agent.mrl, the checkpoint at the end of stage 1" "$work/stopped.err" &&
+    grep -qF "kept $work/stopped/agent.mrl, the checkpoint at the end of stage 1" \
+        "$work/stopped.err" &&
     grep -qF "continue with: maskrl-nav train --resume $work/stopped" "$work/stopped.err" ||
     fail "train's SIGTERM line: $(cat "$work/stopped.err")"
-[ "$(wc -l <"$work/stopped.err")" -le 2 ] || fail "more than the stop line: $(cat "$work/stopped.err")"
+[ "$(wc -l <"$work/stopped.err")" -le 2 ] ||
+    fail "more than the stop line: $(cat "$work/stopped.err")"
 ls -a "$work/stopped" | grep -q '\.tmp-' && fail "SIGTERM left a temporary file"
 "$nav" eval --agent "$work/stopped/agent.mrl" --seed 1 --episodes-per-set 1 --progress 0 \
-    --out "$work/stopped-eval" >/dev/null 2>&1 || fail "the checkpoint kept at SIGTERM does not load"
+    --out "$work/stopped-eval" >/dev/null 2>&1 ||
+    fail "the checkpoint kept at SIGTERM does not load"
 # an evaluation stops at once, writing nothing
 "$nav" eval --agent "$good" --seed 1 --episodes-per-set 100000 --progress 0 \
     --out "$work/eval-stopped" >/dev/null 2>"$work/eval-stopped.err" &

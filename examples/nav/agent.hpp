@@ -111,8 +111,9 @@ inline LoadedAgent agent_of_sections(const maskrl::CheckpointSections& sections,
 
 /// Reads the agent in `path`; throws CheckpointError naming the file and the problem.
 inline LoadedAgent load_agent(const std::filesystem::path& path) {
+    const std::string origin = path.string();
     return naming_allocation_failure(
-        path.string(), [&] { return agent_of_sections(read_checkpoint_named(path), path.string()); });
+        origin, [&] { return agent_of_sections(read_checkpoint_named(path), origin); });
 }
 
 /// The shipped agent: models/nav-advanced.mrl from the working directory, else from the source

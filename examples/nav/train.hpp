@@ -73,7 +73,8 @@ inline std::string run_id_of(const json& j, const std::string& origin) {
     if (!j.is_object() || !j.contains("run_id")) return {};
     const json& field = j["run_id"];
     if (!field.is_string() || !valid_run_id(field.get<std::string>()))
-        throw maskrl::CheckpointError(origin + ": field 'run_id' = " + detail::cut_for_message(field.dump()) +
+        throw maskrl::CheckpointError(origin + ": field 'run_id' = " +
+                                      detail::cut_for_message(field.dump()) +
                                       ", expected 16 hexadecimal digits");
     return field.get<std::string>();
 }

@@ -124,14 +124,17 @@ TEST_CASE("files: JSON over 1 MiB, a NUL byte, a key given twice: each refused b
           "document)");
     CHECK(error_of([&] { parse_json_limited(R"({"seed": 5} x)", "c.json"); })
               .starts_with("c.json: not valid JSON"));
-    CHECK(error_of([&] { parse_json_limited(R"({"ppo": {"gamma": 2.0, "gamma": 0.5}})", "c.json"); }) ==
+    CHECK(error_of([&] {
+              parse_json_limited(R"({"ppo": {"gamma": 2.0, "gamma": 0.5}})", "c.json");
+          }) ==
           "c.json: key 'ppo.gamma' given twice (a JSON object holds each key once)");
     CHECK(error_of([&] { parse_json_limited(R"({"ppo": {}, "seed": 1, "ppo": {}})", "c.json"); }) ==
           "c.json: key 'ppo' given twice (a JSON object holds each key once)");
     CHECK(error_of([&] {
               parse_json_limited(R"({"curriculum": [{"steps": 1}, {"steps": 1, "steps": 2}]})",
                                  "c.json");
-          }) == "c.json: key 'curriculum.[].steps' given twice (a JSON object holds each key once)");
+          }) == "c.json: key 'curriculum.[].steps' given twice (a JSON object holds each key "
+                "once)");
     // the same key in two objects, or in objects of an array, is no duplicate
     CHECK(parse_json_limited(R"({"a": {"x": 1}, "b": {"x": 2}, "c": [{"x": 1}, {"x": 2}]})",
                              "c.json")["b"]["x"] == 2);
@@ -153,7 +156,7 @@ TEST_CASE("agent: metadata over 1 MiB is refused naming the file, before it is p
               .starts_with((dir / "fat.mrl").string() + " (meta): "));
 }
 
-TEST_CASE("checkpoint: a section given twice and integer fields that are not integers are refused") {
+TEST_CASE("checkpoint: a section given twice, and integer fields that are no integers, refused") {
     // two sections of names of one length, then the second renamed to the first
     std::string bytes = maskrl::encode_checkpoint({{"meta", "{}"}, {"metb", "{}"}});
     const std::size_t at = bytes.find("metb");
@@ -212,7 +215,8 @@ struct StopAsked {
 }  // namespace
 
 TEST_CASE("train: one run per folder, told apart by the run id in every file") {
-    const fs::path a = testing::scratch("reliability-run-a"), b = testing::scratch("reliability-run-b");
+    const fs::path a = testing::scratch("reliability-run-a");
+    const fs::path b = testing::scratch("reliability-run-b");
     TrainSettings s = tiny_settings();
     train(s, a, 0, {.stop_after_stages = 1});
     s.seed = 9;
@@ -272,7 +276,8 @@ TEST_CASE("train --force: the earlier run's files go before the new run writes i
 }
 
 TEST_CASE("train: SIGTERM stops at the next safe point, keeping the last checkpoint") {
-    const fs::path dir = testing::scratch("reliability-stop"), full = testing::scratch("reliability-stop-full");
+    const fs::path dir = testing::scratch("reliability-stop");
+    const fs::path full = testing::scratch("reliability-stop-full");
     TrainSettings s = tiny_settings();
     train(s, full, 0);
     train(s, dir, 0, {.stop_after_stages = 1});
