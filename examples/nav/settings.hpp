@@ -326,7 +326,8 @@ inline bool owned_by_lr_plan(std::string_view field) {
     return field == "lr_schedule" || field == "lr_horizon";
 }
 
-/// Whether `id` is a run id as new_run_id() makes them: 16 lowercase hexadecimal digits.
+/// Whether `id` is a run id as train.hpp's run_id_of_settings makes them: 16 lowercase
+/// hexadecimal digits.
 inline bool valid_run_id(std::string_view id) {
     return id.size() == 16 && std::all_of(id.begin(), id.end(), [](char c) {
                return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
@@ -342,7 +343,7 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         s.preset = v.get<std::string>();
     });
     // config.json's label of the run that wrote it: read back as a config, it is checked
-    // and dropped (a new run gets an id of its own)
+    // and dropped (a run's id comes from its settings)
     top.visit("run_id", [&](const json& v, const std::string& n) {
         if (!v.is_string() || !valid_run_id(v.get<std::string>()))
             top.fail(n, "16 hexadecimal digits", v);

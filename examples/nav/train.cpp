@@ -65,7 +65,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     const long long total = s.total_steps();
     TrainingCurves curves;
     std::size_t first_stage = 0;
-    std::string run_id;  // this run's (new_run_id); empty when resuming a run from before them
+    std::string run_id;  // run_id_of_settings; empty when resuming a run from before run ids
     const fs::path csv_path = out / "train.csv";
     const std::string part = csv_path.string() + ".part";
     std::string kept_rows;
@@ -129,7 +129,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                                               ": cannot remove the earlier run's file (" +
                                               ec.message() + ")");
         }
-        run_id = new_run_id();
+        run_id = run_id_of_settings(s);
         json config = to_json(s);
         config["run_id"] = run_id;
         write_text_file(out / "config.json", json_file_text(config));

@@ -10,8 +10,6 @@
 #include <filesystem>
 #include <limits>
 #include <optional>
-#include <random>
-#include <unistd.h>
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
@@ -53,17 +51,19 @@ inline json agent_metadata(const TrainSettings& s, int stages_done, long long st
 inline constexpr std::array<const char*, 6> run_file_names{
     "agent.mrl", "best.mrl", "config.json", "train.csv", "train.csv.part", "curves.svg"};
 
-/// A new run's id: 16 hexadecimal digits from the system's entropy, the clock and the process,
+/// A run's id: 16 hexadecimal digits of a hash of all its settings (config.json's text),
 /// written with its config.json, in every row of its log and in every checkpoint, so that
-/// --resume can tell one run's files from another's. It never touches the training's bits.
-inline std::string new_run_id() {
-    std::random_device entropy;
-    std::uint64_t id = (std::uint64_t{entropy()} << 32) ^ entropy();
-    id ^= static_cast<std::uint64_t>(
-        std::chrono::steady_clock::now().time_since_epoch().count());
-    id ^= static_cast<std::uint64_t>(::getpid()) << 20;
+/// --resume can tell one run's files from another's. Runs with other settings get other ids;
+/// a repeat of the same settings, which trains the same bits, gets the same one, so the agent
+/// files of two such runs stay byte-identical. The thread counts, which never change the
+/// bits, are left out. It never touches the training's bits.
+inline std::string run_id_of_settings(TrainSettings s) {
+    const maskrl::PpoConfig defaults;
+    s.ppo.learner_threads = defaults.learner_threads;
+    s.ppo.env_threads = defaults.env_threads;
     char text[17];
-    std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(id));
+    std::snprintf(text, sizeof text, "%016llx",
+                  static_cast<unsigned long long>(maskrl::detail::fnv1a64(to_json(s).dump())));
     return text;
 }
 
@@ -147,7 +147,7 @@ inline std::string percent(double fraction) {
 /// the periodic evaluation's, empty in the rows where none was due: success, reward, length and
 /// steps in contact, the shares of the maps failed by each cause, and the critic's mean value
 /// near the target ("nan" where no episode came within near_target_m); last the run's id
-/// (new_run_id; not counted in log_columns, which are the numbers).
+/// (run_id_of_settings; not counted in log_columns, which are the numbers).
 inline constexpr std::string_view log_header =
     "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
     "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"

@@ -224,6 +224,7 @@ TEST_CASE("train: one run per folder, told apart by the run id in every file") {
     const std::string id_a = agent_run_id(a), id_b = agent_run_id(b);
     CHECK(valid_run_id(id_a));
     CHECK(id_a != id_b);
+    CHECK(id_a == run_id_of_settings(tiny_settings()));  // the same settings, the same id
     CHECK(json::parse(read_all(a / "config.json"))["run_id"] == id_a);
     const std::string log = read_all(a / "train.csv.part");
     CHECK(log.find("," + id_a + "\n") != std::string::npos);
@@ -252,9 +253,10 @@ TEST_CASE("train: one run per folder, told apart by the run id in every file") {
 
 TEST_CASE("train --force: the earlier run's files go before the new run writes its first") {
     const fs::path dir = testing::scratch("reliability-force");
-    const TrainSettings s = tiny_settings();
+    TrainSettings s = tiny_settings();
     train(s, dir, 0);
     const std::string earlier = agent_run_id(dir);
+    s.seed = 5;  // another run: other settings
     for (const char* name : {"agent.mrl", "config.json", "train.csv", "curves.svg"})
         REQUIRE(fs::exists(dir / name));
     {
