@@ -24,3 +24,8 @@ if(TARGET maskrl-bench-export)
     target_compile_definitions(maskrl-bench-export PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     target_include_directories(maskrl-bench-export PRIVATE ${CMAKE_BINARY_DIR}/tests/export-c-small)
 endif()
+
+# Parameter hashes after training small cases on every update path; a refactor of the trainer
+# must print the same lines as the tree before it (scripts/trainer-hashes.sh).
+add_executable(maskrl-trainer-hashes trainer_hashes.cpp)
+target_link_libraries(maskrl-trainer-hashes PRIVATE maskrl_programs_core maskrl_program_flags)

@@ -38,6 +38,7 @@
 #endif
 
 #include "maskrl/adam.hpp"
+#include "maskrl/detail/fnv1a.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/policy.hpp"
@@ -59,15 +60,6 @@ public:
 using CheckpointSections = std::map<std::string, std::string>;
 
 namespace detail {
-
-inline std::uint64_t fnv1a64(std::string_view bytes) {
-    std::uint64_t h = 0xcbf29ce484222325ULL;
-    for (unsigned char c : bytes) {
-        h ^= c;
-        h *= 0x100000001b3ULL;
-    }
-    return h;
-}
 
 /// Appends little-endian values to a byte string.
 class ByteWriter {

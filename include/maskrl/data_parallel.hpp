@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "maskrl/detail/fnv1a.hpp"
+
 namespace maskrl {
 
 /// Ranks that disagree (parameters that differ, a checkpoint of another rank count), or a rank
@@ -85,13 +87,6 @@ struct DataParallel {
                                         std::to_string(check_every) + ", expected >= 0");
     }
 };
-
-/// FNV-1a over `bytes`, continuing from `hash`: the parameter checksum.
-inline std::uint64_t fnv1a(std::span<const unsigned char> bytes,
-                           std::uint64_t hash = 0xcbf29ce484222325ULL) {
-    for (const unsigned char b : bytes) hash = (hash ^ b) * 0x100000001b3ULL;
-    return hash;
-}
 
 /// The seed of shard `shard` (0 and up) of a run seeded with `seed`: shard 0 uses the run's
 /// own generator, the others these.

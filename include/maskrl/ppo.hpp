@@ -32,63 +32,17 @@
 #include "maskrl/mlp.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/ppo_config.hpp"
+#include "maskrl/ppo_update.hpp"
 #include "maskrl/random.hpp"
+#include "maskrl/rollout_buffer.hpp"
 #include "maskrl/thread_team.hpp"
 #include "maskrl/training_memory.hpp"
 #include "maskrl/vec_env.hpp"
 
 namespace maskrl {
 
-/// What one iteration reports (fixed names, as the usual PPO logs).
-struct IterationStats {
-    long long total_steps = 0;        ///< environment steps so far (all copies)
-    float learning_rate = 0.0f;       ///< rate used in this update
-    float policy_loss = 0.0f;         ///< mean clipped surrogate loss
-    float value_loss = 0.0f;          ///< mean squared value error
-    float entropy = 0.0f;             ///< mean entropy of the masked policy
-    float entropy_loss = 0.0f;        ///< -entropy, as sb3 logs it
-    float approx_kl = 0.0f;           ///< mean (ratio - 1) - log ratio, last epoch
-    float clip_fraction = 0.0f;       ///< share of samples with |ratio - 1| > clip_range
-    float explained_variance = 0.0f;  ///< 1 - Var(returns - values) / Var(returns)
-    int epochs_run = 0;               ///< epochs completed (fewer when target_kl stopped them)
-    double collect_seconds = 0.0;     ///< wall time of the collection phase
-    double update_seconds = 0.0;      ///< wall time of the update phase (advantages included)
-    /// Parts of the two phases (a breakdown; the rest of each phase is what these leave):
-    double value_pass_seconds = 0.0;  ///< collection: the critic over the whole rollout
-    double products_seconds = 0.0;    ///< update: forward and backward of both networks
-    double optimiser_seconds = 0.0;   ///< update: gradient clip and both Adam steps
-    std::vector<EpisodeRecord> episodes;  ///< episodes finished during the collection
-};
-
-struct MinibatchLoss;  // the loss of one minibatch, defined with phase 3 below
 
 namespace detail {
-
-/// The loss statistics of one update, summed over its minibatches (IterationStats' means).
-struct UpdateTotals {
-    double policy_loss = 0, value_loss = 0, entropy = 0, clipped = 0;
-    long long minibatches = 0, samples = 0;
-
-    /// One minibatch of `size` samples: its mean losses, its entropy summed over the samples,
-    /// and its clipped samples.
-    void add(double policy, double value, double entropy_sum, double clipped_count,
-             long long size) {
-        policy_loss += policy;
-        value_loss += value;
-        entropy += entropy_sum;
-        clipped += clipped_count;
-        samples += size;
-        ++minibatches;
-    }
-    void write(IterationStats& stats) const {
-        if (minibatches == 0) return;
-        stats.policy_loss = static_cast<float>(policy_loss / minibatches);
-        stats.value_loss = static_cast<float>(value_loss / minibatches);
-        stats.entropy = static_cast<float>(entropy / samples);
-        stats.entropy_loss = -stats.entropy;
-        stats.clip_fraction = static_cast<float>(clipped / samples);
-    }
-};
 
 /// The learning rate of `config`'s schedule after `total_steps` steps.
 inline float scheduled_learning_rate(const PpoConfig& config, long long total_steps) {
@@ -96,21 +50,6 @@ inline float scheduled_learning_rate(const PpoConfig& config, long long total_st
     const double remaining =
         1.0 - static_cast<double>(total_steps) / static_cast<double>(config.lr_horizon);
     return static_cast<float>(config.learning_rate * std::max(0.0, remaining));
-}
-
-/// Normalises a minibatch's advantages to mean 0 and (unbiased, as torch.std) deviation 1.
-inline void normalize_advantages(Vector& advantages) {
-    const auto size = advantages.size();
-    const float mean = advantages.mean();
-    const float var = (advantages.array() - mean).square().sum() / static_cast<float>(size - 1);
-    advantages.array() = (advantages.array() - mean) / (std::sqrt(var) + 1e-8f);
-}
-
-/// The gradient's scale for a squared norm, as torch's clip_grad_norm_: max_norm / (norm +
-/// 1e-6) when the norm exceeds max_norm, else 1.
-inline float clip_scale(double squared, float max_norm) {
-    const float norm = static_cast<float>(std::sqrt(squared));
-    return norm > max_norm ? max_norm / (norm + 1e-6f) : 1.0f;
 }
 
 /// 1 - Var(returns - values) / Var(returns) over this process's rollout and, through
@@ -200,12 +139,6 @@ void draw_actions(VecEnv<E>& envs, MaskedCategorical& dist, const Matrix& logits
     }
 }
 
-/// Fisher-Yates over `order` with `rng`.
-inline void shuffle_in_place(std::vector<Eigen::Index>& order, Rng& rng) {
-    for (Eigen::Index i = static_cast<Eigen::Index>(order.size()) - 1; i > 0; --i)
-        std::swap(order[i], order[rng.below(static_cast<std::uint64_t>(i) + 1)]);
-}
-
 }  // namespace detail
 
 /// Maskable PPO on copies of environment `E`.
@@ -291,20 +224,15 @@ private:
     int components() const { return action_space().components(); }
     void collect_steps();
     void sample_actions(const Eigen::Ref<const Matrix>& obs, int t);
-    /// Where copy e's transition of step t lies in the rollout buffer.
-    Eigen::Index slot(int t, int e) const {
-        const int m = config_.n_envs / parallel_.shards;
-        return static_cast<Eigen::Index>(e / m) * config_.n_steps * m +
-               static_cast<Eigen::Index>(t) * m + e % m;
-    }
+    Eigen::Index slot(int t, int e) const { return rollout_.slot(t, e); }
     float value_of(const Eigen::Ref<const Matrix>& observation);
     void compute_advantages();
     void update(IterationStats& stats);
+    void update_one_shard(IterationStats& stats);
     void gather(std::span<const Eigen::Index> indices);
-    void normalize_minibatch_advantages();
     MinibatchLoss minibatch_gradients(Eigen::Index size, IterationStats& stats);
-    void clip_and_step(float lr);
     void clip_and_step(float lr, double actor_sq, double critic_sq);
+    std::string update_name() const { return "PPO update " + std::to_string(iterations_ + 1); }
     float explained_variance() const;
     // the data-parallel path (more than one shard in all)
     Rng& shard_rng(int shard) { return shard == 0 ? rng_ : shard_rngs_[shard - 1]; }
@@ -328,14 +256,8 @@ private:
     bool envs_need_reset_ = false;  // a collection threw: reset every copy before the next one
     double value_pass_seconds_ = 0;  // the last collection's critic pass (for IterationStats)
 
-    // rollout buffer, step-major (index t * n_envs + e)
-    Matrix rollout_observations_;  // observation_size x rollout
-    MaskMatrix rollout_masks_;     // action_count x rollout
-    std::vector<int> actions_;
-    std::vector<float> log_probs_, values_, rewards_, bootstrap_values_, advantages_, returns_;
-    std::vector<StepEnd> ends_;
-    std::vector<float> last_values_;
-    std::vector<int> step_actions_;
+    RolloutBuffer rollout_;  // its blocks are the shards
+    std::vector<int> step_actions_;  // n_envs x components: the current step's choices
 
     // minibatch scratch
     std::vector<Eigen::Index> permutation_, mb_indices_;
@@ -381,17 +303,8 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParall
     critic_adam_.reset(policy_.critic().parameters().size());
     const Eigen::Index n = rollout_size();
     const Eigen::Index k = components();
-    rollout_observations_.resize(observation_size(), n);
-    rollout_masks_.resize(action_space().size(), n);
-    actions_.assign(n * k, 0);
-    log_probs_.assign(n, 0.0f);
-    values_.assign(n, 0.0f);
-    rewards_.assign(n, 0.0f);
-    ends_.assign(n, StepEnd::none);
-    bootstrap_values_.assign(n, 0.0f);
-    advantages_.assign(n, 0.0f);
-    returns_.assign(n, 0.0f);
-    last_values_.assign(config_.n_envs, 0.0f);
+    rollout_.resize(observation_size(), action_space(), config_.n_steps, config_.n_envs,
+                    parallel_.shards);
     permutation_.resize(n);
     step_actions_.assign(config_.n_envs * k, 0);
     column_scratch_ = Vector::Zero(action_space().size());
@@ -442,14 +355,14 @@ void Ppo<E>::collect_steps() {
     for (int t = 0; t < config_.n_steps; ++t) {
         const auto obs = envs_.observations();  // observation_size x n_envs
         for (int l = 0; l < parallel_.shards; ++l)
-            rollout_observations_.middleCols(slot(t, l * per_shard), per_shard) =
+            rollout_.observations.middleCols(slot(t, l * per_shard), per_shard) =
                 obs.middleCols(l * per_shard, per_shard);
         {
             const FlushDenormals flush(config_.flush_denormals);
             sample_actions(obs, t);
         }
         for (int l = 0; l < parallel_.shards; ++l)  // the masks as the choices saw them
-            rollout_masks_.middleCols(slot(t, l * per_shard), per_shard) =
+            rollout_.masks.middleCols(slot(t, l * per_shard), per_shard) =
                 envs_.masks().middleCols(l * per_shard, per_shard);
         try {
             envs_.step(step_actions_);
@@ -459,10 +372,10 @@ void Ppo<E>::collect_steps() {
         }
         for (int e = 0; e < n_envs; ++e) {
             const Eigen::Index i = slot(t, e);
-            rewards_[i] = envs_.rewards()(e) * config_.reward_scale;
-            ends_[i] = detail::step_end(envs_, e);
-            if (ends_[i] == StepEnd::truncated)
-                bootstrap_values_[i] = value_of(envs_.final_observations().col(e));
+            rollout_.rewards[i] = envs_.rewards()(e) * config_.reward_scale;
+            rollout_.ends[i] = detail::step_end(envs_, e);
+            if (rollout_.ends[i] == StepEnd::truncated)
+                rollout_.bootstrap_values[i] = value_of(envs_.final_observations().col(e));
         }
         total_steps_ += static_cast<long long>(n_envs) * parallel_.ranks();
     }
@@ -470,7 +383,7 @@ void Ppo<E>::collect_steps() {
     for (int l = 0; l < parallel_.shards; ++l) {
         const Matrix& last = policy_.critic().forward(
             envs_.observations().middleCols(l * per_shard, per_shard), critic_ws_);
-        for (int e = 0; e < per_shard; ++e) last_values_[l * per_shard + e] = last(0, e);
+        for (int e = 0; e < per_shard; ++e) rollout_.last_values[l * per_shard + e] = last(0, e);
     }
     // The values do not steer the collection, so the critic runs once over the whole rollout
     // in large batches (a matrix product) instead of once per step (a matrix-vector product
@@ -481,8 +394,8 @@ void Ppo<E>::collect_steps() {
         for (Eigen::Index start = l * n; start < (l + 1) * n; start += value_batch) {
             const Eigen::Index size = std::min(value_batch, (l + 1) * n - start);
             const Matrix& values =
-                policy_.critic().forward(rollout_observations_.middleCols(start, size), value_ws_);
-            for (Eigen::Index i = 0; i < size; ++i) values_[start + i] = values(0, i);
+                policy_.critic().forward(rollout_.observations.middleCols(start, size), value_ws_);
+            for (Eigen::Index i = 0; i < size; ++i) rollout_.values[start + i] = values(0, i);
         }
     value_pass_seconds_ =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - value_pass_start).count();
@@ -504,8 +417,8 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
             const std::span<const int> chosen =
                 std::span<const int>(step_actions_).subspan((first + b) * k, k);
             const Eigen::Index i = slot(t, first + b);
-            std::copy(chosen.begin(), chosen.end(), actions_.begin() + i * k);
-            log_probs_[i] = dist_.log_prob(b, chosen);
+            std::copy(chosen.begin(), chosen.end(), rollout_.actions.begin() + i * k);
+            rollout_.log_probs[i] = dist_.log_prob(b, chosen);
         }
     }
 }
@@ -527,140 +440,140 @@ void Ppo<E>::update_policy(IterationStats& stats) {
 
 template <Environment E>
 void Ppo<E>::compute_advantages() {
-    // one shard's block at a time (step-major over its copies)
-    const int m = config_.n_envs / parallel_.shards;
-    const auto n = static_cast<std::size_t>(config_.n_steps) * static_cast<std::size_t>(m);
-    for (int l = 0; l < parallel_.shards; ++l) {
-        const std::size_t at = static_cast<std::size_t>(l) * n;
-        const auto part = [&](auto& v) { return std::span(v).subspan(at, n); };
-        compute_gae(std::span<const float>(rewards_).subspan(at, n),
-                    std::span<const float>(values_).subspan(at, n),
-                    std::span<const StepEnd>(ends_).subspan(at, n),
-                    std::span<const float>(bootstrap_values_).subspan(at, n),
-                    std::span<const float>(last_values_)
-                        .subspan(static_cast<std::size_t>(l * m), static_cast<std::size_t>(m)),
-                    m, config_.gamma, config_.gae_lambda, part(advantages_), part(returns_));
-    }
+    rollout_.compute_advantages(config_.gamma, config_.gae_lambda);
 }
 
 // ---- Phase 3: n_epochs of minibatch updates -----------------------------------------------
 
-/// The PPO loss of one minibatch and its parts.
-struct MinibatchLoss {
-    float policy_loss = 0;   ///< -mean(min(ratio A, clip(ratio) A))
-    float value_loss = 0;    ///< mean((V' - R)^2), V' the (optionally clipped) prediction
-    float entropy = 0;       ///< mean entropy of the masked distributions
-    float approx_kl = 0;     ///< mean((ratio - 1) - log ratio)
-    long long clipped = 0;   ///< samples with |ratio - 1| > clip_range
-    /// The total loss that is minimised.
-    float total(const PpoConfig& c) const {
-        return policy_loss - c.ent_coef * entropy + c.vf_coef * value_loss;
-    }
-};
-
-/// Evaluates the PPO loss
-///   L = -mean(min(ratio A, clip(ratio) A)) - ent_coef mean(H) + vf_coef mean((V' - R)^2)
-/// for one minibatch of B samples and writes its gradients with respect to the actor's logits
-/// (`d_loss_d_logits`: actions x B) and the critic's outputs (`d_loss_d_values`: 1 x B).
-/// `dist` holds the current masked distributions, `values` the current values (1 x B); the
-/// other inputs are per sample (`actions`: one choice per component, B x components);
-/// `scratch` is an `actions` vector.
-inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<const Matrix>& values,
-                              std::span<const int> actions, const Vector& old_log_probs,
-                              const Vector& advantages, const Vector& returns,
-                              const Vector& old_values, const PpoConfig& config,
-                              Matrix& d_loss_d_logits, Matrix& d_loss_d_values, Vector& scratch) {
-    MinibatchLoss r;
-    const Eigen::Index size = values.cols();
-    const float inv_b = 1.0f / static_cast<float>(size);
-    const float clip = config.clip_range;
-    double kl = 0, policy_loss = 0, value_loss = 0, entropy = 0;
-    const auto k = static_cast<std::size_t>(dist.components());
-    for (Eigen::Index b = 0; b < size; ++b) {
-        const std::span<const int> action = actions.subspan(static_cast<std::size_t>(b) * k, k);
-        const float advantage = advantages(b);
-        const float log_ratio = dist.log_prob(b, action) - old_log_probs(b);
-        const float ratio = std::exp(log_ratio);
-        const float clipped_ratio = std::clamp(ratio, 1.0f - clip, 1.0f + clip);
-        const float surrogate = ratio * advantage;
-        const float clipped_surrogate = clipped_ratio * advantage;
-        policy_loss -= std::min(surrogate, clipped_surrogate);
-        const bool ratio_inside = ratio >= 1.0f - clip && ratio <= 1.0f + clip;
-        if (!ratio_inside) ++r.clipped;
-        kl += (ratio - 1.0f) - log_ratio;
-        entropy += dist.entropy(b);
-        // d_loss_d_log_prob = d_loss_d_ratio * d_ratio_d_log_prob: where the min takes the
-        // unclipped term (or the clip is inactive) d(-ratio A)/d ratio = -A and
-        // d ratio / d log_prob = ratio; on the clipped side the gradient is 0.
-        const bool unclipped_active = surrogate <= clipped_surrogate || ratio_inside;
-        const float d_loss_d_log_prob = unclipped_active ? -advantage * ratio * inv_b : 0.0f;
-        auto d_logits = d_loss_d_logits.col(b);
-        dist.d_log_prob_d_logits(b, action, d_logits);
-        d_logits *= d_loss_d_log_prob;
-        // d(-ent_coef mean H)/dz = -ent_coef / B * dH/dz
-        dist.d_entropy_d_logits(b, scratch);
-        d_logits -= (config.ent_coef * inv_b) * scratch;
-        // value: V' = V, or old V + clip(V - old V, -c, c)
-        const float value = values(0, b);
-        float prediction = value;
-        bool value_passes = true;
-        if (config.clip_range_vf) {
-            const float c = *config.clip_range_vf;
-            const float delta = value - old_values(b);
-            prediction = old_values(b) + std::clamp(delta, -c, c);
-            value_passes = delta >= -c && delta <= c;
-        }
-        const float error = prediction - returns(b);
-        value_loss += error * error;
-        // d(vf_coef mean (V' - R)^2)/dV = 2 vf_coef (V' - R) / B * dV'/dV
-        d_loss_d_values(0, b) = value_passes ? 2.0f * config.vf_coef * error * inv_b : 0.0f;
-    }
-    r.policy_loss = static_cast<float>(policy_loss * inv_b);
-    r.value_loss = static_cast<float>(value_loss * inv_b);
-    r.entropy = static_cast<float>(entropy * inv_b);
-    r.approx_kl = static_cast<float>(kl * inv_b);
-    return r;
-}
-
+// The update is detail::run_update's loop; what differs between one shard and several is how
+// a minibatch's gradient is computed and reduced, which the two functions below pass in.
 template <Environment E>
 void Ppo<E>::update(IterationStats& stats) {
-    if (parallel_.total_shards() > 1) return update_sharded(stats);
     const FlushDenormals flush(config_.flush_denormals);
-    const Eigen::Index n = rollout_size();
-    const float lr = stats.learning_rate;
-    for (Eigen::Index i = 0; i < n; ++i) permutation_[i] = i;
-    detail::UpdateTotals totals;
-    bool keep_training = true;
-    for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
-        detail::shuffle_in_place(permutation_, rng_);
-        double kl_sum = 0;
-        long long kl_count = 0;
-        for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
-            const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
-            gather(std::span<const Eigen::Index>(permutation_).subspan(
-                static_cast<std::size_t>(start), static_cast<std::size_t>(size)));
-            if (config_.normalize_advantage && size > 1) normalize_minibatch_advantages();
-            const MinibatchLoss r = minibatch_gradients(size, stats);
-            kl_sum += r.approx_kl;
-            ++kl_count;
-            if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
-                keep_training = false;
-                break;
-            }
-            const auto step_start = std::chrono::steady_clock::now();
-            clip_and_step(lr);
-            stats.optimiser_seconds +=
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start)
-                    .count();
-            totals.add(r.policy_loss, r.value_loss, r.entropy * size,
-                       static_cast<double>(r.clipped), size);
-        }
-        stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
-        if (keep_training) ++stats.epochs_run;
-    }
-    totals.write(stats);
+    if (parallel_.total_shards() > 1)
+        update_sharded(stats);
+    else
+        update_one_shard(stats);
     stats.explained_variance = explained_variance();
+}
 
+// One shard: the minibatch is batch_size samples of the rollout, shuffled by the trainer's
+// generator (the order carries over from epoch to epoch, as sb3's does); the gradient norm for
+// the clip comes from the backward pass (each block's norm taken while it was in cache), and
+// the clip's scale is applied inside the Adam pass, so the gradients are read only once more.
+template <Environment E>
+void Ppo<E>::update_one_shard(IterationStats& stats) {
+    for (Eigen::Index i = 0; i < rollout_size(); ++i) permutation_[i] = i;
+    const auto gradients = [&](Eigen::Index start, Eigen::Index size) {
+        gather(std::span<const Eigen::Index>(permutation_).subspan(
+            static_cast<std::size_t>(start), static_cast<std::size_t>(size)));
+        if (config_.normalize_advantage && size > 1) detail::normalize_advantages(mb_advantages_);
+        const MinibatchLoss r = minibatch_gradients(size, stats);
+        // the entropy sum in float, as this path always took it
+        return detail::MinibatchOutcome{r.policy_loss, r.value_loss,
+                                        r.entropy * static_cast<float>(size), r.approx_kl,
+                                        static_cast<double>(r.clipped), size};
+    };
+    const auto step = [&] {
+        const auto step_start = std::chrono::steady_clock::now();
+        clip_and_step(stats.learning_rate, policy_.actor().gradient_squared_norm(actor_ws_),
+                      policy_.critic().gradient_squared_norm(critic_ws_));
+        stats.optimiser_seconds += detail::seconds_since(step_start);
+    };
+    detail::run_update(
+        config_, rollout_size(), config_.batch_size,
+        [&] { detail::shuffle_in_place(permutation_, rng_); }, gradients, step, stats);
+}
+
+// Several shards (in this process, in other ranks, or both). Each minibatch is the union of
+// every shard's part (batch_size samples of its own rollout block, in the order its own
+// generator shuffled them). Advantages are normalised with the union's mean and standard
+// deviation; each shard's gradient is computed alone and the gradients are added in shard
+// order (this process's shards one after the other, then the ranks through the reducer, in
+// rank order), so K shards in one process and K ranks of one shard compute the same bits. The
+// clip and Adam then see the mean of the shards' gradients.
+template <Environment E>
+void Ppo<E>::update_sharded(IterationStats& stats) {
+    const int shards = parallel_.shards, total_shards = parallel_.total_shards();
+    const Eigen::Index n = rollout_.block_size();
+    const Eigen::Index actor_size = policy_.actor().parameters().size();
+    const Eigen::Index critic_size = policy_.critic().parameters().size();
+    constexpr Eigen::Index loss_parts = 5;  // policy, value, entropy, approx KL, clipped
+    reduce_buffer_.resize(actor_size + critic_size + loss_parts);
+    auto actor_part = reduce_buffer_.segment(0, actor_size);
+    auto critic_part = reduce_buffer_.segment(actor_size, critic_size);
+    auto loss_part = reduce_buffer_.tail(loss_parts);
+    const float inv_shards = 1.0f / static_cast<float>(total_shards);
+    shard_permutations_.resize(static_cast<std::size_t>(shards));
+    const auto shuffle = [&] {
+        for (int l = 0; l < shards; ++l) {
+            // the shard's samples in its own order (step, then copy), shuffled by its generator
+            auto& perm = shard_permutations_[static_cast<std::size_t>(l)];
+            perm.resize(static_cast<std::size_t>(n));
+            for (Eigen::Index p = 0; p < n; ++p) perm[p] = l * n + p;  // its block
+            detail::shuffle_in_place(perm, shard_rng(l));
+        }
+    };
+    const auto gradients = [&](Eigen::Index start, Eigen::Index size) {
+        const auto part = [&](int l) {
+            return std::span<const Eigen::Index>(shard_permutations_[l])
+                .subspan(static_cast<std::size_t>(start), static_cast<std::size_t>(size));
+        };
+        const double union_size = static_cast<double>(size) * total_shards;
+        const bool normalize = config_.normalize_advantage && union_size > 1;
+        float mean = 0, scale = 1;
+        if (normalize) {
+            const auto sum_over_shards = [&](auto&& term) {
+                double sum = 0;
+                for (int l = 0; l < shards; ++l) {
+                    double s = 0;
+                    for (const Eigen::Index i : part(l)) s += term(rollout_.advantages[i]);
+                    sum += s;
+                }
+                return reduced_sum(sum);
+            };
+            const double m = sum_over_shards([](double a) { return a; }) / union_size;
+            // unbiased standard deviation, as torch.std
+            const double squares = sum_over_shards([m](double a) { return (a - m) * (a - m); });
+            const double sd = std::sqrt(squares / (union_size - 1));
+            mean = static_cast<float>(m);
+            scale = 1.0f / (static_cast<float>(sd) + 1e-8f);
+        }
+        for (int l = 0; l < shards; ++l) {
+            gather(part(l));
+            if (normalize) mb_advantages_.array() = (mb_advantages_.array() - mean) * scale;
+            const MinibatchLoss r = minibatch_gradients(size, stats);
+            const float parts[loss_parts] = {r.policy_loss, r.value_loss, r.entropy,
+                                             r.approx_kl, static_cast<float>(r.clipped)};
+            if (l == 0) {
+                actor_part = policy_.actor().gradients();
+                critic_part = policy_.critic().gradients();
+                for (Eigen::Index k = 0; k < loss_parts; ++k) loss_part(k) = parts[k];
+            } else {
+                actor_part += policy_.actor().gradients();
+                critic_part += policy_.critic().gradients();
+                for (Eigen::Index k = 0; k < loss_parts; ++k) loss_part(k) += parts[k];
+            }
+        }
+        if (parallel_.ranks() > 1)
+            parallel_.reducer->sum(std::span<float>(
+                reduce_buffer_.data(), static_cast<std::size_t>(reduce_buffer_.size())));
+        // every rank sees the same sums, so all stop at the same target_kl test
+        // (the shards' entropies are means over `size` samples each)
+        return detail::MinibatchOutcome{loss_part(0) * inv_shards, loss_part(1) * inv_shards,
+                                        static_cast<double>(loss_part(2)) * size,
+                                        loss_part(3) * inv_shards, loss_part(4),
+                                        size * total_shards};
+    };
+    const auto step = [&] {
+        const auto step_start = std::chrono::steady_clock::now();
+        policy_.actor().gradients() = actor_part * inv_shards;
+        policy_.critic().gradients() = critic_part * inv_shards;
+        clip_and_step(stats.learning_rate, detail::serial_squared_norm(policy_.actor().gradients()),
+                      detail::serial_squared_norm(policy_.critic().gradients()));
+        stats.optimiser_seconds += detail::seconds_since(step_start);
+    };
+    detail::run_update(config_, n, config_.batch_size, shuffle, gradients, step, stats);
 }
 
 template <Environment E>
@@ -681,207 +594,60 @@ void Ppo<E>::gather(std::span<const Eigen::Index> indices) {
     for (Eigen::Index b = 0; b < size; ++b) {
         const Eigen::Index i = indices[static_cast<std::size_t>(b)];
         mb_indices_[b] = i;
-        mb_observations_.col(b) = rollout_observations_.col(i);
-        mb_masks_.col(b) = rollout_masks_.col(i);
-        mb_advantages_(b) = advantages_[i];
+        mb_observations_.col(b) = rollout_.observations.col(i);
+        mb_masks_.col(b) = rollout_.masks.col(i);
+        mb_advantages_(b) = rollout_.advantages[i];
     }
 }
 
-template <Environment E>
-void Ppo<E>::normalize_minibatch_advantages() {
-    detail::normalize_advantages(mb_advantages_);
-}
-
+// A minibatch's forward pass, loss and backward pass (gradients overwritten).
 template <Environment E>
 MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size, IterationStats& stats) {
-    using clock = std::chrono::steady_clock;
-    const auto forward_start = clock::now();
+    const auto forward_start = std::chrono::steady_clock::now();
     const Matrix& logits = policy_.actor().forward(mb_observations_, actor_ws_);
     const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
-    stats.products_seconds += std::chrono::duration<double>(clock::now() - forward_start).count();
+    stats.products_seconds += detail::seconds_since(forward_start);
     dist_.compute(logits, mb_masks_, action_space().nvec);
     for (Eigen::Index b = 0; b < size; ++b) {
         const Eigen::Index i = mb_indices_[b];
         const Eigen::Index k = components();
-        std::copy_n(actions_.begin() + i * k, k, mb_actions_.begin() + b * k);
-        mb_old_log_probs_(b) = log_probs_[i];
-        mb_old_values_(b) = values_[i];
-        mb_returns_(b) = returns_[i];
+        std::copy_n(rollout_.actions.begin() + i * k, k, mb_actions_.begin() + b * k);
+        mb_old_log_probs_(b) = rollout_.log_probs[i];
+        mb_old_values_(b) = rollout_.values[i];
+        mb_returns_(b) = rollout_.returns[i];
     }
     const MinibatchLoss r = ppo_loss(dist_, values, mb_actions_, mb_old_log_probs_,
                                      mb_advantages_, mb_returns_, mb_old_values_, config_,
                                      mb_d_logits_, mb_d_values_, column_scratch_);
-    if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
-        !std::isfinite(r.entropy))
-        throw NonFiniteLossError(
-            "PPO update " + std::to_string(iterations_ + 1) + ": non-finite loss (policy " +
-            std::to_string(r.policy_loss) + ", value " + std::to_string(r.value_loss) +
-            ", entropy " + std::to_string(r.entropy) + ")");
-    const auto backward_start = clock::now();
+    detail::check_finite(r, update_name());
+    const auto backward_start = std::chrono::steady_clock::now();
     policy_.actor().backward(mb_d_logits_, actor_ws_, GradientMode::overwrite);
     policy_.critic().backward(mb_d_values_, critic_ws_, GradientMode::overwrite);
-    stats.products_seconds +=
-        std::chrono::duration<double>(clock::now() - backward_start).count();
+    stats.products_seconds += detail::seconds_since(backward_start);
     return r;
-
 }
 
-// Clips the gradient norm and takes the Adam steps. The norm comes from the backward pass (each
-// block's norm taken while it was in cache) and the clip's scale is applied inside the Adam
-// pass, so after the backward the gradients are read only once.
-template <Environment E>
-void Ppo<E>::clip_and_step(float lr) {
-    clip_and_step(lr, policy_.actor().gradient_squared_norm(actor_ws_),
-                  policy_.critic().gradient_squared_norm(critic_ws_));
-}
-
+// The clip (from the two squared norms) and both Adam steps; in bf16 a step also writes its
+// network's bf16 copy, in the same pass over memory.
 template <Environment E>
 void Ppo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
-    const Vector& actor_g = policy_.actor().gradients();
-    const Vector& critic_g = policy_.critic().gradients();
-    if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
-        throw NonFiniteLossError("PPO update " + std::to_string(iterations_ + 1) +
-                                 ": non-finite gradient (" +
-                                 (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
-    const auto scale = [&](double squared) {
-        return detail::clip_scale(squared, config_.max_grad_norm);
-    };
-    const float actor_scale = scale(config_.clip_grad_per_network ? actor_sq
-                                                                  : actor_sq + critic_sq);
-    const float critic_scale = scale(config_.clip_grad_per_network ? critic_sq
-                                                                   : actor_sq + critic_sq);
+    const detail::ClipScales scales = detail::clip_scales(config_, actor_sq, critic_sq,
+                                                          update_name());
     const AdamConfig adam{.eps = config_.adam_eps};
-    // in bf16 the step also writes each network's bf16 copy, in the same pass over memory
-    adam_step(policy_.actor().parameters(), actor_g, actor_adam_, lr, adam, actor_scale,
-              team_.get(), policy_.actor().bf16_parameters());
-    adam_step(policy_.critic().parameters(), critic_g, critic_adam_, lr, adam, critic_scale,
-              team_.get(), policy_.critic().bf16_parameters());
-
+    adam_step(policy_.actor().parameters(), policy_.actor().gradients(), actor_adam_, lr, adam,
+              scales.actor, team_.get(), policy_.actor().bf16_parameters());
+    adam_step(policy_.critic().parameters(), policy_.critic().gradients(), critic_adam_, lr, adam,
+              scales.critic, team_.get(), policy_.critic().bf16_parameters());
 }
 
 template <Environment E>
 float Ppo<E>::explained_variance() const {
     // over every rank's rollout: the sums are shared
-    return detail::explained_variance(returns_, values_, parallel_.ranks(),
+    return detail::explained_variance(rollout_.returns, rollout_.values, parallel_.ranks(),
                                       [this](double* sums, std::size_t count) {
                                           if (parallel_.ranks() > 1)
                                               parallel_.reducer->sum(std::span<double>(sums, count));
                                       });
-}
-
-// ---- The data-parallel path: more than one shard in all -----------------------------------
-
-// Each minibatch is the union of every shard's part (batch_size samples of its own rollout, in
-// the order its own generator shuffled them). Advantages are normalised with the union's mean
-// and standard deviation; each shard's gradient is computed alone and the gradients are added
-// in shard order (this process's shards one after the other, then the ranks through the
-// reducer, in rank order), so K shards in one process and K ranks of one shard compute the same
-// bits. The clip and Adam then see the mean of the shards' gradients.
-template <Environment E>
-void Ppo<E>::update_sharded(IterationStats& stats) {
-    const FlushDenormals flush(config_.flush_denormals);
-    const int shards = parallel_.shards, total_shards = parallel_.total_shards();
-    const int per_shard = config_.n_envs / shards;
-    const Eigen::Index n = static_cast<Eigen::Index>(config_.n_steps) * per_shard;
-    const float lr = stats.learning_rate;
-    const Eigen::Index actor_size = policy_.actor().parameters().size();
-    const Eigen::Index critic_size = policy_.critic().parameters().size();
-    constexpr Eigen::Index loss_parts = 5;  // policy, value, entropy, approx KL, clipped
-    reduce_buffer_.resize(actor_size + critic_size + loss_parts);
-    shard_permutations_.resize(static_cast<std::size_t>(shards));
-    detail::UpdateTotals totals;
-    bool keep_training = true;
-    for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
-        for (int l = 0; l < shards; ++l) {
-            // the shard's samples in its own order (step, then copy), shuffled by its generator
-            auto& perm = shard_permutations_[static_cast<std::size_t>(l)];
-            perm.resize(static_cast<std::size_t>(n));
-            for (Eigen::Index p = 0; p < n; ++p) perm[p] = l * n + p;  // its block
-            detail::shuffle_in_place(perm, shard_rng(l));
-        }
-        double kl_sum = 0;
-        long long kl_count = 0;
-        for (Eigen::Index start = 0; start < n; start += config_.batch_size) {
-            const Eigen::Index size = std::min<Eigen::Index>(config_.batch_size, n - start);
-            const auto part = [&](int l) {
-                return std::span<const Eigen::Index>(shard_permutations_[l])
-                    .subspan(static_cast<std::size_t>(start), static_cast<std::size_t>(size));
-            };
-            const double union_size = static_cast<double>(size) * total_shards;
-            float mean = 0, scale = 1;
-            if (config_.normalize_advantage && union_size > 1) {
-                double sum = 0;
-                for (int l = 0; l < shards; ++l) {
-                    double s = 0;
-                    for (const Eigen::Index i : part(l)) s += advantages_[i];
-                    sum += s;
-                }
-                const double m = reduced_sum(sum) / union_size;
-                double squares = 0;
-                for (int l = 0; l < shards; ++l) {
-                    double s = 0;
-                    for (const Eigen::Index i : part(l)) s += (advantages_[i] - m) * (advantages_[i] - m);
-                    squares += s;
-                }
-                // unbiased standard deviation, as torch.std
-                const double sd = std::sqrt(reduced_sum(squares) / (union_size - 1));
-                mean = static_cast<float>(m);
-                scale = 1.0f / (static_cast<float>(sd) + 1e-8f);
-            }
-            auto actor_part = reduce_buffer_.segment(0, actor_size);
-            auto critic_part = reduce_buffer_.segment(actor_size, critic_size);
-            auto loss_part = reduce_buffer_.tail(loss_parts);
-            for (int l = 0; l < shards; ++l) {
-                gather(part(l));
-                if (config_.normalize_advantage && union_size > 1)
-                    mb_advantages_.array() = (mb_advantages_.array() - mean) * scale;
-                const MinibatchLoss r = minibatch_gradients(size, stats);
-                const float parts[loss_parts] = {r.policy_loss, r.value_loss, r.entropy,
-                                                 r.approx_kl, static_cast<float>(r.clipped)};
-                if (l == 0) {
-                    actor_part = policy_.actor().gradients();
-                    critic_part = policy_.critic().gradients();
-                    for (Eigen::Index k = 0; k < loss_parts; ++k) loss_part(k) = parts[k];
-                } else {
-                    actor_part += policy_.actor().gradients();
-                    critic_part += policy_.critic().gradients();
-                    for (Eigen::Index k = 0; k < loss_parts; ++k) loss_part(k) += parts[k];
-                }
-            }
-            if (parallel_.ranks() > 1)
-                parallel_.reducer->sum(std::span<float>(
-                    reduce_buffer_.data(), static_cast<std::size_t>(reduce_buffer_.size())));
-            const float inv_shards = 1.0f / static_cast<float>(total_shards);
-            const float approx_kl = loss_part(3) * inv_shards;
-            kl_sum += approx_kl;
-            ++kl_count;
-            if (config_.target_kl && approx_kl > 1.5f * *config_.target_kl) {
-                keep_training = false;  // every rank sees the same sum: all stop here
-                break;
-            }
-            const auto step_start = std::chrono::steady_clock::now();
-            policy_.actor().gradients() = actor_part * inv_shards;
-            policy_.critic().gradients() = critic_part * inv_shards;
-            const auto squared = [](const Vector& g) {
-                double s = 0;
-                for (Eigen::Index i = 0; i < g.size(); ++i) s += static_cast<double>(g(i)) * g(i);
-                return s;
-            };
-            clip_and_step(lr, squared(policy_.actor().gradients()),
-                          squared(policy_.critic().gradients()));
-            stats.optimiser_seconds +=
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start)
-                    .count();
-            // the shards' entropies are means over `size` samples each
-            totals.add(loss_part(0) * inv_shards, loss_part(1) * inv_shards,
-                       static_cast<double>(loss_part(2)) * size, loss_part(4),
-                       size * total_shards);
-        }
-        stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
-        if (keep_training) ++stats.epochs_run;
-    }
-    totals.write(stats);
-    stats.explained_variance = explained_variance();
 }
 
 // This process's part of a sum (its shards' parts already added in order), added to the other

@@ -36,6 +36,7 @@
 #include "maskrl/ppo_config.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/recurrent_policy.hpp"
+#include "maskrl/rollout_buffer.hpp"
 #include "maskrl/training_memory.hpp"
 #include "maskrl/vec_env.hpp"
 
@@ -134,21 +135,23 @@ class RecurrentPpo {
         std::span<const float> values, bootstrap_values, rewards;
     };
     RolloutView rollout() const {
-        return {observations_, masks_,  actions_, starts_,
-                ends_,         values_, bootstrap_values_, rewards_};
+        return {rollout_.observations, rollout_.masks,  rollout_.actions,
+                starts_,               rollout_.ends,   rollout_.values,
+                rollout_.bootstrap_values, rollout_.rewards};
     }
 
   private:
     int components() const { return action_space().components(); }
-    Eigen::Index index(int t, int e) const {
-        return static_cast<Eigen::Index>(t) * config_.n_envs + e;
-    }
+    Eigen::Index index(int t, int e) const { return rollout_.slot(t, e); }
     void collect_steps();
     void sample_actions(const Matrix& logits, int t);
     void update(IterationStats& stats);
     Eigen::Index gather(std::span<const Eigen::Index> sequences);
     void clip_and_step(float lr, double actor_sq, double critic_sq);
     float explained_variance() const;
+    std::string update_name() const {
+        return "recurrent PPO update " + std::to_string(iterations_ + 1);
+    }
 
     PpoConfig config_;
     RecurrentConfig recurrent_;
@@ -163,15 +166,11 @@ class RecurrentPpo {
     RecurrentState state_;
     std::vector<std::uint8_t> next_starts_;  // per copy: its next step begins an episode
 
-    // rollout, step-major
-    Matrix observations_;
-    MaskMatrix masks_;
-    std::vector<int> actions_;
+    // the rollout (one block, step-major: index(t, e) = t * n_envs + e), each step's
+    // episode-start flag, and the state at the first step of sequence s of copy e (column
+    // e * sequences_per_copy() + s)
+    RolloutBuffer rollout_;
     std::vector<std::uint8_t> starts_;
-    std::vector<StepEnd> ends_;
-    std::vector<float> log_probs_, values_, rewards_, bootstrap_values_, advantages_, returns_,
-        last_values_;
-    // the state at the first step of sequence s of copy e: column e * sequences_per_copy() + s
     Matrix sequence_actor_, sequence_critic_;
 
     // collection scratch
@@ -228,14 +227,8 @@ RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentCon
     const int copies = config_.n_envs;
     state_ = policy_.initial_state(copies);
     next_starts_.assign(static_cast<std::size_t>(copies), 1);
-    observations_.resize(observation_size(), n);
-    masks_.resize(action_space().size(), n);
-    actions_.assign(static_cast<std::size_t>(n * k), 0);
+    rollout_.resize(observation_size(), action_space(), config_.n_steps, copies, 1);
     starts_.assign(static_cast<std::size_t>(n), 0);
-    ends_.assign(static_cast<std::size_t>(n), StepEnd::none);
-    for (auto* v : {&log_probs_, &values_, &rewards_, &bootstrap_values_, &advantages_, &returns_})
-        v->assign(static_cast<std::size_t>(n), 0.0f);
-    last_values_.assign(static_cast<std::size_t>(copies), 0.0f);
     const Eigen::Index sequences = static_cast<Eigen::Index>(copies) * sequences_per_copy();
     sequence_actor_.setZero(policy_.actor().state_size(), sequences);
     sequence_critic_.setZero(policy_.critic().state_size(), sequences);
@@ -277,7 +270,7 @@ void RecurrentPpo<E>::collect_steps() {
     RecurrentNet& critic = policy_.critic();
     for (int t = 0; t < config_.n_steps; ++t) {
         const auto obs = envs_.observations();
-        observations_.middleCols(index(t, 0), n_envs) = obs;
+        rollout_.observations.middleCols(index(t, 0), n_envs) = obs;
         for (int e = 0; e < n_envs; ++e) {
             if (next_starts_[e]) state_.reset(e);
             starts_[index(t, e)] = next_starts_[e];
@@ -294,13 +287,13 @@ void RecurrentPpo<E>::collect_steps() {
         sample_actions(logits, t);
         if (actor.recurrent()) state_.actor = actor.states(actor_ws_);
         const Matrix& values = critic.forward(obs, zeros_, state_.critic, critic_ws_);
-        for (int e = 0; e < n_envs; ++e) values_[index(t, e)] = values(0, e);
+        for (int e = 0; e < n_envs; ++e) rollout_.values[index(t, e)] = values(0, e);
         if (critic.recurrent()) state_.critic = critic.states(critic_ws_);
-        masks_.middleCols(index(t, 0), n_envs) = envs_.masks();
+        rollout_.masks.middleCols(index(t, 0), n_envs) = envs_.masks();
         for (int e = 0; e < n_envs; ++e) {
             const auto k = static_cast<std::size_t>(components());
             const auto i = static_cast<std::size_t>(index(t, e));
-            std::copy_n(step_actions_.begin() + e * k, k, actions_.begin() + i * k);
+            std::copy_n(step_actions_.begin() + e * k, k, rollout_.actions.begin() + i * k);
         }
         try {
             envs_.step(step_actions_);
@@ -310,17 +303,17 @@ void RecurrentPpo<E>::collect_steps() {
         }
         for (int e = 0; e < n_envs; ++e) {
             const Eigen::Index i = index(t, e);
-            rewards_[i] = envs_.rewards()(e) * config_.reward_scale;
-            ends_[i] = detail::step_end(envs_, e);
-            if (ends_[i] == StepEnd::truncated) {
+            rollout_.rewards[i] = envs_.rewards()(e) * config_.reward_scale;
+            rollout_.ends[i] = detail::step_end(envs_, e);
+            if (rollout_.ends[i] == StepEnd::truncated) {
                 // the final observation is read with the state its episode reached
                 const std::uint8_t no_start = 0;
                 const Matrix initial = critic.recurrent() ? Matrix(state_.critic.col(e))
                                                           : Matrix(0, 1);
-                bootstrap_values_[i] = critic.forward(envs_.final_observations().col(e),
+                rollout_.bootstrap_values[i] = critic.forward(envs_.final_observations().col(e),
                                                       {&no_start, 1}, initial, bootstrap_ws_)(0, 0);
             }
-            next_starts_[e] = ends_[i] != StepEnd::none;
+            next_starts_[e] = rollout_.ends[i] != StepEnd::none;
         }
         total_steps_ += n_envs;
     }
@@ -328,7 +321,7 @@ void RecurrentPpo<E>::collect_steps() {
     // (zero where an episode starts: the flags restart those columns)
     const Matrix& last = critic.forward(envs_.observations(), next_starts_, state_.critic,
                                         bootstrap_ws_);
-    for (int e = 0; e < n_envs; ++e) last_values_[e] = last(0, e);
+    for (int e = 0; e < n_envs; ++e) rollout_.last_values[e] = last(0, e);
 }
 
 // Every copy's action for the current step from `logits`, with the trainer's generator in copy
@@ -340,7 +333,7 @@ void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
     detail::draw_actions(envs_, dist_, logits, 0, m, step_actions_, rng_);
     for (int b = 0; b < m; ++b) {
         const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(b * k, k);
-        log_probs_[index(t, b)] = dist_.log_prob(b, chosen);
+        rollout_.log_probs[index(t, b)] = dist_.log_prob(b, chosen);
     }
 }
 
@@ -348,8 +341,7 @@ void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
 
 template <Environment E>
 void RecurrentPpo<E>::update_policy(IterationStats& stats) {
-    compute_gae(rewards_, values_, ends_, bootstrap_values_, last_values_, config_.n_envs,
-                config_.gamma, config_.gae_lambda, advantages_, returns_);
+    rollout_.compute_advantages(config_.gamma, config_.gae_lambda);
     stats.learning_rate = current_learning_rate();
     update(stats);
 }
@@ -380,8 +372,8 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
             const Eigen::Index c = static_cast<Eigen::Index>(tau) * count + b;
             if (t < config_.n_steps) {
                 const Eigen::Index i = index(t, e);
-                mb_observations_.col(c) = observations_.col(i);
-                mb_masks_.col(c) = masks_.col(i);
+                mb_observations_.col(c) = rollout_.observations.col(i);
+                mb_masks_.col(c) = rollout_.masks.col(i);
                 mb_starts_[static_cast<std::size_t>(c)] = starts_[static_cast<std::size_t>(i)];
             } else {
                 mb_observations_.col(c).setZero();
@@ -413,122 +405,95 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
     mb_actions_.resize(static_cast<std::size_t>(valid * k));
     for (Eigen::Index j = 0; j < valid; ++j) {
         const auto i = static_cast<std::size_t>(mb_valid_[static_cast<std::size_t>(j)]);
-        mb_valid_masks_.col(j) = masks_.col(static_cast<Eigen::Index>(i));
-        mb_advantages_(j) = advantages_[i];
-        mb_old_log_probs_(j) = log_probs_[i];
-        mb_old_values_(j) = values_[i];
-        mb_returns_(j) = returns_[i];
-        std::copy_n(actions_.begin() + static_cast<std::ptrdiff_t>(i * k), k,
+        mb_valid_masks_.col(j) = rollout_.masks.col(static_cast<Eigen::Index>(i));
+        mb_advantages_(j) = rollout_.advantages[i];
+        mb_old_log_probs_(j) = rollout_.log_probs[i];
+        mb_old_values_(j) = rollout_.values[i];
+        mb_returns_(j) = rollout_.returns[i];
+        std::copy_n(rollout_.actions.begin() + static_cast<std::ptrdiff_t>(i * k), k,
                     mb_actions_.begin() + j * k);
     }
     return valid;
 }
 
+// detail::run_update's loop over minibatches of whole sequences: the loss from the valid
+// columns, then (unless target_kl stops the update) backpropagation through time over the
+// whole minibatch, the padding's gradient zero.
 template <Environment E>
 void RecurrentPpo<E>::update(IterationStats& stats) {
-    using clock = std::chrono::steady_clock;
     const FlushDenormals flush(config_.flush_denormals);
-    const float lr = stats.learning_rate;
-    const auto sequences = static_cast<Eigen::Index>(order_.size());
-    const Eigen::Index per_minibatch = sequences_per_minibatch();
     RecurrentNet& actor = policy_.actor();
     RecurrentNet& critic = policy_.critic();
+    const auto sequences = static_cast<Eigen::Index>(order_.size());
     for (Eigen::Index q = 0; q < sequences; ++q) order_[static_cast<std::size_t>(q)] = q;
-    detail::UpdateTotals totals;
-    bool keep_training = true;
-    for (int epoch = 0; epoch < config_.n_epochs && keep_training; ++epoch) {
-        detail::shuffle_in_place(order_, rng_);
-        double kl_sum = 0;
-        long long kl_count = 0;
-        for (Eigen::Index start = 0; start < sequences; start += per_minibatch) {
-            const Eigen::Index count = std::min(per_minibatch, sequences - start);
-            const Eigen::Index valid = gather(std::span<const Eigen::Index>(order_).subspan(
-                static_cast<std::size_t>(start), static_cast<std::size_t>(count)));
-            if (config_.normalize_advantage && valid > 1)
-                detail::normalize_advantages(mb_advantages_);
-            const auto forward_start = clock::now();
-            const Matrix& logits =
-                actor.forward(mb_observations_, mb_starts_, mb_actor_initial_, actor_ws_);
-            const Matrix& values =
-                critic.forward(mb_observations_, mb_starts_, mb_critic_initial_, critic_ws_);
-            stats.products_seconds +=
-                std::chrono::duration<double>(clock::now() - forward_start).count();
-            for (Eigen::Index j = 0; j < valid; ++j) {
-                const Eigen::Index c = mb_columns_[static_cast<std::size_t>(j)];
-                mb_logits_.col(j) = logits.col(c);
-                mb_values_(0, j) = values(0, c);
-            }
-            dist_.compute(mb_logits_, mb_valid_masks_, action_space().nvec);
-            const MinibatchLoss r = ppo_loss(dist_, mb_values_, mb_actions_, mb_old_log_probs_,
-                                             mb_advantages_, mb_returns_, mb_old_values_, config_,
-                                             mb_d_logits_, mb_d_values_, column_scratch_);
-            if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
-                !std::isfinite(r.entropy))
-                throw NonFiniteLossError("recurrent PPO update " + std::to_string(iterations_ + 1) +
-                                         ": non-finite loss (policy " +
-                                         std::to_string(r.policy_loss) + ", value " +
-                                         std::to_string(r.value_loss) + ", entropy " +
-                                         std::to_string(r.entropy) + ")");
-            kl_sum += r.approx_kl;
-            ++kl_count;
-            if (config_.target_kl && r.approx_kl > 1.5f * *config_.target_kl) {
-                keep_training = false;
-                break;
-            }
-            d_logits_full_.setZero(action_space().size(), mb_observations_.cols());
-            d_values_full_.setZero(1, mb_observations_.cols());
-            for (Eigen::Index j = 0; j < valid; ++j) {
-                const Eigen::Index c = mb_columns_[static_cast<std::size_t>(j)];
-                d_logits_full_.col(c) = mb_d_logits_.col(j);
-                d_values_full_(0, c) = mb_d_values_(0, j);
-            }
-            const auto backward_start = clock::now();
-            const double actor_sq =
-                actor.backward(d_logits_full_, mb_starts_, mb_observations_, actor_ws_);
-            const double critic_sq =
-                critic.backward(d_values_full_, mb_starts_, mb_observations_, critic_ws_);
-            stats.products_seconds +=
-                std::chrono::duration<double>(clock::now() - backward_start).count();
-            const auto step_start = clock::now();
-            clip_and_step(lr, actor_sq, critic_sq);
-            stats.optimiser_seconds +=
-                std::chrono::duration<double>(clock::now() - step_start).count();
-            totals.add(r.policy_loss, r.value_loss, r.entropy * static_cast<double>(valid),
-                       static_cast<double>(r.clipped), valid);
+    Eigen::Index valid = 0;
+    const auto gradients = [&](Eigen::Index start, Eigen::Index count) {
+        valid = gather(std::span<const Eigen::Index>(order_).subspan(
+            static_cast<std::size_t>(start), static_cast<std::size_t>(count)));
+        if (config_.normalize_advantage && valid > 1) detail::normalize_advantages(mb_advantages_);
+        const auto forward_start = std::chrono::steady_clock::now();
+        const Matrix& logits =
+            actor.forward(mb_observations_, mb_starts_, mb_actor_initial_, actor_ws_);
+        const Matrix& values =
+            critic.forward(mb_observations_, mb_starts_, mb_critic_initial_, critic_ws_);
+        stats.products_seconds += detail::seconds_since(forward_start);
+        for (Eigen::Index j = 0; j < valid; ++j) {
+            const Eigen::Index c = mb_columns_[static_cast<std::size_t>(j)];
+            mb_logits_.col(j) = logits.col(c);
+            mb_values_(0, j) = values(0, c);
         }
-        stats.approx_kl = kl_count ? static_cast<float>(kl_sum / kl_count) : 0.0f;
-        if (keep_training) ++stats.epochs_run;
-    }
-    totals.write(stats);
+        dist_.compute(mb_logits_, mb_valid_masks_, action_space().nvec);
+        const MinibatchLoss r = ppo_loss(dist_, mb_values_, mb_actions_, mb_old_log_probs_,
+                                         mb_advantages_, mb_returns_, mb_old_values_, config_,
+                                         mb_d_logits_, mb_d_values_, column_scratch_);
+        detail::check_finite(r, update_name());
+        return detail::MinibatchOutcome{r.policy_loss, r.value_loss,
+                                        r.entropy * static_cast<double>(valid), r.approx_kl,
+                                        static_cast<double>(r.clipped), valid};
+    };
+    const auto step = [&] {
+        d_logits_full_.setZero(action_space().size(), mb_observations_.cols());
+        d_values_full_.setZero(1, mb_observations_.cols());
+        for (Eigen::Index j = 0; j < valid; ++j) {
+            const Eigen::Index c = mb_columns_[static_cast<std::size_t>(j)];
+            d_logits_full_.col(c) = mb_d_logits_.col(j);
+            d_values_full_(0, c) = mb_d_values_(0, j);
+        }
+        const auto backward_start = std::chrono::steady_clock::now();
+        const double actor_sq =
+            actor.backward(d_logits_full_, mb_starts_, mb_observations_, actor_ws_);
+        const double critic_sq =
+            critic.backward(d_values_full_, mb_starts_, mb_observations_, critic_ws_);
+        stats.products_seconds += detail::seconds_since(backward_start);
+        const auto step_start = std::chrono::steady_clock::now();
+        clip_and_step(stats.learning_rate, actor_sq, critic_sq);
+        stats.optimiser_seconds += detail::seconds_since(step_start);
+    };
+    detail::run_update(
+        config_, sequences, sequences_per_minibatch(),
+        [&] { detail::shuffle_in_place(order_, rng_); }, gradients, step, stats);
     stats.explained_variance = explained_variance();
 }
 
+// The clip over both networks' squared norms, then an Adam step for each of the four parts.
 template <Environment E>
 void RecurrentPpo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
-    if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
-        throw NonFiniteLossError("recurrent PPO update " + std::to_string(iterations_ + 1) +
-                                 ": non-finite gradient (" +
-                                 (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
-    const auto scale = [&](double squared) {
-        return detail::clip_scale(squared, config_.max_grad_norm);
-    };
-    const bool apart = config_.clip_grad_per_network;
-    const float actor_scale = scale(apart ? actor_sq : actor_sq + critic_sq);
-    const float critic_scale = scale(apart ? critic_sq : actor_sq + critic_sq);
+    const detail::ClipScales scales = detail::clip_scales(config_, actor_sq, critic_sq,
+                                                          update_name());
     const AdamConfig adam{.eps = config_.adam_eps};
     const auto step = [&](auto& layer, AdamState& state, float s) {
         if (layer.parameters().size() > 0)
             adam_step(layer.parameters(), layer.gradients(), state, lr, adam, s);
     };
-    step(policy_.actor().gru(), actor_gru_adam_, actor_scale);
-    step(policy_.actor().head(), actor_head_adam_, actor_scale);
-    step(policy_.critic().gru(), critic_gru_adam_, critic_scale);
-    step(policy_.critic().head(), critic_head_adam_, critic_scale);
+    step(policy_.actor().gru(), actor_gru_adam_, scales.actor);
+    step(policy_.actor().head(), actor_head_adam_, scales.actor);
+    step(policy_.critic().gru(), critic_gru_adam_, scales.critic);
+    step(policy_.critic().head(), critic_head_adam_, scales.critic);
 }
 
 template <Environment E>
 float RecurrentPpo<E>::explained_variance() const {
-    return detail::explained_variance(returns_, values_, 1, [](double*, std::size_t) {});
+    return detail::explained_variance(rollout_.returns, rollout_.values, 1, [](double*, std::size_t) {});
 }
 
 }  // namespace maskrl
