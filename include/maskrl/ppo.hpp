@@ -9,6 +9,7 @@
 /// log-probabilities are recomputed. The settings (PpoConfig) carry their usual names.
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -18,6 +19,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <vector>
 
@@ -32,6 +34,7 @@
 #include "maskrl/mlp.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/ppo_config.hpp"
+#include "maskrl/ppo_trainer_base.hpp"
 #include "maskrl/ppo_update.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/rollout_buffer.hpp"
@@ -42,108 +45,17 @@
 namespace maskrl {
 
 
-namespace detail {
-
-/// The learning rate of `config`'s schedule after `total_steps` steps.
-inline float scheduled_learning_rate(const PpoConfig& config, long long total_steps) {
-    if (config.lr_schedule == LrSchedule::constant) return config.learning_rate;
-    const double remaining =
-        1.0 - static_cast<double>(total_steps) / static_cast<double>(config.lr_horizon);
-    return static_cast<float>(config.learning_rate * std::max(0.0, remaining));
-}
-
-/// 1 - Var(returns - values) / Var(returns) over this process's rollout and, through
-/// `share(sums, count)` (which adds the other ranks' parts into `sums`), over `ranks` ranks'
-/// rollouts of the same size; NaN when the returns do not vary.
-template <class Share>
-float explained_variance(std::span<const float> returns, std::span<const float> values, int ranks,
-                         Share&& share) {
-    const std::size_t n = returns.size();
-    double sums[2] = {0, 0};
-    for (std::size_t i = 0; i < n; ++i) {
-        sums[0] += returns[i];
-        sums[1] += returns[i] - values[i];
-    }
-    share(sums, 2);
-    const double all = static_cast<double>(n) * ranks;
-    const double mean_r = sums[0] / all, mean_d = sums[1] / all;
-    double vars[2] = {0, 0};
-    for (std::size_t i = 0; i < n; ++i) {
-        vars[0] += (returns[i] - mean_r) * (returns[i] - mean_r);
-        const double d = returns[i] - values[i] - mean_d;
-        vars[1] += d * d;
-    }
-    share(vars, 2);
-    if (vars[0] == 0) return std::numeric_limits<float>::quiet_NaN();
-    return static_cast<float>(1.0 - vars[1] / vars[0]);
-}
-
-/// How copy `e` of `envs` ended its last step.
-template <class Envs>
-StepEnd step_end(const Envs& envs, int e) {
-    return envs.terminated(e)  ? StepEnd::terminated
-           : envs.truncated(e) ? StepEnd::truncated
-                               : StepEnd::none;
-}
-
-/// Runs one iteration's two phases into a fresh IterationStats with their wall times.
-template <class Collect, class Update>
-IterationStats timed_iteration(Collect&& collect, Update&& update) {
-    IterationStats stats;
-    const auto t0 = std::chrono::steady_clock::now();
-    collect();
-    const auto t1 = std::chrono::steady_clock::now();
-    update(stats);
-    const auto t2 = std::chrono::steady_clock::now();
-    stats.collect_seconds = std::chrono::duration<double>(t1 - t0).count();
-    stats.update_seconds = std::chrono::duration<double>(t2 - t1).count();
-    return stats;
-}
-
-/// Runs a collection; when it throws, puts `total_steps` back, marks the copies for a reset
-/// before the next collection, drops the episodes they finished, and rethrows.
-template <class Envs, class Collect>
-void collect_or_discard(long long& total_steps, bool& need_reset, Envs& envs, Collect&& collect) {
-    const long long before = total_steps;
-    try {
-        collect();
-    } catch (...) {
-        total_steps = before;
-        need_reset = true;
-        (void)envs.take_finished_episodes();
-        throw;
-    }
-}
-
-/// Draws the actions of copies first .. first + m - 1 of `envs` from the actor's `logits` (one
-/// column each) under their masks into `chosen` (each copy's choices at copy * components),
-/// with `rng` in copy order; `dist` keeps the distributions. With conditional masks each
-/// component is drawn once its mask is known, the mask following the choices before it.
-template <Environment E>
-void draw_actions(VecEnv<E>& envs, MaskedCategorical& dist, const Matrix& logits, int first, int m,
-                  std::vector<int>& chosen, Rng& rng) {
-    const auto k = static_cast<std::size_t>(envs.action_space().components());
-    const std::span<const int> nvec = envs.action_space().nvec;
-    if constexpr (VecEnv<E>::conditional_masks) {
-        dist.prepare(logits, envs.masks().middleCols(first, m), nvec);
-        for (int c = 0; c < static_cast<int>(k); ++c) {
-            for (int e = first; e < first + m; ++e)
-                envs.component_mask(e, std::span<const int>(chosen).subspan(e * k, k), c);
-            dist.compute_component(logits, envs.masks().middleCols(first, m), c);
-            for (int b = 0; b < m; ++b) chosen[(first + b) * k + c] = dist.sample_component(b, c, rng);
-        }
-    } else {
-        dist.compute(logits, envs.masks().middleCols(first, m), nvec);
-        for (int b = 0; b < m; ++b)
-            dist.sample(b, rng, std::span<int>(chosen).subspan((first + b) * k, k));
-    }
-}
-
-}  // namespace detail
-
 /// Maskable PPO on copies of environment `E`.
 template <Environment E>
-class Ppo {
+class Ppo : public PpoTrainerBase<E> {
+    using Base = PpoTrainerBase<E>;
+    using Base::components;
+    using Base::config_;
+    using Base::envs_;
+    using Base::iterations_;
+    using Base::rng_;
+    using Base::total_steps_;
+
 public:
     /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
     /// seeds, action sampling and minibatch order. With `parallel` (data_parallel.hpp) the
@@ -163,65 +75,38 @@ public:
     /// Phases 2 and 3 alone on the current rollout buffer: advantages, then the update.
     void update_policy(IterationStats& stats);
 
-    // ---- Settings and state ---------------------------------------------------------------
+    // ---- Settings and state (and PpoTrainerBase's) ------------------------------------------
 
-    /// Observation values per copy.
-    int observation_size() const { return envs_.observation_size(); }
-    /// The environment's action space.
-    const ActionSpace& action_space() const { return envs_.action_space(); }
-
-    /// Steps collected per iteration by this process (all its copies).
-    long long rollout_size() const {
-        return static_cast<long long>(config_.n_steps) * config_.n_envs;
-    }
+    using Base::action_space;
+    using Base::observation_size;
+    using Base::rollout_size;
     /// Steps collected per iteration by all ranks together (what total_steps() advances by).
     long long steps_per_iteration() const { return rollout_size() * parallel_.ranks(); }
     /// How this trainer takes part in data-parallel training.
     const DataParallel& data_parallel() const { return parallel_; }
-    /// Learning rate at the current step count (the update uses it after collecting, at the
-    /// step count it has then, as sb3 does).
-    float current_learning_rate() const {
-        return detail::scheduled_learning_rate(config_, total_steps_);
-    }
-
-    const PpoConfig& config() const { return config_; }
-    /// Changes the linear schedule's horizon (e.g. per curriculum stage); a rejected value
-    /// leaves the configuration as it was.
-    void set_lr_horizon(long long horizon) {
-        PpoConfig c = config_;
-        c.lr_horizon = horizon;
-        c.validate();
-        config_ = std::move(c);
-    }
-    /// Changes the schedule's starting rate; a rejected value leaves the configuration as it was.
-    void set_learning_rate(float lr) {
-        PpoConfig c = config_;
-        c.learning_rate = lr;
-        c.validate();
-        config_ = std::move(c);
-    }
 
     ActorCritic& policy() { return policy_; }
     const ActorCritic& policy() const { return policy_; }
-    VecEnv<E>& envs() { return envs_; }
-    AdamState& actor_optimizer() { return actor_adam_; }
-    AdamState& critic_optimizer() { return critic_adam_; }
-    /// The trainer's generator (sampling, shuffling; of the first shard), for checkpoints.
-    Rng& rng() { return rng_; }
+    AdamState& actor_optimizer() { return adam_[0]; }
+    AdamState& critic_optimizer() { return adam_[1]; }
+    /// Adam's states, one per parameter block, named by optimizer_names (a checkpoint stores
+    /// part p as section "adam." + optimizer_names[p]).
+    std::span<AdamState> optimizers() { return adam_; }
+    static constexpr std::array<std::string_view, 2> optimizer_names = {"actor", "critic"};
+    /// Replaces the policy's parameters by `loaded`'s (the same shapes; store_training and
+    /// restore_training check them), keeping the trainer's precision.
+    void set_parameters(const ActorCritic& loaded) {
+        policy_.actor().parameters() = loaded.actor().parameters();
+        policy_.critic().parameters() = loaded.critic().parameters();
+        policy_.actor().refresh_bf16();
+        policy_.critic().refresh_bf16();
+    }
     /// The generators of this process's other shards (shards - 1 of them), for checkpoints.
     std::vector<Rng>& shard_rngs() { return shard_rngs_; }
-    long long total_steps() const { return total_steps_; }
-    long long iterations() const { return iterations_; }
-    /// Restores counters when resuming from a checkpoint.
-    void set_progress(long long total_steps, long long iterations) {
-        total_steps_ = total_steps;
-        iterations_ = iterations;
-    }
 
 private:
     static constexpr Eigen::Index value_batch = 512;  // columns per critic pass after collection
 
-    int components() const { return action_space().components(); }
     void collect_steps();
     void sample_actions(const Eigen::Ref<const Matrix>& obs, int t);
     Eigen::Index slot(int t, int e) const { return rollout_.slot(t, e); }
@@ -241,19 +126,13 @@ private:
     void share_episodes(std::vector<EpisodeRecord>& episodes);
     void check_parameters();
 
-    PpoConfig config_;
     DataParallel parallel_;
-    VecEnv<E> envs_;
     ActorCritic policy_;
-    Rng rng_;
     std::vector<Rng> shard_rngs_;  // shards 1 and up of this process
     std::vector<std::vector<Eigen::Index>> shard_permutations_;  // per shard, rollout indices
     Vector reduce_buffer_;  // actor gradient, critic gradient, minibatch loss parts
     std::unique_ptr<ThreadTeam> team_;  // products and optimiser; size config_.learner_threads
-    AdamState actor_adam_, critic_adam_;
-    long long total_steps_ = 0;
-    long long iterations_ = 0;
-    bool envs_need_reset_ = false;  // a collection threw: reset every copy before the next one
+    std::array<AdamState, 2> adam_;  // actor, critic
     double value_pass_seconds_ = 0;  // the last collection's critic pass (for IterationStats)
 
     RolloutBuffer rollout_;  // its blocks are the shards
@@ -273,16 +152,16 @@ private:
 
 template <Environment E>
 Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParallel parallel)
-    : config_((config.validate(),
-               check_training_memory(
-                   estimate_training_memory(observation_size_of(prototype),
-                                            action_space_of(prototype), config, sizeof(E)),
-                   config),
-               std::move(config))),
-      parallel_((parallel.validate(config_.n_envs), parallel)),
-      envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
+    : Base(prototype,
+           (config.validate(), parallel.validate(config.n_envs),
+            check_training_memory(
+                estimate_training_memory(observation_size_of(prototype),
+                                         action_space_of(prototype), config, sizeof(E)),
+                config),
+            std::move(config)),
+           seed),
+      parallel_(parallel),
       policy_(envs_.observation_size(), envs_.action_space(), config_.network),
-      rng_(seed),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
     policy_.init(rng_);  // the same parameters on every rank
     if (parallel_.rank() > 0) {
@@ -299,8 +178,8 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParall
     policy_.critic().set_precision(config_.precision);
     for (MlpWorkspace* ws : {&actor_ws_, &critic_ws_, &bootstrap_ws_, &value_ws_})
         ws->team = team_.get();
-    actor_adam_.reset(policy_.actor().parameters().size());
-    critic_adam_.reset(policy_.critic().parameters().size());
+    adam_[0].reset(policy_.actor().parameters().size());
+    adam_[1].reset(policy_.critic().parameters().size());
     const Eigen::Index n = rollout_size();
     const Eigen::Index k = components();
     rollout_.resize(observation_size(), action_space(), config_.n_steps, config_.n_envs,
@@ -335,13 +214,7 @@ IterationStats Ppo<E>::iterate() {
 // trainer that has thrown can be called again. Parameters and optimiser are not touched here.
 template <Environment E>
 void Ppo<E>::collect_rollout() {
-    detail::collect_or_discard(total_steps_, envs_need_reset_, envs_, [this] {
-        if (envs_need_reset_) {
-            envs_.reset();
-            envs_need_reset_ = false;
-        }
-        collect_steps();
-    });
+    Base::collect_or_discard([this] { envs_.reset(); }, [this] { collect_steps(); });
 }
 
 // The rollout buffer holds one block per shard (one block in all without shards), each
@@ -434,7 +307,7 @@ float Ppo<E>::value_of(const Eigen::Ref<const Matrix>& observation) {
 template <Environment E>
 void Ppo<E>::update_policy(IterationStats& stats) {
     compute_advantages();
-    stats.learning_rate = current_learning_rate();
+    stats.learning_rate = this->current_learning_rate();
     update(stats);
 }
 
@@ -634,9 +507,9 @@ void Ppo<E>::clip_and_step(float lr, double actor_sq, double critic_sq) {
     const detail::ClipScales scales = detail::clip_scales(config_, actor_sq, critic_sq,
                                                           update_name());
     const AdamConfig adam{.eps = config_.adam_eps};
-    adam_step(policy_.actor().parameters(), policy_.actor().gradients(), actor_adam_, lr, adam,
+    adam_step(policy_.actor().parameters(), policy_.actor().gradients(), adam_[0], lr, adam,
               scales.actor, team_.get(), policy_.actor().bf16_parameters());
-    adam_step(policy_.critic().parameters(), policy_.critic().gradients(), critic_adam_, lr, adam,
+    adam_step(policy_.critic().parameters(), policy_.critic().gradients(), adam_[1], lr, adam,
               scales.critic, team_.get(), policy_.critic().bf16_parameters());
 }
 

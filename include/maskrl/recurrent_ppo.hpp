@@ -16,6 +16,7 @@
 /// minibatch, the global gradient-norm clip, Adam, target_kl, the linear schedule.
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -23,9 +24,11 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "maskrl/adam.hpp"
+#include "maskrl/data_parallel.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
@@ -44,7 +47,15 @@ namespace maskrl {
 
 /// Recurrent Maskable PPO on copies of environment `E`.
 template <Environment E>
-class RecurrentPpo {
+class RecurrentPpo : public PpoTrainerBase<E> {
+    using Base = PpoTrainerBase<E>;
+    using Base::components;
+    using Base::config_;
+    using Base::envs_;
+    using Base::iterations_;
+    using Base::rng_;
+    using Base::total_steps_;
+
   public:
     /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
     /// seeds, sampling and the sequences' order. An epoch takes as many minibatches as Ppo's
@@ -61,27 +72,14 @@ class RecurrentPpo {
     /// Phases 2 and 3 alone on the current rollout.
     void update_policy(IterationStats& stats);
 
-    int observation_size() const { return envs_.observation_size(); }
-    const ActionSpace& action_space() const { return envs_.action_space(); }
-    long long rollout_size() const {
-        return static_cast<long long>(config_.n_steps) * config_.n_envs;
-    }
-    const PpoConfig& config() const { return config_; }
+    // (and PpoTrainerBase's settings and state)
+    using Base::action_space;
+    using Base::observation_size;
+    using Base::rollout_size;
     const RecurrentConfig& recurrent_config() const { return recurrent_; }
-    float current_learning_rate() const {
-        return detail::scheduled_learning_rate(config_, total_steps_);
-    }
 
     /// Steps collected per iteration (what total_steps() advances by).
     long long steps_per_iteration() const { return rollout_size(); }
-    /// Changes the linear schedule's horizon (e.g. per curriculum stage); a rejected value
-    /// leaves the configuration as it was.
-    void set_lr_horizon(long long horizon) {
-        PpoConfig c = config_;
-        c.lr_horizon = horizon;
-        c.validate();
-        config_ = std::move(c);
-    }
     /// Resets every copy and forgets every copy's memory (e.g. at a curriculum stage's start).
     void reset_copies() {
         envs_.reset();
@@ -91,28 +89,28 @@ class RecurrentPpo {
 
     RecurrentActorCritic& policy() { return policy_; }
     const RecurrentActorCritic& policy() const { return policy_; }
-    VecEnv<E>& envs() { return envs_; }
     /// The copies' current memory (what the next collection starts from; a copy whose next
     /// step starts an episode is zeroed when that step is taken).
     const RecurrentState& state() const { return state_; }
-    Rng& rng() { return rng_; }
-    long long total_steps() const { return total_steps_; }
-    long long iterations() const { return iterations_; }
-    /// Restores counters when resuming from a checkpoint.
-    void set_progress(long long total_steps, long long iterations) {
-        total_steps_ = total_steps;
-        iterations_ = iterations;
-    }
-    /// Adam's state of the actor's GRU, the actor's head, the critic's GRU, the critic's head
-    /// (a network without a GRU has an empty one).
+    /// Adam's states, one per parameter block, named by optimizer_names: the actor's GRU, the
+    /// actor's head, the critic's GRU, the critic's head (a network without a GRU has an empty
+    /// one). A checkpoint stores part p as section "adam." + optimizer_names[p].
+    std::span<AdamState> optimizers() { return adam_; }
+    static constexpr std::array<std::string_view, 4> optimizer_names = {
+        "actor.gru", "actor", "critic.gru", "critic"};
+    /// optimizers()[part], checked: std::out_of_range outside 0 to 3.
     AdamState& optimizer(int part) {
-        AdamState* parts[] = {&actor_gru_adam_, &actor_head_adam_, &critic_gru_adam_,
-                              &critic_head_adam_};
         if (part < 0 || part > 3)
             throw std::out_of_range("RecurrentPpo::optimizer: part " + std::to_string(part) +
                                     ", expected 0 to 3");
-        return *parts[part];
+        return adam_[static_cast<std::size_t>(part)];
     }
+    /// Replaces the policy by `loaded` (the same shapes; restore_training checks them).
+    void set_parameters(RecurrentActorCritic loaded) { policy_ = std::move(loaded); }
+    /// Recurrent training runs in one process, one shard (for code written for both trainers).
+    const DataParallel& data_parallel() const { return parallel_; }
+    /// No other shards: always empty (for code written for both trainers).
+    std::vector<Rng>& shard_rngs() { return no_shards_; }
 
     /// Sequences per copy per rollout, and per minibatch.
     int sequences_per_copy() const {
@@ -141,7 +139,6 @@ class RecurrentPpo {
     }
 
   private:
-    int components() const { return action_space().components(); }
     Eigen::Index index(int t, int e) const { return rollout_.slot(t, e); }
     void collect_steps();
     void sample_actions(const Matrix& logits, int t);
@@ -153,14 +150,11 @@ class RecurrentPpo {
         return "recurrent PPO update " + std::to_string(iterations_ + 1);
     }
 
-    PpoConfig config_;
     RecurrentConfig recurrent_;
-    VecEnv<E> envs_;
     RecurrentActorCritic policy_;
-    Rng rng_;
-    AdamState actor_gru_adam_, actor_head_adam_, critic_gru_adam_, critic_head_adam_;
-    long long total_steps_ = 0, iterations_ = 0;
-    bool envs_need_reset_ = false;
+    std::array<AdamState, 4> adam_;  // optimizer_names' order
+    DataParallel parallel_;
+    std::vector<Rng> no_shards_;
 
     // memory carried across steps and iterations
     RecurrentState state_;
@@ -195,21 +189,20 @@ class RecurrentPpo {
 template <Environment E>
 RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentConfig recurrent,
                               std::uint64_t seed)
-    : config_((config.validate(), std::move(config))),
-      recurrent_((recurrent.validate(),
-                  check_training_memory(
-                      estimate_recurrent_training_memory(
-                          observation_size_of(prototype), action_space_of(prototype), config_,
-                          {.hidden = recurrent.hidden,
-                           .networks = int{recurrent.actor_recurrent} +
-                                       int{recurrent.critic_recurrent},
-                           .sequence_length = recurrent.sequence_length},
-                          sizeof(E)),
-                      config_),
-                  recurrent)),
-      envs_(std::vector<E>(config_.n_envs, prototype), Rng(seed).split(), config_.env_threads),
-      policy_(envs_.observation_size(), envs_.action_space(), config_.network, recurrent_),
-      rng_(seed) {
+    : Base(prototype,
+           (config.validate(), recurrent.validate(),
+            check_training_memory(
+                estimate_recurrent_training_memory(
+                    observation_size_of(prototype), action_space_of(prototype), config,
+                    {.hidden = recurrent.hidden,
+                     .networks = int{recurrent.actor_recurrent} + int{recurrent.critic_recurrent},
+                     .sequence_length = recurrent.sequence_length},
+                    sizeof(E)),
+                config),
+            std::move(config)),
+           seed),
+      recurrent_(recurrent),
+      policy_(envs_.observation_size(), envs_.action_space(), config_.network, recurrent_) {
     if (config_.precision != Precision::fp32)
         throw std::invalid_argument("RecurrentPpo: precision bf16 is not supported for recurrent "
                                     "policies; use fp32");
@@ -219,10 +212,10 @@ RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentCon
                                     ", recurrent training runs on one thread (expected 1)");
     policy_.init(rng_);
     auto reset_adam = [](AdamState& s, const Vector& p) { s.reset(p.size()); };
-    reset_adam(actor_gru_adam_, policy_.actor().gru().parameters());
-    reset_adam(actor_head_adam_, policy_.actor().head().parameters());
-    reset_adam(critic_gru_adam_, policy_.critic().gru().parameters());
-    reset_adam(critic_head_adam_, policy_.critic().head().parameters());
+    reset_adam(adam_[0], policy_.actor().gru().parameters());
+    reset_adam(adam_[1], policy_.actor().head().parameters());
+    reset_adam(adam_[2], policy_.critic().gru().parameters());
+    reset_adam(adam_[3], policy_.critic().head().parameters());
     const Eigen::Index n = rollout_size(), k = components();
     const int copies = config_.n_envs;
     state_ = policy_.initial_state(copies);
@@ -253,13 +246,7 @@ IterationStats RecurrentPpo<E>::iterate() {
 // memory) starts afresh at the next collection.
 template <Environment E>
 void RecurrentPpo<E>::collect_rollout() {
-    detail::collect_or_discard(total_steps_, envs_need_reset_, envs_, [this] {
-        if (envs_need_reset_) {
-            reset_copies();
-            envs_need_reset_ = false;
-        }
-        collect_steps();
-    });
+    Base::collect_or_discard([this] { reset_copies(); }, [this] { collect_steps(); });
 }
 
 template <Environment E>
@@ -342,7 +329,7 @@ void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
 template <Environment E>
 void RecurrentPpo<E>::update_policy(IterationStats& stats) {
     rollout_.compute_advantages(config_.gamma, config_.gae_lambda);
-    stats.learning_rate = current_learning_rate();
+    stats.learning_rate = this->current_learning_rate();
     update(stats);
 }
 
@@ -485,10 +472,10 @@ void RecurrentPpo<E>::clip_and_step(float lr, double actor_sq, double critic_sq)
         if (layer.parameters().size() > 0)
             adam_step(layer.parameters(), layer.gradients(), state, lr, adam, s);
     };
-    step(policy_.actor().gru(), actor_gru_adam_, scales.actor);
-    step(policy_.actor().head(), actor_head_adam_, scales.actor);
-    step(policy_.critic().gru(), critic_gru_adam_, scales.critic);
-    step(policy_.critic().head(), critic_head_adam_, scales.critic);
+    step(policy_.actor().gru(), adam_[0], scales.actor);
+    step(policy_.actor().head(), adam_[1], scales.actor);
+    step(policy_.critic().gru(), adam_[2], scales.critic);
+    step(policy_.critic().head(), adam_[3], scales.critic);
 }
 
 template <Environment E>

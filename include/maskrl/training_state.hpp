@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Saving and restoring a Ppo trainer's whole state (networks, optimiser, generators,
+/// Saving and restoring a PPO trainer's (Ppo's or RecurrentPpo's) whole state (networks, optimiser, generators,
 /// counters) for resuming training.
 
 #include <charconv>
@@ -190,18 +190,51 @@ inline std::vector<Rng::State> decode_trainer_rngs(const CheckpointSections& sec
 
 }  // namespace detail
 
-/// Adds the trainer's policy (with its spaces), settings ("ppo"), optimiser state,
-/// generators and counters to `sections`. The environments' own state is not saved (see
-/// restore_training). In data-parallel training (more than one rank) every rank must call it
-/// (it gathers every rank's generators; each rank gets the same sections, and one of them writes
-/// the file): "rng" holds rank 0's, "rng.rank<r>" rank r's, "rng.shards" this process's other
-/// shards', and "data_parallel" the rank and shard counts.
+/// RecurrentConfig as text (the "recurrent" section).
+inline std::string encode_recurrent_config(const RecurrentConfig& c) {
+    return "hidden " + std::to_string(c.hidden) + "\nactor_recurrent " +
+           std::to_string(c.actor_recurrent ? 1 : 0) + "\ncritic_recurrent " +
+           std::to_string(c.critic_recurrent ? 1 : 0) + "\nsequence_length " +
+           std::to_string(c.sequence_length) + "\n";
+}
+
+namespace detail {
+
+template <class T>
+struct trainer_kind {
+    static constexpr bool ppo = false, recurrent = false;
+};
 template <Environment E>
-void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
+struct trainer_kind<Ppo<E>> {
+    static constexpr bool ppo = true, recurrent = false;
+};
+template <Environment E>
+struct trainer_kind<RecurrentPpo<E>> {
+    static constexpr bool ppo = true, recurrent = true;
+};
+
+}  // namespace detail
+
+/// Ppo or RecurrentPpo, of any environment.
+template <class T>
+concept PpoTrainer = detail::trainer_kind<T>::ppo;
+
+/// Adds the trainer's policy (with its spaces), settings ("ppo", and "recurrent" for a
+/// recurrent trainer), optimiser state ("adam." + each of Trainer::optimizer_names),
+/// generators and counters to `sections`. The environments' own state is not saved, nor a
+/// recurrent trainer's memory (see restore_training). In data-parallel training (more than one
+/// rank) every rank must call it (it gathers every rank's generators; each rank gets the same
+/// sections, and one of them writes the file): "rng" holds rank 0's, "rng.rank<r>" rank r's,
+/// "rng.shards" this process's other shards', and "data_parallel" the rank and shard counts.
+template <PpoTrainer Trainer>
+void store_training(CheckpointSections& sections, Trainer& trainer) {
     store_policy(sections, trainer.policy());
     sections["ppo"] = encode_ppo_config(trainer.config());
-    sections["adam.actor"] = encode_adam(trainer.actor_optimizer());
-    sections["adam.critic"] = encode_adam(trainer.critic_optimizer());
+    if constexpr (detail::trainer_kind<Trainer>::recurrent)
+        sections["recurrent"] = encode_recurrent_config(trainer.recurrent_config());
+    for (std::size_t p = 0; p < Trainer::optimizer_names.size(); ++p)
+        sections["adam." + std::string(Trainer::optimizer_names[p])] =
+            encode_adam(trainer.optimizers()[p]);
     std::vector<Rng::State> rngs{trainer.rng().state()};
     for (auto& r : trainer.envs().episode_rngs()) rngs.push_back(r.state());
     const DataParallel& parallel = trainer.data_parallel();
@@ -230,26 +263,45 @@ void store_training(CheckpointSections& sections, Ppo<E>& trainer) {
 }
 
 /// Restores what store_training saved into a trainer built with the same configuration.
-/// Throws CheckpointError if a section is missing, its shapes differ from the trainer's, or
-/// the saved settings differ from the trainer's (resume_mismatch names the field; files
-/// written before settings were saved skip that check). Environments are not saved: the
-/// trainer continues from the copies as it reset them, so the result is bit-identical to an
-/// uninterrupted run only where that run resets its copies at the same point (maskrl-nav
-/// checkpoints at curriculum stage ends, where it resets every copy).
-template <Environment E>
+/// Throws CheckpointError naming the file and the difference if a section is missing, its
+/// shapes differ from the trainer's, or the saved settings differ from the trainer's
+/// (resume_mismatch names the field; MLP files written before settings were saved skip that
+/// check), leaving the trainer as it was. Environments are not saved: the trainer continues
+/// from the copies as it reset them, so the result is bit-identical to an uninterrupted run
+/// only where that run resets its copies at the same point (maskrl-nav checkpoints at
+/// curriculum stage ends, where it resets every copy, and with memory
+/// RecurrentPpo::reset_copies).
+template <PpoTrainer Trainer>
 void restore_training(const CheckpointSections& sections, const std::string& origin,
-                      Ppo<E>& trainer) {
-    ActorCritic policy = load_policy(sections, origin, trainer.observation_size(),
-                                     trainer.action_space().size());
+                      Trainer& trainer) {
+    constexpr bool recurrent = detail::trainer_kind<Trainer>::recurrent;
+    auto policy = [&] {
+        if constexpr (recurrent)
+            return load_recurrent_policy(sections, origin, trainer.observation_size(),
+                                         trainer.action_space().size());
+        else
+            return load_policy(sections, origin, trainer.observation_size(),
+                               trainer.action_space().size());
+    }();
+    // an MLP file without a "space" section predates spaces: its sizes were checked above
     if (policy.action_space() != trainer.action_space() &&
-        sections.find("space") != sections.end())
+        (recurrent || sections.find("space") != sections.end()))
         throw CheckpointError(origin + ": its policy acts in " + policy.action_space().describe() +
                               ", the trainer's environment in " +
                               trainer.action_space().describe());
-    if (const auto it = sections.find("ppo"); it != sections.end()) {
+    const auto ppo = sections.find("ppo");
+    if (ppo == sections.end() && recurrent) (void)require_section(sections, "ppo", origin);
+    if (ppo != sections.end()) {
         const std::string mismatch =
-            resume_mismatch(decode_ppo_config(it->second, origin + " (ppo)"), trainer.config());
+            resume_mismatch(decode_ppo_config(ppo->second, origin + " (ppo)"), trainer.config());
         if (!mismatch.empty()) throw CheckpointError(origin + ": " + mismatch);
+    }
+    if constexpr (recurrent) {
+        const std::string& rec = require_section(sections, "recurrent", origin);
+        const std::string expected = encode_recurrent_config(trainer.recurrent_config());
+        if (rec != expected)
+            throw CheckpointError(origin + " (recurrent): saved as '" + rec.substr(0, 120) +
+                                  "', the trainer has '" + expected + "'");
     }
     if (!policy.actor().same_shape(trainer.policy().actor()) ||
         !policy.critic().same_shape(trainer.policy().critic()))
@@ -283,95 +335,23 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
                                   std::to_string(shard_states.size()) + " generators, expected " +
                                   std::to_string(trainer.shard_rngs().size()));
     }
-    AdamState actor_adam =
-        decode_adam(require_section(sections, "adam.actor", origin),
-                    policy.actor().parameters().size(), origin + " (adam.actor)");
-    AdamState critic_adam =
-        decode_adam(require_section(sections, "adam.critic", origin),
-                    policy.critic().parameters().size(), origin + " (adam.critic)");
+    // the trainer's parts have the loaded policy's sizes (its shapes were checked above)
+    std::vector<AdamState> adams;
+    for (std::size_t p = 0; p < Trainer::optimizer_names.size(); ++p) {
+        const std::string name = "adam." + std::string(Trainer::optimizer_names[p]);
+        adams.push_back(decode_adam(require_section(sections, name, origin),
+                                    trainer.optimizers()[p].first_moment.size(),
+                                    origin + " (" + name + ")"));
+    }
     const auto [total_steps, iterations] =
         detail::decode_progress(sections, origin, trainer.steps_per_iteration());
     // everything is checked: only now is the trainer changed (a refused file leaves it whole)
-    trainer.actor_optimizer() = std::move(actor_adam);
-    trainer.critic_optimizer() = std::move(critic_adam);
-    trainer.policy().actor().parameters() = policy.actor().parameters();
-    trainer.policy().critic().parameters() = policy.critic().parameters();
-    trainer.policy().actor().refresh_bf16();
-    trainer.policy().critic().refresh_bf16();
+    for (std::size_t p = 0; p < adams.size(); ++p) trainer.optimizers()[p] = std::move(adams[p]);
+    trainer.set_parameters(std::move(policy));
     trainer.rng().set_state(rngs[0]);
     for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     for (std::size_t i = 0; i < shard_states.size(); ++i)
         trainer.shard_rngs()[i].set_state(shard_states[i]);
-    trainer.set_progress(total_steps, iterations);
-}
-
-/// RecurrentConfig as text (the "recurrent" section).
-inline std::string encode_recurrent_config(const RecurrentConfig& c) {
-    return "hidden " + std::to_string(c.hidden) + "\nactor_recurrent " +
-           std::to_string(c.actor_recurrent ? 1 : 0) + "\ncritic_recurrent " +
-           std::to_string(c.critic_recurrent ? 1 : 0) + "\nsequence_length " +
-           std::to_string(c.sequence_length) + "\n";
-}
-
-/// store_training for a recurrent trainer: its policy (with the GRU sections), "ppo",
-/// "recurrent", the four Adam states ("adam.actor.gru", "adam.actor", "adam.critic.gru",
-/// "adam.critic"), "rng" and "progress". The copies' memory is not saved, as their
-/// environments are not: resume where the run resets its copies (RecurrentPpo::reset_copies).
-template <Environment E>
-void store_training(CheckpointSections& sections, RecurrentPpo<E>& trainer) {
-    store_policy(sections, trainer.policy());
-    sections["ppo"] = encode_ppo_config(trainer.config());
-    sections["recurrent"] = encode_recurrent_config(trainer.recurrent_config());
-    const char* names[] = {"adam.actor.gru", "adam.actor", "adam.critic.gru", "adam.critic"};
-    for (int part = 0; part < 4; ++part) sections[names[part]] = encode_adam(trainer.optimizer(part));
-    std::vector<Rng::State> rngs{trainer.rng().state()};
-    for (auto& r : trainer.envs().episode_rngs()) rngs.push_back(r.state());
-    sections["rng"] = encode_rngs(rngs);
-    sections["progress"] = detail::encode_progress(trainer.total_steps(), trainer.iterations());
-}
-
-/// Restores what store_training saved into a recurrent trainer of the same configuration
-/// (the settings, the recurrent shape and every network's shape must match); throws
-/// CheckpointError naming the file and the difference, leaving the trainer as it was.
-template <Environment E>
-void restore_training(const CheckpointSections& sections, const std::string& origin,
-                      RecurrentPpo<E>& trainer) {
-    RecurrentActorCritic policy = load_recurrent_policy(sections, origin, trainer.observation_size(),
-                                                        trainer.action_space().size());
-    if (policy.action_space() != trainer.action_space())
-        throw CheckpointError(origin + ": its policy acts in " + policy.action_space().describe() +
-                              ", the trainer's environment in " +
-                              trainer.action_space().describe());
-    const std::string mismatch = resume_mismatch(
-        decode_ppo_config(require_section(sections, "ppo", origin), origin + " (ppo)"),
-        trainer.config());
-    if (!mismatch.empty()) throw CheckpointError(origin + ": " + mismatch);
-    const std::string& rec = require_section(sections, "recurrent", origin);
-    const std::string expected = encode_recurrent_config(trainer.recurrent_config());
-    if (rec != expected)
-        throw CheckpointError(origin + " (recurrent): saved as '" + rec.substr(0, 120) +
-                              "', the trainer has '" + expected + "'");
-    if (!policy.actor().same_shape(trainer.policy().actor()) ||
-        !policy.critic().same_shape(trainer.policy().critic()))
-        throw CheckpointError(origin + ": its network shapes differ from the configured ones");
-    auto& env_rngs = trainer.envs().episode_rngs();
-    const auto rngs = detail::decode_trainer_rngs(sections, origin, "rng", env_rngs.size());
-    const char* names[] = {"adam.actor.gru", "adam.actor", "adam.critic.gru", "adam.critic"};
-    const Eigen::Index sizes[] = {policy.actor().gru().parameters().size(),
-                                  policy.actor().head().parameters().size(),
-                                  policy.critic().gru().parameters().size(),
-                                  policy.critic().head().parameters().size()};
-    std::vector<AdamState> adams;
-    for (int part = 0; part < 4; ++part)
-        adams.push_back(decode_adam(require_section(sections, names[part], origin), sizes[part],
-                                    origin + " (" + names[part] + ")"));
-    const auto [total_steps, iterations] =
-        detail::decode_progress(sections, origin, trainer.steps_per_iteration());
-    // everything is checked: only now is the trainer changed
-    for (int part = 0; part < 4; ++part) trainer.optimizer(part) = std::move(adams[part]);
-    trainer.policy() = std::move(policy);
-    trainer.rng().set_state(rngs[0]);
-    for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     trainer.set_progress(total_steps, iterations);
 }
 
