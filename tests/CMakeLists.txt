@@ -159,7 +159,8 @@ if(MASKRL_BUILD_EXAMPLES)
     target_link_libraries(maskrl-export-tests PRIVATE maskrl-exported-c
         nlohmann_json::nlohmann_json)
     target_compile_definitions(maskrl-export-tests PRIVATE
-        MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+        MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+        MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
     doctest_discover_tests(maskrl-export-tests TEST_PREFIX "export/")
     # the 600-map protocol driven by the exported C policies (a measurement, not a test; a
     # smoke run of 2 maps per set is)

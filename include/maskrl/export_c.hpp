@@ -47,19 +47,9 @@ struct ExportedC {
     long long parameters = 0;     ///< the actor's parameters
 };
 
-namespace detail {
-
-inline bool valid_c_prefix(const std::string& p) {
-    if (p.empty() || p.size() > 40 || !(std::isalpha(static_cast<unsigned char>(p[0])) || p[0] == '_'))
-        return false;
-    return std::all_of(p.begin(), p.end(), [](char c) {
-        return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
-    });
-}
-
 /// A float as a C literal that reads back to the same bits ("%.9g", an 'f' suffix, and
 /// always a decimal point or exponent).
-inline std::string c_float(float x) {
+inline std::string c_literal(float x) {
     if (!std::isfinite(x)) throw std::invalid_argument("export_c: a non-finite parameter");
     char buf[40];
     std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(x));
@@ -68,20 +58,11 @@ inline std::string c_float(float x) {
     return s + "f";
 }
 
-/// `values` as the body of a C array initialiser, 8 to a line.
-template <class T, class Format>
-std::string c_array_body(const std::vector<T>& values, Format&& format) {
-    std::string out;
-    for (std::size_t i = 0; i < values.size(); ++i) {
-        out += (i % 8 == 0 ? "\n    " : " ") + format(values[i]) + ",";
-    }
-    return out + "\n";
-}
-
 /// `text` with each `@name@` replaced by its value in `values` (an unknown name is a bug in
-/// the template and throws std::logic_error).
-inline std::string fill(std::string_view text,
-                        std::initializer_list<std::pair<std::string_view, std::string>> values) {
+/// the template and throws std::logic_error): how export_c writes its C, and how a program
+/// writes C of its own beside an exported policy.
+inline std::string fill_template(std::string_view text,
+                                 std::initializer_list<std::pair<std::string_view, std::string>> values) {
     std::string out;
     out.reserve(text.size() * 2);
     std::size_t at = 0;
@@ -104,6 +85,27 @@ inline std::string fill(std::string_view text,
     return out;
 }
 
+namespace detail {
+
+inline bool valid_c_prefix(const std::string& p) {
+    if (p.empty() || p.size() > 40 || !(std::isalpha(static_cast<unsigned char>(p[0])) || p[0] == '_'))
+        return false;
+    return std::all_of(p.begin(), p.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+    });
+}
+
+/// `values` as the body of a C array initialiser, 8 to a line.
+template <class T, class Format>
+std::string c_array_body(const std::vector<T>& values, Format&& format) {
+    std::string out;
+    for (std::size_t i = 0; i < values.size(); ++i) {
+        out += (i % 8 == 0 ? "\n    " : " ") + format(values[i]) + ",";
+    }
+    return out + "\n";
+}
+
+
 
 /// Emits matrix `w` (rows x cols) as the C arrays `id`_w (row-major; int8 with `id`_s, one
 /// scale per row) into `data`, counting its bytes.
@@ -116,7 +118,7 @@ void emit_weights(const std::string& id, const M& w, bool int8, std::string& dat
         for (int r = 0; r < rows; ++r)
             for (int c = 0; c < cols; ++c) row_major[static_cast<std::size_t>(r) * cols + c] = w(r, c);
         data += "static const float " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
-                c_array_body(row_major, c_float) + "};\n";
+                c_array_body(row_major, c_literal) + "};\n";
         out.weight_bytes += 4LL * rows * cols;
         return;
     }
@@ -134,7 +136,7 @@ void emit_weights(const std::string& id, const M& w, bool int8, std::string& dat
     data += "static const signed char " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
             c_array_body(q, [](int v) { return std::to_string(v); }) + "};\n";
     data += "static const float " + id + "_s[" + std::to_string(rows) + "] = {" +
-            c_array_body(scale, c_float) + "};\n";
+            c_array_body(scale, c_literal) + "};\n";
     out.weight_bytes += 1LL * rows * cols + 4LL * rows;
 }
 
@@ -144,11 +146,11 @@ void emit_bias(const std::string& id, const V& b, std::string& data, ExportedC& 
     std::vector<float> bias(static_cast<std::size_t>(b.size()));
     for (Eigen::Index i = 0; i < b.size(); ++i) bias[static_cast<std::size_t>(i)] = b(i);
     data += "static const float " + id + "_b[" + std::to_string(b.size()) + "] = {" +
-            c_array_body(bias, c_float) + "};\n";
+            c_array_body(bias, c_literal) + "};\n";
     out.weight_bytes += 4LL * static_cast<long long>(b.size());
 }
 
-// ---- The C templates: @name@ is filled in by detail::fill ----------------------------------
+// ---- The C templates, @name@ filled in by fill_template -----------------------------------
 
 inline constexpr std::string_view header_template = R"C(/* @P@.h: a masked policy exported by maskrl (@weights@).
  * Actor @shape@; action space @space@.
@@ -324,16 +326,17 @@ int @P@_act_sample(const float *observation, const unsigned char *mask, const fl
 inline std::string dense_call(const std::string& P, bool int8, const std::string& in, int n_in,
                               const std::string& dst, int n_out, const std::string& id,
                               const std::string& act) {
-    return fill("    @P@_dense@q8@(@in@, @n_in@, @dst@, @n_out@, @id@_w, @scales@@id@_b, @act@);\n",
-                {{"P", P},
-                 {"q8", int8 ? "_q8" : ""},
-                 {"in", in},
-                 {"n_in", std::to_string(n_in)},
-                 {"dst", dst},
-                 {"n_out", std::to_string(n_out)},
-                 {"id", id},
-                 {"scales", int8 ? id + "_s, " : ""},
-                 {"act", act}});
+    return fill_template(
+        "    @P@_dense@q8@(@in@, @n_in@, @dst@, @n_out@, @id@_w, @scales@@id@_b, @act@);\n",
+        {{"P", P},
+         {"q8", int8 ? "_q8" : ""},
+         {"in", in},
+         {"n_in", std::to_string(n_in)},
+         {"dst", dst},
+         {"n_out", std::to_string(n_out)},
+         {"id", id},
+         {"scales", int8 ? id + "_s, " : ""},
+         {"act", act}});
 }
 
 /// The C files for an actor made of an optional GRU and an MLP head (see export_c).
@@ -370,10 +373,10 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
         emit_weights(id_h, gru->hidden_weights(), int8, data, out);
         emit_bias(id_h, gru->hidden_bias(), data, out);
         out.macs += 3LL * units * (inputs + units);
-        data += fill("static float @P@_h[@H@], @P@_gx[@G@], @P@_gh[@G@];\n",
+        data += fill_template("static float @P@_h[@H@], @P@_gx[@G@], @P@_gh[@G@];\n",
                      {{"P", P}, {"H", H}, {"G", G}});
         out.scratch_bytes += 4LL * (units + 6 * units);
-        gru_step = fill(gru_step_template,
+        gru_step = fill_template(gru_step_template,
                         {{"P", P},
                          {"H", H},
                          {"G", G},
@@ -409,14 +412,14 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
     for (std::size_t i = 1; i < head.sizes().size(); ++i)
         shape += " x " + std::to_string(head.sizes()[i]);
     shape += head.activation() == Activation::relu ? ", ReLU" : ", tanh";
-    out.header = fill(header_template,
+    out.header = fill_template(header_template,
                       {{"P", P},
                        {"GUARD", guard},
                        {"weights", int8 ? "int8 weights, per-channel scales, int32 accumulation"
                                         : "float32 weights"},
                        {"shape", shape},
                        {"space", space.describe()},
-                       {"memory", gru ? fill(memory_note_template, {{"P", P}}) : ""},
+                       {"memory", gru ? fill_template(memory_note_template, {{"P", P}}) : ""},
                        {"inputs", std::to_string(inputs)},
                        {"mask_size", std::to_string(space.size())},
                        {"components", std::to_string(space.components())},
@@ -424,28 +427,28 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
                        {"nvec", nvec}});
 
     const std::string widest_s = std::to_string(widest);
-    std::string s = fill(source_start_template, {{"P", P}, {"nvec", nvec}});
+    std::string s = fill_template(source_start_template, {{"P", P}, {"nvec", nvec}});
     s += data + "\n";
-    s += fill(head.layer_count() > 1 ? "static float @P@_a[@W@], @P@_b[@W@];\n"
+    s += fill_template(head.layer_count() > 1 ? "static float @P@_a[@W@], @P@_b[@W@];\n"
                                      : "static float @P@_a[@W@];\n",
               {{"P", P}, {"W", widest_s}});
-    s += fill("static float @P@_out[@P@_MASK_SIZE];\n", {{"P", P}});
-    s += fill(int8 ? dense_q8_template : dense_template,
+    s += fill_template("static float @P@_out[@P@_MASK_SIZE];\n", {{"P", P}});
+    s += fill_template(int8 ? dense_q8_template : dense_template,
               {{"P", P}, {"quantised", std::to_string(quantised)}});
     s += gru_step;
-    s += fill(reset_template,
+    s += fill_template(reset_template,
               {{"P", P},
                {"clear_state",
-                gru ? fill("    int i;\n    for (i = 0; i < @H@; ++i) @P@_h[i] = 0.0f;\n",
+                gru ? fill_template("    int i;\n    for (i = 0; i < @H@; ++i) @P@_h[i] = 0.0f;\n",
                            {{"P", P}, {"H", H}})
                     : ""},
                {"first_layer_input",
-                fill(gru ? "    @P@_gru_step(observation);\n"
+                fill_template(gru ? "    @P@_gru_step(observation);\n"
                            "    for (i = 0; i < @H@; ++i) @P@_a[i] = @P@_h[i];\n"
                          : "    for (i = 0; i < @P@_OBSERVATIONS; ++i) @P@_a[i] = observation[i];\n",
                      {{"P", P}, {"H", H}})},
                {"layers", layers}});
-    s += fill(choose_template, {{"P", P}});
+    s += fill_template(choose_template, {{"P", P}});
     out.source = std::move(s);
     return out;
 }

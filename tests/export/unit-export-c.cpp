@@ -17,6 +17,7 @@
 #include <maskrl/export_c.hpp>
 #include <maskrl/recurrent_policy.hpp>
 
+#include "../nav/conformance_cases.hpp"
 #include "agent.hpp"
 #include "evaluate.hpp"
 
@@ -189,6 +190,37 @@ TEST_CASE("export c: the small agent's C policy acts as its library policy on th
     CHECK(float_same == static_cast<long long>(r.observations.size()));
     CHECK(int8_same >= 0.99 * n);
     CHECK(outside == 0);
+}
+
+TEST_CASE("export c: the C advanced mask gives the authors' answer on every conformance case") {
+    // nav_robot.c's mask is a second implementation of nav::advanced_mask (in C, for the
+    // robot): held to the same recorded cases as the library (tests/nav/unit-conformance.cpp)
+    namespace conformance = maskrl::testing::conformance;
+    const std::string path = conformance::case_file("MASKRL_MASK_CASES", "advanced-mask.csv");
+    const std::vector<conformance::MaskCase> cases = conformance::read_mask_cases(path);
+    REQUIRE(!cases.empty());
+    std::size_t matching = 0;
+    for (const conformance::MaskCase& c : cases) {
+        nav_sensors s{};
+        for (int i = 0; i < NAV_SONARS; ++i) s.readings[i] = c.inputs.readings[i];
+        s.touch_left = c.inputs.touch_left;
+        s.touch_right = c.inputs.touch_right;
+        s.wheel_left = c.inputs.wheel_left;
+        s.wheel_right = c.inputs.wheel_right;
+        s.target_angle = c.inputs.target_angle;
+        nav_latch latch{c.flags_before.left, c.flags_before.right};
+        unsigned char mask[NAV_ACTIONS];
+        nav_advanced_mask(&s, &latch, mask);
+        bool same = (latch.left != 0) == c.flags_after.left &&
+                    (latch.right != 0) == c.flags_after.right;
+        for (int a = 0; a < NAV_ACTIONS; ++a) same = same && (mask[a] != 0) == c.expected.allowed(a);
+        if (same)
+            ++matching;
+        else
+            FAIL_CHECK(path << " line " << c.line << ": the C mask or latch differs");
+    }
+    MESSAGE(path << ": " << matching << " of " << cases.size() << " rows match");
+    CHECK(matching == cases.size());
 }
 
 TEST_CASE("export c: a fully masked component is refused, the action left as it was") {

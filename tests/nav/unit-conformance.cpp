@@ -20,103 +20,14 @@
 #include <string_view>
 #include <vector>
 
+#include "conformance_cases.hpp"
 #include "maskrl/envs/nav/masks.hpp"
 #include "maskrl/envs/nav/reward.hpp"
 
 namespace {
 
 namespace nav = maskrl::envs::nav;
-
-// A file that cannot be checked: missing, empty, a column absent, a cell malformed.
-struct CsvError : std::runtime_error {
-    using std::runtime_error::runtime_error;
-};
-
-// A comma-separated file: its header, and each data row with the line it came from.
-struct CsvTable {
-    std::string path;
-    std::vector<std::string> header;
-    std::vector<std::vector<std::string>> rows;
-    std::vector<int> line_numbers;  // of each row, counting the header as line 1
-};
-
-std::vector<std::string> split_fields(std::string_view line) {
-    std::vector<std::string> fields;
-    std::size_t start = 0;
-    while (true) {
-        const std::size_t comma = line.find(',', start);
-        fields.emplace_back(line.substr(start, comma - start));
-        if (comma == std::string_view::npos) break;
-        start = comma + 1;
-    }
-    return fields;
-}
-
-CsvTable read_csv(const std::string& path) {
-    CsvTable table;
-    table.path = path;
-    std::ifstream file(path);
-    if (!file.is_open()) throw CsvError("cannot open conformance file " + path);
-    std::string line;
-    int line_number = 0;
-    while (std::getline(file, line)) {
-        ++line_number;
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.empty()) continue;
-        if (table.header.empty()) {
-            table.header = split_fields(line);
-            continue;
-        }
-        std::vector<std::string> fields = split_fields(line);
-        if (fields.size() != table.header.size()) {
-            throw CsvError(path + " line " + std::to_string(line_number) + ": " +
-                           std::to_string(fields.size()) + " fields, the header has " +
-                           std::to_string(table.header.size()));
-        }
-        table.rows.push_back(std::move(fields));
-        table.line_numbers.push_back(line_number);
-    }
-    if (table.header.empty()) throw CsvError(path + " is empty");
-    if (table.rows.empty()) throw CsvError(path + " has a header but no rows");
-    return table;
-}
-
-// Index of the column called `name`; throws if the file has none.
-std::size_t column(const CsvTable& table, const std::string& name) {
-    for (std::size_t i = 0; i < table.header.size(); ++i)
-        if (table.header[i] == name) return i;
-    throw CsvError(table.path + " has no column '" + name + "'");
-}
-
-// Where a cell is, for messages: "path line N, column 'name'".
-std::string cell_location(const CsvTable& table, std::size_t row, std::size_t col) {
-    return table.path + " line " + std::to_string(table.line_numbers[row]) + ", column '" +
-           table.header[col] + "'";
-}
-
-// The value at one row and column, parsed as T (float, double, integer); throws if malformed.
-template <class T>
-T number(const CsvTable& table, std::size_t row, std::size_t col) {
-    const std::string& text = table.rows[row][col];
-    T value{};
-    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
-    if (error != std::errc() || end != text.data() + text.size())
-        throw CsvError(cell_location(table, row, col) + ": '" + text + "' is not a number");
-    return value;
-}
-
-// A 0/1 value at one row and column; throws on anything else.
-bool flag(const CsvTable& table, std::size_t row, std::size_t col) {
-    const std::string& text = table.rows[row][col];
-    if (text != "0" && text != "1")
-        throw CsvError(cell_location(table, row, col) + ": '" + text + "' is not 0 or 1");
-    return text == "1";
-}
-
-std::string case_file(const char* env_var, const char* file_name) {
-    if (const char* path = std::getenv(env_var); path != nullptr && *path != '\0') return path;
-    return std::string(MASKRL_TEST_DATA_DIR) + "/" + file_name;
-}
+using namespace maskrl::testing::conformance;
 
 // "allow F B L R N = 1 0 1 1 1, flags L R = 0 1".
 std::string describe(maskrl::Mask<nav::action_count> mask, nav::LatchFlags flags) {
@@ -128,50 +39,22 @@ std::string describe(maskrl::Mask<nav::action_count> mask, nav::LatchFlags flags
 }
 
 void check_mask_cases(const std::string& path) {
-    const CsvTable table = read_csv(path);
-    std::size_t ds[nav::sonar_count];
-    for (int i = 0; i < nav::sonar_count; ++i) ds[i] = column(table, "ds" + std::to_string(i));
-    const std::size_t touch_l = column(table, "touch_l"), touch_r = column(table, "touch_r");
-    const std::size_t wheel_l = column(table, "wheel_l"), wheel_r = column(table, "wheel_r");
-    const std::size_t target_angle = column(table, "target_angle");
-    const std::size_t flag_l_before = column(table, "flag_l_before");
-    const std::size_t flag_r_before = column(table, "flag_r_before");
-    const std::size_t allow[nav::action_count] = {
-        column(table, "allow_forward"), column(table, "allow_backward"),
-        column(table, "allow_left"), column(table, "allow_right"), column(table, "allow_none")};
-    const std::size_t flag_l_after = column(table, "flag_l_after");
-    const std::size_t flag_r_after = column(table, "flag_r_after");
-
+    const std::vector<MaskCase> cases = read_mask_cases(path);
     std::size_t matching = 0;
-    for (std::size_t row = 0; row < table.rows.size(); ++row) {
-        nav::MaskInputs in;
-        for (int i = 0; i < nav::sonar_count; ++i)
-            in.readings[i] = number<float>(table, row, ds[i]);
-        in.touch_left = flag(table, row, touch_l);
-        in.touch_right = flag(table, row, touch_r);
-        in.wheel_left = number<float>(table, row, wheel_l);
-        in.wheel_right = number<float>(table, row, wheel_r);
-        in.target_angle = number<float>(table, row, target_angle);
-        nav::LatchFlags flags{.left = flag(table, row, flag_l_before),
-                              .right = flag(table, row, flag_r_before)};
-
-        maskrl::Mask<nav::action_count> expected = maskrl::Mask<nav::action_count>::none();
-        for (int a = 0; a < nav::action_count; ++a) expected.set(a, flag(table, row, allow[a]));
-        const nav::LatchFlags expected_flags{.left = flag(table, row, flag_l_after),
-                                             .right = flag(table, row, flag_r_after)};
-
-        const maskrl::Mask<nav::action_count> got = nav::advanced_mask(in, flags);
-        if (got == expected && flags == expected_flags) {
+    for (const MaskCase& c : cases) {
+        nav::LatchFlags flags = c.flags_before;
+        const maskrl::Mask<nav::action_count> got = nav::advanced_mask(c.inputs, flags);
+        if (got == c.expected && flags == c.flags_after) {
             ++matching;
         } else {
-            const std::string message = path + " line " + std::to_string(table.line_numbers[row]) +
-                                        ": expected " + describe(expected, expected_flags) +
+            const std::string message = path + " line " + std::to_string(c.line) +
+                                        ": expected " + describe(c.expected, c.flags_after) +
                                         ", got " + describe(got, flags);
             FAIL_CHECK(message);
         }
     }
-    MESSAGE(path << ": " << matching << " of " << table.rows.size() << " rows match");
-    CHECK(matching == table.rows.size());
+    MESSAGE(path << ": " << matching << " of " << cases.size() << " rows match");
+    CHECK(matching == cases.size());
 }
 
 void check_reward_cases(const std::string& path) {
