@@ -3,6 +3,7 @@
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
 
+#include <maskrl/envs/nav/learner.hpp>
 #include <maskrl/maskrl.hpp>
 
 #include "bench_threads.hpp"
@@ -107,7 +108,7 @@ TEST_CASE("dist/sample/multidiscrete-16x8-unmasked") {
 }
 
 TEST_CASE("mlp/forward/paper-actor") {
-    const Mlp net = paper_net(NetworkConfig::paper().actor_hidden, 5);
+    const Mlp net = paper_net(maskrl::envs::nav::paper_networks().actor_hidden, 5);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     MlpWorkspace ws;
     BENCHMARK("mlp/forward/paper-actor") { return net.forward(x, ws)(0, 0); };
@@ -117,7 +118,7 @@ namespace {
 
 // The paper critic's forward and backward pass over a batch, in float32 or bf16.
 void bench_critic_forward(const char* name, Precision precision) {
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    Mlp net = paper_net(maskrl::envs::nav::paper_networks().critic_hidden, 1);
     net.set_precision(precision);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     MlpWorkspace ws;
@@ -125,7 +126,7 @@ void bench_critic_forward(const char* name, Precision precision) {
 }
 
 void bench_critic_backward(const char* name, Precision precision) {
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    Mlp net = paper_net(maskrl::envs::nav::paper_networks().critic_hidden, 1);
     net.set_precision(precision);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     const Matrix d_out = random_matrix(1, batch, 5);
@@ -198,7 +199,7 @@ TEST_CASE("gemm/ceiling-bf16") {
 // into row or column blocks), and the ceiling measured the same way.
 
 TEST_CASE("mlp/forward/paper-critic-team") {
-    const Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    const Mlp net = paper_net(maskrl::envs::nav::paper_networks().critic_hidden, 1);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     ThreadTeam team(bench_threads());
     MlpWorkspace ws;
@@ -207,7 +208,7 @@ TEST_CASE("mlp/forward/paper-critic-team") {
 }
 
 TEST_CASE("mlp/backward/paper-critic-team") {
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    Mlp net = paper_net(maskrl::envs::nav::paper_networks().critic_hidden, 1);
     const Matrix x = random_matrix(nav_observation_size, batch, 4);
     const Matrix d_out = random_matrix(1, batch, 5);
     ThreadTeam team(bench_threads());
@@ -237,7 +238,7 @@ TEST_CASE("gemm/ceiling-team") {
 
 TEST_CASE("adam/paper-critic") {
     // one Adam step over the critic's 2.7 M parameters (memory-bound: seven float streams)
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    Mlp net = paper_net(maskrl::envs::nav::paper_networks().critic_hidden, 1);
     net.gradients().setConstant(1e-3f);
     AdamState state;
     state.reset(net.parameters().size());
@@ -248,7 +249,7 @@ TEST_CASE("adam/paper-critic") {
 }
 
 TEST_CASE("adam/paper-critic-team") {
-    Mlp net = paper_net(NetworkConfig::paper().critic_hidden, 1);
+    Mlp net = paper_net(maskrl::envs::nav::paper_networks().critic_hidden, 1);
     net.gradients().setConstant(1e-3f);
     AdamState state;
     state.reset(net.parameters().size());
@@ -298,7 +299,7 @@ TEST_CASE("policy/act-greedy/small") {
     bench_act_greedy("policy/act-greedy/small", {{64, 64}, {64, 64}, Activation::relu});
 }
 TEST_CASE("policy/act-greedy/paper") {
-    bench_act_greedy("policy/act-greedy/paper", NetworkConfig::paper());
+    bench_act_greedy("policy/act-greedy/paper", maskrl::envs::nav::paper_networks());
 }
 
 TEST_CASE("gemm/ceiling-eigen-threads") {

@@ -3,6 +3,7 @@
 // whole training iteration (collection + update) with the paper's and the quick settings.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
+#include <maskrl/envs/nav/learner.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/maskrl.hpp>
 
@@ -41,7 +42,7 @@ TEST_CASE("ppo/update/unmasked-small") {
 
 TEST_CASE("ppo/train/paper") {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    PpoConfig c = maskrl::envs::nav::paper_learner(training_curriculum_steps);
     c.learner_threads = bench_threads();
     Ppo<NavEnv> trainer(env, c, 4);
     BENCHMARK("ppo/train/paper") { return trainer.iterate().total_steps; };
@@ -54,7 +55,7 @@ TEST_CASE("ppo/train/paper-bf16") {
         return;
     }
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    PpoConfig c = maskrl::envs::nav::paper_learner(training_curriculum_steps);
     c.learner_threads = bench_threads();
     c.precision = Precision::bf16;
     Ppo<NavEnv> trainer(env, c, 4);
@@ -75,7 +76,7 @@ TEST_CASE("ppo/train/small-bf16") {
 
 TEST_CASE("ppo/train/paper-1thread") {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-    Ppo<NavEnv> trainer(env, PpoConfig::paper(training_curriculum_steps), 4);
+    Ppo<NavEnv> trainer(env, maskrl::envs::nav::paper_learner(training_curriculum_steps), 4);
     BENCHMARK("ppo/train/paper-1thread") { return trainer.iterate().total_steps; };
 }
 
@@ -106,7 +107,7 @@ namespace {
 // "breakdown <case> <part> <seconds per iteration>" lines (scripts/bench-report.py reads them).
 void breakdown(const char* name, Precision precision) {
     NavEnv env({.difficulty = training_curriculum[5].difficulty, .mask = MaskKind::advanced});
-    PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+    PpoConfig c = maskrl::envs::nav::paper_learner(training_curriculum_steps);
     c.learner_threads = bench_threads();
     c.precision = precision;
     Ppo<NavEnv> trainer(env, c, 4);

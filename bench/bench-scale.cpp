@@ -3,6 +3,7 @@
 // scale/<what>/<value>; `maskrl-bench 'scale/width'` runs one series.
 #define CATCH_CONFIG_ENABLE_BENCHMARKING
 #include <catch2/catch.hpp>
+#include <maskrl/envs/nav/learner.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/maskrl.hpp>
 
@@ -30,7 +31,7 @@ void bench_iteration(const std::string& name, PpoConfig c) {
 TEST_CASE("scale/width") {
     // the paper's settings (1 copy, 2048 steps, minibatch 64, 10 epochs), two hidden layers
     for (int width : {64, 128, 256, 512, 1024}) {
-        PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+        PpoConfig c = maskrl::envs::nav::paper_learner(training_curriculum_steps);
         c.network = {{width, width}, {width, width}, Activation::relu};
         c.learner_threads = threads_for(width);
         bench_iteration("scale/width/" + std::to_string(width), c);
@@ -40,7 +41,7 @@ TEST_CASE("scale/width") {
 TEST_CASE("scale/n_envs") {
     // [64, 64] networks, 2048 steps per iteration split over the copies, minibatch 64
     for (int n_envs : {1, 4, 16, 64}) {
-        PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+        PpoConfig c = maskrl::envs::nav::paper_learner(training_curriculum_steps);
         c.network = {{64, 64}, {64, 64}, Activation::relu};
         c.n_envs = n_envs;
         c.n_steps = 2048 / n_envs;
@@ -52,7 +53,7 @@ TEST_CASE("scale/n_envs") {
 TEST_CASE("scale/steps") {
     // [64, 64] networks, one copy, steps per iteration (the update grows with them too)
     for (int steps : {512, 2048, 8192}) {
-        PpoConfig c = PpoConfig::paper(training_curriculum_steps);
+        PpoConfig c = maskrl::envs::nav::paper_learner(training_curriculum_steps);
         c.network = {{64, 64}, {64, 64}, Activation::relu};
         c.n_steps = steps;
         bench_iteration("scale/steps/" + std::to_string(steps), c);

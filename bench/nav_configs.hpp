@@ -1,5 +1,6 @@
 #pragma once
 // Settings and environments the navigation benchmarks share (bench-ppo.cpp, bench-recurrent.cpp).
+#include <maskrl/envs/nav/learner.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/policy.hpp>
 #include <maskrl/ppo_config.hpp>
@@ -9,7 +10,8 @@
 /// The paper's PPO settings (one copy, 2 048 steps, minibatch 64, 10 epochs): its networks on
 /// every core, or [64, 64] ReLU networks on one thread.
 inline maskrl::PpoConfig update_config(bool paper_networks) {
-    maskrl::PpoConfig c = maskrl::PpoConfig::paper(maskrl::envs::nav::training_curriculum_steps);
+    namespace nav = maskrl::envs::nav;
+    maskrl::PpoConfig c = nav::paper_learner(nav::training_curriculum_steps);
     if (!paper_networks) c.network = {{64, 64}, {64, 64}, maskrl::Activation::relu};
     c.learner_threads = paper_networks ? bench_threads() : 1;
     return c;

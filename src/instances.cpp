@@ -5,7 +5,7 @@
 #include "maskrl/distribution.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
-#include "maskrl/orthogonal.hpp"
+#include "maskrl/detail/orthogonal.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/recurrent_policy.hpp"
 

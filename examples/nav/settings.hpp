@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <maskrl/envs/nav/learner.hpp>
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/reward.hpp>
@@ -127,7 +128,7 @@ inline long long whole_rollouts(long long steps, long long rollout) {
 inline TrainSettings paper_preset() {
     TrainSettings s;
     s.preset = "paper";
-    s.ppo = maskrl::PpoConfig::paper(maskrl::envs::nav::training_curriculum_steps);
+    s.ppo = maskrl::envs::nav::paper_learner(maskrl::envs::nav::training_curriculum_steps);
     // the paper's networks are large enough for every core to pay (the result is the same)
     s.ppo.learner_threads =
         static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u));

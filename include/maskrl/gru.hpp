@@ -23,7 +23,7 @@
 #include <vector>
 
 #include "maskrl/matrix.hpp"
-#include "maskrl/orthogonal.hpp"
+#include "maskrl/detail/orthogonal.hpp"
 #include "maskrl/random.hpp"
 
 namespace maskrl {

@@ -22,19 +22,17 @@
 #include <vector>
 
 #include "maskrl/matrix.hpp"
-#include "maskrl/orthogonal.hpp"
+#include "maskrl/network_config.hpp"
+#include "maskrl/detail/orthogonal.hpp"
 #include "maskrl/precision.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/thread_team.hpp"
 
 #ifdef MASKRL_WITH_DNNL
-#include "maskrl/dnnl_backend.hpp"
+#include "maskrl/detail/dnnl_backend.hpp"
 #endif
 
 namespace maskrl {
-
-/// Hidden-layer nonlinearity. The output layer is always linear.
-enum class Activation : int { relu = 0, tanh = 1 };
 
 /// Buffers of one forward/backward pass; reused between calls so the hot loop allocates only
 /// when the batch size changes. `team`, when set, splits the larger products over its threads

@@ -15,19 +15,10 @@
 #include "maskrl/mask.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
+#include "maskrl/network_config.hpp"
 #include "maskrl/random.hpp"
 
 namespace maskrl {
-
-/// Hidden layer sizes and nonlinearity of the two networks.
-struct NetworkConfig {
-    std::vector<int> actor_hidden = {64, 64};   ///< actor hidden layers (sb3's default)
-    std::vector<int> critic_hidden = {64, 64};  ///< critic hidden layers
-    Activation activation = Activation::tanh;   ///< hidden nonlinearity (sb3's default: tanh)
-
-    /// The paper's networks: actor [1024, 512, 256], critic [2048, 1024, 512], ReLU.
-    static NetworkConfig paper() { return {{1024, 512, 256}, {2048, 1024, 512}, Activation::relu}; }
-};
 
 /// Scratch of BasicActorCritic::act: keep one per thread, so acting allocates only when the
 /// batch size changes.

@@ -28,7 +28,7 @@
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
-#include "maskrl/float_mode.hpp"
+#include "maskrl/detail/float_mode.hpp"
 #include "maskrl/gae.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"

@@ -14,7 +14,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "maskrl/policy.hpp"
+#include "maskrl/network_config.hpp"
 #include "maskrl/precision.hpp"
 
 namespace maskrl {
@@ -210,18 +210,6 @@ struct PpoConfig {
     static constexpr std::size_t max_hidden_layers = 16;
     /// Units per hidden layer.
     static constexpr SettingRange hidden_size_range = SettingRange::integers(1, 65536);
-
-    /// The paper's learner (sb3-contrib MaskablePPO as the authors set it up): paper networks,
-    /// gamma 0.999, entropy 0.001, linear learning rate to 0 over `lr_horizon` steps.
-    static PpoConfig paper(long long lr_horizon) {
-        PpoConfig c;
-        c.gamma = 0.999f;
-        c.ent_coef = 0.001f;
-        c.lr_schedule = LrSchedule::linear;
-        c.lr_horizon = lr_horizon;
-        c.network = NetworkConfig::paper();
-        return c;
-    }
 
   private:
     template <class T>

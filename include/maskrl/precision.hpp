@@ -3,7 +3,7 @@
 /// The arithmetic a network's products use: float32 throughout, or bf16 inputs with float32
 /// accumulation (mixed precision: master weights, gradients, optimiser state, losses, the
 /// masked distribution and GAE stay float32). bf16 needs the optional oneDNN backend
-/// (`maskrl/dnnl_backend.hpp`, CMake target `maskrl::dnnl`); this header needs nothing.
+/// (`maskrl/detail/dnnl_backend.hpp`, CMake target `maskrl::dnnl`); this header needs nothing.
 
 #include <bit>
 #include <cstddef>

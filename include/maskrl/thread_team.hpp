@@ -8,7 +8,7 @@
 /// any size gives bit-identical results. Workers spin briefly after a job (the next job of a
 /// training loop usually follows within microseconds, 200 µs at most), then sleep on a futex.
 ///
-/// Workers compute under the caller's floating-point mode (see float_mode.hpp), so a job
+/// Workers compute under the caller's floating-point mode (see detail/float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
 ///
 /// A team of more than one thread sets Eigen's own threading to one thread
@@ -26,7 +26,7 @@
 #include <thread>
 #include <vector>
 
-#include "maskrl/float_mode.hpp"
+#include "maskrl/detail/float_mode.hpp"
 
 namespace maskrl {
 

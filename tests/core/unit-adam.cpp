@@ -2,7 +2,7 @@
 #include <doctest/doctest.h>
 
 #include "maskrl/adam.hpp"
-#include "maskrl/float_mode.hpp"
+#include "maskrl/detail/float_mode.hpp"
 #include "maskrl/thread_team.hpp"
 #include "random_data.hpp"
 

@@ -4,7 +4,7 @@
 #include <limits>
 #include <vector>
 
-#include "maskrl/float_mode.hpp"
+#include "maskrl/detail/float_mode.hpp"
 #include "maskrl/thread_team.hpp"
 
 using namespace maskrl;

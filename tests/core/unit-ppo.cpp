@@ -3,6 +3,7 @@
 #include <numeric>
 
 #include "cartpole.hpp"
+#include "maskrl/envs/nav/learner.hpp"
 #include "maskrl/ppo.hpp"
 
 using namespace maskrl;
@@ -149,7 +150,7 @@ TEST_CASE("ppo config: out-of-range values are refused by name") {
     CHECK(rejects({.learning_rate = 0.0f}, "learning_rate"));
     CHECK(rejects({.lr_schedule = LrSchedule::linear}, "lr_horizon"));
     CHECK(rejects({.max_grad_norm = std::numeric_limits<float>::infinity()}, "max_grad_norm"));
-    CHECK_NOTHROW(PpoConfig::paper(1000).validate());
+    CHECK_NOTHROW(maskrl::envs::nav::paper_learner(1000).validate());
 }
 
 TEST_CASE("ppo: the linear schedule decays to zero at the horizon") {

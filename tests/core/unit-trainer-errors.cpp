@@ -14,6 +14,7 @@
 #endif
 
 #include "cartpole.hpp"
+#include "maskrl/envs/nav/learner.hpp"
 #include "maskrl/ppo.hpp"
 #include "maskrl/recurrent_ppo.hpp"
 #include "maskrl/training_memory.hpp"
@@ -159,7 +160,7 @@ TEST_CASE("training memory: an impossible configuration is refused by name befor
                          doctest::Contains("(rollout "), std::invalid_argument);
     // the paper's networks (actor 707 846, critic 2 723 841 parameters: 55 MB with gradients
     // and Adam) are accepted here
-    PpoConfig paper = PpoConfig::paper(1 << 20);
+    PpoConfig paper = maskrl::envs::nav::paper_learner(1 << 20);
     const TrainingMemory mp = estimate_training_memory(48, ActionSpace::discrete(6), paper, 4096);
     CHECK(mp.networks == doctest::Approx(16.0 * (707846 + 2723841)));
     CHECK_NOTHROW(check_training_memory(mp, paper));
@@ -172,7 +173,7 @@ TEST_CASE("training memory: the estimate covers what a trainer holds") {
         c.n_envs = 8;
         c.n_steps = paper_networks ? 64 : 4096;
         c.n_epochs = 1;
-        if (paper_networks) c.network = NetworkConfig::paper();
+        if (paper_networks) c.network = maskrl::envs::nav::paper_networks();
         const TrainingMemory m =
             estimate_training_memory(4, ActionSpace::discrete(2), c, sizeof(testing::CartPole));
         const auto in_use = [] {
