@@ -14,8 +14,11 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <initializer_list>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "maskrl/action_space.hpp"
@@ -44,6 +47,44 @@ struct ExportedC {
     long long parameters = 0;     ///< the actor's parameters
 };
 
+/// A float as a C literal that reads back to the same bits ("%.9g", an 'f' suffix, and
+/// always a decimal point or exponent).
+inline std::string c_literal(float x) {
+    if (!std::isfinite(x)) throw std::invalid_argument("export_c: a non-finite parameter");
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(x));
+    std::string s = buf;
+    if (s.find_first_of(".eE") == std::string::npos) s += ".0";
+    return s + "f";
+}
+
+/// `text` with each `@name@` replaced by its value in `values` (an unknown name is a bug in
+/// the template and throws std::logic_error): how export_c writes its C, and how a program
+/// writes C of its own beside an exported policy.
+inline std::string fill_template(std::string_view text,
+                                 std::initializer_list<std::pair<std::string_view, std::string>> values) {
+    std::string out;
+    out.reserve(text.size() * 2);
+    std::size_t at = 0;
+    while (true) {
+        const std::size_t open = text.find('@', at);
+        if (open == std::string_view::npos) break;
+        const std::size_t close = text.find('@', open + 1);
+        if (close == std::string_view::npos)
+            throw std::logic_error("export_c: an unclosed @ in a template");
+        const std::string_view name = text.substr(open + 1, close - open - 1);
+        const auto it = std::find_if(values.begin(), values.end(),
+                                     [&](const auto& v) { return v.first == name; });
+        if (it == values.end())
+            throw std::logic_error("export_c: no value for @" + std::string(name) + "@");
+        out.append(text.substr(at, open - at));
+        out += it->second;
+        at = close + 1;
+    }
+    out.append(text.substr(at));
+    return out;
+}
+
 namespace detail {
 
 inline bool valid_c_prefix(const std::string& p) {
@@ -52,17 +93,6 @@ inline bool valid_c_prefix(const std::string& p) {
     return std::all_of(p.begin(), p.end(), [](char c) {
         return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
     });
-}
-
-/// A float as a C literal that reads back to the same bits ("%.9g", an 'f' suffix, and
-/// always a decimal point or exponent).
-inline std::string c_float(float x) {
-    if (!std::isfinite(x)) throw std::invalid_argument("export_c: a non-finite parameter");
-    char buf[40];
-    std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(x));
-    std::string s = buf;
-    if (s.find_first_of(".eE") == std::string::npos) s += ".0";
-    return s + "f";
 }
 
 /// `values` as the body of a C array initialiser, 8 to a line.
@@ -75,9 +105,7 @@ std::string c_array_body(const std::vector<T>& values, Format&& format) {
     return out + "\n";
 }
 
-}  // namespace detail
 
-namespace detail {
 
 /// Emits matrix `w` (rows x cols) as the C arrays `id`_w (row-major; int8 with `id`_s, one
 /// scale per row) into `data`, counting its bytes.
@@ -90,7 +118,7 @@ void emit_weights(const std::string& id, const M& w, bool int8, std::string& dat
         for (int r = 0; r < rows; ++r)
             for (int c = 0; c < cols; ++c) row_major[static_cast<std::size_t>(r) * cols + c] = w(r, c);
         data += "static const float " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
-                c_array_body(row_major, c_float) + "};\n";
+                c_array_body(row_major, c_literal) + "};\n";
         out.weight_bytes += 4LL * rows * cols;
         return;
     }
@@ -108,7 +136,7 @@ void emit_weights(const std::string& id, const M& w, bool int8, std::string& dat
     data += "static const signed char " + id + "_w[" + std::to_string(rows * cols) + "] = {" +
             c_array_body(q, [](int v) { return std::to_string(v); }) + "};\n";
     data += "static const float " + id + "_s[" + std::to_string(rows) + "] = {" +
-            c_array_body(scale, c_float) + "};\n";
+            c_array_body(scale, c_literal) + "};\n";
     out.weight_bytes += 1LL * rows * cols + 4LL * rows;
 }
 
@@ -118,17 +146,197 @@ void emit_bias(const std::string& id, const V& b, std::string& data, ExportedC& 
     std::vector<float> bias(static_cast<std::size_t>(b.size()));
     for (Eigen::Index i = 0; i < b.size(); ++i) bias[static_cast<std::size_t>(i)] = b(i);
     data += "static const float " + id + "_b[" + std::to_string(b.size()) + "] = {" +
-            c_array_body(bias, c_float) + "};\n";
+            c_array_body(bias, c_literal) + "};\n";
     out.weight_bytes += 4LL * static_cast<long long>(b.size());
 }
+
+// ---- The C templates, @name@ filled in by fill_template -----------------------------------
+
+inline constexpr std::string_view header_template = R"C(/* @P@.h: a masked policy exported by maskrl (@weights@).
+ * Actor @shape@; action space @space@.
+@memory@ * No heap; static scratch: not re-entrant. C99, <math.h> only. */
+#ifndef @GUARD@
+#define @GUARD@
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define @P@_OBSERVATIONS @inputs@
+#define @P@_MASK_SIZE @mask_size@
+#define @P@_COMPONENTS @components@
+#define @P@_STATE_SIZE @units@
+
+/* Choices per component, in order: @nvec@. */
+extern const int @P@_choices[@P@_COMPONENTS];
+
+/* Forgets the memory (zero state; nothing to do without a GRU). */
+void @P@_reset(void);
+
+/* The actor's output for one observation (@P@_MASK_SIZE logits). */
+void @P@_logits(const float *observation, float *logits);
+
+/* The most probable allowed choice of each component into action[@P@_COMPONENTS];
+ * mask: @P@_MASK_SIZE entries, nonzero = allowed. Returns 0, or -1 when a component
+ * has no allowed choice (action untouched). */
+int @P@_act_greedy(const float *observation, const unsigned char *mask, int *action);
+
+/* As @P@_act_greedy, drawing each component's choice from the masked softmax with
+ * u[c], a uniform draw in [0, 1) from the caller's generator. */
+int @P@_act_sample(const float *observation, const unsigned char *mask, const float *u,
+                   int *action);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
+)C";
+
+inline constexpr std::string_view memory_note_template =
+    R"C( * It has memory: @P@_logits and the act functions advance the GRU state;
+ * call @P@_reset() when an episode starts.
+)C";
+
+inline constexpr std::string_view source_start_template = R"C(/* @P@.c: generated by maskrl's export_c; see @P@.h. */
+#include "@P@.h"
+
+#include <math.h>
+
+const int @P@_choices[@P@_COMPONENTS] = {@nvec@};
+
+)C";
+
+inline constexpr std::string_view dense_template = R"C(
+/* out = act(W in + b); W row-major (n_out x n_in); act 0 none, 1 ReLU, 2 tanh */
+static void @P@_dense(const float *in, int n_in, float *out, int n_out,
+                         const float *w, const float *b, int act) {
+    int r, c;
+    for (r = 0; r < n_out; ++r) {
+        const float *row = w + (long)r * n_in;
+        float sum = 0.0f;
+        for (c = 0; c < n_in; ++c) sum += row[c] * in[c];
+        sum += b[r];
+        out[r] = act == 1 ? (sum > 0.0f ? sum : 0.0f) : act == 2 ? tanhf(sum) : sum;
+    }
+}
+)C";
+
+inline constexpr std::string_view dense_q8_template = R"C(static signed char @P@_q[@quantised@];
+
+/* The int8 layer: the input quantised with one scale (its largest magnitude / 127),
+ * int32 sums of int8 products, then each row's weight scale, the bias and act. */
+static void @P@_dense_q8(const float *in, int n_in, float *out, int n_out,
+                            const signed char *w, const float *ws, const float *b,
+                            int act) {
+    int r, c;
+    float largest = 0.0f, scale;
+    for (c = 0; c < n_in; ++c)
+        if (fabsf(in[c]) > largest) largest = fabsf(in[c]);
+    scale = largest > 0.0f ? largest / 127.0f : 1.0f;
+    for (c = 0; c < n_in; ++c) {
+        float v = roundf(in[c] / scale);
+        @P@_q[c] = (signed char)(v > 127.0f ? 127.0f : v < -127.0f ? -127.0f : v);
+    }
+    for (r = 0; r < n_out; ++r) {
+        const signed char *row = w + (long)r * n_in;
+        long sum = 0;
+        float y;
+        for (c = 0; c < n_in; ++c) sum += (long)row[c] * (long)@P@_q[c];
+        y = (float)sum * (ws[r] * scale) + b[r];
+        out[r] = act == 1 ? (y > 0.0f ? y : 0.0f) : act == 2 ? tanhf(y) : y;
+    }
+}
+)C";
+
+inline constexpr std::string_view gru_step_template = R"C(
+/* One GRU step (gates r, z, n): h = (1 - z) n + z h. */
+static void @P@_gru_step(const float *x) {
+    int i;
+@input_gates@@hidden_gates@    for (i = 0; i < @H@; ++i) {
+        const float r = 1.0f / (1.0f + expf(-(@P@_gx[i] + @P@_gh[i])));
+        const float z = 1.0f / (1.0f + expf(-(@P@_gx[@H@ + i] + @P@_gh[@H@ + i])));
+        const float n = tanhf(@P@_gx[@G@ - @H@ + i] + r * @P@_gh[@G@ - @H@ + i]);
+        @P@_gx[i] = (1.0f - z) * n + z * @P@_h[i];
+    }
+    for (i = 0; i < @H@; ++i) @P@_h[i] = @P@_gx[i];
+}
+)C";
+
+inline constexpr std::string_view reset_template = R"C(
+void @P@_reset(void) {
+@clear_state@}
+
+void @P@_logits(const float *observation, float *logits) {
+    int i;
+@first_layer_input@@layers@}
+)C";
+
+inline constexpr std::string_view choose_template = R"C(
+/* u == 0: the most probable allowed choice; else drawn with u from the masked softmax. */
+static int @P@_choose(const float *observation, const unsigned char *mask,
+                         const float *u, int *action) {
+    int c, a, first = 0;
+    @P@_logits(observation, @P@_out);
+    for (c = 0; c < @P@_COMPONENTS; ++c) {
+        const int n = @P@_choices[c];
+        int any = 0;
+        for (a = 0; a < n; ++a) any = any || mask[first + a];
+        if (!any) return -1;
+        first += n;
+    }
+    first = 0;
+    for (c = 0; c < @P@_COMPONENTS; ++c) {
+        const int n = @P@_choices[c];
+        int best = -1;
+        for (a = 0; a < n; ++a)
+            if (mask[first + a] && (best < 0 || @P@_out[first + a] > @P@_out[first + best]))
+                best = a;
+        if (u != 0) {
+            float total = 0.0f, cumulative = 0.0f;
+            int last = best;
+            const float top = @P@_out[first + best];
+            for (a = 0; a < n; ++a)
+                if (mask[first + a]) total += expf(@P@_out[first + a] - top);
+            for (a = 0; a < n; ++a) {
+                if (!mask[first + a]) continue;
+                last = a;
+                cumulative += expf(@P@_out[first + a] - top) / total;
+                if (u[c] < cumulative) break;
+            }
+            best = last;
+        }
+        action[c] = best;
+        first += n;
+    }
+    return 0;
+}
+
+int @P@_act_greedy(const float *observation, const unsigned char *mask, int *action) {
+    return @P@_choose(observation, mask, 0, action);
+}
+
+int @P@_act_sample(const float *observation, const unsigned char *mask, const float *u,
+                   int *action) {
+    return @P@_choose(observation, mask, u, action);
+}
+)C";
 
 /// A call of the dense routine: out = act(W in + b).
 inline std::string dense_call(const std::string& P, bool int8, const std::string& in, int n_in,
                               const std::string& dst, int n_out, const std::string& id,
                               const std::string& act) {
-    return "    " + P + (int8 ? "_dense_q8(" : "_dense(") + in + ", " + std::to_string(n_in) +
-           ", " + dst + ", " + std::to_string(n_out) + ", " + id + "_w, " +
-           (int8 ? id + "_s, " : "") + id + "_b, " + act + ");\n";
+    return fill_template(
+        "    @P@_dense@q8@(@in@, @n_in@, @dst@, @n_out@, @id@_w, @scales@@id@_b, @act@);\n",
+        {{"P", P},
+         {"q8", int8 ? "_q8" : ""},
+         {"in", in},
+         {"n_in", std::to_string(n_in)},
+         {"dst", dst},
+         {"n_out", std::to_string(n_out)},
+         {"id", id},
+         {"scales", int8 ? id + "_s, " : ""},
+         {"act", act}});
 }
 
 /// The C files for an actor made of an optional GRU and an MLP head (see export_c).
@@ -154,8 +362,10 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
     int widest = head.input_size();
     for (int l = 0; l < head.layer_count(); ++l) widest = std::max(widest, head.sizes()[l + 1]);
     const int quantised = std::max({widest, inputs, units});
+    const std::string H = std::to_string(units), G = std::to_string(3 * units);
 
-    std::string data, layers, gru_step;
+    // the constant data (weights, biases, scales) and the static state, in the order used
+    std::string data, gru_step, layers;
     if (gru) {
         const std::string id_i = P + "_gru_i", id_h = P + "_gru_h";
         emit_weights(id_i, gru->input_weights(), int8, data, out);
@@ -163,27 +373,19 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
         emit_weights(id_h, gru->hidden_weights(), int8, data, out);
         emit_bias(id_h, gru->hidden_bias(), data, out);
         out.macs += 3LL * units * (inputs + units);
-        const std::string H = std::to_string(units), G = std::to_string(3 * units);
-        data += "static float " + P + "_h[" + H + "], " + P + "_gx[" + G + "], " + P + "_gh[" + G +
-                "];\n";
+        data += fill_template("static float @P@_h[@H@], @P@_gx[@G@], @P@_gh[@G@];\n",
+                     {{"P", P}, {"H", H}, {"G", G}});
         out.scratch_bytes += 4LL * (units + 6 * units);
-        gru_step =
-            "\n/* One GRU step (gates r, z, n): h = (1 - z) n + z h. */\n"
-            "static void " + P + "_gru_step(const float *x) {\n"
-            "    int i;\n" +
-            dense_call(P, int8, "x", inputs, P + "_gx", 3 * units, id_i, "0") +
-            dense_call(P, int8, P + "_h", units, P + "_gh", 3 * units, id_h, "0") +
-            "    for (i = 0; i < " + H + "; ++i) {\n"
-            "        const float r = 1.0f / (1.0f + expf(-(" + P + "_gx[i] + " + P + "_gh[i])));\n"
-            "        const float z = 1.0f / (1.0f + expf(-(" + P + "_gx[" + H + " + i] + " + P +
-            "_gh[" + H + " + i])));\n"
-            "        const float n = tanhf(" + P + "_gx[" + G + " - " + H + " + i] + r * " + P +
-            "_gh[" + G + " - " + H + " + i]);\n"
-            "        " + P + "_gx[i] = (1.0f - z) * n + z * " + P + "_h[i];\n"
-            "    }\n"
-            "    for (i = 0; i < " + H + "; ++i) " + P + "_h[i] = " + P + "_gx[i];\n"
-            "}\n";
+        gru_step = fill_template(gru_step_template,
+                        {{"P", P},
+                         {"H", H},
+                         {"G", G},
+                         {"input_gates", dense_call(P, int8, "x", inputs, P + "_gx", 3 * units,
+                                                    id_i, "0")},
+                         {"hidden_gates", dense_call(P, int8, P + "_h", units, P + "_gh",
+                                                     3 * units, id_h, "0")}});
     }
+    // the head's layers ping-pong between the scratch arrays _a and _b, the last into logits
     for (int l = 0; l < head.layer_count(); ++l) {
         const auto w = head.weight(l);
         const int rows = static_cast<int>(w.rows()), cols = static_cast<int>(w.cols());
@@ -198,158 +400,55 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
             l + 1 == head.layer_count() ? "logits" : (l % 2 == 0 ? P + "_b" : P + "_a");
         layers += dense_call(P, int8, in, cols, dst, rows, id, act);
     }
-    const std::string widest_s = std::to_string(widest);
     out.scratch_bytes += (head.layer_count() > 1 ? 2LL : 1LL) * 4 * widest +
                          (int8 ? 1LL * quantised : 0) + 4LL * space.size();
 
-    // ---- header ----
     std::string guard = P + "_H";
     for (char& c : guard) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
     std::string nvec, shape = std::to_string(inputs);
     for (std::size_t c = 0; c < space.nvec.size(); ++c)
         nvec += (c ? ", " : "") + std::to_string(space.nvec[c]);
-    if (gru) shape += " -> GRU " + std::to_string(units);
-    for (std::size_t i = 1; i < head.sizes().size(); ++i) shape += " x " + std::to_string(head.sizes()[i]);
-    const std::string memory =
-        gru ? " * It has memory: " + P + "_logits and the act functions advance the GRU state;\n"
-              " * call " + P + "_reset() when an episode starts.\n"
-            : "";
-    out.header =
-        "/* " + P + ".h: a masked policy exported by maskrl (" +
-        (int8 ? "int8 weights, per-channel scales, int32 accumulation" : "float32 weights") +
-        ").\n * Actor " + shape + (head.activation() == Activation::relu ? ", ReLU" : ", tanh") +
-        "; action space " + space.describe() + ".\n" + memory +
-        " * No heap; static scratch: not re-entrant. C99, <math.h> only. */\n"
-        "#ifndef " + guard + "\n#define " + guard + "\n\n#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
-        "#define " + P + "_OBSERVATIONS " + std::to_string(inputs) + "\n"
-        "#define " + P + "_MASK_SIZE " + std::to_string(space.size()) + "\n"
-        "#define " + P + "_COMPONENTS " + std::to_string(space.components()) + "\n"
-        "#define " + P + "_STATE_SIZE " + std::to_string(units) + "\n\n"
-        "/* Choices per component, in order: " + nvec + ". */\n"
-        "extern const int " + P + "_choices[" + P + "_COMPONENTS];\n\n"
-        "/* Forgets the memory (zero state; nothing to do without a GRU). */\n"
-        "void " + P + "_reset(void);\n\n"
-        "/* The actor's output for one observation (" + P + "_MASK_SIZE logits). */\n"
-        "void " + P + "_logits(const float *observation, float *logits);\n\n"
-        "/* The most probable allowed choice of each component into action[" + P +
-        "_COMPONENTS];\n"
-        " * mask: " + P + "_MASK_SIZE entries, nonzero = allowed. Returns 0, or -1 when a "
-        "component\n * has no allowed choice (action untouched). */\n"
-        "int " + P + "_act_greedy(const float *observation, const unsigned char *mask, int *action);\n\n"
-        "/* As " + P + "_act_greedy, drawing each component's choice from the masked softmax with\n"
-        " * u[c], a uniform draw in [0, 1) from the caller's generator. */\n"
-        "int " + P + "_act_sample(const float *observation, const unsigned char *mask, const float *u,\n"
-        "                   int *action);\n\n"
-        "#ifdef __cplusplus\n}\n#endif\n\n#endif\n";
+    if (gru) shape += " -> GRU " + H;
+    for (std::size_t i = 1; i < head.sizes().size(); ++i)
+        shape += " x " + std::to_string(head.sizes()[i]);
+    shape += head.activation() == Activation::relu ? ", ReLU" : ", tanh";
+    out.header = fill_template(header_template,
+                      {{"P", P},
+                       {"GUARD", guard},
+                       {"weights", int8 ? "int8 weights, per-channel scales, int32 accumulation"
+                                        : "float32 weights"},
+                       {"shape", shape},
+                       {"space", space.describe()},
+                       {"memory", gru ? fill_template(memory_note_template, {{"P", P}}) : ""},
+                       {"inputs", std::to_string(inputs)},
+                       {"mask_size", std::to_string(space.size())},
+                       {"components", std::to_string(space.components())},
+                       {"units", H},
+                       {"nvec", nvec}});
 
-    // ---- source ----
-    std::string s;
-    s += "/* " + P + ".c: generated by maskrl's export_c; see " + P + ".h. */\n";
-    s += "#include \"" + P + ".h\"\n\n#include <math.h>\n\n";
-    s += "const int " + P + "_choices[" + P + "_COMPONENTS] = {" + nvec + "};\n\n";
+    const std::string widest_s = std::to_string(widest);
+    std::string s = fill_template(source_start_template, {{"P", P}, {"nvec", nvec}});
     s += data + "\n";
-    if (head.layer_count() > 1)
-        s += "static float " + P + "_a[" + widest_s + "], " + P + "_b[" + widest_s + "];\n";
-    else
-        s += "static float " + P + "_a[" + widest_s + "];\n";
-    s += "static float " + P + "_out[" + P + "_MASK_SIZE];\n";
-    if (!int8) {
-        s += "\n/* out = act(W in + b); W row-major (n_out x n_in); act 0 none, 1 ReLU, 2 tanh */\n"
-             "static void " + P + "_dense(const float *in, int n_in, float *out, int n_out,\n"
-             "                         const float *w, const float *b, int act) {\n"
-             "    int r, c;\n"
-             "    for (r = 0; r < n_out; ++r) {\n"
-             "        const float *row = w + (long)r * n_in;\n"
-             "        float sum = 0.0f;\n"
-             "        for (c = 0; c < n_in; ++c) sum += row[c] * in[c];\n"
-             "        sum += b[r];\n"
-             "        out[r] = act == 1 ? (sum > 0.0f ? sum : 0.0f) : act == 2 ? tanhf(sum) : sum;\n"
-             "    }\n"
-             "}\n";
-    } else {
-        s += "static signed char " + P + "_q[" + std::to_string(quantised) + "];\n";
-        s += "\n/* The int8 layer: the input quantised with one scale (its largest magnitude / 127),\n"
-             " * int32 sums of int8 products, then each row's weight scale, the bias and act. */\n"
-             "static void " + P + "_dense_q8(const float *in, int n_in, float *out, int n_out,\n"
-             "                            const signed char *w, const float *ws, const float *b,\n"
-             "                            int act) {\n"
-             "    int r, c;\n"
-             "    float largest = 0.0f, scale;\n"
-             "    for (c = 0; c < n_in; ++c)\n"
-             "        if (fabsf(in[c]) > largest) largest = fabsf(in[c]);\n"
-             "    scale = largest > 0.0f ? largest / 127.0f : 1.0f;\n"
-             "    for (c = 0; c < n_in; ++c) {\n"
-             "        float v = roundf(in[c] / scale);\n"
-             "        " + P + "_q[c] = (signed char)(v > 127.0f ? 127.0f : v < -127.0f ? -127.0f : v);\n"
-             "    }\n"
-             "    for (r = 0; r < n_out; ++r) {\n"
-             "        const signed char *row = w + (long)r * n_in;\n"
-             "        long sum = 0;\n"
-             "        float y;\n"
-             "        for (c = 0; c < n_in; ++c) sum += (long)row[c] * (long)" + P + "_q[c];\n"
-             "        y = (float)sum * (ws[r] * scale) + b[r];\n"
-             "        out[r] = act == 1 ? (y > 0.0f ? y : 0.0f) : act == 2 ? tanhf(y) : y;\n"
-             "    }\n"
-             "}\n";
-    }
+    s += fill_template(head.layer_count() > 1 ? "static float @P@_a[@W@], @P@_b[@W@];\n"
+                                     : "static float @P@_a[@W@];\n",
+              {{"P", P}, {"W", widest_s}});
+    s += fill_template("static float @P@_out[@P@_MASK_SIZE];\n", {{"P", P}});
+    s += fill_template(int8 ? dense_q8_template : dense_template,
+              {{"P", P}, {"quantised", std::to_string(quantised)}});
     s += gru_step;
-    s += "\nvoid " + P + "_reset(void) {\n";
-    s += gru ? "    int i;\n    for (i = 0; i < " + std::to_string(units) + "; ++i) " + P +
-                   "_h[i] = 0.0f;\n"
-             : "";
-    s += "}\n";
-    s += "\nvoid " + P + "_logits(const float *observation, float *logits) {\n"
-         "    int i;\n";
-    if (gru)
-        s += "    " + P + "_gru_step(observation);\n"
-             "    for (i = 0; i < " + std::to_string(units) + "; ++i) " + P + "_a[i] = " + P + "_h[i];\n";
-    else
-        s += "    for (i = 0; i < " + P + "_OBSERVATIONS; ++i) " + P + "_a[i] = observation[i];\n";
-    s += layers + "}\n";
-    s += "\n/* u == 0: the most probable allowed choice; else drawn with u from the masked softmax. */\n"
-         "static int " + P + "_choose(const float *observation, const unsigned char *mask,\n"
-         "                         const float *u, int *action) {\n"
-         "    int c, a, first = 0;\n"
-         "    " + P + "_logits(observation, " + P + "_out);\n"
-         "    for (c = 0; c < " + P + "_COMPONENTS; ++c) {\n"
-         "        const int n = " + P + "_choices[c];\n"
-         "        int any = 0;\n"
-         "        for (a = 0; a < n; ++a) any = any || mask[first + a];\n"
-         "        if (!any) return -1;\n"
-         "        first += n;\n"
-         "    }\n"
-         "    first = 0;\n"
-         "    for (c = 0; c < " + P + "_COMPONENTS; ++c) {\n"
-         "        const int n = " + P + "_choices[c];\n"
-         "        int best = -1;\n"
-         "        for (a = 0; a < n; ++a)\n"
-         "            if (mask[first + a] && (best < 0 || " + P + "_out[first + a] > " + P +
-         "_out[first + best]))\n"
-         "                best = a;\n"
-         "        if (u != 0) {\n"
-         "            float total = 0.0f, cumulative = 0.0f;\n"
-         "            int last = best;\n"
-         "            const float top = " + P + "_out[first + best];\n"
-         "            for (a = 0; a < n; ++a)\n"
-         "                if (mask[first + a]) total += expf(" + P + "_out[first + a] - top);\n"
-         "            for (a = 0; a < n; ++a) {\n"
-         "                if (!mask[first + a]) continue;\n"
-         "                last = a;\n"
-         "                cumulative += expf(" + P + "_out[first + a] - top) / total;\n"
-         "                if (u[c] < cumulative) break;\n"
-         "            }\n"
-         "            best = last;\n"
-         "        }\n"
-         "        action[c] = best;\n"
-         "        first += n;\n"
-         "    }\n"
-         "    return 0;\n"
-         "}\n";
-    s += "\nint " + P + "_act_greedy(const float *observation, const unsigned char *mask, int *action) {\n"
-         "    return " + P + "_choose(observation, mask, 0, action);\n}\n";
-    s += "\nint " + P + "_act_sample(const float *observation, const unsigned char *mask, const float *u,\n"
-         "                   int *action) {\n"
-         "    return " + P + "_choose(observation, mask, u, action);\n}\n";
+    s += fill_template(reset_template,
+              {{"P", P},
+               {"clear_state",
+                gru ? fill_template("    int i;\n    for (i = 0; i < @H@; ++i) @P@_h[i] = 0.0f;\n",
+                           {{"P", P}, {"H", H}})
+                    : ""},
+               {"first_layer_input",
+                fill_template(gru ? "    @P@_gru_step(observation);\n"
+                           "    for (i = 0; i < @H@; ++i) @P@_a[i] = @P@_h[i];\n"
+                         : "    for (i = 0; i < @P@_OBSERVATIONS; ++i) @P@_a[i] = observation[i];\n",
+                     {{"P", P}, {"H", H}})},
+               {"layers", layers}});
+    s += fill_template(choose_template, {{"P", P}});
     out.source = std::move(s);
     return out;
 }

@@ -13,7 +13,7 @@
 /// team has more threads than the machine has cores), then sleep on a futex: the workers until
 /// the next job, the caller until its last chunk is done.
 ///
-/// Workers compute under the caller's floating-point mode (see float_mode.hpp), so a job
+/// Workers compute under the caller's floating-point mode (see detail/float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
 ///
 /// A team of more than one thread sets Eigen's own threading to one thread
@@ -32,7 +32,7 @@
 #include <thread>
 #include <vector>
 
-#include "maskrl/float_mode.hpp"
+#include "maskrl/detail/float_mode.hpp"
 
 namespace maskrl {
 
