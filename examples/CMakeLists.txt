@@ -5,9 +5,10 @@ target_link_libraries(maskrl-demo PRIVATE maskrl_programs_core maskrl_program_fl
 add_executable(maskrl-othello othello/main.cpp)
 target_link_libraries(maskrl-othello PRIVATE maskrl_programs_core maskrl_program_flags CLI11::CLI11)
 
-# maskrl-nav-core: the training loop (nav/train.cpp), the one translation unit that instantiates
-# the trainers for NavEnv; maskrl-nav and the example's tests link it instead of compiling it.
-add_library(maskrl-nav-core STATIC nav/train.cpp)
+# maskrl-nav-core: the training loop, compiled once (nav/train_mlp.cpp instantiates Ppo<NavEnv>,
+# nav/train_gru.cpp RecurrentPpo<NavEnv>: two files that build side by side); maskrl-nav and the
+# example's tests link it instead of compiling it.
+add_library(maskrl-nav-core STATIC nav/train.cpp nav/train_mlp.cpp nav/train_gru.cpp)
 target_include_directories(maskrl-nav-core PUBLIC nav)
 target_link_libraries(maskrl-nav-core PUBLIC maskrl_programs_core nlohmann_json::nlohmann_json
     PRIVATE maskrl_program_flags)

@@ -44,7 +44,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                     __builtin_trap();  // an accepted agent chose an action it may not take
         }
         (void)agent.policy.values(obs, slots, memory, ws);
-    } catch (const maskrl::CheckpointError&) {
+    } catch (const maskrl::FileError&) {
     } catch (const nav_example::UsageError&) {
     } catch (const maskrl::NonFiniteError&) {  // accepted weights so large that the logits
     }                                          // overflow: refused by name

@@ -42,7 +42,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             case 3: maskrl::decode_adam(bytes, 64, "fuzz"); break;
             default: maskrl::decode_rngs(bytes, "fuzz"); break;
         }
-    } catch (const maskrl::CheckpointError&) {
+    } catch (const maskrl::FileError&) {
     } catch (const maskrl::NonFiniteError&) {  // mode 5: accepted weights so large that
     }                                          // training overflows, refused by name
     return 0;

@@ -15,14 +15,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         const nlohmann::json meta = nav_example::parse_json_limited(text, "fuzz.mrl (meta)");
         (void)nav_example::mask_of_metadata(meta, "fuzz.mrl");
         (void)meta.dump();  // export copies the metadata this way
-    } catch (const maskrl::CheckpointError&) {
+    } catch (const maskrl::FileError&) {
     } catch (const nav_example::UsageError&) {
     }
     try {
         nav_example::TrainSettings s = nav_example::settings_of_metadata(text, "fuzz.mrl");
         s.ppo.validate();  // recorded settings that are accepted must be valid ones
         (void)nav_example::to_json(s).dump();
-    } catch (const maskrl::CheckpointError&) {
+    } catch (const maskrl::FileError&) {
     } catch (const nav_example::UsageError&) {
     } catch (const nav_example::SettingsError&) {
     }

@@ -39,7 +39,7 @@ struct Denial {
 };
 
 /// What to evaluate.
-struct EvalOptions {
+struct NavEvaluateOptions {
     std::uint64_t seed = 0;
     int episodes_per_set = 100;
     MaskKind mask = MaskKind::advanced;
@@ -51,7 +51,7 @@ struct EvalOptions {
     int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
     bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
     /// The critic's value is averaged over the states (before each step) that lie closer than
-    /// this to the target (m; 0 = not computed): Evaluation::value_near_target().
+    /// this to the target (m; 0 = not computed): NavEvaluationResult::value_near_target().
     double value_radius = 0;
 };
 
@@ -112,12 +112,12 @@ inline FailureCause failure_cause(const maskrl::envs::nav::EpisodeInfo& e, const
 /// The episodes of an evaluation, each as the environment accounts for it (EpisodeInfo:
 /// outcome, steps, reward, steps in contact) and where it left the robot, in plan order: map
 /// k of set s is `episodes[s * episodes_per_set + k]`.
-struct Evaluation {
+struct NavEvaluationResult {
     int episodes_per_set = 100;                            ///< maps per set
     std::vector<maskrl::envs::nav::EpisodeInfo> episodes;  ///< every episode, in plan order
     std::vector<EpisodeEnd> ends;                          ///< how each ended, in plan order
     double value_near_sum = 0;          ///< the critic's values summed over the near states
-    long long value_near_states = 0;    ///< states within EvalOptions::value_radius
+    long long value_near_states = 0;    ///< states within NavEvaluateOptions::value_radius
 
     /// The critic's mean value over the states near the target (NaN where none was, or the
     /// value was not asked for).
@@ -172,7 +172,7 @@ inline std::vector<std::pair<int, maskrl::envs::nav::Map>> evaluation_plan(std::
 }
 
 /// The evaluation environment configuration for `o`.
-inline maskrl::envs::nav::NavConfig evaluation_config(const EvalOptions& o) {
+inline maskrl::envs::nav::NavConfig evaluation_config(const NavEvaluateOptions& o) {
     maskrl::envs::nav::NavConfig c = maskrl::envs::nav::NavConfig::evaluation();
     c.mask = o.mask;
     c.deny_touch = o.denial.touch;
@@ -197,7 +197,7 @@ inline int uniform_allowed(maskrl::Mask<maskrl::envs::nav::action_count> mask, m
 /// Runs episode `index` of the plan alone (as evaluate() runs it, one sample at a time) and
 /// returns the robot's path; `env` is left at the episode's end.
 inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
-    const std::optional<NavPolicy>& policy, const EvalOptions& o, int index,
+    const std::optional<NavPolicy>& policy, const NavEvaluateOptions& o, int index,
     maskrl::envs::nav::NavEnv& env) {
     using maskrl::envs::nav::NavEnv;
     EvaluationPlan plan(o.seed, o.episodes_per_set);
@@ -236,15 +236,16 @@ inline std::vector<maskrl::envs::nav::Vec2> run_single_episode(
 /// episodes of a block (at most o.max_concurrent; the 600-map protocol is one) advance in lockstep so the networks
 /// see one batch per step; each episode has its own generator, so its actions do not depend on
 /// the others, and `o.threads` step the environments without changing a result.
-inline Evaluation evaluate(const std::optional<NavPolicy>& policy, const EvalOptions& o) {
+inline NavEvaluationResult evaluate(const std::optional<NavPolicy>& policy,
+                                    const NavEvaluateOptions& o) {
     using maskrl::envs::nav::NavEnv;
     EvaluationPlan plan(o.seed, o.episodes_per_set);
     const int total = plan.size();
-    Evaluation result{o.episodes_per_set, {}};
+    NavEvaluationResult result{o.episodes_per_set, {}};
     result.episodes.reserve(static_cast<std::size_t>(total));
     result.ends.reserve(static_cast<std::size_t>(total));
     if (o.max_concurrent < 1)
-        throw std::invalid_argument("EvalOptions.max_concurrent = " +
+        throw std::invalid_argument("NavEvaluateOptions.max_concurrent = " +
                                     std::to_string(o.max_concurrent) + ", expected >= 1");
     const int block = std::min(total, o.max_concurrent);
     std::vector<NavEnv> envs(static_cast<std::size_t>(block), NavEnv(evaluation_config(o)));
@@ -384,7 +385,7 @@ inline json summarise(const std::vector<const maskrl::envs::nav::EpisodeInfo*>& 
 }
 
 /// eval.json: overall and per-set summaries.
-inline json eval_report(const Evaluation& results) {
+inline json eval_report(const NavEvaluationResult& results) {
     std::vector<const maskrl::envs::nav::EpisodeInfo*> all;
     json sets = json::array();
     for (std::size_t s = 0; s < maskrl::envs::nav::evaluation_sets.size(); ++s) {
@@ -412,7 +413,7 @@ inline json eval_report(const Evaluation& results) {
 }
 
 /// One CSV row per episode.
-inline std::string episodes_csv(const Evaluation& results) {
+inline std::string episodes_csv(const NavEvaluationResult& results) {
     std::string out =
         "set,index,outcome,success,steps,reward,collision_steps,final_distance,final_contact,"
         "recent_travel,wheels_turning,blocked,failure\n";

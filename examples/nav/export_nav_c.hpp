@@ -41,9 +41,14 @@ extern "C" {
 #define NAV_FRAME_LAG @frame_lag@
 #define NAV_OBSERVATIONS @observations@
 #define NAV_SONAR_MAX @sonar_max@
-/* How the agent was trained: a decision every NAV_DECISION_STEPS steps (in between the
- * robot keeps its speeds, NAV_NO_ACTION, while the mask allows the decided action), and
- * the stall escape on top of the mask (pass NAV_STALL_ESCAPE to nav_agent_mask). */
+/* How the agent was trained: its mask (pass NAV_MASK_KIND to nav_agent_mask), a decision
+ * every NAV_DECISION_STEPS steps (in between the robot keeps its speeds, NAV_NO_ACTION,
+ * while the mask allows the decided action), and the stall escape on top of the mask (pass
+ * NAV_STALL_ESCAPE to nav_agent_mask). */
+#define NAV_MASK_NONE 0
+#define NAV_MASK_SIMPLE 1
+#define NAV_MASK_ADVANCED 2
+#define NAV_MASK_KIND @mask_kind@
 #define NAV_DECISION_STEPS @decision_steps@
 #define NAV_STALL_ESCAPE @stall_escape@
 
@@ -67,6 +72,9 @@ typedef struct {
 /* The advanced mask (the paper's Fig. 2): mask[NAV_ACTIONS], 1 = allowed; updates latch.
  * No action is never masked. */
 void nav_advanced_mask(const nav_sensors *in, nav_latch *latch, unsigned char *mask);
+/* The simple mask (the paper's): forward masked with an obstacle in front, backward with
+ * none anywhere, a turn with one on its side. No action is never masked. */
+void nav_simple_mask(const nav_sensors *in, unsigned char *mask);
 
 /* The last NAV_FRAME_LAG + 1 frames of the episode. */
 typedef struct {
@@ -91,10 +99,11 @@ void nav_observation(const nav_frames *f, float *observation);
 /* Whether the robot is stalled: its wheels turn, yet the target's distance and bearing in
  * the current frame are exactly those of the frame NAV_FRAME_LAG steps back. */
 int nav_stalled(const nav_frames *f, float wheel_left, float wheel_right);
-/* The mask the agent acts under: the advanced mask, then, with stall_escape and a stalled
- * robot, every action but keeping the speeds and carrying on the current motion. */
+/* The mask the agent acts under: mask_kind's mask (NAV_MASK_NONE: every action), then,
+ * with stall_escape and a stalled robot, every action but keeping the speeds and carrying on
+ * the current motion. */
 void nav_agent_mask(const nav_sensors *in, nav_latch *latch, const nav_frames *f,
-                    int stall_escape, unsigned char *mask);
+                    int mask_kind, int stall_escape, unsigned char *mask);
 
 #ifdef __cplusplus
 }
@@ -182,6 +191,16 @@ void nav_advanced_mask(const nav_sensors *in, nav_latch *latch, unsigned char *m
     }
 }
 
+void nav_simple_mask(const nav_sensors *in, unsigned char *mask) {
+    const float *r = in->readings;
+    int i;
+    for (i = 0; i < NAV_ACTIONS; ++i) mask[i] = 1;
+    if (nav_any_below(r, @front_first@, @front_last@)) mask[NAV_FORWARD] = 0;
+    if (!nav_any_below(r, 0, NAV_SONARS - 1)) mask[NAV_BACKWARD] = 0;
+    if (nav_any_below(r, @left_first@, @left_last@)) mask[NAV_TURN_LEFT] = 0;
+    if (nav_any_below(r, @right_first@, @right_last@)) mask[NAV_TURN_RIGHT] = 0;
+}
+
 void nav_frames_reset(nav_frames *f) {
     int i, j;
     for (i = 0; i <= NAV_FRAME_LAG; ++i)
@@ -214,11 +233,17 @@ int nav_stalled(const nav_frames *f, float wheel_left, float wheel_right) {
 }
 
 void nav_agent_mask(const nav_sensors *in, nav_latch *latch, const nav_frames *f,
-                    int stall_escape, unsigned char *mask) {
+                    int mask_kind, int stall_escape, unsigned char *mask) {
     const float drive = in->wheel_left + in->wheel_right;
     const float turn = in->wheel_right - in->wheel_left;
     int i, carry_on;
-    nav_advanced_mask(in, latch, mask);
+    if (mask_kind == NAV_MASK_ADVANCED) {
+        nav_advanced_mask(in, latch, mask);
+    } else if (mask_kind == NAV_MASK_SIMPLE) {
+        nav_simple_mask(in, mask);
+    } else {
+        for (i = 0; i < NAV_ACTIONS; ++i) mask[i] = 1;
+    }
     if (!stall_escape || !nav_stalled(f, in->wheel_left, in->wheel_right)) return;
     carry_on = drive > 0.0f ? NAV_FORWARD : drive < 0.0f ? NAV_BACKWARD
              : turn > 0.0f ? NAV_TURN_LEFT : turn < 0.0f ? NAV_TURN_RIGHT : NAV_NO_ACTION;
@@ -240,9 +265,18 @@ void nav_observation(const nav_frames *f, float *observation) {
 
 }  // namespace detail
 
-/// The files for an agent trained with a decision every `decision_steps` steps and (or not)
-/// the stall escape; both are recorded in nav_robot.h for the control loop.
-inline NavRobotC nav_robot_c(int decision_steps = 1, bool stall_escape = false) {
+/// The C macro naming `mask` in nav_robot.h (NAV_MASK_NONE, _SIMPLE or _ADVANCED).
+inline std::string c_mask_kind(maskrl::envs::nav::MaskKind mask) {
+    using maskrl::envs::nav::MaskKind;
+    return mask == MaskKind::advanced ? "NAV_MASK_ADVANCED"
+           : mask == MaskKind::simple ? "NAV_MASK_SIMPLE"
+                                      : "NAV_MASK_NONE";
+}
+
+/// The files for an agent trained with `mask`, a decision every `decision_steps` steps and
+/// (or not) the stall escape; all three are recorded in nav_robot.h for the control loop.
+inline NavRobotC nav_robot_c(maskrl::envs::nav::MaskKind mask, int decision_steps,
+                             bool stall_escape) {
     namespace nav = maskrl::envs::nav;
     using nav::NavEnv;
     const auto n = [](float x) { return maskrl::c_literal(x); };
@@ -259,6 +293,7 @@ inline NavRobotC nav_robot_c(int decision_steps = 1, bool stall_escape = false) 
         {"sonar_max", n(nav::sonar_max_reading)},
         {"decision_steps", i(decision_steps)},
         {"stall_escape", i(stall_escape ? 1 : 0)},
+        {"mask_kind", c_mask_kind(mask)},
         {"thresholds", thresholds},
         {"detect_reading", n(nav::sonar_detect_reading)},
         {"front_first", i(nav::front_first)},

@@ -137,10 +137,10 @@ class StagedFiles {
     /// Stages `bytes` for `path` (absent or a regular file; anything else is refused by name).
     void add(const fs::path& path, std::string_view bytes) {
         std::error_code ec;
-        const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
+        const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
         if (!kind.empty())
-            throw maskrl::CheckpointError(path.string() + ": is " + kind +
-                                          "; only a regular file or a new path is written");
+            throw maskrl::FileError(path.string() + ": is " + kind +
+                                    "; only a regular file or a new path is written");
         staged_.emplace_back(path, maskrl::write_temporary_beside(path, bytes));
     }
 
@@ -153,8 +153,8 @@ class StagedFiles {
             if (::rename(tmp.c_str(), path.c_str()) != 0) {
                 const int error = errno;
                 staged_.erase(staged_.begin(), staged_.begin() + static_cast<long>(i));
-                throw maskrl::CheckpointError(path.string() + ": renaming its temporary file "
-                                              "failed (" + std::strerror(error) + ")");
+                throw maskrl::FileError(path.string() + ": renaming its temporary file failed (" +
+                                        std::strerror(error) + ")");
             }
         }
         for (const auto& [path, tmp] : staged_) maskrl::sync_folder_of(path);
@@ -273,7 +273,7 @@ class LogFile {
         if (!refused.empty()) {
             ::close(fd_);
             fd_ = -1;
-            throw maskrl::CheckpointError(path_.string() + ": " + refused);
+            throw maskrl::FileError(path_.string() + ": " + refused);
         }
         size_ = append ? static_cast<std::uint64_t>(st.st_size) : 0;
     }
@@ -316,8 +316,7 @@ class LogFile {
 
   private:
     [[noreturn]] void fail(const std::string& what) const {
-        throw maskrl::CheckpointError(path_.string() + ": " + what + " (" + std::strerror(errno) +
-                                      ")");
+        throw maskrl::FileError(path_.string() + ": " + what + " (" + std::strerror(errno) + ")");
     }
     fs::path path_;
     int fd_ = -1;
@@ -359,7 +358,7 @@ void require_replaceable_outputs(const fs::path& dir, const Names& names,
     for (const auto& name : names) {
         const fs::path path = dir / name;
         std::error_code ec;
-        const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
+        const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
         if (!kind.empty())
             throw UsageError(flag + " " + dir.string() + ": " + path.string() + " is " + kind +
                              "; only a regular file or a new path is written there");
@@ -369,7 +368,7 @@ void require_replaceable_outputs(const fs::path& dir, const Names& names,
 /// require_replaceable_outputs for the one output file `path` (given as `flag`).
 inline void require_replaceable_output(const fs::path& path, const std::string& flag) {
     std::error_code ec;
-    const std::string kind = maskrl::detail::special_file_kind(fs::symlink_status(path, ec));
+    const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
     if (!kind.empty())
         throw UsageError(flag + " " + path.string() + ": is " + kind +
                          "; only a regular file or a new path is written there");
@@ -485,7 +484,7 @@ auto naming_allocation_failure(const std::string& origin, Read&& read) -> declty
     try {
         return read();
     } catch (const std::bad_alloc&) {
-        throw maskrl::CheckpointError(origin + ": not enough memory to read it");
+        throw maskrl::FileError(origin + ": not enough memory to read it");
     }
 }
 
@@ -503,7 +502,7 @@ inline json read_json_file(const fs::path& path) {
     std::string text;
     try {
         text = maskrl::read_regular_file(path, max_json_bytes, what, /*allow_pipe=*/true);
-    } catch (const maskrl::CheckpointError& e) {
+    } catch (const maskrl::FileError& e) {
         throw UsageError(e.what());
     }
     return parse_json_limited(text, what);

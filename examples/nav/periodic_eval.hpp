@@ -51,9 +51,9 @@ inline constexpr std::array<FailureCause, 5> periodic_failure_causes{
 
 /// The evaluation options of the periodic evaluation: sampled actions with the agent's mask,
 /// one thread, no progress lines.
-inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind mask,
+inline NavEvaluateOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind mask,
                                          int decision_steps, bool stall_escape) {
-    EvalOptions o;
+    NavEvaluateOptions o;
     o.decision_steps = decision_steps;
     o.stall_escape = stall_escape;
     o.seed = s.seed;
@@ -68,8 +68,9 @@ inline EvalOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind
 
 /// Runs `policy` on the periodic evaluation's maps (in the calling thread).
 inline PeriodicEvalResult run_periodic_eval(const std::optional<NavPolicy>& policy,
-                                            const EvalOptions& options, long long total_steps) {
-    const Evaluation ev = evaluate(policy, options);
+                                            const NavEvaluateOptions& options,
+                                            long long total_steps) {
+    const NavEvaluationResult ev = evaluate(policy, options);
     std::vector<const maskrl::envs::nav::EpisodeInfo*> all;
     for (const auto& e : ev.episodes) all.push_back(&e);
     const json s = summarise(all);  // the figures eval.json reports
@@ -126,7 +127,7 @@ class PeriodicEvaluator {
     }
 
   private:
-    EvalOptions options_;
+    NavEvaluateOptions options_;
     std::optional<NavPolicy> snapshot_;
     std::future<PeriodicEvalResult> job_;
 };

@@ -190,6 +190,18 @@ inline TrainSettings tuned_preset() {
 /// The names preset_by_name() knows, for messages.
 inline constexpr const char* preset_names = "quick, paper or tuned";
 
+/// The limits of recurrent training (in float32, in one process; RecurrentPpo also runs on
+/// one thread): throws SettingsError naming the setting that breaks one. Checked by
+/// `maskrl-nav train` before it takes the folder, and by train() for its other callers.
+inline void check_gru_limits(const TrainSettings& s, bool under_mpirun) {
+    if (s.policy != PolicyKind::gru) return;
+    if (s.ppo.precision != maskrl::Precision::fp32)
+        throw SettingsError("--precision bf16: a GRU policy trains in fp32");
+    if (under_mpirun)
+        throw SettingsError("--policy gru: recurrent training runs in one process, not under "
+                            "mpirun");
+}
+
 /// The preset of that name, or nullopt.
 inline std::optional<TrainSettings> preset_by_name(const std::string& name) {
     if (name == "paper") return paper_preset();

@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <limits>
 #include <optional>
+#include <span>
+#include <stdexcept>
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
 #include <maskrl/ppo.hpp>
@@ -61,9 +63,10 @@ inline std::string run_id_of_settings(TrainSettings s) {
     const maskrl::PpoConfig defaults;
     s.ppo.learner_threads = defaults.learner_threads;
     s.ppo.env_threads = defaults.env_threads;
+    const std::string settings = to_json(s).dump();
     char text[17];
     std::snprintf(text, sizeof text, "%016llx",
-                  static_cast<unsigned long long>(maskrl::detail::fnv1a64(to_json(s).dump())));
+                  static_cast<unsigned long long>(maskrl::fnv1a(std::string_view(settings))));
     return text;
 }
 
@@ -148,24 +151,98 @@ inline std::string percent(double fraction) {
 /// steps in contact, the shares of the maps failed by each cause, and the critic's mean value
 /// near the target ("nan" where no episode came within near_target_m); last the run's id
 /// (run_id_of_settings; not counted in log_columns, which are the numbers).
-inline constexpr std::string_view log_header =
-    "total_steps,stage,episodes,success_rate,ep_reward_mean,ep_length_mean,policy_loss,"
-    "value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,"
-    "steps_per_second,eval_success_rate,eval_reward_mean,eval_length_mean,"
-    "eval_contact_steps_mean,eval_pressed_on_obstacle,eval_wedged,eval_parked_near_target,"
-    "eval_parked_elsewhere,eval_moving,eval_value_near_target,run_id\n";
-inline constexpr int log_training_columns = 14;
-inline constexpr int log_eval_columns = 10;
+inline constexpr std::array<std::string_view, 14> log_training_names = {
+    "total_steps", "stage",   "episodes",  "success_rate",  "ep_reward_mean",
+    "ep_length_mean", "policy_loss", "value_loss", "entropy", "approx_kl",
+    "clip_fraction",  "explained_variance", "learning_rate", "steps_per_second"};
+inline constexpr std::array<std::string_view, 10> log_eval_names = {
+    "eval_success_rate",       "eval_reward_mean",     "eval_length_mean",
+    "eval_contact_steps_mean", "eval_pressed_on_obstacle", "eval_wedged",
+    "eval_parked_near_target", "eval_parked_elsewhere", "eval_moving",
+    "eval_value_near_target"};
+inline constexpr int log_training_columns = static_cast<int>(log_training_names.size());
+inline constexpr int log_eval_columns = static_cast<int>(log_eval_names.size());
 /// The periodic evaluation's columns of logs written before the failure shares and the value
 /// (they are read, and padded with "nan" on --resume).
 inline constexpr int log_eval_columns_v1 = 4;
+
+/// train.csv's header line: the names above, then run_id.
+inline const std::string& log_header() {
+    static const std::string header = [] {
+        std::string h;
+        for (const auto names : {std::span<const std::string_view>(log_training_names),
+                                 std::span<const std::string_view>(log_eval_names)})
+            for (const std::string_view name : names) h += std::string(name) + ",";
+        return h + "run_id\n";
+    }();
+    return header;
+}
+
+/// Fields of a train.csv row set by column name (one of `names`); text() joins them in the
+/// header's order, and refuses (std::logic_error) a row with a column not set, so a field can
+/// never land in another's column.
+template <std::size_t N>
+class LogFields {
+  public:
+    explicit LogFields(const std::array<std::string_view, N>& names) : names_(names) {}
+
+    /// Sets column `name` to `value` written with the printf `format`.
+    LogFields& set(std::string_view name, double value, const char* format = "%.6g") {
+        char text[64];
+        std::snprintf(text, sizeof text, format, value);
+        fields_[index(name)] = text;
+        return *this;
+    }
+    /// Sets an integer column.
+    LogFields& set_integer(std::string_view name, long long value) {
+        fields_[index(name)] = std::to_string(value);
+        return *this;
+    }
+    /// The fields, comma-separated, in the header's order.
+    std::string text() const {
+        std::string out;
+        for (std::size_t i = 0; i < N; ++i) {
+            if (!fields_[i]) throw std::logic_error("train.csv: column " + std::string(names_[i]) +
+                                                    " not set");
+            out += (i ? "," : "") + *fields_[i];
+        }
+        return out;
+    }
+
+  private:
+    std::size_t index(std::string_view name) const {
+        for (std::size_t i = 0; i < N; ++i)
+            if (names_[i] == name) return i;
+        throw std::logic_error("train.csv has no column " + std::string(name));
+    }
+    const std::array<std::string_view, N>& names_;
+    std::array<std::optional<std::string>, N> fields_;
+};
+
 inline constexpr int log_columns = log_training_columns + log_eval_columns;
 
-/// A periodic evaluation's fields in train.csv's column order.
+/// A periodic evaluation's fields in train.csv's column order (log_eval_names).
 inline std::array<double, log_eval_columns> eval_fields(const PeriodicEvalResult& r) {
-    const auto& f = r.failure_shares;
+    const auto& f = r.failure_shares;  // in periodic_failure_causes' order
     return {r.success_rate, r.reward_mean, r.length_mean, r.contact_steps_mean, f[0], f[1],
             f[2], f[3], f[4], r.value_near_target};
+}
+
+/// A periodic evaluation's part of a train.csv row, by column name.
+inline std::string eval_row_text(const PeriodicEvalResult& r) {
+    const auto& f = r.failure_shares;  // in periodic_failure_causes' order
+    LogFields<log_eval_columns> row(log_eval_names);
+    row.set("eval_success_rate", r.success_rate)
+        .set("eval_reward_mean", r.reward_mean)
+        .set("eval_length_mean", r.length_mean)
+        .set("eval_contact_steps_mean", r.contact_steps_mean)
+        .set("eval_pressed_on_obstacle", f[0])
+        .set("eval_wedged", f[1])
+        .set("eval_parked_near_target", f[2])
+        .set("eval_parked_elsewhere", f[3])
+        .set("eval_moving", f[4])
+        .set("eval_value_near_target", r.value_near_target);
+    return row.text();
 }
 
 /// The curves train.csv feeds (curves.svg).

@@ -47,6 +47,16 @@ struct ExportedC {
     long long parameters = 0;     ///< the actor's parameters
 };
 
+/// Whether `p` can be export_c's prefix: a C identifier of 1 to 40 characters.
+inline bool valid_c_prefix(const std::string& p) {
+    if (p.empty() || p.size() > 40 ||
+        !(std::isalpha(static_cast<unsigned char>(p[0])) || p[0] == '_'))
+        return false;
+    return std::all_of(p.begin(), p.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+    });
+}
+
 /// A float as a C literal that reads back to the same bits ("%.9g", an 'f' suffix, and
 /// always a decimal point or exponent).
 inline std::string c_literal(float x) {
@@ -86,14 +96,6 @@ inline std::string fill_template(std::string_view text,
 }
 
 namespace detail {
-
-inline bool valid_c_prefix(const std::string& p) {
-    if (p.empty() || p.size() > 40 || !(std::isalpha(static_cast<unsigned char>(p[0])) || p[0] == '_'))
-        return false;
-    return std::all_of(p.begin(), p.end(), [](char c) {
-        return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
-    });
-}
 
 /// `values` as the body of a C array initialiser, 8 to a line.
 template <class T, class Format>

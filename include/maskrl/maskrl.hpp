@@ -10,6 +10,7 @@
 #include "maskrl/errors.hpp"
 #include "maskrl/evaluate.hpp"
 #include "maskrl/export_c.hpp"
+#include "maskrl/file_io.hpp"
 #include "maskrl/gae.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mask.hpp"

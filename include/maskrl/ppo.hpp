@@ -44,17 +44,13 @@
 
 namespace maskrl {
 
-
 /// Maskable PPO on copies of environment `E`.
 template <Environment E>
 class Ppo : public PpoTrainerBase<E> {
     using Base = PpoTrainerBase<E>;
-    using Base::components;
-    using Base::config_;
-    using Base::envs_;
-    using Base::iterations_;
-    using Base::rng_;
-    using Base::total_steps_;
+    // the base's members, found without this-> (the base depends on E)
+    using Base::components, Base::config_, Base::envs_, Base::iterations_, Base::rng_,
+        Base::total_steps_;
 
 public:
     /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
@@ -77,9 +73,7 @@ public:
 
     // ---- Settings and state (and PpoTrainerBase's) ------------------------------------------
 
-    using Base::action_space;
-    using Base::observation_size;
-    using Base::rollout_size;
+    using Base::action_space, Base::observation_size, Base::rollout_size;
     /// Steps collected per iteration by all ranks together (what total_steps() advances by).
     long long steps_per_iteration() const { return rollout_size() * parallel_.ranks(); }
     /// How this trainer takes part in data-parallel training.

@@ -49,12 +49,9 @@ namespace maskrl {
 template <Environment E>
 class RecurrentPpo : public PpoTrainerBase<E> {
     using Base = PpoTrainerBase<E>;
-    using Base::components;
-    using Base::config_;
-    using Base::envs_;
-    using Base::iterations_;
-    using Base::rng_;
-    using Base::total_steps_;
+    // the base's members, found without this-> (the base depends on E)
+    using Base::components, Base::config_, Base::envs_, Base::iterations_, Base::rng_,
+        Base::total_steps_;
 
   public:
     /// Trains on `config.n_envs` copies of `prototype`; `seed` fixes initialisation, episode
@@ -73,9 +70,7 @@ class RecurrentPpo : public PpoTrainerBase<E> {
     void update_policy(IterationStats& stats);
 
     // (and PpoTrainerBase's settings and state)
-    using Base::action_space;
-    using Base::observation_size;
-    using Base::rollout_size;
+    using Base::action_space, Base::observation_size, Base::rollout_size;
     const RecurrentConfig& recurrent_config() const { return recurrent_; }
 
     /// Steps collected per iteration (what total_steps() advances by).

@@ -269,8 +269,9 @@ TEST_CASE("checkpoint: saving never replaces a special file or follows a planted
                          doctest::Contains("is a directory; only a regular file or a new path"),
                          CheckpointError);
     CHECK(fs::is_directory(dir / "a-directory"));
+    // the general writer's error is FileError (CheckpointError is one kind of it)
     CHECK_THROWS_WITH_AS(write_file_atomically("/dev/null", "x"), doctest::Contains("is a device"),
-                         CheckpointError);
+                         FileError);
     CHECK(fs::is_character_file("/dev/null"));
     // a link planted at the path, or at the old temporary name, redirects nothing
     write_bytes(dir / "victim.txt", "keep me");
@@ -299,7 +300,7 @@ TEST_CASE("checkpoint: reading refuses directories, devices and FIFOs by name, b
 #endif
     write_bytes(dir / "big.txt", std::string(64, 'x'));
     CHECK_THROWS_WITH_AS(read_regular_file(dir / "big.txt", 10, "big.txt"),
-                         "big.txt: 64 bytes, more than the 10 allowed", CheckpointError);
+                         "big.txt: 64 bytes, more than the 10 allowed", FileError);
 }
 
 TEST_CASE("checkpoint: every field of the training state is checked against what is possible") {

@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
     const auto run = [&](const char* label, const std::string& file, bool stall_escape,
                          const NavPolicy& c_float, const NavPolicy& c_int8) {
         const LoadedAgent agent = load_agent(file);
-        EvalOptions o;
+        NavEvaluateOptions o;
         o.seed = 20261212;
         o.episodes_per_set = per_set;
         o.mask = agent.mask;

@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -20,6 +21,7 @@
 #include "../nav/conformance_cases.hpp"
 #include "agent.hpp"
 #include "evaluate.hpp"
+#include "export_nav_c.hpp"
 
 extern "C" {
 #include "cue_gru.h"
@@ -46,10 +48,15 @@ struct Recorded {
     double largest_frame_error = 0;
 };
 
-Recorded record(const maskrl::ActorCritic& policy, int states) {
+Recorded record(const maskrl::ActorCritic& policy, int states,
+                nav::MaskKind mask_kind = nav::MaskKind::advanced) {
     Recorded r;
-    EvalOptions o;
+    NavEvaluateOptions o;
+    o.mask = mask_kind;
     o.stall_escape = true;  // the C mask with the escape against the simulator's
+    const int c_mask_kind = mask_kind == nav::MaskKind::advanced ? NAV_MASK_ADVANCED
+                            : mask_kind == nav::MaskKind::simple ? NAV_MASK_SIMPLE
+                                                                 : NAV_MASK_NONE;
     nav::NavEnv env(evaluation_config(o));
     std::array<float, nav::NavEnv::observation_size> obs{};
     std::array<unsigned char, nav::action_count> c_mask{};
@@ -79,7 +86,7 @@ Recorded record(const maskrl::ActorCritic& policy, int states) {
             r.stalls += nav_stalled(&frames, static_cast<float>(env.wheel_speeds().left),
                                   static_cast<float>(env.wheel_speeds().right));
             const nav_sensors s = sensors();
-            nav_agent_mask(&s, &latch, &frames, 1, c_mask.data());
+            nav_agent_mask(&s, &latch, &frames, c_mask_kind, 1, c_mask.data());
             const auto m = env.action_mask();
             for (int a = 0; a < nav::action_count; ++a) {
                 mask[a] = m.allowed(a);
@@ -163,6 +170,24 @@ TEST_CASE("export c: the C policy acts as the library's on 12 000 evaluation sta
     CHECK(r.frame_differences == 0);
     CHECK(r.stalls > 0);  // the escape was compared too
     MESSAGE("largest frame difference ", r.largest_frame_error, "; stalled steps ", r.stalls);
+}
+
+TEST_CASE("export c: nav_agent_mask applies the agent's mask kind, as the simulator does") {
+    // an agent trained without a mask, or with the simple one, acts under that mask on the
+    // robot too: nav_robot.h records the kind, nav_agent_mask applies it
+    const LoadedAgent agent = load_agent(default_agent_path());
+    REQUIRE(agent.policy.mlp());
+    for (const nav::MaskKind kind :
+         {nav::MaskKind::none, nav::MaskKind::simple, nav::MaskKind::advanced}) {
+        const std::string name(nav::to_string(kind));
+        INFO("mask " << name);
+        const Recorded r = record(*agent.policy.mlp(), 3000, kind);
+        CHECK(r.mask_differences == 0);
+        const NavRobotC files = nav_robot_c(kind, 1, false);
+        std::string macro = "NAV_MASK_" + name;
+        for (char& c : macro) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+        CHECK(files.header.find("#define NAV_MASK_KIND " + macro + "\n") != std::string::npos);
+    }
 }
 
 TEST_CASE("export c: the small agent's C policy acts as its library policy on the same states") {

@@ -9,8 +9,8 @@
 namespace nav_example {
 
 /// A quiet evaluation of one map per set from `seed`.
-inline EvalOptions one_map_per_set(std::uint64_t seed) {
-    EvalOptions o;
+inline NavEvaluateOptions one_map_per_set(std::uint64_t seed) {
+    NavEvaluateOptions o;
     o.seed = seed;
     o.episodes_per_set = 1;
     o.progress_seconds = 0;

@@ -90,7 +90,7 @@ TEST_CASE("files: a log write that fails names the file and leaves whole rows") 
         for (int row = 0; row < 20 && !failed; ++row) {
             try {
                 log.write("1234567890,row\n");
-            } catch (const maskrl::CheckpointError& e) {
+            } catch (const maskrl::FileError& e) {
                 failed = true;
                 CHECK(std::string(e.what()) ==
                       path.string() + ": write failed (File too large)");
@@ -104,10 +104,10 @@ TEST_CASE("files: a log write that fails names the file and leaves whole rows") 
     CHECK(text.size() == 7 + 15 * ((100 - 7) / 15));
     // a log is never written through a link or into a device
     fs::create_symlink(dir / "elsewhere.csv", dir / "linked.csv");
-    CHECK_THROWS_AS(LogFile(dir / "linked.csv"), maskrl::CheckpointError);
+    CHECK_THROWS_AS(LogFile(dir / "linked.csv"), maskrl::FileError);
     CHECK(!fs::exists(dir / "elsewhere.csv"));
     CHECK_THROWS_WITH_AS(LogFile("/dev/null"), "/dev/null: is not a regular file",
-                         maskrl::CheckpointError);
+                         maskrl::FileError);
 }
 
 TEST_CASE("files: resuming keeps the whole rows of the partial log only") {
@@ -122,7 +122,7 @@ TEST_CASE("files: resuming keeps the whole rows of the partial log only") {
     const std::string row5 = "240,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,,,,,,,\n";
     const std::string later = "300,1,3,1,2,3,4,5,6,7,8,9,10,11,,,,,,,,,,\n";
     write_text_file(dir / "log.part",
-                    std::string(log_header) + row1 + "\n" + "150,0,1,1\n" + row2 + "\n" +
+                    log_header() + row1 + "\n" + "150,0,1,1\n" + row2 + "\n" +
                         "210,0,2,1,2,3,4,5,6,7,8,9,10,12,0.5,,,\n" +  // evaluation half there
                         "215,0,2,1,2,3,4,5,6,7,8,9,10,12,,,,,\n" +     // one field too many
                         "216,0,2,1,2,3,4,5,6,7,8,9,10,12,1,2,3,4,5,6,7,8,9\n" +  // one too few
@@ -222,15 +222,15 @@ TEST_CASE("files: checkpoint metadata that maskrl-nav did not write is refused b
 }
 
 TEST_CASE("nav example: evaluation in blocks gives the episodes of one batch") {
-    EvalOptions o;
+    NavEvaluateOptions o;
     o.seed = 11;
     o.episodes_per_set = 3;  // 18 episodes
     o.threads = 1;
     o.progress_seconds = 0;
     const std::optional<maskrl::ActorCritic> uniform;  // the random policy: no network batch
-    const Evaluation whole = evaluate(uniform, o);
+    const NavEvaluationResult whole = evaluate(uniform, o);
     o.max_concurrent = 5;  // blocks of 5, 5, 5, 3
-    const Evaluation blocks = evaluate(uniform, o);
+    const NavEvaluationResult blocks = evaluate(uniform, o);
     REQUIRE(whole.episodes.size() == 18);
     REQUIRE(blocks.episodes.size() == 18);
     for (std::size_t i = 0; i < 18; ++i) {

@@ -118,7 +118,7 @@ TEST_CASE("nav example end to end: train, checkpoint, load, evaluate") {
     CHECK(meta["mask"] == "advanced");
     CHECK(meta["stages_done"] == 2);
 
-    EvalOptions o;
+    NavEvaluateOptions o;
     o.seed = 77;
     o.episodes_per_set = 1;
     o.progress_seconds = 0;
@@ -148,7 +148,7 @@ TEST_CASE("nav example end to end: train, checkpoint, load, evaluate") {
 
 TEST_CASE("nav example: evaluation is deterministic for a fixed seed") {
     const maskrl::ActorCritic policy = small_policy(4);
-    EvalOptions o = one_map_per_set(5);
+    NavEvaluateOptions o = one_map_per_set(5);
     auto a = episodes_csv(evaluate(policy, o));
     auto b = episodes_csv(evaluate(policy, o));
     CHECK(a == b);
@@ -164,13 +164,13 @@ TEST_CASE("nav example: evaluation is deterministic for a fixed seed") {
 
 TEST_CASE("nav example: the critic's value over the states near the target") {
     const maskrl::ActorCritic policy = small_policy(4);
-    EvalOptions o = one_map_per_set(5);
-    const Evaluation plain = evaluate(policy, o);
+    NavEvaluateOptions o = one_map_per_set(5);
+    const NavEvaluationResult plain = evaluate(policy, o);
     CHECK(plain.value_near_states == 0);
     CHECK(std::isnan(plain.value_near_target()));
     // a radius that takes in every state: one value per step, and the same episodes
     o.value_radius = 1e9;
-    const Evaluation all = evaluate(policy, o);
+    const NavEvaluationResult all = evaluate(policy, o);
     long long steps = 0;
     for (const auto& e : all.episodes) steps += e.steps;
     CHECK(all.value_near_states == steps);
@@ -183,7 +183,7 @@ TEST_CASE("nav example: the critic's value over the states near the target") {
     CHECK(evaluate(constant, o).value_near_target() == 12.5);
     // within 1 m: a subset of the states
     o.value_radius = near_target_m;
-    const Evaluation near = evaluate(policy, o);
+    const NavEvaluationResult near = evaluate(policy, o);
     CHECK(near.value_near_states <= steps);
     int reached = 0;  // a reached target was approached through the last metre
     for (const auto& e : near.episodes)
@@ -498,11 +498,11 @@ TEST_CASE("eval: failures are told apart by how the episode ended") {
     // evaluate() records an end for every episode, and the report counts the failures
     const maskrl::ActorCritic policy(48, maskrl::ActionSpace::discrete(5),
                                      {{16}, {16}, maskrl::Activation::tanh});
-    EvalOptions o;
+    NavEvaluateOptions o;
     o.seed = 12;
     o.episodes_per_set = 1;
     o.progress_seconds = 0;
-    const Evaluation ev = evaluate(std::optional<maskrl::ActorCritic>(policy), o);
+    const NavEvaluationResult ev = evaluate(std::optional<maskrl::ActorCritic>(policy), o);
     REQUIRE(ev.ends.size() == ev.episodes.size());
     const json report = eval_report(ev);
     int failed = 0, counted = 0;

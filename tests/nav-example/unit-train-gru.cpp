@@ -54,9 +54,9 @@ TEST_CASE("train --policy gru: the agent has its GRU, evaluates the same way twi
     const LoadedAgent agent = load_agent(base / "full" / "agent.mrl");
     REQUIRE(agent.policy.recurrent());
     CHECK(agent.policy.kind() == "gru");
-    EvalOptions o = one_map_per_set(31);
+    NavEvaluateOptions o = one_map_per_set(31);
     o.value_radius = 1e9;  // the critic, with memory, sees every step
-    const Evaluation one = evaluate(agent.policy, o), two = evaluate(agent.policy, o);
+    const NavEvaluationResult one = evaluate(agent.policy, o), two = evaluate(agent.policy, o);
     CHECK(episodes_csv(one) == episodes_csv(two));
     long long steps = 0;
     for (const auto& e : one.episodes) steps += e.steps;

@@ -62,7 +62,7 @@ void run_eval(const EvalCommandOptions& c) {
     if (!c.policy.empty() && c.policy != "random")
         throw UsageError("--policy: '" + c.policy + "' is not random");
     require_output_path(c.out, "--out");
-    EvalOptions o;
+    NavEvaluateOptions o;
     o.seed = c.seed;
     o.episodes_per_set = c.per_set;
     o.denial = parse_denial(c.deny_ds, c.no_touch);
@@ -76,7 +76,7 @@ void run_eval(const EvalCommandOptions& c) {
     const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());
     // what the end would refuse, refused before the evaluation
     require_replaceable_outputs(out, {"episodes.csv", "eval.json"}, "--out");
-    const Evaluation results = evaluate(policy, o);
+    const NavEvaluationResult results = evaluate(policy, o);
     json report = eval_report(results);
     report["config"] = {{"agent", c.agent.empty() ? "random" : c.agent},
                         {"policy", policy ? policy->kind() : "random"},

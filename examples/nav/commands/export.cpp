@@ -37,7 +37,7 @@ void export_mrl(const ExportOptions& o, const LoadedAgent& a) {
 void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
     if (o.weights != "float32" && o.weights != "int8")
         throw UsageError("--weights: '" + o.weights + "' is not float32 or int8");
-    if (!maskrl::detail::valid_c_prefix(o.prefix) || o.prefix == "nav_robot")
+    if (!maskrl::valid_c_prefix(o.prefix) || o.prefix == "nav_robot")
         throw UsageError("--prefix: '" + o.prefix.substr(0, 60) +
                          "' is not a C identifier of 1 to 40 characters (nor nav_robot)");
     const maskrl::ExportCOptions options{
@@ -46,7 +46,7 @@ void export_c_files(const ExportOptions& o, const LoadedAgent& a) {
     // a GRU agent's state lives in the C file: <prefix>_reset() at each new goal
     const maskrl::ExportedC policy = a.policy.mlp() ? maskrl::export_c(*a.policy.mlp(), options)
                                                     : maskrl::export_c(*a.policy.gru(), options);
-    const NavRobotC robot = nav_robot_c(a.decision_steps, a.stall_escape);
+    const NavRobotC robot = nav_robot_c(a.mask, a.decision_steps, a.stall_escape);
     const fs::path dir(o.out);
     require_writable_dir(dir);
     const std::pair<std::string, const std::string*> files[] = {

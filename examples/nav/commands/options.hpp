@@ -60,7 +60,8 @@ inline bool parse_stall_escape_option(const std::string& value, bool fallback) {
 /// The agent's policy (none for an empty path) and the mask to evaluate with: `mask_option`
 /// if given, else the agent's own, else the advanced mask.
 inline std::optional<NavPolicy> policy_and_mask(const std::string& agent_path,
-                                                const std::string& mask_option, EvalOptions& o) {
+                                                const std::string& mask_option,
+                                                NavEvaluateOptions& o) {
     std::optional<NavPolicy> policy;
     if (!agent_path.empty()) {
         LoadedAgent a = load_agent(agent_path);

@@ -28,7 +28,7 @@ struct RenderOptions {
 
 void run_render(const RenderOptions& r) {
     require_output_path(r.out, "--out");
-    EvalOptions o;
+    NavEvaluateOptions o;
     o.seed = r.seed;
     o.episodes_per_set = 100;
     o.deterministic = r.deterministic;

@@ -15,12 +15,16 @@ inline std::uint64_t fnv1a(std::span<const unsigned char> bytes,
     return hash;
 }
 
+/// fnv1a over the bytes of a string.
+inline std::uint64_t fnv1a(std::string_view bytes) {
+    return fnv1a(std::span<const unsigned char>(
+        reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size()));
+}
+
 namespace detail {
 
-/// fnv1a over the bytes of a string.
-inline std::uint64_t fnv1a64(std::string_view bytes) {
-    return fnv1a({reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size()});
-}
+/// fnv1a of a string (the checkpoint checksum's name for it).
+inline std::uint64_t fnv1a64(std::string_view bytes) { return fnv1a(bytes); }
 
 }  // namespace detail
 }  // namespace maskrl

@@ -1,0 +1,336 @@
+#pragma once
+// `maskrl-nav train`'s loop (run_training) for either trainer, compiled once per trainer:
+// train_mlp.cpp instantiates it for Ppo<NavEnv>, train_gru.cpp for RecurrentPpo<NavEnv>, two
+// files that build side by side; train.cpp chooses between them.
+#include "train.hpp"
+
+namespace nav_example {
+
+/// Trains an MLP policy (Ppo) on copies of `env` (train_mlp.cpp).
+void train_with_mlp(const maskrl::envs::nav::NavConfig& env, const maskrl::PpoConfig& ppo,
+                    const TrainSettings& s, const fs::path& out, double progress_seconds,
+                    const TrainControl& control);
+/// Trains a GRU policy (RecurrentPpo) on copies of `env` (train_gru.cpp).
+void train_with_gru(const maskrl::envs::nav::NavConfig& env, const maskrl::PpoConfig& ppo,
+                    const TrainSettings& s, const fs::path& out, double progress_seconds,
+                    const TrainControl& control);
+
+/// Resets every copy at a stage's start (and, with memory, forgets every copy's state).
+inline void reset_copies(maskrl::Ppo<NavEnv>& trainer) { trainer.envs().reset(); }
+inline void reset_copies(maskrl::RecurrentPpo<NavEnv>& trainer) { trainer.reset_copies(); }
+
+/// The one line of a run stopped by `sig` at `steps` steps (stage `stage` of `stages` under
+/// way), `stages_done` of them checkpointed.
+inline std::string stopped_line(int sig, const fs::path& out, long long steps, std::size_t stage,
+                                std::size_t stages, int stages_done, long long checkpoint_steps) {
+    const std::string at = "stopped by " + signals::name(sig) + " at " + std::to_string(steps) +
+                           " steps (stage " + std::to_string(stage) + " of " +
+                           std::to_string(stages) + ")";
+    if (stages_done == 0)
+        return at + ", before the first stage ended: no checkpoint to resume from (the partial "
+                    "log " + (out / "train.csv.part").string() + " only); start again with: "
+                    "maskrl-nav train --out " + out.string() + " --force";
+    return at + ": kept " + (out / "agent.mrl").string() + ", the checkpoint at the end of stage " +
+           std::to_string(stages_done) + " (" + std::to_string(checkpoint_steps) +
+           " steps), with the log and best.mrl up to it; continue with: maskrl-nav train "
+           "--resume " + out.string();
+}
+
+/// Where a resumed run takes up: the first stage still to train, the run's id (empty for a
+/// run from before run ids) and the log rows up to the checkpoint.
+struct ResumePoint {
+    std::size_t first_stage = 0;
+    std::string run_id, kept_rows;
+};
+
+/// --resume: restores `trainer` from `out`/agent.mrl, checks that the folder's files are this
+/// run's and that the checkpoint ends a stage of `s`'s curriculum, and redraws `curves` from
+/// the kept log rows (the log `part`).
+template <class Trainer>
+ResumePoint resume_run(Trainer& trainer, const TrainSettings& s, const fs::path& out,
+                       const std::string& part, bool root, const TrainControl& control,
+                       TrainingCurves& curves) {
+    ResumePoint r;
+    const fs::path agent = out / "agent.mrl";
+    const auto sections = read_checkpoint_named(agent);
+    maskrl::restore_training(sections, agent.string(), trainer);
+    const json meta = parse_json_limited(
+        maskrl::require_section(sections, "meta", agent.string()), agent.string() + " (meta)");
+    const json stages_done = meta.contains("stages_done") ? meta["stages_done"] : json();
+    if (!stages_done.is_number_unsigned() || stages_done.get<std::uint64_t>() < 1 ||
+        stages_done.get<std::uint64_t>() > s.curriculum.size())
+        throw maskrl::CheckpointError(
+            agent.string() + " (meta): field 'stages_done' = " + stages_done.dump().substr(0, 40) +
+            ", expected 1 to " + std::to_string(s.curriculum.size()));
+    r.first_stage = stages_done.get<std::size_t>();
+    // the folder's other files must be this run's (files from before run ids have none)
+    r.run_id = run_id_of(meta, agent.string() + " (meta)");
+    if (!r.run_id.empty() && root) {
+        const fs::path config = out / "config.json";
+        if (std::error_code ec; fs::exists(fs::symlink_status(config, ec))) {
+            const std::string text = maskrl::read_regular_file(config, max_json_bytes,
+                                                               config.string());
+            require_same_run(config.string(),
+                             run_id_of(parse_json_limited(text, config.string()),
+                                       config.string()),
+                             r.run_id, agent.string());
+        }
+    }
+    if (r.first_stage == s.curriculum.size())
+        throw std::runtime_error(agent.string() + ": training already finished");
+    if (control.stop_after_stages > 0 &&
+        static_cast<std::size_t>(control.stop_after_stages) <= r.first_stage)
+        throw UsageError("--stop-after-stages " + std::to_string(control.stop_after_stages) +
+                         ": " + agent.string() + " has " + std::to_string(r.first_stage) +
+                         " of " + std::to_string(s.curriculum.size()) +
+                         " stages done already; give a later stage or leave it out");
+    // a checkpoint is written when a stage is done: its step count lies in the last
+    // iteration past that stage's end
+    const long long done_at = stage_end(s, r.first_stage - 1);
+    if (trainer.total_steps() < done_at ||
+        trainer.total_steps() >= done_at + trainer.steps_per_iteration())
+        throw maskrl::CheckpointError(
+            agent.string() + " (progress): field 'total_steps' = " +
+            std::to_string(trainer.total_steps()) + ", but stage " +
+            std::to_string(r.first_stage) + " of the recorded curriculum ends at " +
+            std::to_string(done_at) + " steps");
+    // keep the whole log rows up to the checkpoint, and redraw the curves from them
+    r.kept_rows = log_rows_up_to(part, trainer.total_steps(), s.curriculum.size(), curves,
+                                 r.run_id, agent.string());
+    return r;
+}
+
+/// A new run in `out`: the earlier run's files go first, then config.json with the run's id
+/// (returned).
+inline std::string start_run(const TrainSettings& s, const fs::path& out) {
+    // the trainer exists, so the settings are good: this run's files replace an earlier
+    // run's (the command refuses them without --force). Every file of that run goes before
+    // the first of this one is written, so a run stopped at any moment leaves no mix of
+    // two runs behind (with no agent.mrl yet, --resume refuses the folder)
+    for (const char* stale : run_file_names) {
+        std::error_code ec;
+        if (!fs::remove(out / stale, ec) && ec)
+            throw maskrl::FileError((out / stale).string() +
+                                    ": cannot remove the earlier run's file (" + ec.message() +
+                                    ")");
+    }
+    const std::string run_id = run_id_of_settings(s);
+    json config = to_json(s);
+    config["run_id"] = run_id;
+    write_text_file(out / "config.json", json_file_text(config));
+    return run_id;
+}
+
+/// train()'s loop with either trainer.
+template <class Trainer>
+void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
+                  double progress_seconds, const TrainControl& control) {
+    const bool root = is_root(control.ranks);
+    const long long total = s.total_steps();
+    TrainingCurves curves;
+    std::size_t first_stage = 0;
+    std::string run_id;  // run_id_of_settings; empty when resuming a run from before run ids
+    const fs::path csv_path = out / "train.csv";
+    const std::string part = csv_path.string() + ".part";
+    std::string kept_rows;
+    if (control.resume) {
+        ResumePoint r = resume_run(trainer, s, out, part, root, control, curves);
+        first_stage = r.first_stage;
+        run_id = std::move(r.run_id);
+        kept_rows = std::move(r.kept_rows);
+    }
+    if (!control.resume && root) run_id = start_run(s, out);
+    const std::string id_field = run_id.empty() ? "" : "," + run_id;  // a log row's last
+    // on --resume the kept rows replace the old log in one atomic step, and the run appends
+    std::optional<LogFile> csv;  // rank 0's
+    if (root) {
+        if (control.resume) write_text_file(part, log_header() + kept_rows);
+        csv.emplace(part, control.resume);
+        if (!control.resume) csv->write(log_header());
+    }
+
+    // The periodic evaluation: due at every multiple of `every` steps; the rows from the one
+    // in flight on wait in `pending` until its result fills the first of them.
+    const PeriodicEvalSettings& pe = s.periodic_eval;
+    std::optional<PeriodicEvaluator> evaluator;
+    if (pe.every > 0 && root)
+        evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape());
+    long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
+    double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl", run_id,
+                                                                      (out / "agent.mrl").string())
+                                              : -1.0;
+    std::vector<std::string> pending;  // rows without their newline; the first awaits the eval
+    int stages_done = static_cast<int>(first_stage);
+    double eval_wait_seconds = 0;
+    const auto finish_eval = [&](bool wait) {
+        if (!evaluator || !evaluator->busy() || (!wait && !evaluator->ready())) return;
+        const auto wait_start = std::chrono::steady_clock::now();
+        auto [r, policy] = evaluator->take();
+        eval_wait_seconds +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
+        const auto values = eval_fields(r);
+        const std::string fields = eval_row_text(r);
+        // the row of the evaluated step ends in log_eval_columns empty fields (",,...,")
+        std::string& row = pending.front();
+        row.resize(row.size() - (log_eval_columns - 1));
+        row += fields;
+        curves.add_eval(static_cast<double>(r.total_steps), values.data());
+        for (const auto& line : pending) csv->write(line + id_field + "\n");
+        pending.clear();
+        if (progress_seconds > 0)
+            std::fprintf(stderr,
+                         "evaluation at %lld steps: success %s on %d maps, %.0f steps in contact "
+                         "per episode%s\n",
+                         r.total_steps, percent(r.success_rate).c_str(), r.episodes,
+                         r.contact_steps_mean, r.success_rate > best_eval ? " (best so far)" : "");
+        if (r.success_rate > best_eval) {
+            best_eval = r.success_rate;
+            maskrl::CheckpointSections sections;
+            policy.store(sections);
+            json meta = agent_metadata(s, stages_done, r.total_steps, run_id);
+            meta["periodic_eval"] = {{"success_rate", r.success_rate},
+                                     {"episodes", r.episodes},
+                                     {"seed", pe.seed},
+                                     {"total_steps", r.total_steps}};
+            sections["meta"] = meta.dump();
+            maskrl::write_checkpoint_file(out / "best.mrl", sections);
+        }
+    };
+
+    if (progress_seconds > 0)
+        std::fprintf(stderr,
+                     "training %s policy with %s network products (%s), %d learner thread(s)\n",
+                     s.policy == PolicyKind::gru ? "a GRU" : "an MLP",
+                     std::string(maskrl::to_string(s.ppo.precision)).c_str(),
+                     maskrl::products_backend().c_str(), s.ppo.learner_threads);
+    EpisodeWindow window(s.rolling_window);
+    const auto start = std::chrono::steady_clock::now();
+    auto last_print = start;
+    const long long start_steps = trainer.total_steps();
+    long long checkpoint_steps = start_steps;  // of the last checkpoint (on --resume, its own)
+    // SIGINT / SIGTERM (polled between iterations; under MPI the signals keep their default)
+    const auto stop_if_asked = [&](std::size_t stage) {
+        if (const int sig = stop_signal(); sig != 0 && !control.ranks)
+            throw StoppedBySignal(sig, stopped_line(sig, out, trainer.total_steps(), stage + 1,
+                                                    s.curriculum.size(), stages_done,
+                                                    checkpoint_steps));
+    };
+    for (std::size_t k = first_stage; k < s.curriculum.size(); ++k) {
+        const auto& stage = s.curriculum[k];
+        for (int i = 0; i < trainer.envs().size(); ++i)
+            trainer.envs().env(i).set_difficulty(stage.difficulty);
+        reset_copies(trainer);
+        trainer.set_lr_horizon(lr_horizon(s, k));
+        while (trainer.total_steps() < stage_end(s, k)) {
+            const maskrl::IterationStats st = trainer.iterate();
+            if (control.ranks) inject_fault(control.ranks->rank(), trainer.iterations());
+            for (const auto& e : st.episodes) window.add(e);
+            const double elapsed =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            const double rate = (st.total_steps - start_steps) / std::max(elapsed, 1e-9);
+            LogFields<log_training_columns> fields(log_training_names);
+            fields.set_integer("total_steps", st.total_steps)
+                .set_integer("stage", static_cast<long long>(k))
+                .set_integer("episodes", window.total())
+                .set("success_rate", window.success_rate())
+                .set("ep_reward_mean", window.reward_mean())
+                .set("ep_length_mean", window.length_mean())
+                .set("policy_loss", st.policy_loss)
+                .set("value_loss", st.value_loss)
+                .set("entropy", st.entropy)
+                .set("approx_kl", st.approx_kl)
+                .set("clip_fraction", st.clip_fraction)
+                .set("explained_variance", st.explained_variance)
+                .set("learning_rate", st.learning_rate)
+                .set("steps_per_second", rate, "%.1f");
+            const std::string row = fields.text() + std::string(log_eval_columns, ',');
+            curves.add_training(static_cast<double>(st.total_steps), window.success_rate(),
+                                window.reward_mean(), window.length_mean());
+            finish_eval(false);
+            if (evaluator && st.total_steps >= next_eval) {
+                finish_eval(true);  // the last one must be done before the next starts
+                evaluator->start(trainer.policy(), st.total_steps);
+                next_eval = (st.total_steps / pe.every + 1) * pe.every;
+            }
+            if (evaluator && evaluator->busy())
+                pending.emplace_back(row);
+            else if (csv)
+                csv->write(row + id_field + "\n");
+            const auto now = std::chrono::steady_clock::now();
+            if (progress_seconds > 0 &&
+                std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
+                last_print = now;
+                std::fprintf(stderr,
+                             "stage %zu/%zu | steps %lld/%lld | %.0f steps/s | success %s "
+                             "(%lld episodes) | elapsed %s | left %s\n",
+                             k + 1, s.curriculum.size(), st.total_steps, total, rate,
+                             percent(window.success_rate()).c_str(), window.total(),
+                             format_duration(elapsed).c_str(),
+                             format_duration((total - st.total_steps) / rate).c_str());
+            }
+            // the iteration that ends a stage goes on to write its checkpoint first
+            if (trainer.total_steps() < stage_end(s, k)) stop_if_asked(k);
+        }
+        // the log and best.mrl are complete up to the checkpoint before it is written
+        finish_eval(true);
+        stages_done = static_cast<int>(k + 1);
+        maskrl::CheckpointSections sections;
+        maskrl::store_training(sections, trainer);  // every rank: it gathers their generators
+        sections["meta"] =
+            agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps(), run_id).dump();
+        if (root) {
+            maskrl::write_checkpoint_file(out / "agent.mrl", sections);
+            std::fprintf(stderr,
+                         "stage %zu done at %lld steps: success %s over the last %d "
+                         "episodes; checkpoint %s\n",
+                         k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
+                         s.rolling_window, (out / "agent.mrl").c_str());
+        }
+        checkpoint_steps = trainer.total_steps();
+        if (k + 1 < s.curriculum.size()) stop_if_asked(k);
+        if (control.stop_after_stages > 0 &&
+            k + 1 == static_cast<std::size_t>(control.stop_after_stages) &&
+            k + 1 < s.curriculum.size())
+            return;  // the partial log stays in train.csv.part for --resume
+    }
+    if (evaluator && progress_seconds > 0)
+        std::fprintf(stderr, "periodic evaluation: training waited %.1f s for it\n",
+                     eval_wait_seconds);
+    if (!root) return;
+    csv->close();
+    std::error_code ec;
+    fs::rename(part, csv_path, ec);
+    if (ec)
+        throw maskrl::FileError(part + ": cannot rename to " + csv_path.string() + " (" +
+                                ec.message() + ")");
+    std::vector<Panel> panels{
+        {"success rate", {curves.success}},
+        {"mean episode reward (training reward)", {curves.reward}},
+        {"mean episode length (steps)", {curves.length}}};
+    if (evaluator) {
+        const std::string maps = std::to_string(6 * pe.maps_per_set) + " maps";
+        panels[0].title = "success rate (training: rolling " + std::to_string(s.rolling_window) +
+                          " finished episodes; periodic evaluation: " + maps + ")";
+        panels[0].series.push_back(curves.eval_success);
+        panels[2].series.push_back(curves.eval_length);
+        panels.push_back({"periodic evaluation: mean steps in contact per episode (" + maps + ")",
+                          {curves.eval_contact}});
+        if (curves.has_failure_shares()) {
+            panels.push_back({"periodic evaluation: share of the maps failed, by cause",
+                              {curves.eval_failures.begin(), curves.eval_failures.end()}});
+            panels.push_back({"periodic evaluation: critic value (training reward) within 1 m of "
+                              "the target",
+                              {curves.eval_value_near}});
+        }
+    } else {
+        panels[0].title =
+            "success rate (rolling " + std::to_string(s.rolling_window) + " finished episodes)";
+    }
+    write_text_file(out / "curves.svg",
+                    plot_panels(panels, "maskrl-nav training: " +
+                                            std::string(maskrl::envs::nav::to_string(s.mask)) +
+                                            " mask, " + s.preset + " preset, seed " +
+                                            std::to_string(s.seed)));
+}
+
+}  // namespace nav_example
