@@ -16,6 +16,7 @@ option(MASKRL_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(MASKRL_DNNL "Build the optional oneDNN backend, maskrl::dnnl (bf16 products; Debian: libdnnl-dev)" ON)
 option(MASKRL_BLAS "Build the optional OpenBLAS products, maskrl::blas (Eigen's EIGEN_USE_BLAS; Debian: libopenblas-dev), and use them in our programs" ON)
 option(MASKRL_MPI "Build the optional MPI part, maskrl::mpi (data-parallel training; Debian: libopenmpi-dev openmpi-bin)" ON)
+option(MASKRL_ODE "Build the optional ODE robot model, maskrl::ode (rigid-body physics for the navigation task; Debian: libode-dev)" ON)
 
 # A missing dependency stops configuration with the Debian package that provides it.
 function(maskrl_require package debian)
@@ -85,6 +86,17 @@ if(MASKRL_BLAS)
     if(MASKRL_HAVE_BLAS)
         maskrl_optional_target(blas LIBRARIES BLAS::BLAS DEFINITIONS EIGEN_USE_BLAS MASKRL_WITH_BLAS)
         message(STATUS "maskrl: OpenBLAS found: the network products go to OpenBLAS (maskrl::blas)")
+    endif()
+endif()
+
+# The optional ODE model of the navigation robot (maskrl/envs/nav/ode_robot.hpp): the core and
+# the kinematic simulator never need it.
+set(MASKRL_HAVE_ODE OFF)
+if(MASKRL_ODE)
+    maskrl_find_ode(MASKRL_HAVE_ODE)
+    if(MASKRL_HAVE_ODE)
+        maskrl_optional_target(ode LIBRARIES ODE::ODE DEFINITIONS MASKRL_WITH_ODE)
+        message(STATUS "maskrl: ODE ${ODE_VERSION} found: the ODE robot model (maskrl::ode) is built")
     endif()
 endif()
 
@@ -185,6 +197,11 @@ if(MASKRL_INSTALL)
         install(EXPORT maskrlMpiTargets NAMESPACE maskrl::
             DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
     endif()
+    if(MASKRL_HAVE_ODE)
+        install(TARGETS maskrl_ode EXPORT maskrlOdeTargets)
+        install(EXPORT maskrlOdeTargets NAMESPACE maskrl::
+            DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/maskrl)
+    endif()
     install(DIRECTORY include/maskrl DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
     # the float networks' explicit instantiations, for programs that compile them once
     install(FILES src/instances.cpp DESTINATION ${CMAKE_INSTALL_DATADIR}/maskrl)
@@ -196,5 +213,5 @@ if(MASKRL_INSTALL)
         COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
     install(FILES ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfig.cmake
         ${CMAKE_CURRENT_BINARY_DIR}/maskrlConfigVersion.cmake cmake/MaskrlProbe.cmake
-        cmake/MaskrlOptional.cmake DESTINATION ${MASKRL_CMAKE_DIR})
+        cmake/MaskrlOptional.cmake cmake/FindODE.cmake DESTINATION ${MASKRL_CMAKE_DIR})
 endif()

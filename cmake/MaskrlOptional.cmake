@@ -46,3 +46,19 @@ macro(maskrl_find_openblas result)
         endif()
     endif()
 endmacro()
+
+# ODE (libode-dev), for the rigid-body model of the navigation robot (ode_robot.hpp). Found
+# through its pkg-config file by FindODE.cmake, which lies beside this file.
+macro(maskrl_find_ode result)
+    maskrl_probe(${result} NAME ODE PACKAGE libode-dev
+        PART "the ODE robot model (maskrl::ode)"
+        PRELUDE "list(APPEND CMAKE_MODULE_PATH \"${MASKRL_PROBE_CMAKE_DIR}\")"
+        FIND ODE LINK ODE::ODE
+        SOURCE "#include <ode/ode.h>\nint main() { if (!dInitODE2(0)) return 1; dWorldID w = dWorldCreate(); dWorldStep(w, 0.01); dWorldDestroy(w); dCloseODE(); return 0; }")
+    if(${result})
+        include("${MASKRL_PROBE_CMAKE_DIR}/FindODE.cmake")
+        if(NOT ODE_FOUND)
+            set(${result} FALSE)
+        endif()
+    endif()
+endmacro()

@@ -11,6 +11,10 @@ add_library(maskrl-nav-core STATIC nav/train.cpp)
 target_include_directories(maskrl-nav-core PUBLIC nav)
 target_link_libraries(maskrl-nav-core PUBLIC maskrl_programs_core nlohmann_json::nlohmann_json
     PRIVATE maskrl_program_flags)
+# `--physics ode` where the ODE model is built (every file of the example sees the same options)
+if(MASKRL_HAVE_ODE)
+    target_link_libraries(maskrl-nav-core PUBLIC maskrl_ode)
+endif()
 
 # maskrl-nav: main.cpp wires up one file per subcommand (nav/commands/).
 add_executable(maskrl-nav nav/main.cpp nav/commands/train.cpp nav/commands/eval.cpp

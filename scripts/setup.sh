@@ -5,7 +5,7 @@
 # package requires). scripts/check-setup.sh checks this list against what a build used.
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev doctest-dev catch2 libcli11-dev nlohmann-json3-dev
-    libdnnl-dev ocl-icd-opencl-dev libopenmpi-dev openmpi-bin libopenblas-dev
+    libdnnl-dev ocl-icd-opencl-dev libopenmpi-dev openmpi-bin libopenblas-dev libode-dev
     gcc-arm-none-eabi libnewlib-arm-none-eabi)
 # --list: print the packages, one a line, and install nothing (scripts/check-setup.sh reads them).
 if [ "${1:-}" = "--list" ]; then

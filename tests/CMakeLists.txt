@@ -85,6 +85,16 @@ add_test(NAME maskrl-packaging-broken-dnnl
 set_tests_properties(maskrl-packaging-broken-dnnl PROPERTIES COST 500)
 
 # scripts/check-setup.sh names a package that a build used and setup.sh does not install.
+# The ODE robot model and the contact scenarios in both models (nav-ode/), where ODE is built;
+# maskrl-contact-table prints the measurements of docs/nav-env.md (not a test: it takes a while).
+if(MASKRL_HAVE_ODE)
+    add_executable(maskrl-ode-tests main.cpp nav-ode/unit-ode.cpp)
+    maskrl_test_program(maskrl-ode-tests)
+    target_link_libraries(maskrl-ode-tests PRIVATE maskrl_ode)
+    doctest_discover_tests(maskrl-ode-tests TEST_PREFIX "nav-ode/")
+    add_executable(maskrl-contact-table nav-ode/contact_table.cpp)
+    target_link_libraries(maskrl-contact-table PRIVATE maskrl_ode maskrl_program_flags)
+endif()
 add_test(NAME check-setup-names-missing-package
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/setup/check-setup-test.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/check-setup)
@@ -107,6 +117,21 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
     set_tests_properties(maskrl-nav-cli PROPERTIES COST 300)
+    # --physics: an unknown model is refused by name; where ODE is built, the shipped agent
+    # drives one evaluation map on it (render writes the SVG, its title names the physics).
+    add_test(NAME maskrl-nav-physics-unknown
+        COMMAND maskrl-nav render --set 0 --seed 1 --physics bullet
+                --out ${CMAKE_CURRENT_BINARY_DIR}/physics-unknown.svg)
+    set_tests_properties(maskrl-nav-physics-unknown PROPERTIES
+        PASS_REGULAR_EXPRESSION "--physics: 'bullet' is not kinematic or ode")
+    if(MASKRL_HAVE_ODE)
+        add_test(NAME maskrl-nav-physics-ode
+            COMMAND maskrl-nav render --set 1 --index 0 --seed 20261212 --physics ode --force
+                    --agent ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
+                    --out ${CMAKE_CURRENT_BINARY_DIR}/physics-ode.svg)
+        set_tests_properties(maskrl-nav-physics-ode PROPERTIES
+            PASS_REGULAR_EXPRESSION "wrote .*physics-ode.svg")
+    endif()
 
     # The C export (docs/DEPLOY.md): the shipped agent exported at build time by maskrl-nav,
     # compiled as strict C99, and checked against the library.

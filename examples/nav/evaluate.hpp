@@ -14,6 +14,7 @@
 #include <maskrl/policy.hpp>
 
 #include "nav_policy.hpp"
+#include "physics_choice.hpp"
 #include <maskrl/random.hpp>
 #include <maskrl/thread_team.hpp>
 #include <nlohmann/json.hpp>
@@ -50,6 +51,7 @@ struct EvalOptions {
     int max_concurrent = 4096;  ///< episodes stepped together at most (a block of the plan)
     int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
     bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
+    PhysicsModel physics = PhysicsModel::kinematic;  ///< the robot model (NavConfig::physics)
     /// The critic's value is averaged over the states (before each step) that lie closer than
     /// this to the target (m; 0 = not computed): Evaluation::value_near_target().
     double value_radius = 0;
@@ -178,6 +180,7 @@ inline maskrl::envs::nav::NavConfig evaluation_config(const EvalOptions& o) {
     c.deny_touch = o.denial.touch;
     c.decision_steps = o.decision_steps;
     c.stall_escape = o.stall_escape;
+    c.physics = physics_factory(o.physics);
     if (o.denial.all_sonars)
         for (int i = 0; i < maskrl::envs::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
     else

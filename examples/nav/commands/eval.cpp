@@ -18,7 +18,7 @@ namespace nav_example {
 namespace {
 
 struct EvalCommandOptions {
-    std::string agent, policy, mask, deny_ds, out, stall_escape;
+    std::string agent, policy, mask, deny_ds, out, stall_escape, physics = "kinematic";
     std::uint64_t seed = 0;
     int per_set = 100, threads = 2;
     bool no_touch = false, deterministic = false;
@@ -68,6 +68,7 @@ void run_eval(const EvalCommandOptions& c) {
     o.deterministic = c.deterministic;
     o.threads = c.threads;
     o.progress_seconds = c.progress;
+    o.physics = parse_physics_option(c.physics);
     const std::optional<NavPolicy> policy = policy_and_mask(c.agent, c.mask, o);
     o.stall_escape = parse_stall_escape_option(c.stall_escape, o.stall_escape);
     const fs::path out(c.out);
@@ -85,6 +86,9 @@ void run_eval(const EvalCommandOptions& c) {
                         {"deterministic", c.deterministic},
                         {"decision_steps", o.decision_steps},
                         {"stall_escape", o.stall_escape}};
+    // Named only when it is not the default, so a kinematic report stays as it was.
+    if (o.physics != PhysicsModel::kinematic)
+        report["config"]["physics"] = std::string(physics_name(o.physics));
     write_text_file(out / "episodes.csv", episodes_csv(results));
     write_text_file(out / "eval.json", json_file_text(report));
     std::printf("%s", eval_table(report).c_str());
@@ -114,6 +118,7 @@ void setup_eval(CLI::App& app) {
                     "default: as the agent acts, its setting eval_stall_escape, else as it was "
                     "trained)");
     cmd->add_flag("--deterministic", o->deterministic, "take the most probable action");
+    add_physics_option(cmd, o->physics);
     cmd->add_option("--threads", o->threads, "threads stepping environments")
         ->check(CLI::Range(1, 64))
         ->capture_default_str();

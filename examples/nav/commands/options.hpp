@@ -12,6 +12,7 @@
 #include "agent.hpp"
 #include "evaluate.hpp"
 #include "files.hpp"
+#include "physics_choice.hpp"
 
 namespace nav_example {
 
@@ -40,6 +41,24 @@ inline bool parse_stall_escape_option(const std::string& value, bool fallback) {
     if (value == "on") return true;
     if (value == "off") return false;
     throw UsageError("--stall-escape: '" + value + "' is not on or off");
+}
+
+/// `--physics kinematic|ode`; ODE only where this build has it.
+inline PhysicsModel parse_physics_option(const std::string& name) {
+    if (name == "kinematic") return PhysicsModel::kinematic;
+    if (name != "ode") throw UsageError("--physics: '" + name + "' is not kinematic or ode");
+    if (!ode_built())
+        throw UsageError("--physics ode: this maskrl-nav was built without ODE (install "
+                         "libode-dev and configure again with MASKRL_ODE on)");
+    return PhysicsModel::ode;
+}
+
+/// Adds `--physics` to `cmd`, stored in `name`.
+inline void add_physics_option(CLI::App* cmd, std::string& name) {
+    cmd->add_option("--physics", name,
+                    "robot model: kinematic (ours, the default) or ode (rigid bodies in the "
+                    "Open Dynamics Engine, as in the authors' Webots world)")
+        ->capture_default_str();
 }
 
 /// The agent's policy (none for an empty path) and the mask to evaluate with: `mask_option`

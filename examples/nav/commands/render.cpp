@@ -22,7 +22,7 @@ namespace {
 struct RenderOptions {
     int set = 0, index = 0;
     std::uint64_t seed = 0;
-    std::string agent, out, mask;
+    std::string agent, out, mask, physics = "kinematic";
     bool deterministic = false, force = false;
 };
 
@@ -31,6 +31,7 @@ void run_render(const RenderOptions& r) {
     o.seed = r.seed;
     o.episodes_per_set = 100;
     o.deterministic = r.deterministic;
+    o.physics = parse_physics_option(r.physics);
     const std::optional<NavPolicy> policy = policy_and_mask(r.agent, r.mask, o);
     const fs::path out(r.out);
     require_new_output(out, r.force, "--out", r.agent);
@@ -43,10 +44,11 @@ void run_render(const RenderOptions& r) {
         const auto& info = env.episode();
         char title[256];
         std::snprintf(title, sizeof title,
-                      "set %d map %d, seed %llu: %s after %lld steps, %lld in contact", r.set,
+                      "set %d map %d, seed %llu: %s after %lld steps, %lld in contact%s", r.set,
                       r.index, static_cast<unsigned long long>(r.seed),
                       std::string(maskrl::envs::nav::to_string(info.outcome)).c_str(), info.steps,
-                      info.collision_steps);
+                      info.collision_steps,
+                      o.physics == PhysicsModel::ode ? " (ODE physics)" : "");
         svg.title = title;
         write_text_file(out, render_svg(env, path, svg));
     } else {
@@ -71,6 +73,7 @@ void setup_render(CLI::App& app) {
     cmd->add_option("--agent", o->agent, "trained agent: draw its trajectory");
     cmd->add_option("--mask", o->mask, "mask (default: the agent's own)");
     cmd->add_flag("--deterministic", o->deterministic, "most probable actions");
+    add_physics_option(cmd, o->physics);
     cmd->add_option("--out", o->out, "output SVG file")->required();
     cmd->add_flag("--force", o->force, "replace an existing --out file");
     cmd->callback([o] { run_render(*o); });

@@ -22,6 +22,7 @@
 #include "maskrl/envs/nav/geometry.hpp"
 #include "maskrl/envs/nav/map.hpp"
 #include "maskrl/envs/nav/masks.hpp"
+#include "maskrl/envs/nav/physics.hpp"
 #include "maskrl/envs/nav/reward.hpp"
 #include "maskrl/envs/nav/robot.hpp"
 #include "maskrl/mask.hpp"
@@ -110,6 +111,10 @@ struct NavConfig {
     /// `reached_target`). Off for a driver that moves the target with `set_target` and decides
     /// itself when a target is done (the search use case); the reach reward is still paid.
     bool end_at_target = true;
+    /// The robot's physics: empty for the built-in kinematic model (`move_robot`,
+    /// `read_touch`), or a factory such as `ode_physics()` (ode_robot.hpp, maskrl::ode) that
+    /// gives each environment its own rigid-body model. Takes effect at the next reset.
+    PhysicsFactory physics{};
 
     /// The authors' training setup (training weights, 16 384 steps, collision limit 4 096).
     static NavConfig training() { return {}; }
@@ -296,7 +301,8 @@ class NavEnv {
     // from the shaping term).
     StepResult step_once(int action, std::span<float> obs) {
         wheels_ = apply_action(wheels_, action);
-        last_move_ = move_robot(pose_, wheels_, world_);
+        last_move_ = physics_.get() ? physics_.get()->step(pose_, wheels_)
+                                    : move_robot(pose_, wheels_, world_);
         sense();
         ++episode_.steps;
 
@@ -350,6 +356,12 @@ class NavEnv {
         pose_ = map_.robot_pose();
         target_ = map_.target();
         wheels_ = {};
+        if (config_.physics) {
+            physics_.set(config_.physics());
+            physics_.get()->reset(world_, pose_);
+        } else {
+            physics_.set(nullptr);
+        }
         rng_.seed(seed);
         denied_.fill(false);
         for (int i : config_.denied_sonars)
@@ -384,7 +396,9 @@ class NavEnv {
         for (int i = 0; i < sonar_count; ++i)
             if (denied_[static_cast<std::size_t>(i)])
                 readings_[static_cast<std::size_t>(i)] = sonar_max_reading;
-        touch_ = config_.deny_touch ? TouchReadings{} : read_touch(pose_, world_);
+        touch_ = config_.deny_touch ? TouchReadings{}
+                 : physics_.get() ? physics_.get()->touch()
+                                  : read_touch(pose_, world_);
         const Vec2 to_target = target_ - pose_.position;
         distance_ = length(to_target);
         angle_ = wrap_angle(std::atan2(to_target.y, to_target.x) - pose_.yaw);
@@ -479,6 +493,7 @@ class NavEnv {
     EpisodeInfo episode_;
     RewardTerms last_terms_;
     MoveResult last_move_;
+    detail::PhysicsSlot physics_;  // empty: the kinematic model
     std::array<float, static_cast<std::size_t>(history_frames* frame_size)> history_{};
     std::array<Pose, static_cast<std::size_t>(history_frames)> pose_history_{};  // per slot
 };
