@@ -58,12 +58,13 @@ inline std::vector<int> drive_forward(int hold) {
 }
 
 /// Glancing at `approach_deg` between heading and the face of a 0.4 m box turned by
-/// `box_deg`: the robot starts 0.12 m from the face's plane, aimed at the face's middle.
+/// `box_deg`: the robot starts 0.12 m from the face's plane, its origin aimed so far past the
+/// face's middle that the bumper meets the face near the middle (not at the box's corner).
 inline Scenario glancing(double approach_deg, double box_deg) {
     const double b = radians(box_deg), al = radians(approach_deg);
     const Vec2 center{0.6, 0.0};
     const Vec2 inward{std::cos(b), std::sin(b)}, tangent{-std::sin(b), std::cos(b)};
-    const Vec2 face_mid = center - 0.2 * inward;
+    const Vec2 aim = center - 0.2 * inward + (0.07 / std::tan(al)) * tangent;
     const Vec2 heading = std::sin(al) * inward + std::cos(al) * tangent;
     const double start_distance = 0.12 / std::sin(al);
     Scenario s;
@@ -71,7 +72,7 @@ inline Scenario glancing(double approach_deg, double box_deg) {
              std::to_string(static_cast<int>(box_deg)) + " deg";
     s.shapes = arena_walls();
     s.shapes.push_back(make_rectangle(center, 0.4, 0.4, b));
-    s.start = {face_mid - start_distance * heading, std::atan2(heading.y, heading.x)};
+    s.start = {aim - start_distance * heading, std::atan2(heading.y, heading.x)};
     s.actions = drive_forward(static_cast<int>(start_distance / 0.00128) + 120);
     return s;
 }
@@ -118,8 +119,8 @@ inline std::vector<Scenario> all_scenarios() {
     list.push_back(rear_corner("turn, rear corner on a box", 0.1, 0.1));
     list.push_back(rear_corner("turn, rear corner on a chair leg", 0.03, 0.031));
     {
-        // Through a chair between its two front legs, 20 degrees off the gap's axis, then a
-        // turn to the right while a leg is alongside.
+        // Into a chair between its front legs, 35 degrees off the gap's axis, onto a rear leg;
+        // then a turn to the right with the leg alongside.
         Scenario s;
         s.name = "between two chair legs";
         s.shapes = arena_walls();
@@ -127,7 +128,7 @@ inline std::vector<Scenario> all_scenarios() {
         for (double lx : {-0.178, 0.178})
             for (double ly : {0.170, -0.185})
                 s.shapes.push_back(make_rectangle(chair + Vec2{lx, ly}, 0.03, 0.031, 0.0));
-        s.start = {{0.05, 0.2}, radians(90.0 + 20.0)};
+        s.start = {{0.05, 0.2}, radians(90.0 + 35.0)};
         s.actions = drive_forward(250);
         repeat(s.actions, turn_right, 8);
         repeat(s.actions, no_action, 60);
