@@ -83,8 +83,12 @@ add_test(NAME maskrl-packaging-broken-dnnl
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-dnnl.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/broken-dnnl)
 set_tests_properties(maskrl-packaging-broken-dnnl PROPERTIES COST 500)
+# An ODE that is installed but broken turns the ODE model off, in our configure and a consumer's.
+add_test(NAME maskrl-packaging-broken-ode
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-ode.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/broken-ode)
+set_tests_properties(maskrl-packaging-broken-ode PROPERTIES COST 500)
 
-# scripts/check-setup.sh names a package that a build used and setup.sh does not install.
 # The ODE robot model and the contact scenarios in both models (nav-ode/), where ODE is built;
 # maskrl-contact-table prints the measurements of docs/nav-env.md (not a test: it takes a while).
 if(MASKRL_HAVE_ODE)
@@ -95,6 +99,8 @@ if(MASKRL_HAVE_ODE)
     add_executable(maskrl-contact-table nav-ode/contact_table.cpp)
     target_link_libraries(maskrl-contact-table PRIVATE maskrl_ode maskrl_program_flags)
 endif()
+
+# scripts/check-setup.sh names a package that a build used and setup.sh does not install.
 add_test(NAME check-setup-names-missing-package
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/setup/check-setup-test.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/check-setup)
