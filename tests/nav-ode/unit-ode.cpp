@@ -7,6 +7,8 @@
 
 #include <array>
 #include <span>
+#include <thread>
+#include <vector>
 
 #include "contact_scenarios.hpp"
 
@@ -162,4 +164,33 @@ TEST_CASE("ode robot: NavEnv on ODE gives the same episode for the same seed, an
         if (ra.terminated || ra.truncated) break;
     }
     CHECK(moved);
+}
+
+TEST_CASE("ode robot: robots stepping on several threads at once give the serial results") {
+    // Each world has its own stepping "threading implementation"; with ODE's shared default,
+    // two worlds stepping at once fail an internal assertion.
+    using maskrl::envs::nav::NavConfig;
+    using maskrl::envs::nav::NavEnv;
+    NavConfig c = NavConfig::evaluation();
+    c.physics = ode_physics();
+    const auto maps = maskrl::envs::nav::evaluation_maps(20261212);
+    constexpr int n = 4;
+    std::vector<NavEnv> envs(n, NavEnv(c));
+    std::vector<std::array<float, NavEnv::observation_size>> obs(n);
+    const auto run = [&](int i) {
+        envs[static_cast<std::size_t>(i)].reset(maps[static_cast<std::size_t>(100 * i + 50)],
+                                                 static_cast<std::uint64_t>(i), obs[i]);
+        maskrl::Rng rng(static_cast<std::uint64_t>(i));
+        for (int k = 0; k < 250; ++k)
+            envs[static_cast<std::size_t>(i)].step(static_cast<int>(rng.below(5)), obs[i]);
+    };
+    std::vector<std::thread> threads;
+    for (int i = 0; i < n; ++i) threads.emplace_back(run, i);
+    for (auto& t : threads) t.join();
+    std::vector<Pose> parallel;
+    for (const NavEnv& e : envs) parallel.push_back(e.pose());
+    for (int i = 0; i < n; ++i) {
+        run(i);
+        CHECK(envs[static_cast<std::size_t>(i)].pose() == parallel[static_cast<std::size_t>(i)]);
+    }
 }

@@ -190,6 +190,7 @@ class OdeRobot final : public RobotPhysics {
         dSpaceDestroy(static_space_);
         dSpaceDestroy(robot_space_);
         dWorldDestroy(world_);
+        dThreadingFreeImplementation(threading_);
         world_ = nullptr;
     }
 
@@ -206,6 +207,11 @@ class OdeRobot final : public RobotPhysics {
         dWorldSetGravity(world_, 0, 0, -settings_.gravity);
         dWorldSetERP(world_, settings_.erp);
         dWorldSetCFM(world_, settings_.cfm);
+        // A stepping "threading implementation" of its own: without one, every world shares
+        // ODE's default, which is not safe when robots step on several threads at once.
+        threading_ = dThreadingAllocateSelfThreadedImplementation();
+        dWorldSetStepThreadingImplementation(
+            world_, dThreadingImplementationGetFunctions(threading_), threading_);
         robot_space_ = dSimpleSpaceCreate(nullptr);
         static_space_ = dSimpleSpaceCreate(nullptr);
         contacts_ = dJointGroupCreate(0);
@@ -392,6 +398,7 @@ class OdeRobot final : public RobotPhysics {
     TouchReadings touch_;
     bool blocked_ = false;
     dWorldID world_ = nullptr;
+    dThreadingImplementationID threading_ = nullptr;
     dSpaceID robot_space_ = nullptr, static_space_ = nullptr;
     dJointGroupID contacts_ = nullptr;
     std::array<dBodyID, 3> bodies_{};    // body, left wheel, right wheel
