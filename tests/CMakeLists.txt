@@ -115,6 +115,22 @@ add_test(NAME maskrl-packaging-broken-dnnl
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-dnnl.sh ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/broken-dnnl)
 set_tests_properties(maskrl-packaging-broken-dnnl PROPERTIES COST 500)
+# An ODE that is installed but broken turns the ODE model off, in our configure and a consumer's.
+add_test(NAME maskrl-packaging-broken-ode
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/packaging/broken-ode.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/broken-ode)
+set_tests_properties(maskrl-packaging-broken-ode PROPERTIES COST 500)
+
+# The ODE robot model and the contact scenarios in both models (nav-ode/), where ODE is built;
+# maskrl-contact-table prints the measurements of docs/nav-env.md (not a test: it takes a while).
+if(MASKRL_HAVE_ODE)
+    add_executable(maskrl-ode-tests main.cpp nav-ode/unit-ode.cpp)
+    maskrl_test_program(maskrl-ode-tests)
+    target_link_libraries(maskrl-ode-tests PRIVATE maskrl_ode)
+    doctest_discover_tests(maskrl-ode-tests TEST_PREFIX "nav-ode/")
+    add_executable(maskrl-contact-table nav-ode/contact_table.cpp)
+    target_link_libraries(maskrl-contact-table PRIVATE maskrl_ode maskrl_program_flags)
+endif()
 
 # scripts/check-setup.sh names a package that a build used and setup.sh does not install.
 add_test(NAME check-setup-names-missing-package
@@ -139,12 +155,27 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
     set_tests_properties(maskrl-nav-cli PROPERTIES COST 300)
-    # issue 33: a crafted agent, hard links, outputs checked first, strict flags, mixed runs,
+    # a crafted agent, hard links, outputs checked first, strict flags, mixed runs,
     # SIGINT and SIGTERM
     add_test(NAME maskrl-nav-reliability
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-reliability.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-reliability)
     set_tests_properties(maskrl-nav-reliability PROPERTIES COST 100)
+    # --physics: an unknown model is refused by name; where ODE is built, the shipped agent
+    # drives one evaluation map on it (render writes the SVG, its title names the physics).
+    add_test(NAME maskrl-nav-physics-unknown
+        COMMAND maskrl-nav render --set 0 --seed 1 --physics bullet
+                --out ${CMAKE_CURRENT_BINARY_DIR}/physics-unknown.svg)
+    set_tests_properties(maskrl-nav-physics-unknown PROPERTIES
+        PASS_REGULAR_EXPRESSION "--physics: 'bullet' is not kinematic or ode")
+    if(MASKRL_HAVE_ODE)
+        add_test(NAME maskrl-nav-physics-ode
+            COMMAND maskrl-nav render --set 1 --index 0 --seed 20261212 --physics ode --force
+                    --agent ${PROJECT_SOURCE_DIR}/models/nav-advanced.mrl
+                    --out ${CMAKE_CURRENT_BINARY_DIR}/physics-ode.svg)
+        set_tests_properties(maskrl-nav-physics-ode PROPERTIES
+            PASS_REGULAR_EXPRESSION "wrote .*physics-ode.svg")
+    endif()
 
     # The C export (docs/DEPLOY.md): the shipped agent exported at build time by maskrl-nav,
     # compiled as strict C99, and checked against the library.
