@@ -146,6 +146,9 @@ private:
                                                  std::memory_order_acq_rel,
                                                  std::memory_order_acquire))
                     continue;  // `now` holds the ticket as it is now
+                // the job's size, read while the job is surely running: once this chunk counts
+                // as done, the caller may return and the next job rewrite chunks_
+                const int total = chunks_;
                 if (float_mode() != mode_) set_float_mode(mode_);
                 try {
                     invoke_(job_, next);
@@ -153,8 +156,7 @@ private:
                     std::lock_guard lock(error_mutex_);
                     if (!error_) error_ = std::current_exception();
                 }
-                if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks_)
-                    done_.notify_one();
+                if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == total) done_.notify_one();
                 now = share.load(std::memory_order_acquire);
             }
         }
