@@ -24,6 +24,9 @@ struct LoadedAgent {
     /// Whether it acts with the stall escape outside training (field
     /// "settings.eval_stall_escape", else as it was trained: "settings.stall_escape").
     bool stall_escape = false;
+    /// The kinematic model's contact it was trained with (field "settings.contact"; "axes" in
+    /// agents from before the setting).
+    maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
 };
 
 namespace detail {
@@ -91,6 +94,21 @@ inline bool acting_stall_escape_of_metadata(const nlohmann::json& meta, const st
     return field.get<bool>();
 }
 
+/// The contact model a checkpoint's metadata records (field "settings.contact"; axes in agents
+/// from before the setting).
+inline maskrl::envs::nav::ContactModel contact_of_metadata(const nlohmann::json& meta,
+                                                            const std::string& origin) {
+    const nlohmann::json field = detail::setting_of_metadata(meta, "contact");
+    if (field.is_null()) return maskrl::envs::nav::ContactModel::axes;
+    const auto model = field.is_string()
+                           ? maskrl::envs::nav::parse_contact_model(field.get<std::string>())
+                           : std::nullopt;
+    if (!model)
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.contact' = " +
+                                      detail::shown(field) + ", expected \"axes\" or \"rigid\"");
+    return *model;
+}
+
 /// The agent in checkpoint sections `sections` read from `origin` (a file name, for errors):
 /// its policy, checked against NavEnv's observation size and whole action space, and its
 /// metadata. Throws CheckpointError or UsageError naming `origin`.
@@ -106,6 +124,7 @@ inline LoadedAgent agent_of_sections(const maskrl::CheckpointSections& sections,
     a.mask = mask_of_metadata(a.meta, origin);
     a.decision_steps = decision_steps_of_metadata(a.meta, origin);
     a.stall_escape = acting_stall_escape_of_metadata(a.meta, origin);
+    a.contact = contact_of_metadata(a.meta, origin);
     return a;
 }
 

@@ -52,6 +52,8 @@ struct NavEvaluateOptions {
     int decision_steps = 1;     ///< simulator steps per decision, as the agent was trained
     bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
     PhysicsModel physics = PhysicsModel::kinematic;  ///< the robot model (NavConfig::physics)
+    /// The kinematic model's contact (NavConfig::contact), as the agent was trained.
+    maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
     /// The critic's value is averaged over the states (before each step) that lie closer than
     /// this to the target (m; 0 = not computed): NavEvaluationResult::value_near_target().
     double value_radius = 0;
@@ -181,6 +183,7 @@ inline maskrl::envs::nav::NavConfig evaluation_config(const NavEvaluateOptions& 
     c.decision_steps = o.decision_steps;
     c.stall_escape = o.stall_escape;
     c.physics = physics_factory(o.physics);
+    c.contact = o.contact;
     if (o.denial.all_sonars)
         for (int i = 0; i < maskrl::envs::nav::sonar_count; ++i) c.denied_sonars.push_back(i);
     else

@@ -52,8 +52,10 @@ inline constexpr std::array<FailureCause, 5> periodic_failure_causes{
 /// The evaluation options of the periodic evaluation: sampled actions with the agent's mask,
 /// one thread, no progress lines.
 inline NavEvaluateOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind mask,
-                                         int decision_steps, bool stall_escape) {
+                                                int decision_steps, bool stall_escape,
+                                                maskrl::envs::nav::ContactModel contact) {
     NavEvaluateOptions o;
+    o.contact = contact;
     o.decision_steps = decision_steps;
     o.stall_escape = stall_escape;
     o.seed = s.seed;
@@ -95,8 +97,8 @@ inline PeriodicEvalResult run_periodic_eval(const std::optional<NavPolicy>& poli
 class PeriodicEvaluator {
   public:
     PeriodicEvaluator(const PeriodicEvalSettings& settings, MaskKind mask, int decision_steps,
-                      bool stall_escape)
-        : options_(periodic_eval_options(settings, mask, decision_steps, stall_escape)) {}
+                      bool stall_escape, maskrl::envs::nav::ContactModel contact)
+        : options_(periodic_eval_options(settings, mask, decision_steps, stall_escape, contact)) {}
     PeriodicEvaluator(const PeriodicEvaluator&) = delete;
     PeriodicEvaluator& operator=(const PeriodicEvaluator&) = delete;
     ~PeriodicEvaluator() {

@@ -82,6 +82,9 @@ struct TrainSettings {
     /// The stall escape the agent acts with outside training (eval, render, search, export and
     /// the periodic evaluation); unset: as in training (`stall_escape`).
     std::optional<bool> eval_stall_escape;
+    /// How the kinematic model resolves a blocked motion (NavConfig::contact; "axes" in runs
+    /// from before the setting).
+    maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
     /// MLPs, or a GRU in front of them (its shape in `gru`; the heads are ppo.network's).
     PolicyKind policy = PolicyKind::mlp;
     maskrl::RecurrentConfig gru;
@@ -379,6 +382,13 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         if (!v.is_null() && !v.is_boolean()) top.fail(n, "true, false or null (as in training)", v);
         s.eval_stall_escape = v.is_null() ? std::nullopt : std::optional<bool>(v.get<bool>());
     });
+    top.visit("contact", [&](const json& v, const std::string& n) {
+        const auto model = v.is_string()
+                               ? maskrl::envs::nav::parse_contact_model(v.get<std::string>())
+                               : std::nullopt;
+        if (!model) top.fail(n, "axes or rigid", v);
+        s.contact = *model;
+    });
     top.integer("rolling_window", maskrl::SettingRange::integers(1, 100000), s.rolling_window);
     top.integer("decision_steps", maskrl::SettingRange::integers(1, max_decision_steps),
                 s.decision_steps);
@@ -561,6 +571,7 @@ inline json to_json(const TrainSettings& s) {
         {"decision_steps", s.decision_steps},
         {"stall_escape", s.stall_escape},
         {"eval_stall_escape", s.eval_stall_escape ? json(*s.eval_stall_escape) : json()},
+        {"contact", std::string(maskrl::envs::nav::contact_model_name(s.contact))},
         {"policy", to_string(s.policy)},
         {"gru",
          {{"hidden", s.gru.hidden},

@@ -19,6 +19,7 @@ void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
     env_config.reward.progress_gamma = s.ppo.gamma;  // the shaping's discount is the learner's
     env_config.decision_steps = s.decision_steps;
     env_config.stall_escape = s.stall_escape;
+    env_config.contact = s.contact;
     env_config.difficulty = s.curriculum.front().difficulty;
     if (s.policy == PolicyKind::gru)
         train_with_gru(env_config, ppo, s, out, progress_seconds, control);

@@ -315,7 +315,9 @@ TEST_CASE("train --eval-every: evaluation columns, best.mrl, and the training le
     const double logged = meta["periodic_eval"]["success_rate"];
     const maskrl::ActorCritic policy = maskrl::load_policy(best, "best", 48, 5);
     const PeriodicEvalResult r =
-        run_periodic_eval(policy, periodic_eval_options(s.periodic_eval, s.mask, s.decision_steps, false),
+        run_periodic_eval(policy,
+                          periodic_eval_options(s.periodic_eval, s.mask, s.decision_steps, false,
+                                                s.contact),
                           meta["periodic_eval"]["total_steps"]);
     CHECK(r.success_rate == logged);
     CHECK(r.episodes == 6);

@@ -150,8 +150,8 @@ inline std::vector<Scenario> all_scenarios() {
     return list;
 }
 
-/// Runs `s` through the kinematic model.
-inline Trace run_kinematic(const Scenario& s) {
+/// Runs `s` through the kinematic model with the contact model `contact`.
+inline Trace run_kinematic(const Scenario& s, ContactModel contact = ContactModel::axes) {
     World world;
     world.assign(s.shapes);
     Trace t;
@@ -159,7 +159,7 @@ inline Trace run_kinematic(const Scenario& s) {
     WheelSpeeds w;
     for (int a : s.actions) {
         w = apply_action(w, a);
-        move_robot(pose, w, world);
+        move_robot(pose, w, world, step_seconds, contact);
         t.poses.push_back(pose);
         t.touch.push_back(read_touch(pose, world));
     }

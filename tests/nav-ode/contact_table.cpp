@@ -51,15 +51,18 @@ void substep_table() {
     std::printf("\n");
 }
 
-void scenario_table() {
-    std::printf("### Contact scenarios, kinematic model against ODE (%d sub-steps)\n\n",
-                OdeSettings{}.substeps);
+const char* contact_name(ContactModel m) { return m == ContactModel::rigid ? "rigid" : "axes"; }
+
+void scenario_table(ContactModel model) {
+    std::printf("### Contact scenarios, kinematic model (%s contact) against ODE (%d sub-steps)"
+                "\n\n",
+                contact_name(model), OdeSettings{}.substeps);
     std::printf("| scenario | steps | end pose, kinematic (x, y m; yaw deg) | end pose, ODE | "
                 "largest gap (mm) | end gap (mm) | largest heading gap (deg) | steps touching, "
                 "kinematic / ODE | touch agreement |\n");
     std::printf("|---|---|---|---|---|---|---|---|---|\n");
     for (const Scenario& s : all_scenarios()) {
-        const Trace kin = run_kinematic(s), ode = run_ode(s);
+        const Trace kin = run_kinematic(s, model), ode = run_ode(s);
         const Divergence d = compare(kin, ode);
         const Pose& a = kin.poses.back();
         const Pose& b = ode.poses.back();
@@ -76,12 +79,14 @@ void scenario_table() {
 // NavEnv control steps per second on one core: training settings, last curriculum stage's maps
 // (random, 25 obstacles), uniformly random allowed actions under the advanced mask, resets
 // included; `steps` timed after 500 warm-up steps.
-double env_steps_per_second(maskrl::envs::nav::PhysicsFactory physics, int steps) {
+double env_steps_per_second(maskrl::envs::nav::PhysicsFactory physics, int steps,
+                            ContactModel contact = ContactModel::axes) {
     using maskrl::envs::nav::NavConfig;
     using maskrl::envs::nav::NavEnv;
     NavConfig c;
     c.difficulty = maskrl::envs::nav::training_curriculum[5].difficulty;
     c.physics = std::move(physics);
+    c.contact = contact;
     NavEnv env(c);
     std::array<float, NavEnv::observation_size> obs{};
     std::uint64_t seed = 1;
@@ -111,8 +116,12 @@ void speed_table() {
     std::printf("| model | NavEnv control steps/s | µs per step |\n|---|---|---|\n");
     for (int round = 0; round < 3; ++round) {
         const double kin = env_steps_per_second({}, 200000);
+        const double rigid = env_steps_per_second({}, 200000, ContactModel::rigid);
         const double ode = env_steps_per_second(ode_physics(), 5000);
-        std::printf("| kinematic (round %d) | %.0f | %.2f |\n", round + 1, kin, 1e6 / kin);
+        std::printf("| kinematic, axes contact (round %d) | %.0f | %.2f |\n", round + 1, kin,
+                    1e6 / kin);
+        std::printf("| kinematic, rigid contact (round %d) | %.0f | %.2f |\n", round + 1, rigid,
+                    1e6 / rigid);
         std::printf("| ODE, %d sub-steps (round %d) | %.0f | %.1f |\n", OdeSettings{}.substeps,
                     round + 1, ode, 1e6 / ode);
     }
@@ -128,7 +137,8 @@ int main(int argc, char** argv) {
         return 2;
     }
     substep_table();
-    scenario_table();
+    scenario_table(ContactModel::axes);
+    scenario_table(ContactModel::rigid);
     if (!quick) speed_table();
     return 0;
 }

@@ -194,3 +194,29 @@ TEST_CASE("ode robot: robots stepping on several threads at once give the serial
         CHECK(envs[static_cast<std::size_t>(i)].pose() == parallel[static_cast<std::size_t>(i)]);
     }
 }
+
+TEST_CASE("contact scenarios: the rigid contact turns past a rear corner and slides as ODE does") {
+    const std::vector<Scenario> list = all_scenarios();
+    // Turning with a rear corner on a box or a chair leg: the rigid model turns (not wedged),
+    // pushed away from the obstacle, and ends within 1 cm of ODE's position. (Its heading runs
+    // ahead of ODE's, which turns at about 86 % of the kinematic rate even in free space.)
+    for (std::size_t k : {std::size_t{6}, std::size_t{7}}) {
+        const Scenario& s = list[k];
+        CAPTURE(s.name);
+        const Trace rigid = run_kinematic(s, ContactModel::rigid), ode = run_ode(s);
+        CHECK(rigid.poses.back().yaw > radians(90.0));
+        CHECK(rigid.poses.back().position.x > 0.01);  // away from the face at x < -0.05
+        CHECK(compare(rigid, ode).final_position < 0.01);
+    }
+    // Glancing at 20 and 60 degrees into a box face aligned with the arena: ODE slides along
+    // the face; the rigid model ends within 2 mm and 0.5 degrees of it (the axes model 12 cm).
+    for (std::size_t k : {std::size_t{2}, std::size_t{4}}) {
+        const Scenario& s = list[k];
+        CAPTURE(s.name);
+        const Divergence rigid = compare(run_kinematic(s, ContactModel::rigid), run_ode(s));
+        CHECK(rigid.final_position < 0.002);
+        CHECK(rigid.final_yaw < radians(0.5));
+        const Divergence axes = compare(run_kinematic(s, ContactModel::axes), run_ode(s));
+        CHECK(axes.final_position > 0.1);
+    }
+}

@@ -148,7 +148,7 @@ TEST_CASE("nav robot: driving into a wall stops in contact, reversing clears it"
         CHECK(p.position.y == doctest::Approx(stuck.position.y).epsilon(1e-9));
     }
     SUBCASE("a glancing push slides along the wall, friction taking its share") {
-        Pose p{{0, 0}, 1.2};  // 69 degrees off the wall's normal
+        Pose p{{0, 0}, 1.2};           // 69 degrees off the wall's normal
         drive(p, {1, 1}, world, 800);  // reaches the wall after about 560 steps
         const double y0 = p.position.y;
         drive(p, {1, 1}, world, 100);
@@ -187,52 +187,71 @@ TEST_CASE("nav robot: driving into a wall stops in contact, reversing clears it"
 }
 
 TEST_CASE("nav robot: corners of boxes and chair legs block without overlap") {
-    const World world =
-        world_of({make_rectangle({0.2, 0.2}, 0.1, 0.1, pi / 4),
-                  make_rectangle({-0.25, 0.0}, 0.03, 0.031, 0.2), make_circle({0.0, -0.22}, 0.05)});
-    maskrl::Rng rng(5);
-    for (int trial = 0; trial < 20; ++trial) {
-        Pose p{{0, 0}, rng.uniform(-pi, pi)};
-        WheelSpeeds w;
-        for (int i = 0; i < 400; ++i) {
-            if (i % 25 == 0) w = apply_action(w, static_cast<int>(rng.below(5)));
-            move_robot(p, w, world);
-            REQUIRE_FALSE(robot_overlaps(p, world));
+    for (const ContactModel contact : {ContactModel::axes, ContactModel::rigid}) {
+        CAPTURE(contact_model_name(contact));
+        const World world = world_of({make_rectangle({0.2, 0.2}, 0.1, 0.1, pi / 4),
+                                      make_rectangle({-0.25, 0.0}, 0.03, 0.031, 0.2),
+                                      make_circle({0.0, -0.22}, 0.05)});
+        maskrl::Rng rng(5);
+        for (int trial = 0; trial < 20; ++trial) {
+            Pose p{{0, 0}, rng.uniform(-pi, pi)};
+            WheelSpeeds w;
+            for (int i = 0; i < 400; ++i) {
+                if (i % 25 == 0) w = apply_action(w, static_cast<int>(rng.below(5)));
+                move_robot(p, w, world, step_seconds, contact);
+                REQUIRE_FALSE(robot_overlaps(p, world));
+            }
         }
     }
 }
 
 TEST_CASE("nav robot: no pose ever overlaps on long random drives in crowded maps") {
-    maskrl::Rng rng(2024);
-    int blocked = 0, touching = 0;
-    for (int m = 0; m < 12; ++m) {
-        const Difficulty d = m % 3 == 2 ? Difficulty{MapKind::corridor, 10, 6, 6}
-                                        : Difficulty{MapKind::random, 25, 10, 12};
-        const Map map = make_map(d, rng);
-        World world;
-        build_world(map, world);
-        Pose p = map.robot_pose();
-        WheelSpeeds w;
-        REQUIRE_FALSE(robot_overlaps(p, world));
-        for (int i = 0; i < 5000; ++i) {
-            // Mostly forward so that the robot keeps meeting things.
-            const double u = rng.uniform();
-            const int action = u < 0.4    ? forward
-                               : u < 0.55 ? backward
-                               : u < 0.7  ? turn_left
-                               : u < 0.85 ? turn_right
-                                          : no_action;
-            w = apply_action(w, action);
-            blocked += move_robot(p, w, world).blocked ? 1 : 0;
+    for (const ContactModel contact : {ContactModel::axes, ContactModel::rigid}) {
+        CAPTURE(contact_model_name(contact));
+        maskrl::Rng rng(2024);
+        int blocked = 0, touching = 0;
+        for (int m = 0; m < 12; ++m) {
+            const Difficulty d = m % 3 == 2 ? Difficulty{MapKind::corridor, 10, 6, 6}
+                                            : Difficulty{MapKind::random, 25, 10, 12};
+            const Map map = make_map(d, rng);
+            World world;
+            build_world(map, world);
+            Pose p = map.robot_pose();
+            WheelSpeeds w;
             REQUIRE_FALSE(robot_overlaps(p, world));
-            REQUIRE(std::abs(p.position.x) < arena_half);
-            REQUIRE(std::abs(p.position.y) < arena_half);
-            const TouchReadings t = read_touch(p, world);
-            touching += t.left || t.right;
+            for (int i = 0; i < 5000; ++i) {
+                // Mostly forward so that the robot keeps meeting things.
+                const double u = rng.uniform();
+                const int action = u < 0.4    ? forward
+                                   : u < 0.55 ? backward
+                                   : u < 0.7  ? turn_left
+                                   : u < 0.85 ? turn_right
+                                              : no_action;
+                w = apply_action(w, action);
+                const Pose before = p;
+                blocked += move_robot(p, w, world, step_seconds, contact).blocked ? 1 : 0;
+                // Never further than commanded: the heading no further than the free arc turns it,
+                // the origin no further than the arc moves it plus (rigid contact) the push of a
+                // blocked turn, at most the swing of the robot's farthest point.
+                const Pose free_end = integrate(before, w, step_seconds);
+                const double turn = std::abs(free_end.yaw - before.yaw);
+                // (rigid: plus the turn of the contacts' own torque, a step's push of at most 1.3
+                // mm at
+                // a lever of at most robot_reach over rigid_turn_resistance^2, ~1e-6 rad a contact)
+                REQUIRE(std::abs(p.yaw - before.yaw) <= turn + 1e-5);
+                const double push = contact == ContactModel::rigid ? robot_reach * turn : 0.0;
+                REQUIRE(length(p.position - before.position) <=
+                        length(free_end.position - before.position) + push + 1e-6);
+                REQUIRE_FALSE(robot_overlaps(p, world));
+                REQUIRE(std::abs(p.position.x) < arena_half);
+                REQUIRE(std::abs(p.position.y) < arena_half);
+                const TouchReadings t = read_touch(p, world);
+                touching += t.left || t.right;
+            }
         }
+        CHECK(blocked > 100);  // the drive did meet obstacles
+        CHECK(touching > 50);
     }
-    CHECK(blocked > 100);  // the drive did meet obstacles
-    CHECK(touching > 50);
 }
 
 TEST_CASE("nav robot: sonar lookup table and noise fraction") {
@@ -365,4 +384,84 @@ TEST_CASE("nav robot: the sonars' broad phase reads what casting every ray at ev
         }
     }
     CHECK(echoes > 2000);
+}
+
+TEST_CASE("nav contact: resolve_contacts removes the approach, keeps the slide, obeys friction") {
+    ContactSet one;
+    one.add({{-1.0, 0.0}, {0.0, 0.0}, 0.0});  // a wall ahead (+x), touched at the origin
+    // Head-on: nothing is left.
+    const Displacement head_on = resolve_contacts({0.001, 0.0, 0.0}, one, 0.0, 1.0);
+    CHECK(std::abs(head_on.x) < 1e-15);
+    CHECK(std::abs(head_on.y) < 1e-15);
+    // At 30 degrees off the normal, frictionless: the tangential part stays whole.
+    const Displacement slide =
+        resolve_contacts({0.001 * std::cos(pi / 6), 0.0005, 0.0}, one, 0.0, 1.0);
+    CHECK(std::abs(slide.x) < 1e-12);
+    CHECK(slide.y == doctest::Approx(0.0005).epsilon(1e-9));
+    // With friction 1 the same push sticks (tangent 0.5 < mu x normal 0.87); with friction 0.25
+    // it slides by what the cone leaves: 0.5 - 0.25 x 0.866 of 1 mm.
+    const Displacement stuck =
+        resolve_contacts({0.001 * std::cos(pi / 6), 0.0005, 0.0}, one, 1.0, 1.0);
+    CHECK(std::abs(stuck.y) < 1e-12);
+    const Displacement rubbed =
+        resolve_contacts({0.001 * std::cos(pi / 6), 0.0005, 0.0}, one, 0.25, 1.0);
+    CHECK(rubbed.y == doctest::Approx(0.0005 - 0.25 * 0.001 * std::cos(pi / 6)).epsilon(1e-6));
+    // Moving away is never held back.
+    const Displacement away = resolve_contacts({-0.001, 0.0003, 0.0}, one, 1.0, 1.0);
+    CHECK(away.x == doctest::Approx(-0.001));
+    CHECK(away.y == doctest::Approx(0.0003));
+}
+
+TEST_CASE("nav contact: a turn that a corner blocks pushes the body away instead") {
+    // The rear-left corner (-0.05, 0.07) touches a face on its -x side; turning left
+    // (counter-clockwise) would swing the corner into it, along -x.
+    ContactSet corner;
+    corner.add({{1.0, 0.0}, {-0.05, 0.07}, 0.0});
+    const double turn = 0.02;
+    const Displacement d = resolve_contacts({0.0, 0.0, turn}, corner, 0.0, 1.0);
+    // The corner's velocity along the normal: x + yaw * cross(arm, n)... opens by its bias.
+    const double lever = cross(Vec2{-0.05, 0.07}, Vec2{1.0, 0.0});
+    const double opening = d.x + lever * d.yaw;
+    CHECK(opening == doctest::Approx(0.75 * length(Vec2{-0.05, 0.07}) * turn * turn));
+    CHECK(d.yaw > 0.99 * turn);  // the heading is held by the wheels: the turn goes on
+    CHECK(d.x > 0.0);            // and the body moves away from the face
+    CHECK(std::abs(d.y) < 1e-12);
+}
+
+TEST_CASE("nav robot: the rigid contact does not depend on how the scene lies in the arena") {
+    // The same glancing push (20 degrees) at a box face, with the whole scene turned by 0 and 37
+    // degrees about the origin: the rigid model's trajectories are the same up to that turn (the
+    // axes model's are not: it slides along the arena's axes).
+    const auto run = [](double scene_yaw, ContactModel contact) {
+        const double c = std::cos(scene_yaw), s = std::sin(scene_yaw);
+        const World world =
+            world_of({make_rectangle(rotate(Vec2{0.4, 0.0}, c, s), 0.2, 0.6, scene_yaw)});
+        Pose p{rotate(Vec2{0.2, -0.28}, c, s), scene_yaw + 70.0 * pi / 180.0};  // 20 deg to it
+        std::vector<Pose> path;
+        for (int i = 0; i < 300; ++i) {
+            move_robot(p, {1.0, 1.0}, world, step_seconds, contact);
+            // back into the scene's own frame
+            path.push_back({rotate(p.position, c, -s), p.yaw - scene_yaw});
+        }
+        return path;
+    };
+    const std::vector<Pose> rigid0 = run(0.0, ContactModel::rigid);
+    const std::vector<Pose> rigid37 = run(37.0 * pi / 180.0, ContactModel::rigid);
+    const std::vector<Pose> axes0 = run(0.0, ContactModel::axes);
+    const std::vector<Pose> axes37 = run(37.0 * pi / 180.0, ContactModel::axes);
+    double rigid_gap = 0.0, axes_gap = 0.0;
+    for (std::size_t i = 0; i < rigid0.size(); ++i) {
+        rigid_gap = std::max(rigid_gap, length(rigid0[i].position - rigid37[i].position));
+        axes_gap = std::max(axes_gap, length(axes0[i].position - axes37[i].position));
+        CHECK(std::abs(rigid0[i].yaw - rigid37[i].yaw) < 1e-6);
+    }
+    CHECK(rigid_gap < 1e-5);  // bisection resolves contact poses to 0.5 um of travel
+    CHECK(axes_gap > 0.01);   // the first model slides differently along the turned face
+    // It did slide along the face (x of the face at 0.3, contact 0.0625 ahead of the origin).
+    // It slid along the face, at the whole tangential part of the motion (friction 0): where
+    // the free drive would have ended in y (-0.28 + 300 x 1.28 mm x sin 70 degrees).
+    CHECK(std::abs(rigid0.back().position.y - (-0.28 + 0.384 * std::sin(70.0 * pi / 180.0))) <
+          1e-4);
+    const World world0 = world_of({make_rectangle({0.4, 0.0}, 0.2, 0.6, 0.0)});
+    CHECK((read_touch(rigid0.back(), world0).left || read_touch(rigid0.back(), world0).right));
 }

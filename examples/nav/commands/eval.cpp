@@ -18,7 +18,8 @@ namespace nav_example {
 namespace {
 
 struct EvalCommandOptions {
-    std::string agent, policy, mask, deny_ds, out, stall_escape, physics = "kinematic";
+    std::string agent, policy, mask, deny_ds, out, stall_escape, contact,
+        physics = "kinematic";
     std::uint64_t seed = 0;
     int per_set = 100, threads = 2;
     bool no_touch = false, deterministic = false;
@@ -72,6 +73,7 @@ void run_eval(const EvalCommandOptions& c) {
     o.physics = parse_physics_option(c.physics);
     const std::optional<NavPolicy> policy = policy_and_mask(c.agent, c.mask, o);
     o.stall_escape = parse_stall_escape_option(c.stall_escape, o.stall_escape);
+    o.contact = parse_contact_option(c.contact, o.contact);
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());
@@ -92,6 +94,8 @@ void run_eval(const EvalCommandOptions& c) {
     // Named only when it is not the default, so a kinematic report stays as it was.
     if (o.physics != PhysicsModel::kinematic)
         report["config"]["physics"] = std::string(physics_name(o.physics));
+    else if (o.contact != maskrl::envs::nav::ContactModel::axes)
+        report["config"]["contact"] = std::string(maskrl::envs::nav::contact_model_name(o.contact));
     StagedFiles files;  // both or neither
     files.add(out / "episodes.csv", episodes_csv(results));
     files.add(out / "eval.json", json_file_text(report));
@@ -124,6 +128,7 @@ void setup_eval(CLI::App& app) {
                     "trained)");
     cmd->add_flag("--deterministic", o->deterministic, "take the most probable action");
     add_physics_option(cmd, o->physics);
+    add_contact_option(cmd, o->contact);
     cmd->add_option("--threads", o->threads, "threads stepping environments")
         ->check(CLI::Range(1, 64))
         ->capture_default_str();

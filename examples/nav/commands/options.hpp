@@ -68,6 +68,23 @@ inline PhysicsModel parse_physics_option(const std::string& name) {
     return PhysicsModel::ode;
 }
 
+/// `--contact axes|rigid` (empty: `fallback`, the agent's own).
+inline maskrl::envs::nav::ContactModel parse_contact_option(
+    const std::string& name, maskrl::envs::nav::ContactModel fallback) {
+    if (name.empty()) return fallback;
+    const auto model = maskrl::envs::nav::parse_contact_model(name);
+    if (!model) throw UsageError("--contact: '" + name + "' is not axes or rigid");
+    return *model;
+}
+
+/// Adds `--contact` to `cmd`, stored in `name`.
+inline void add_contact_option(CLI::App* cmd, std::string& name) {
+    cmd->add_option("--contact", name,
+                    "the kinematic model's contact: axes (the first model: slides along the "
+                    "arena's axes) or rigid (along each contact's normal and tangent); default: "
+                    "as the agent was trained, axes without an agent");
+}
+
 /// Adds `--physics` to `cmd`, stored in `name`.
 inline void add_physics_option(CLI::App* cmd, std::string& name) {
     cmd->add_option("--physics", name,
@@ -88,6 +105,7 @@ inline std::optional<NavPolicy> policy_and_mask(const std::string& agent_path,
         o.mask = a.mask;
         o.decision_steps = a.decision_steps;
         o.stall_escape = a.stall_escape;
+        o.contact = a.contact;
     }
     if (!mask_option.empty()) o.mask = parse_mask_option(mask_option);
     return policy;

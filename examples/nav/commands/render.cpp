@@ -22,7 +22,7 @@ namespace {
 struct RenderOptions {
     int set = 0, index = 0;
     std::uint64_t seed = 0;
-    std::string agent, out, mask, physics = "kinematic";
+    std::string agent, out, mask, contact, physics = "kinematic";
     bool deterministic = false, force = false;
 };
 
@@ -34,6 +34,7 @@ void run_render(const RenderOptions& r) {
     o.deterministic = r.deterministic;
     o.physics = parse_physics_option(r.physics);
     const std::optional<NavPolicy> policy = policy_and_mask(r.agent, r.mask, o);
+    o.contact = parse_contact_option(r.contact, o.contact);
     const fs::path out(r.out);
     require_new_output(out, r.force, "--out", r.agent);
     require_replaceable_output(out, "--out");
@@ -76,6 +77,7 @@ void setup_render(CLI::App& app) {
     cmd->add_option("--mask", o->mask, "mask (default: the agent's own)");
     cmd->add_flag("--deterministic", o->deterministic, "most probable actions");
     add_physics_option(cmd, o->physics);
+    add_contact_option(cmd, o->contact);
     cmd->add_option("--out", o->out, "output SVG file")->required();
     cmd->add_flag("--force", o->force, "replace an existing --out file");
     cmd->callback([o] { run_render(*o); });

@@ -22,7 +22,7 @@ namespace nav_example {
 namespace {
 
 struct SearchCommandOptions {
-    std::string agent = default_agent_path(), out, baseline = "none", stall_escape;
+    std::string agent = default_agent_path(), out, baseline = "none", stall_escape, contact;
     SearchOptions search;
 };
 
@@ -52,6 +52,7 @@ void run_search_command(SearchCommandOptions c) {
     // decide as the agent was trained; the camera and the map then update once per decision
     so.decision_steps = a.decision_steps;
     so.stall_escape = parse_stall_escape_option(c.stall_escape, a.stall_escape);
+    so.contact = parse_contact_option(c.contact, a.contact);
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
@@ -69,6 +70,9 @@ void run_search_command(SearchCommandOptions c) {
                         {"deterministic", so.deterministic},
                         {"decision_steps", so.decision_steps},
                         {"stall_escape", so.stall_escape}};
+    // Named only when it is not the first model, so such a report stays as it was.
+    if (so.contact != maskrl::envs::nav::ContactModel::axes)
+        report["config"]["contact"] = std::string(maskrl::envs::nav::contact_model_name(so.contact));
     const char* targets = c.baseline == "random" ? "random" : "frontier";
     const auto tasks = search_tasks(so.seed, so.maps);
     StagedFiles files;  // the pictures and search.json, all or none
@@ -134,6 +138,7 @@ void setup_search(CLI::App& app) {
     cmd->add_option("--stall-escape", o->stall_escape,
                     "on or off: the stall escape on top of the mask (default: as the agent acts, "
                     "its setting eval_stall_escape, else as it was trained)");
+    add_contact_option(cmd, o->contact);
     cmd->add_flag("--deterministic", so.deterministic, "take the most probable action");
     cmd->add_option("--threads", so.threads, "searches run side by side")
         ->check(CLI::Range(1, 64))

@@ -36,6 +36,8 @@ struct SearchOptions {
     double progress_seconds = 5;  ///< seconds between progress lines (0: none)
     int decision_steps = 1;       ///< simulator steps per decision, as the agent was trained
     bool stall_escape = false;    ///< the stall escape on top of the mask
+    /// The kinematic model's contact, as the agent was trained.
+    maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
 };
 
 /// The trained actor as a search policy: one forward pass per step, sampled (as the authors
@@ -101,6 +103,7 @@ inline std::vector<SearchRun> run_searches(const NavPolicy& agent,
     config.targets = o.targets;
     config.decision_steps = o.decision_steps;
     config.stall_escape = o.stall_escape;
+    config.contact = o.contact;
     std::atomic<int> finished = 0;
     std::atomic<long long> steps = 0;
     const auto start = std::chrono::steady_clock::now();

@@ -64,6 +64,8 @@ struct SearchConfig {
     /// camera and the map update once per decision.
     int decision_steps = 1;
     bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
+    /// The kinematic model's contact (NavConfig::contact), as the agent was trained.
+    ContactModel contact = ContactModel::axes;
 };
 
 /// One search: the map (its target cell holds the duck) and the duck's position.
@@ -138,6 +140,7 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
     nav.sonar_noise = config.sonar_noise;
     nav.decision_steps = config.decision_steps;
     nav.stall_escape = config.stall_escape;
+    nav.contact = config.contact;
     NavEnv env(nav);
     std::array<float, NavEnv::observation_size> obs{};
     // The map's own target is the duck: the first exploration target replaces it before the

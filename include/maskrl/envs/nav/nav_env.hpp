@@ -115,6 +115,10 @@ struct NavConfig {
     /// `read_touch`), or a factory such as `ode_physics()` (ode_robot.hpp, maskrl::ode) that
     /// gives each environment its own rigid-body model. Takes effect at the next reset.
     PhysicsFactory physics{};
+    /// How the built-in kinematic model resolves a blocked motion (robot.hpp; ignored when
+    /// `physics` is set): ContactModel::axes, the first model and the default, or
+    /// ContactModel::rigid.
+    ContactModel contact = ContactModel::axes;
 
     /// The authors' training setup (training weights, 16 384 steps, collision limit 4 096).
     static NavConfig training() { return {}; }
@@ -301,8 +305,9 @@ class NavEnv {
     // from the shaping term).
     StepResult step_once(int action, std::span<float> obs) {
         wheels_ = apply_action(wheels_, action);
-        last_move_ = physics_.get() ? physics_.get()->step(pose_, wheels_)
-                                    : move_robot(pose_, wheels_, world_);
+        last_move_ = physics_.get()
+                         ? physics_.get()->step(pose_, wheels_)
+                         : move_robot(pose_, wheels_, world_, step_seconds, config_.contact);
         sense();
         ++episode_.steps;
 

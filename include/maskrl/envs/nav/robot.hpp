@@ -9,9 +9,12 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
+#include <string_view>
 #include <vector>
 
 #include "maskrl/envs/nav/constants.hpp"
+#include "maskrl/envs/nav/contact.hpp"
 #include "maskrl/envs/nav/geometry.hpp"
 #include "maskrl/random.hpp"
 
@@ -43,6 +46,49 @@ inline constexpr double contact_tolerance = 2e-5;
 inline constexpr double contact_friction = 1.0;
 /// Radius of a circle around the robot origin holding the footprint and both bumpers.
 inline constexpr double robot_reach = 0.0885;
+
+/// How the kinematic model resolves a blocked motion (NavConfig::contact).
+enum class ContactModel : int {
+    /// The first model (the default until the rigid model replaces it, and the one every agent
+    /// trained before it ran on): the remaining turn in place, then the remaining displacement
+    /// along the arena's x, then its y axis, with friction when one axis is opposed.
+    axes = 0,
+    /// Rigid contact: the rest of the motion resolved along each contact's normal and tangent,
+    /// with Coulomb friction, in the robot's mass metric (contact.hpp), so a corner that blocks
+    /// a turn pushes the body away and a face is slid along whatever its orientation.
+    rigid = 1,
+};
+
+/// The name of a contact model: "axes" or "rigid".
+constexpr std::string_view contact_model_name(ContactModel m) {
+    return m == ContactModel::rigid ? "rigid" : "axes";
+}
+
+/// The contact model named `name` ("axes" or "rigid"), or nothing.
+constexpr std::optional<ContactModel> parse_contact_model(std::string_view name) {
+    if (name == "axes") return ContactModel::axes;
+    if (name == "rigid") return ContactModel::rigid;
+    return std::nullopt;
+}
+
+/// The rigid model's resistance to turning, as a radius of gyration (m): the contact solve
+/// weighs a turn of dyaw like a translation of this times dyaw. The robot's own mass gives
+/// about 0.047 m (the 0.5 kg body, I = m (a^2 + b^2) / 12, and the two 0.1 kg wheels at
+/// y = +-0.06), but its heading is held by its wheels, driven at their commanded speeds on a
+/// floor with friction 1, not by its inertia: in ODE (docs/nav-env.md) a robot sliding along a
+/// face keeps its heading to 0.3 degrees, where 0.047 m turns it square to the face. From 1 m
+/// up the contact scenarios' end poses hardly change (0.2 / 1 / 10 m: docs/nav-env.md); 10 m
+/// keeps the heading of a robot sliding 0.3 m along a face to 0.002 degrees (1 m: 0.17).
+inline constexpr double rigid_turn_resistance = 10.0;
+/// Coulomb friction of the rigid model between robot and obstacles. 0 is measured, not assumed
+/// (docs/nav-env.md): in ODE, with Webots' friction 1 on every contact, a robot pushing a face at
+/// 20 or 60 degrees slides along it at the whole tangential part of its commanded motion
+/// (the wheels' floor friction, which ODE bounds per arena axis, pushes it along as hard as the
+/// face's friction holds it back); friction 0.25, 0.5 and 1 here end 23 to 153 mm away from it.
+inline constexpr double rigid_contact_friction = 0.0;
+/// Contacts within this gap (m) constrain the rigid model's sliding (the blocked pose it starts
+/// from is within 0.5 um of the obstacle; features this close must not be moved into either).
+inline constexpr double rigid_contact_reach = 1e-4;
 
 /// Sonar mounting point in the robot frame (all 13 share it).
 inline constexpr Vec2 sonar_origin{0.051, 0.0};
@@ -213,13 +259,24 @@ struct MoveResult {
 /// The motion is the exact arc, a one-parameter family of poses p(s), s in [0, 1], checked at
 /// samples no more than 0.5 mm of robot-point travel apart; at the first overlapping sample,
 /// bisection on s finds the last free pose to within 0.5 um. If the arc is blocked there, the
-/// rest of the step's motion is tried as three sliding moves, each also stopped at its last free
-/// pose: the remaining turn in place, then the remaining displacement along x, then along y.
-/// So a robot pressing on an obstacle keeps the components of its motion that the obstacle does
-/// not oppose (it slides along walls and can turn while touching, as wheels slipping on a floor
-/// allow), never overlaps and never moves further than commanded. Allocation-free.
+/// rest of the step's motion is resolved by the `contact` model, each of its moves also stopped
+/// at its last free pose:
+///
+/// - ContactModel::axes: three sliding moves, the remaining turn in place, then the remaining
+///   displacement along x, then along y (arena axes), with friction when one axis is opposed;
+/// - ContactModel::rigid: up to four rounds of: gather the contact points at the current pose,
+///   resolve the remaining displacement against them (resolve_contacts: pushed out along each
+///   normal, slid along each tangent with Coulomb friction `rigid_contact_friction`, in the
+///   robot's mass metric), and move along the result in a straight line of poses. A round that
+///   is stopped early (a new contact, or the curvature of a turn) leaves its unfinished part to
+///   the next.
+///
+/// Either way the robot never overlaps. Its heading never turns further than commanded, nor its
+/// origin: with `axes`; with `rigid`, a turn that a corner blocks may push the origin away by
+/// as much as the corner would have swung (robot_reach times the turn). Allocation-free.
 inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
-                             double seconds = step_seconds) {
+                             double seconds = step_seconds,
+                             ContactModel contact = ContactModel::axes) {
     const Pose start = pose;
     const Pose end = integrate(start, w, seconds);
     if (end == start) return {};
@@ -246,19 +303,35 @@ inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
         pose = end;
         return {};
     }
-    auto overlaps = [&](const Pose& p) {
-        if (overflow) return robot_overlaps(p, world);
-        const RobotShape robot = robot_shape(p);
-        const Vec2 r{robot_reach, robot_reach};
+    // Calls visit(shape) for each candidate shape that may be within `reach` of the robot's
+    // parts at pose p (all shapes near p when the candidate list overflowed).
+    auto for_each_near = [&](const Pose& p, double reach, auto&& visit) {
+        const Vec2 r{robot_reach + reach, robot_reach + reach};
         const Vec2 plo = p.position - r, phi = p.position + r;
+        if (overflow) {
+            world.for_each_shape_near(plo, phi, [&](int i) {
+                const Shape& sh = world.shapes()[static_cast<std::size_t>(i)];
+                return !bound_within(sh, p.position, robot_reach + reach) || visit(sh);
+            });
+            return;
+        }
         for (int k = 0; k < candidate_count; ++k) {
             const Shape& sh = world.shapes()[static_cast<std::size_t>(candidates[k])];
             if (sh.hi.x < plo.x || sh.lo.x > phi.x || sh.hi.y < plo.y || sh.lo.y > phi.y ||
-                !bound_within(sh, p.position, robot_reach))
+                !bound_within(sh, p.position, robot_reach + reach))
                 continue;
-            if (robot_overlaps(robot, sh)) return true;
+            if (!visit(sh)) return;
         }
-        return false;
+    };
+    auto overlaps = [&](const Pose& p) {
+        if (overflow) return robot_overlaps(p, world);
+        const RobotShape robot = robot_shape(p);
+        bool hit = false;
+        for_each_near(p, 0.0, [&](const Shape& sh) {
+            hit = robot_overlaps(robot, sh);
+            return !hit;
+        });
+        return hit;
     };
     // Moves `pose` along path(s), s in [0, 1], whose robot points travel at most `travel`;
     // stops at the last free pose. Returns the fraction of the path carried out.
@@ -290,13 +363,64 @@ inline MoveResult move_robot(Pose& pose, WheelSpeeds w, const World& world,
     const double arc =
         advance([&](double s) { return integrate(start, w, seconds * s); }, arc_travel);
     if (arc == 1.0) return {};
-    // Slide: the remaining turn, then the remaining x and y displacement.
-    const Pose contact = pose;
+    if (contact == ContactModel::rigid) {
+        // The rest of the arc, as a displacement from the contact pose.
+        const Pose rest = integrate(pose, w, seconds * (1.0 - arc));
+        Displacement remaining{rest.position.x - pose.position.x,
+                               rest.position.y - pose.position.y, rest.yaw - pose.yaw};
+        // What the origin may still travel: the rest's translation plus the swing of the
+        // farthest point over the rest's turn (see below).
+        double push_budget =
+            std::hypot(remaining.x, remaining.y) + robot_reach * std::abs(remaining.yaw);
+        ContactSet contacts;
+        constexpr int rounds = 4;
+        for (int round = 0; round < rounds; ++round) {
+            contacts.clear();
+            const RobotShape robot = robot_shape(pose);
+            const std::array<ConvexView, 3> parts = {robot.body_view(), robot.left_view(),
+                                                     robot.right_view()};
+            for_each_near(pose, rigid_contact_reach, [&](const Shape& sh) {
+                for (const ConvexView& part : parts)
+                    add_contacts(part, sh.convex(), pose.position, rigid_contact_reach, contacts);
+                return true;
+            });
+            Displacement move = resolve_contacts(remaining, contacts, rigid_contact_friction,
+                                                 rigid_turn_resistance);
+            // A blocked turn pushes the origin at most as far as the farthest point would have
+            // swung, over all rounds. Where the solve asks for more (wedged between contacts on
+            // both sides, where it is the turn that must give way, and a stiff turn resistance
+            // makes the solve trade a large push for a small loss of turn), the move is scaled
+            // down to what is left of that; the advance below then stops it at its last free
+            // pose.
+            const double push = std::hypot(move.x, move.y);
+            if (push > push_budget) {
+                const double f = push_budget / push;
+                move = {f * move.x, f * move.y, f * move.yaw};
+            }
+            const double travel = std::abs(move.x) + std::abs(move.y) +
+                                  robot_reach * std::abs(move.yaw);
+            if (travel < 1e-9) break;  // below the 0.5 um the contact pose is known to
+            const Pose from = pose;
+            const double done = advance(
+                [&](double s) {
+                    return Pose{{from.position.x + s * move.x, from.position.y + s * move.y},
+                                from.yaw + s * move.yaw};
+                },
+                travel);
+            if (done == 1.0) break;
+            push_budget = std::max(0.0, push_budget - done * std::hypot(move.x, move.y));
+            remaining = {(1.0 - done) * move.x, (1.0 - done) * move.y, (1.0 - done) * move.yaw};
+        }
+        return {arc, true};
+    }
+    // ContactModel::axes. Slide: the remaining turn, then the remaining x and y displacement.
+    const Pose contact_pose = pose;
     advance(
         [&](double s) {
-            return Pose{contact.position, contact.yaw + s * (end.yaw - contact.yaw)};
+            return Pose{contact_pose.position,
+                        contact_pose.yaw + s * (end.yaw - contact_pose.yaw)};
         },
-        robot_reach * std::abs(end.yaw - contact.yaw));
+        robot_reach * std::abs(end.yaw - contact_pose.yaw));
     // The remaining displacement, split along the arena axes. When only one axis is opposed
     // (its move alone overlaps), Coulomb friction with coefficient `contact_friction` eats up
     // |opposed| * mu of the free component, so a robot pushing a wall head-on or at a steep
