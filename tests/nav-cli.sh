@@ -286,6 +286,29 @@ touch "$work/s1/map-01.svg" "$work/s1/notes.svg"
 [ ! -e "$work/s1/map-0.svg" ] && [ -e "$work/s1/map-01.svg" ] && [ -e "$work/s1/notes.svg" ] ||
     { echo "FAIL: a search kept an earlier search's map-0.svg, or removed a file not its own"
       failures=$((failures + 1)); }
+# The contact model: bad names refused, a run's choice recorded in its config and agent, and
+# evaluation following the agent unless told otherwise.
+expect_error "--contact: 'soft' is not axes or rigid" train --contact soft --out "$work/x"
+expect_error "--contact: 'soft' is not axes or rigid" eval --agent "$good" --seed 1 --contact soft --out "$work/x"
+expect_error "--physics: 'webots' is not kinematic or ode" train --physics webots --out "$work/x"
+expect_error "--contact cannot be combined with --resume" train --resume "$work/good" --contact rigid
+expect_error "'contact' = \"soft\", expected axes or rigid" \
+    train --out "$work/x" --config <(echo '{"contact": "soft"}')
+"$nav" train --steps 2048 --contact rigid --out "$work/rigid" --progress 0 \
+    --config <(echo '{"ppo": {"n_envs": 2, "n_steps": 256, "batch_size": 128,
+               "n_epochs": 1}, "network": {"actor": [8], "critic": [8]}}') >/dev/null 2>&1 ||
+    { echo "FAIL: train --contact rigid"; failures=$((failures + 1)); }
+grep -q '"contact": "rigid"' "$work/rigid/config.json" ||
+    { echo "FAIL: config.json does not record contact rigid"; failures=$((failures + 1)); }
+"$nav" eval --agent "$work/rigid/agent.mrl" --seed 3 --episodes-per-set 1 --progress 0 \
+    --out "$work/rigid-eval" >/dev/null 2>&1 &&
+    grep -q '"contact": "rigid"' "$work/rigid-eval/eval.json" ||
+    { echo "FAIL: eval of a rigid-contact agent does not run on rigid contact"
+      failures=$((failures + 1)); }
+"$nav" eval --agent "$work/rigid/agent.mrl" --seed 3 --episodes-per-set 1 --progress 0 \
+    --contact axes --out "$work/axes-eval" >/dev/null 2>&1 &&
+    ! grep -q '"contact"' "$work/axes-eval/eval.json" ||
+    { echo "FAIL: eval --contact axes of a rigid agent"; failures=$((failures + 1)); }
 if [ $failures -gt 0 ]; then
     echo "$failures CLI check(s) failed"
     exit 1

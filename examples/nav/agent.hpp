@@ -9,6 +9,7 @@
 
 #include "files.hpp"
 #include "nav_policy.hpp"
+#include "physics_model.hpp"
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -27,6 +28,9 @@ struct LoadedAgent {
     /// The kinematic model's contact it was trained with (field "settings.contact"; "axes" in
     /// agents from before the setting).
     maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
+    /// The robot model it was trained on (field "settings.physics"; kinematic in agents from
+    /// before the setting).
+    PhysicsModel physics = PhysicsModel::kinematic;
 };
 
 namespace detail {
@@ -109,6 +113,20 @@ inline maskrl::envs::nav::ContactModel contact_of_metadata(const nlohmann::json&
     return *model;
 }
 
+/// The robot model a checkpoint's metadata records (field "settings.physics"; kinematic in
+/// agents from before the setting).
+inline PhysicsModel physics_of_metadata(const nlohmann::json& meta, const std::string& origin) {
+    const nlohmann::json field = detail::setting_of_metadata(meta, "physics");
+    if (field.is_null()) return PhysicsModel::kinematic;
+    const auto model = field.is_string() ? parse_physics_name(field.get<std::string>())
+                                         : std::nullopt;
+    if (!model)
+        throw maskrl::CheckpointError(origin + " (meta): field 'settings.physics' = " +
+                                      detail::shown(field) +
+                                      ", expected \"kinematic\" or \"ode\"");
+    return *model;
+}
+
 /// The agent in checkpoint sections `sections` read from `origin` (a file name, for errors):
 /// its policy, checked against NavEnv's observation size and whole action space, and its
 /// metadata. Throws CheckpointError or UsageError naming `origin`.
@@ -125,6 +143,7 @@ inline LoadedAgent agent_of_sections(const maskrl::CheckpointSections& sections,
     a.decision_steps = decision_steps_of_metadata(a.meta, origin);
     a.stall_escape = acting_stall_escape_of_metadata(a.meta, origin);
     a.contact = contact_of_metadata(a.meta, origin);
+    a.physics = physics_of_metadata(a.meta, origin);
     return a;
 }
 

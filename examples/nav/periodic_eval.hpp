@@ -53,9 +53,11 @@ inline constexpr std::array<FailureCause, 5> periodic_failure_causes{
 /// one thread, no progress lines.
 inline NavEvaluateOptions periodic_eval_options(const PeriodicEvalSettings& s, MaskKind mask,
                                                 int decision_steps, bool stall_escape,
-                                                maskrl::envs::nav::ContactModel contact) {
+                                                maskrl::envs::nav::ContactModel contact,
+                                                PhysicsModel physics = PhysicsModel::kinematic) {
     NavEvaluateOptions o;
     o.contact = contact;
+    o.physics = physics;
     o.decision_steps = decision_steps;
     o.stall_escape = stall_escape;
     o.seed = s.seed;
@@ -97,8 +99,10 @@ inline PeriodicEvalResult run_periodic_eval(const std::optional<NavPolicy>& poli
 class PeriodicEvaluator {
   public:
     PeriodicEvaluator(const PeriodicEvalSettings& settings, MaskKind mask, int decision_steps,
-                      bool stall_escape, maskrl::envs::nav::ContactModel contact)
-        : options_(periodic_eval_options(settings, mask, decision_steps, stall_escape, contact)) {}
+                      bool stall_escape, maskrl::envs::nav::ContactModel contact,
+                      PhysicsModel physics)
+        : options_(periodic_eval_options(settings, mask, decision_steps, stall_escape, contact,
+                                         physics)) {}
     PeriodicEvaluator(const PeriodicEvaluator&) = delete;
     PeriodicEvaluator& operator=(const PeriodicEvaluator&) = delete;
     ~PeriodicEvaluator() {

@@ -10,6 +10,7 @@
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/masks.hpp>
 #include <maskrl/envs/nav/reward.hpp>
+#include <maskrl/envs/nav/robot.hpp>
 #include <maskrl/ppo_config.hpp>
 #include <maskrl/recurrent_policy.hpp>
 #include <nlohmann/json.hpp>
@@ -21,6 +22,8 @@
 #include <thread>
 #include <type_traits>
 #include <vector>
+
+#include "physics_model.hpp"
 
 namespace nav_example {
 
@@ -85,6 +88,9 @@ struct TrainSettings {
     /// How the kinematic model resolves a blocked motion (NavConfig::contact; "axes" in runs
     /// from before the setting).
     maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
+    /// The robot model: kinematic (with `contact`) or ode ("kinematic" in runs from before the
+    /// setting).
+    PhysicsModel physics = PhysicsModel::kinematic;
     /// MLPs, or a GRU in front of them (its shape in `gru`; the heads are ppo.network's).
     PolicyKind policy = PolicyKind::mlp;
     maskrl::RecurrentConfig gru;
@@ -389,6 +395,11 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
         if (!model) top.fail(n, "axes or rigid", v);
         s.contact = *model;
     });
+    top.visit("physics", [&](const json& v, const std::string& n) {
+        const auto model = v.is_string() ? parse_physics_name(v.get<std::string>()) : std::nullopt;
+        if (!model) top.fail(n, "kinematic or ode", v);
+        s.physics = *model;
+    });
     top.integer("rolling_window", maskrl::SettingRange::integers(1, 100000), s.rolling_window);
     top.integer("decision_steps", maskrl::SettingRange::integers(1, max_decision_steps),
                 s.decision_steps);
@@ -572,6 +583,7 @@ inline json to_json(const TrainSettings& s) {
         {"stall_escape", s.stall_escape},
         {"eval_stall_escape", s.eval_stall_escape ? json(*s.eval_stall_escape) : json()},
         {"contact", std::string(maskrl::envs::nav::contact_model_name(s.contact))},
+        {"physics", std::string(physics_name(s.physics))},
         {"policy", to_string(s.policy)},
         {"gru",
          {{"hidden", s.gru.hidden},

@@ -20,6 +20,10 @@ void train(const TrainSettings& s, const fs::path& out, double progress_seconds,
     env_config.decision_steps = s.decision_steps;
     env_config.stall_escape = s.stall_escape;
     env_config.contact = s.contact;
+    if (s.physics == PhysicsModel::ode && !ode_built())
+        throw UsageError("settings: physics 'ode', but this maskrl-nav was built without ODE "
+                         "(install libode-dev and configure again with MASKRL_ODE on)");
+    env_config.physics = physics_factory(s.physics);
     env_config.difficulty = s.curriculum.front().difficulty;
     if (s.policy == PolicyKind::gru)
         train_with_gru(env_config, ppo, s, out, progress_seconds, control);

@@ -154,7 +154,8 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     const PeriodicEvalSettings& pe = s.periodic_eval;
     std::optional<PeriodicEvaluator> evaluator;
     if (pe.every > 0 && root)
-        evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape(), s.contact);
+        evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape(), s.contact,
+                          s.physics);
     long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
     double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl", run_id,
                                                                       (out / "agent.mrl").string())

@@ -18,8 +18,7 @@ namespace nav_example {
 namespace {
 
 struct EvalCommandOptions {
-    std::string agent, policy, mask, deny_ds, out, stall_escape, contact,
-        physics = "kinematic";
+    std::string agent, policy, mask, deny_ds, out, stall_escape, contact, physics;
     std::uint64_t seed = 0;
     int per_set = 100, threads = 2;
     bool no_touch = false, deterministic = false;
@@ -70,8 +69,8 @@ void run_eval(const EvalCommandOptions& c) {
     o.deterministic = c.deterministic;
     o.threads = c.threads;
     o.progress_seconds = c.progress;
-    o.physics = parse_physics_option(c.physics);
     const std::optional<NavPolicy> policy = policy_and_mask(c.agent, c.mask, o);
+    o.physics = parse_physics_option(c.physics, o.physics);
     o.stall_escape = parse_stall_escape_option(c.stall_escape, o.stall_escape);
     o.contact = parse_contact_option(c.contact, o.contact);
     const fs::path out(c.out);

@@ -58,10 +58,13 @@ inline bool parse_stall_escape_option(const std::string& value, bool fallback) {
     throw UsageError("--stall-escape: '" + value + "' is not on or off");
 }
 
-/// `--physics kinematic|ode`; ODE only where this build has it.
-inline PhysicsModel parse_physics_option(const std::string& name) {
-    if (name == "kinematic") return PhysicsModel::kinematic;
-    if (name != "ode") throw UsageError("--physics: '" + name + "' is not kinematic or ode");
+/// `--physics kinematic|ode` (empty: `fallback`, the agent's own); ODE only where this build
+/// has it.
+inline PhysicsModel parse_physics_option(const std::string& name,
+                                         PhysicsModel fallback = PhysicsModel::kinematic) {
+    const std::optional<PhysicsModel> m = name.empty() ? fallback : parse_physics_name(name);
+    if (!m) throw UsageError("--physics: '" + name + "' is not kinematic or ode");
+    if (*m == PhysicsModel::kinematic) return *m;
     if (!ode_built())
         throw UsageError("--physics ode: this maskrl-nav was built without ODE (install "
                          "libode-dev and configure again with MASKRL_ODE on)");
@@ -88,9 +91,9 @@ inline void add_contact_option(CLI::App* cmd, std::string& name) {
 /// Adds `--physics` to `cmd`, stored in `name`.
 inline void add_physics_option(CLI::App* cmd, std::string& name) {
     cmd->add_option("--physics", name,
-                    "robot model: kinematic (ours, the default) or ode (rigid bodies in the "
-                    "Open Dynamics Engine, as in the authors' Webots world)")
-        ->capture_default_str();
+                    "robot model: kinematic (ours) or ode (rigid bodies in the Open Dynamics "
+                    "Engine, as in the authors' Webots world); default: as the agent was "
+                    "trained, kinematic without an agent");
 }
 
 /// The agent's policy (none for an empty path) and the mask to evaluate with: `mask_option`
@@ -106,6 +109,7 @@ inline std::optional<NavPolicy> policy_and_mask(const std::string& agent_path,
         o.decision_steps = a.decision_steps;
         o.stall_escape = a.stall_escape;
         o.contact = a.contact;
+        o.physics = a.physics;
     }
     if (!mask_option.empty()) o.mask = parse_mask_option(mask_option);
     return policy;

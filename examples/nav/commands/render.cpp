@@ -22,7 +22,7 @@ namespace {
 struct RenderOptions {
     int set = 0, index = 0;
     std::uint64_t seed = 0;
-    std::string agent, out, mask, contact, physics = "kinematic";
+    std::string agent, out, mask, contact, physics;
     bool deterministic = false, force = false;
 };
 
@@ -32,8 +32,8 @@ void run_render(const RenderOptions& r) {
     o.seed = r.seed;
     o.episodes_per_set = 100;
     o.deterministic = r.deterministic;
-    o.physics = parse_physics_option(r.physics);
     const std::optional<NavPolicy> policy = policy_and_mask(r.agent, r.mask, o);
+    o.physics = parse_physics_option(r.physics, o.physics);
     o.contact = parse_contact_option(r.contact, o.contact);
     const fs::path out(r.out);
     require_new_output(out, r.force, "--out", r.agent);

@@ -22,7 +22,8 @@ namespace nav_example {
 namespace {
 
 struct SearchCommandOptions {
-    std::string agent = default_agent_path(), out, baseline = "none", stall_escape, contact;
+    std::string agent = default_agent_path(), out, baseline = "none", stall_escape, contact,
+        physics;
     SearchOptions search;
 };
 
@@ -53,6 +54,7 @@ void run_search_command(SearchCommandOptions c) {
     so.decision_steps = a.decision_steps;
     so.stall_escape = parse_stall_escape_option(c.stall_escape, a.stall_escape);
     so.contact = parse_contact_option(c.contact, a.contact);
+    so.physics = parse_physics_option(c.physics, a.physics);
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav search, started " + utc_now());
@@ -71,7 +73,9 @@ void run_search_command(SearchCommandOptions c) {
                         {"decision_steps", so.decision_steps},
                         {"stall_escape", so.stall_escape}};
     // Named only when it is not the first model, so such a report stays as it was.
-    if (so.contact != maskrl::envs::nav::ContactModel::axes)
+    if (so.physics != PhysicsModel::kinematic)
+        report["config"]["physics"] = std::string(physics_name(so.physics));
+    else if (so.contact != maskrl::envs::nav::ContactModel::axes)
         report["config"]["contact"] = std::string(maskrl::envs::nav::contact_model_name(so.contact));
     const char* targets = c.baseline == "random" ? "random" : "frontier";
     const auto tasks = search_tasks(so.seed, so.maps);
@@ -138,6 +142,7 @@ void setup_search(CLI::App& app) {
     cmd->add_option("--stall-escape", o->stall_escape,
                     "on or off: the stall escape on top of the mask (default: as the agent acts, "
                     "its setting eval_stall_escape, else as it was trained)");
+    add_physics_option(cmd, o->physics);
     add_contact_option(cmd, o->contact);
     cmd->add_flag("--deterministic", so.deterministic, "take the most probable action");
     cmd->add_option("--threads", so.threads, "searches run side by side")

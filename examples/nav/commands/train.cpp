@@ -43,7 +43,7 @@ struct TrainOptions {
     std::vector<const CLI::Option*> run_settings;  // the flags --resume refuses (setup_train)
     bool stall_escape = false;
     std::string policy = "mlp";
-    std::string contact;
+    std::string contact, physics;
 };
 
 /// The seed of the evaluation protocol that docs/RESULTS.md reports (scripts/reproduce.sh).
@@ -139,6 +139,7 @@ TrainSettings settings_of_flags(const TrainOptions& o, const CLI::App& cmd) {
     if (cmd.count("--decision-steps") > 0) settings->decision_steps = o.decision_steps;
     if (o.stall_escape) settings->stall_escape = true;
     if (cmd.count("--contact") > 0) settings->contact = parse_contact_option(o.contact, {});
+    if (cmd.count("--physics") > 0) settings->physics = parse_physics_option(o.physics);
     if (cmd.count("--eval-every") > 0) settings->periodic_eval.every = o.eval_every;
     if (cmd.count("--eval-seed") > 0) settings->periodic_eval.seed = o.eval_seed;
     if (cmd.count("--eval-maps-per-set") > 0)
@@ -300,6 +301,10 @@ void setup_train(CLI::App& app) {
                     "the kinematic model's contact: axes (the first model, the default: slides "
                     "along the arena's axes) or rigid (along each contact's normal and tangent; "
                     "docs/nav-env.md)"));
+    run_setting(cmd->add_option("--physics", o->physics,
+                    "robot model: kinematic (ours, the default) or ode (rigid bodies in the Open "
+                    "Dynamics Engine, as in the authors' Webots world; where maskrl-nav was "
+                    "built with it)"));
     run_setting(cmd->add_option("--policy", o->policy,
                     "mlp (Maskable PPO) or gru (recurrent Maskable PPO: a GRU in front of the "
                     "actor and critic, its shape in the config's \"gru\" object; one thread, "

@@ -13,6 +13,8 @@
 #include <vector>
 
 #include <maskrl/envs/nav/nav_env.hpp>
+
+#include "physics_choice.hpp"
 #include <maskrl/matrix.hpp>
 #include <maskrl/policy.hpp>
 #include <maskrl/random.hpp>
@@ -38,6 +40,7 @@ struct SearchOptions {
     bool stall_escape = false;    ///< the stall escape on top of the mask
     /// The kinematic model's contact, as the agent was trained.
     maskrl::envs::nav::ContactModel contact = maskrl::envs::nav::ContactModel::axes;
+    PhysicsModel physics = PhysicsModel::kinematic;  ///< the robot model, as the agent was trained
 };
 
 /// The trained actor as a search policy: one forward pass per step, sampled (as the authors
@@ -104,6 +107,7 @@ inline std::vector<SearchRun> run_searches(const NavPolicy& agent,
     config.decision_steps = o.decision_steps;
     config.stall_escape = o.stall_escape;
     config.contact = o.contact;
+    config.physics = physics_factory(o.physics);
     std::atomic<int> finished = 0;
     std::atomic<long long> steps = 0;
     const auto start = std::chrono::steady_clock::now();

@@ -66,6 +66,7 @@ struct SearchConfig {
     bool stall_escape = false;  ///< the stall escape on top of the mask (NavConfig)
     /// The kinematic model's contact (NavConfig::contact), as the agent was trained.
     ContactModel contact = ContactModel::axes;
+    PhysicsFactory physics{};  ///< the robot model (NavConfig::physics; empty: kinematic)
 };
 
 /// One search: the map (its target cell holds the duck) and the duck's position.
@@ -141,6 +142,7 @@ SearchResult search_loop(const SearchTask& task, std::uint64_t seed, Policy& pol
     nav.decision_steps = config.decision_steps;
     nav.stall_escape = config.stall_escape;
     nav.contact = config.contact;
+    nav.physics = config.physics;
     NavEnv env(nav);
     std::array<float, NavEnv::observation_size> obs{};
     // The map's own target is the duck: the first exploration target replaces it before the
