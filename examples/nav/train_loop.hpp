@@ -211,10 +211,17 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     long long checkpoint_steps = start_steps;  // of the last checkpoint (on --resume, its own)
     // SIGINT / SIGTERM (polled between iterations; under MPI the signals keep their default)
     const auto stop_if_asked = [&](std::size_t stage) {
-        if (const int sig = stop_signal(); sig != 0 && !control.ranks)
+        if (const int sig = stop_signal(); sig != 0 && !control.ranks) {
+            // the evaluator's thread is waited for as the stop unwinds: say why it takes a while
+            if (evaluator && evaluator->busy())
+                std::fprintf(stderr,
+                             "maskrl-nav: %s: stopping once the periodic evaluation in flight "
+                             "has finished\n",
+                             signals::name(sig).c_str());
             throw StoppedBySignal(sig, stopped_line(sig, out, trainer.total_steps(), stage + 1,
                                                     s.curriculum.size(), stages_done,
                                                     checkpoint_steps));
+        }
     };
     for (std::size_t k = first_stage; k < s.curriculum.size(); ++k) {
         const auto& stage = s.curriculum[k];
