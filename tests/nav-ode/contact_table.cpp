@@ -2,9 +2,10 @@
 // Markdown tables: how many ODE sub-steps per control step (each count against 32), the
 // contact scenarios in both models, and both models' speed side by side in one run.
 //
-//   build/tests/maskrl-contact-table [--quick]
+//   build/tests/maskrl-contact-table [--quick] [--svg FILE]
 //
-// --quick skips the speed measurement.
+// --quick skips the speed measurement; --svg draws the scenarios' paths in the three models
+// (docs/img/contact-scenarios.svg).
 
 #include <maskrl/envs/nav/nav_env.hpp>
 
@@ -12,7 +13,9 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <span>
+#include <sstream>
 
 #include "contact_scenarios.hpp"
 
@@ -128,13 +131,107 @@ void speed_table() {
     std::printf("\n");
 }
 
+// One panel per scenario: the shapes near the robot, and the path of the robot's origin with
+// its footprint at the end in each model (axes, rigid, ODE), each panel at its own scale (its
+// bar is 10 cm).
+std::string scenarios_svg() {
+    const std::vector<Scenario> list = all_scenarios();
+    constexpr double panel = 260;  // px per panel side
+    constexpr int columns = 5;
+    const int rows = static_cast<int>((list.size() + columns - 1) / columns);
+    std::ostringstream o;
+    o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << columns * panel << "' height='"
+      << rows * panel + 40 << "' font-family='sans-serif' font-size='11'>\n"
+      << "<rect width='100%' height='100%' fill='white'/>\n";
+    const char* colour[3] = {"#d62728", "#1f77b4", "#2ca02c"};
+    const char* label[3] = {"kinematic, axes contact", "kinematic, rigid contact", "ODE"};
+    for (int m = 0; m < 3; ++m)
+        o << "<rect x='" << 10 + 190 * m << "' y='" << rows * panel + 16
+          << "' width='14' height='4' fill='" << colour[m] << "'/><text x='" << 28 + 190 * m
+          << "' y='" << rows * panel + 22 << "'>" << label[m] << "</text>\n";
+    for (std::size_t i = 0; i < list.size(); ++i) {
+        const Scenario& sc = list[i];
+        const std::array<Trace, 3> traces = {run_kinematic(sc, ContactModel::axes),
+                                             run_kinematic(sc, ContactModel::rigid), run_ode(sc)};
+        // the panel's centre: the middle of the box holding every path
+        double lo_x = sc.start.position.x, hi_x = lo_x, lo_y = sc.start.position.y, hi_y = lo_y;
+        for (const Trace& t : traces)
+            for (const Pose& p : t.poses) {
+                lo_x = std::min(lo_x, p.position.x), hi_x = std::max(hi_x, p.position.x);
+                lo_y = std::min(lo_y, p.position.y), hi_y = std::max(hi_y, p.position.y);
+            }
+        const double cx = 0.5 * (lo_x + hi_x), cy = 0.5 * (lo_y + hi_y);
+        // px per m: the paths plus the robot's reach on each side fill the panel
+        const double extent = std::max(hi_x - lo_x, hi_y - lo_y) + 2.5 * robot_reach;
+        const double scale = std::min(1500.0, (panel - 30) / extent);
+        const double ox = panel * static_cast<double>(i % columns) + 0.5 * panel;
+        const double oy = panel * static_cast<double>(i / columns) + 0.5 * panel + 8;
+        const auto px = [&](Vec2 v) {
+            char b[64];
+            std::snprintf(b, sizeof b, "%.1f,%.1f", ox + scale * (v.x - cx), oy - scale * (v.y - cy));
+            return std::string(b);
+        };
+        o << "<g><clipPath id='c" << i << "'><rect x='" << ox - 0.5 * panel + 2 << "' y='"
+          << oy - 0.5 * panel + 12 << "' width='" << panel - 4 << "' height='" << panel - 16
+          << "'/></clipPath>\n<text x='" << ox - 0.5 * panel + 6 << "' y='"
+          << oy - 0.5 * panel + 8 << "'>" << sc.name << "</text>\n<g clip-path='url(#c" << i
+          << ")'>\n";
+        o << "<line x1='" << ox - 0.5 * panel + 8 << "' y1='" << oy + 0.5 * panel - 14
+          << "' x2='" << ox - 0.5 * panel + 8 + 0.1 * scale << "' y2='" << oy + 0.5 * panel - 14
+          << "' stroke='black' stroke-width='2'/>\n";
+        for (const Shape& sh : sc.shapes) {
+            if (sh.kind == ShapeKind::segment) {
+                o << "<polyline points='" << px(sh.vertices[0]) << " " << px(sh.vertices[1])
+                  << "' stroke='#555' stroke-width='3' fill='none'/>\n";
+            } else if (sh.kind == ShapeKind::circle) {
+                o << "<circle cx='" << ox + scale * (sh.center.x - cx) << "' cy='"
+                  << oy - scale * (sh.center.y - cy) << "' r='" << scale * sh.radius
+                  << "' fill='#bbb'/>\n";
+            } else {
+                o << "<polygon points='";
+                for (int k = 0; k < sh.vertex_count; ++k)
+                    o << px(sh.vertices[static_cast<std::size_t>(k)]) << " ";
+                o << "' fill='#bbb'/>\n";
+            }
+        }
+        for (int m = 0; m < 3; ++m) {
+            const Trace& t = traces[static_cast<std::size_t>(m)];
+            o << "<polyline points='" << px(sc.start.position);
+            for (const Pose& p : t.poses) o << " " << px(p.position);
+            o << "' stroke='" << colour[m] << "' stroke-width='1.5' fill='none'/>\n";
+            const RobotShape r = robot_shape(t.poses.back());
+            o << "<polygon points='";
+            for (const Vec2& v : r.body) o << px(v) << " ";
+            o << "' fill='none' stroke='" << colour[m] << "' stroke-width='1'/>\n";
+        }
+        o << "</g></g>\n";
+    }
+    o << "</svg>\n";
+    return o.str();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
-    if (argc > 1 && !quick) {
-        std::fprintf(stderr, "usage: maskrl-contact-table [--quick]\n");
-        return 2;
+    bool quick = false;
+    const char* svg_path = nullptr;
+    for (int i = 1; i < argc; ++i) {
+        if (std::strcmp(argv[i], "--quick") == 0) {
+            quick = true;
+        } else if (std::strcmp(argv[i], "--svg") == 0 && i + 1 < argc) {
+            svg_path = argv[++i];
+        } else {
+            std::fprintf(stderr, "usage: maskrl-contact-table [--quick] [--svg FILE]\n");
+            return 2;
+        }
+    }
+    if (svg_path) {
+        std::ofstream f(svg_path);
+        f << scenarios_svg();
+        if (!f) {
+            std::fprintf(stderr, "maskrl-contact-table: could not write %s\n", svg_path);
+            return 1;
+        }
     }
     substep_table();
     scenario_table(ContactModel::axes);
