@@ -121,6 +121,133 @@ inline std::string start_run(const TrainSettings& s, const fs::path& out) {
     return run_id;
 }
 
+/// The periodic evaluation's side of a run (rank 0's): the evaluator, when the next one is
+/// due, the best success so far (kept as best.mrl), and the log rows of the iterations since the
+/// evaluation in flight began, which wait for its result to fill the first of them.
+class PeriodicEvalBook {
+  public:
+    /// For the run `s` writing to `out` (`run_id`: the log rows' last field, possibly empty),
+    /// at `steps` steps; `resume`: read the best success so far from out/best.mrl.
+    PeriodicEvalBook(const TrainSettings& s, const fs::path& out, const std::string& run_id,
+                     bool resume, bool root, long long steps, double progress_seconds)
+        : s_(s), out_(out), run_id_(run_id), id_field_(run_id.empty() ? "" : "," + run_id),
+          progress_seconds_(progress_seconds) {
+        const PeriodicEvalSettings& pe = s.periodic_eval;
+        if (pe.every <= 0 || !root) return;
+        evaluator_.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape(), s.contact,
+                           s.physics);
+        next_eval_ = (steps / pe.every + 1) * pe.every;
+        if (resume)
+            best_ = best_periodic_success(out / "best.mrl", run_id, (out / "agent.mrl").string());
+    }
+
+    /// Whether this run evaluates periodically.
+    bool enabled() const { return evaluator_.has_value(); }
+    /// Whether an evaluation is in flight.
+    bool busy() const { return evaluator_ && evaluator_->busy(); }
+    /// Seconds the training waited for evaluations to finish.
+    double waited_seconds() const { return waited_seconds_; }
+
+    /// Starts evaluating `policy` if one is due at `steps` (the last must be done first).
+    template <class Policy>
+    void start_if_due(const Policy& policy, long long steps, LogFile& csv,
+                      TrainingCurves& curves, int stages_done) {
+        if (!evaluator_ || steps < next_eval_) return;
+        finish(true, csv, curves, stages_done);
+        evaluator_->start(policy, steps);
+        next_eval_ = (steps / s_.periodic_eval.every + 1) * s_.periodic_eval.every;
+    }
+
+    /// An iteration's log row (without its run id and newline): written at once, or kept until
+    /// the evaluation in flight ends.
+    void add_row(const std::string& row, LogFile& csv) {
+        if (busy())
+            pending_.push_back(row);
+        else
+            csv.write(row + id_field_ + "\n");
+    }
+
+    /// Takes the result of the evaluation in flight if it has finished (with `wait`: once it
+    /// has): fills its row, writes the rows that waited, and keeps the policy as best.mrl when
+    /// it beat every earlier evaluation.
+    void finish(bool wait, LogFile& csv, TrainingCurves& curves, int stages_done) {
+        if (!busy() || (!wait && !evaluator_->ready())) return;
+        const auto wait_start = std::chrono::steady_clock::now();
+        auto [r, policy] = evaluator_->take();
+        waited_seconds_ +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
+        const auto values = eval_fields(r);
+        // the row of the evaluated step ends in log_eval_columns empty fields (",,...,")
+        std::string& row = pending_.front();
+        row.resize(row.size() - (log_eval_columns - 1));
+        row += eval_row_text(r);
+        curves.add_eval(static_cast<double>(r.total_steps), values.data());
+        for (const auto& line : pending_) csv.write(line + id_field_ + "\n");
+        pending_.clear();
+        if (progress_seconds_ > 0)
+            std::fprintf(stderr,
+                         "evaluation at %lld steps: success %s on %d maps, %.0f steps in contact "
+                         "per episode%s\n",
+                         r.total_steps, percent(r.success_rate).c_str(), r.episodes,
+                         r.contact_steps_mean, r.success_rate > best_ ? " (best so far)" : "");
+        if (r.success_rate <= best_) return;
+        best_ = r.success_rate;
+        maskrl::CheckpointSections sections;
+        policy.store(sections);
+        json meta = agent_metadata(s_, stages_done, r.total_steps, run_id_);
+        meta["periodic_eval"] = {{"success_rate", r.success_rate},
+                                 {"episodes", r.episodes},
+                                 {"seed", s_.periodic_eval.seed},
+                                 {"total_steps", r.total_steps}};
+        sections["meta"] = meta.dump();
+        maskrl::write_checkpoint_file(out_ / "best.mrl", sections);
+    }
+
+  private:
+    const TrainSettings& s_;
+    fs::path out_;
+    std::string run_id_, id_field_;
+    double progress_seconds_ = 0;
+    std::optional<PeriodicEvaluator> evaluator_;
+    long long next_eval_ = 0;
+    double best_ = -1.0;
+    double waited_seconds_ = 0;
+    std::vector<std::string> pending_;  // rows without their newline; the first awaits the eval
+};
+
+/// curves.svg of a finished run: training success, reward and length, and with the periodic
+/// evaluation (`with_eval`) its success, length, contact, failures and critic value.
+inline std::string run_curves_svg(const TrainingCurves& curves, const TrainSettings& s,
+                                  bool with_eval) {
+    std::vector<Panel> panels{
+        {"success rate", {curves.success}},
+        {"mean episode reward (training reward)", {curves.reward}},
+        {"mean episode length (steps)", {curves.length}}};
+    if (with_eval) {
+        const std::string maps = std::to_string(6 * s.periodic_eval.maps_per_set) + " maps";
+        panels[0].title = "success rate (training: rolling " + std::to_string(s.rolling_window) +
+                          " finished episodes; periodic evaluation: " + maps + ")";
+        panels[0].series.push_back(curves.eval_success);
+        panels[2].series.push_back(curves.eval_length);
+        panels.push_back({"periodic evaluation: mean steps in contact per episode (" + maps + ")",
+                          {curves.eval_contact}});
+        if (curves.has_failure_shares()) {
+            panels.push_back({"periodic evaluation: share of the maps failed, by cause",
+                              {curves.eval_failures.begin(), curves.eval_failures.end()}});
+            panels.push_back({"periodic evaluation: critic value (training reward) within 1 m of "
+                              "the target",
+                              {curves.eval_value_near}});
+        }
+    } else {
+        panels[0].title =
+            "success rate (rolling " + std::to_string(s.rolling_window) + " finished episodes)";
+    }
+    return plot_panels(panels, "maskrl-nav training: " +
+                                   std::string(maskrl::envs::nav::to_string(s.mask)) +
+                                   " mask, " + s.preset + " preset, seed " +
+                                   std::to_string(s.seed));
+}
+
 /// train()'s loop with either trainer.
 template <class Trainer>
 void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
@@ -140,7 +267,6 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
         kept_rows = std::move(r.kept_rows);
     }
     if (!control.resume && root) run_id = start_run(s, out);
-    const std::string id_field = run_id.empty() ? "" : "," + run_id;  // a log row's last
     // on --resume the kept rows replace the old log in one atomic step, and the run appends
     std::optional<LogFile> csv;  // rank 0's
     if (root) {
@@ -149,54 +275,10 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
         if (!control.resume) csv->write(log_header());
     }
 
-    // The periodic evaluation: due at every multiple of `every` steps; the rows from the one
-    // in flight on wait in `pending` until its result fills the first of them.
-    const PeriodicEvalSettings& pe = s.periodic_eval;
-    std::optional<PeriodicEvaluator> evaluator;
-    if (pe.every > 0 && root)
-        evaluator.emplace(pe, s.mask, s.decision_steps, s.acting_stall_escape(), s.contact,
-                          s.physics);
-    long long next_eval = pe.every > 0 ? (trainer.total_steps() / pe.every + 1) * pe.every : 0;
-    double best_eval = control.resume && root ? best_periodic_success(out / "best.mrl", run_id,
-                                                                      (out / "agent.mrl").string())
-                                              : -1.0;
-    std::vector<std::string> pending;  // rows without their newline; the first awaits the eval
+    PeriodicEvalBook evals(s, out, run_id, control.resume && root, root,
+                           trainer.total_steps(), progress_seconds);
     int stages_done = static_cast<int>(first_stage);
-    double eval_wait_seconds = 0;
-    const auto finish_eval = [&](bool wait) {
-        if (!evaluator || !evaluator->busy() || (!wait && !evaluator->ready())) return;
-        const auto wait_start = std::chrono::steady_clock::now();
-        auto [r, policy] = evaluator->take();
-        eval_wait_seconds +=
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
-        const auto values = eval_fields(r);
-        const std::string fields = eval_row_text(r);
-        // the row of the evaluated step ends in log_eval_columns empty fields (",,...,")
-        std::string& row = pending.front();
-        row.resize(row.size() - (log_eval_columns - 1));
-        row += fields;
-        curves.add_eval(static_cast<double>(r.total_steps), values.data());
-        for (const auto& line : pending) csv->write(line + id_field + "\n");
-        pending.clear();
-        if (progress_seconds > 0)
-            std::fprintf(stderr,
-                         "evaluation at %lld steps: success %s on %d maps, %.0f steps in contact "
-                         "per episode%s\n",
-                         r.total_steps, percent(r.success_rate).c_str(), r.episodes,
-                         r.contact_steps_mean, r.success_rate > best_eval ? " (best so far)" : "");
-        if (r.success_rate > best_eval) {
-            best_eval = r.success_rate;
-            maskrl::CheckpointSections sections;
-            policy.store(sections);
-            json meta = agent_metadata(s, stages_done, r.total_steps, run_id);
-            meta["periodic_eval"] = {{"success_rate", r.success_rate},
-                                     {"episodes", r.episodes},
-                                     {"seed", pe.seed},
-                                     {"total_steps", r.total_steps}};
-            sections["meta"] = meta.dump();
-            maskrl::write_checkpoint_file(out / "best.mrl", sections);
-        }
-    };
+    const auto finish_eval = [&](bool wait) { evals.finish(wait, *csv, curves, stages_done); };
 
     if (progress_seconds > 0)
         std::fprintf(stderr,
@@ -213,7 +295,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     const auto stop_if_asked = [&](std::size_t stage) {
         if (const int sig = stop_signal(); sig != 0 && !control.ranks) {
             // the evaluator's thread is waited for as the stop unwinds: say why it takes a while
-            if (evaluator && evaluator->busy())
+            if (evals.busy())
                 std::fprintf(stderr,
                              "maskrl-nav: %s: stopping once the periodic evaluation in flight "
                              "has finished\n",
@@ -254,16 +336,11 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
             const std::string row = fields.text() + std::string(log_eval_columns, ',');
             curves.add_training(static_cast<double>(st.total_steps), window.success_rate(),
                                 window.reward_mean(), window.length_mean());
-            finish_eval(false);
-            if (evaluator && st.total_steps >= next_eval) {
-                finish_eval(true);  // the last one must be done before the next starts
-                evaluator->start(trainer.policy(), st.total_steps);
-                next_eval = (st.total_steps / pe.every + 1) * pe.every;
+            if (root) {
+                finish_eval(false);
+                evals.start_if_due(trainer.policy(), st.total_steps, *csv, curves, stages_done);
+                evals.add_row(row, *csv);
             }
-            if (evaluator && evaluator->busy())
-                pending.emplace_back(row);
-            else if (csv)
-                csv->write(row + id_field + "\n");
             const auto now = std::chrono::steady_clock::now();
             if (progress_seconds > 0 &&
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
@@ -280,7 +357,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
             if (trainer.total_steps() < stage_end(s, k)) stop_if_asked(k);
         }
         // the log and best.mrl are complete up to the checkpoint before it is written
-        finish_eval(true);
+        if (root) finish_eval(true);
         stages_done = static_cast<int>(k + 1);
         maskrl::CheckpointSections sections;
         maskrl::store_training(sections, trainer);  // every rank: it gathers their generators
@@ -301,9 +378,9 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
             k + 1 < s.curriculum.size())
             return;  // the partial log stays in train.csv.part for --resume
     }
-    if (evaluator && progress_seconds > 0)
+    if (evals.enabled() && progress_seconds > 0)
         std::fprintf(stderr, "periodic evaluation: training waited %.1f s for it\n",
-                     eval_wait_seconds);
+                     evals.waited_seconds());
     if (!root) return;
     csv->close();
     std::error_code ec;
@@ -311,34 +388,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     if (ec)
         throw maskrl::FileError(part + ": cannot rename to " + csv_path.string() + " (" +
                                 ec.message() + ")");
-    std::vector<Panel> panels{
-        {"success rate", {curves.success}},
-        {"mean episode reward (training reward)", {curves.reward}},
-        {"mean episode length (steps)", {curves.length}}};
-    if (evaluator) {
-        const std::string maps = std::to_string(6 * pe.maps_per_set) + " maps";
-        panels[0].title = "success rate (training: rolling " + std::to_string(s.rolling_window) +
-                          " finished episodes; periodic evaluation: " + maps + ")";
-        panels[0].series.push_back(curves.eval_success);
-        panels[2].series.push_back(curves.eval_length);
-        panels.push_back({"periodic evaluation: mean steps in contact per episode (" + maps + ")",
-                          {curves.eval_contact}});
-        if (curves.has_failure_shares()) {
-            panels.push_back({"periodic evaluation: share of the maps failed, by cause",
-                              {curves.eval_failures.begin(), curves.eval_failures.end()}});
-            panels.push_back({"periodic evaluation: critic value (training reward) within 1 m of "
-                              "the target",
-                              {curves.eval_value_near}});
-        }
-    } else {
-        panels[0].title =
-            "success rate (rolling " + std::to_string(s.rolling_window) + " finished episodes)";
-    }
-    write_text_file(out / "curves.svg",
-                    plot_panels(panels, "maskrl-nav training: " +
-                                            std::string(maskrl::envs::nav::to_string(s.mask)) +
-                                            " mask, " + s.preset + " preset, seed " +
-                                            std::to_string(s.seed)));
+    write_text_file(out / "curves.svg", run_curves_svg(curves, s, evals.enabled()));
 }
 
 }  // namespace nav_example
