@@ -11,7 +11,8 @@
 ///     sections              name length u32, name, data length u64, data
 ///     checksum              u64      FNV-1a 64 of every byte before it
 ///
-/// Sections hold the actor and critic (activation, layer sizes, parameters), optionally the
+/// Sections hold the actor and critic (activation, layer sizes, parameters; a conv trunk's grid
+/// and layers in "actor.conv" and "critic.conv", its parameters first in the network's), optionally the
 /// optimiser state, generators, counters, and free-form metadata (the example stores JSON).
 /// Reading checks size, magic, version, length and checksum before parsing anything, and every
 /// parse is bounds-checked, so a truncated, corrupt or foreign file gives a CheckpointError that
@@ -38,6 +39,7 @@
 #endif
 
 #include "maskrl/adam.hpp"
+#include "maskrl/conv.hpp"
 #include "maskrl/detail/fnv1a.hpp"
 #include "maskrl/file_io.hpp"
 #include "maskrl/gru.hpp"
@@ -235,7 +237,56 @@ inline CheckpointSections read_checkpoint_file(const std::filesystem::path& path
     return decode_checkpoint(bytes, path.string());
 }
 
-/// Serialises a network: activation, layer sizes, parameters.
+/// Serialises a conv trunk ("actor.conv", "critic.conv"): its grid (channels, height, width),
+/// its layer count, and per layer its kind (0 conv, 1 maxpool2), output planes and kernel.
+inline std::string encode_conv(const ConvStack& trunk) {
+    detail::ByteWriter w;
+    const GridShape grid = trunk.input_shape();
+    for (int extent : {grid.channels, grid.height, grid.width})
+        w.u32(static_cast<std::uint32_t>(extent));
+    w.u32(static_cast<std::uint32_t>(trunk.layers().size()));
+    for (const ConvLayer& layer : trunk.layers()) {
+        w.u32(static_cast<std::uint32_t>(layer.kind));
+        w.u32(static_cast<std::uint32_t>(layer.out_channels));
+        w.u32(static_cast<std::uint32_t>(layer.kernel));
+    }
+    return std::move(w.str());
+}
+
+/// Parses a trunk written by encode_conv; `what` names it in errors (a layer that does not fit
+/// its grid, as ConvStack's constructor says).
+inline ConvStack decode_conv(std::string_view data, const std::string& what) {
+    detail::ByteReader r(data, what);
+    GridShape grid;
+    for (int* extent : {&grid.channels, &grid.height, &grid.width}) {
+        const std::uint32_t x = r.u32();
+        if (x < 1 || x > 4096) r.fail("implausible grid extent " + std::to_string(x));
+        *extent = static_cast<int>(x);
+    }
+    const std::uint32_t count = r.u32();
+    if (count < 1 || count > 64) r.fail("implausible conv layer count " + std::to_string(count));
+    r.need(12 * static_cast<std::size_t>(count));
+    std::vector<ConvLayer> layers(count);
+    for (ConvLayer& layer : layers) {
+        const std::uint32_t kind = r.u32(), out = r.u32(), kernel = r.u32();
+        if (kind > 1) r.fail("unknown conv layer kind " + std::to_string(kind));
+        if (out > 4096 || kernel > 4096)
+            r.fail("implausible conv layer (" + std::to_string(out) + " planes, kernel " +
+                   std::to_string(kernel) + ")");
+        layer = kind == 1 ? ConvLayer::maxpool2()
+                          : ConvLayer::conv(static_cast<int>(out), static_cast<int>(kernel));
+    }
+    if (r.remaining() != 0) r.fail("trailing bytes after the conv layers");
+    try {
+        return ConvStack(grid, std::move(layers));
+    } catch (const std::invalid_argument& e) {
+        r.fail(e.what());
+    }
+    return {};
+}
+
+/// Serialises a network: activation, dense layer sizes, parameters (a conv trunk's first; its
+/// shape goes in a section of its own, encode_conv).
 inline std::string encode_mlp(const Mlp& net) {
     detail::ByteWriter w;
     w.u32(static_cast<std::uint32_t>(net.activation()));
@@ -246,8 +297,10 @@ inline std::string encode_mlp(const Mlp& net) {
     return std::move(w.str());
 }
 
-/// Parses a network written by encode_mlp; `what` names it in errors.
-inline Mlp decode_mlp(std::string_view data, const std::string& what) {
+/// Parses a network written by encode_mlp (behind `trunk`, when given); `what` names it in
+/// errors.
+inline Mlp decode_mlp(std::string_view data, const std::string& what,
+                      const ConvStack& trunk = {}) {
     detail::ByteReader r(data, what);
     const std::uint32_t activation = r.u32();
     if (activation > 1) r.fail("unknown activation " + std::to_string(activation));
@@ -260,7 +313,10 @@ inline Mlp decode_mlp(std::string_view data, const std::string& what) {
     }
     // Check the claimed shape against the bytes present before allocating anything, so a
     // hostile file cannot make us reserve gigabytes.
-    std::uint64_t expected = 0;
+    if (!trunk.empty() && sizes[0] != trunk.output_size())
+        r.fail("its dense layers take " + std::to_string(sizes[0]) + " inputs, its conv trunk (" +
+               trunk.describe() + ") gives " + std::to_string(trunk.output_size()));
+    std::uint64_t expected = static_cast<std::uint64_t>(trunk.parameter_count());
     for (std::size_t l = 0; l + 1 < sizes.size(); ++l)
         expected += static_cast<std::uint64_t>(sizes[l + 1]) * (sizes[l] + 1);
     const std::uint64_t count = r.u64();
@@ -268,7 +324,7 @@ inline Mlp decode_mlp(std::string_view data, const std::string& what) {
         r.fail("parameter count " + std::to_string(count) + " does not match the layer sizes (" +
                std::to_string(expected) + ")");
     r.need(static_cast<std::size_t>(count) * 4);
-    Mlp net(sizes, static_cast<Activation>(activation));
+    Mlp net(sizes, static_cast<Activation>(activation), trunk);
     r.floats(net.parameters().data(), static_cast<std::size_t>(count));
     if (r.remaining() != 0) r.fail("trailing bytes after the parameters");
     for (Eigen::Index i = 0; i < net.parameters().size(); ++i)
@@ -416,6 +472,13 @@ inline PolicySpaces decode_spaces(std::string_view data, const std::string& what
 inline void store_policy(CheckpointSections& sections, const ActorCritic& policy) {
     sections["actor"] = encode_mlp(policy.actor());
     sections["critic"] = encode_mlp(policy.critic());
+    for (const auto& [name, net] : {std::pair<const char*, const Mlp*>{"actor.conv", &policy.actor()},
+                                    {"critic.conv", &policy.critic()}}) {
+        if (net->trunk().empty())
+            sections.erase(name);
+        else
+            sections[name] = encode_conv(net->trunk());
+    }
     sections["space"] = encode_spaces({policy.observation_size(), policy.action_space()});
 }
 
@@ -478,9 +541,17 @@ inline ActorCritic load_policy(const CheckpointSections& sections, const std::st
     if (sections.count("actor.gru") || sections.count("critic.gru"))
         throw CheckpointError(origin + ": it holds a recurrent policy (a GRU in its actor or "
                                        "critic); read it with load_recurrent_policy");
-    Mlp actor = decode_mlp(require_section(sections, "actor", origin), origin + " (actor)");
-    Mlp critic = decode_mlp(require_section(sections, "critic", origin), origin + " (critic)");
-    if (actor.input_size() != critic.input_size() || critic.output_size() != 1)
+    const auto network = [&](const std::string& name) {
+        ConvStack trunk;
+        if (const auto it = sections.find(name + ".conv"); it != sections.end())
+            trunk = decode_conv(it->second, origin + " (" + name + ".conv)");
+        return decode_mlp(require_section(sections, name, origin), origin + " (" + name + ")",
+                          trunk);
+    };
+    Mlp actor = network("actor");
+    Mlp critic = network("critic");
+    if (actor.input_size() != critic.input_size() || critic.output_size() != 1 ||
+        actor.trunk().input_shape() != critic.trunk().input_shape())
         throw CheckpointError(origin + ": actor and critic do not fit together");
     ActionSpace space = detail::checked_space(sections, origin, actor, observation_size,
                                               action_count);
@@ -498,11 +569,19 @@ inline ActorCritic load_policy(const CheckpointSections& sections, const std::st
     return ActorCritic(std::move(loaded.actor()), std::move(loaded.critic()), std::move(checked));
 }
 
-/// Reads the policy for `env`: its observation size and action space (see above).
+/// Reads the policy for `env`: its observation size and action space (see above), and for a
+/// conv policy the grid `env` declares.
 template <Environment E>
 ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
                         const E& env) {
-    return load_policy(sections, origin, observation_size_of(env), action_space_of(env));
+    ActorCritic policy =
+        load_policy(sections, origin, observation_size_of(env), action_space_of(env));
+    try {
+        policy.require_grid_of(env, origin);
+    } catch (const std::invalid_argument& e) {
+        throw CheckpointError(e.what());
+    }
+    return policy;
 }
 
 /// Serialises a GRU layer: inputs, units, parameters.
@@ -542,8 +621,8 @@ inline Gru decode_gru(std::string_view data, const std::string& what) {
 inline void store_policy(CheckpointSections& sections, const RecurrentActorCritic& policy) {
     sections["actor"] = encode_mlp(policy.actor().head());
     sections["critic"] = encode_mlp(policy.critic().head());
-    sections.erase("actor.gru");
-    sections.erase("critic.gru");
+    for (const char* name : {"actor.gru", "critic.gru", "actor.conv", "critic.conv"})
+        sections.erase(name);
     if (policy.actor().recurrent()) sections["actor.gru"] = encode_gru(policy.actor().gru());
     if (policy.critic().recurrent()) sections["critic.gru"] = encode_gru(policy.critic().gru());
     sections["space"] = encode_spaces({policy.observation_size(), policy.action_space()});
@@ -563,6 +642,9 @@ inline RecurrentActorCritic load_recurrent_policy(const CheckpointSections& sect
     if (!holds_recurrent_policy(sections))
         throw CheckpointError(origin + ": it holds a policy without memory (no GRU section); "
                                        "read it with load_policy");
+    if (sections.count("actor.conv") || sections.count("critic.conv"))
+        throw CheckpointError(origin + ": it holds conv trunks beside a GRU, which no policy "
+                                       "has");
     const auto network = [&](const char* name) {
         Mlp head = decode_mlp(require_section(sections, name, origin),
                               origin + " (" + name + ")");

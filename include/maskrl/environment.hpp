@@ -24,6 +24,11 @@
 /// Both have `void reset(std::uint64_t seed, std::span<float> obs)` and may report
 /// `bool success() const` for the episode that just ended.
 ///
+/// An environment whose observation is a grid (planes of cells, for a convolutional policy)
+/// says so with `static constexpr maskrl::GridShape observation_shape{C, H, W};` or
+/// `maskrl::GridShape observation_shape() const`; the observation is then C * H * W values,
+/// channel-major (GridShape), and grid_shape_of() checks the two sizes agree.
+///
 /// A mask declared almost right would otherwise be silently ignored and the policy trained
 /// without it, so anything mask-like that is not exactly a form above (sb3-contrib's name
 /// `action_masks`, `get_action_mask`, an overload set or a member template without an accepted
@@ -36,6 +41,7 @@
 #include <bit>
 #include <concepts>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -43,6 +49,7 @@
 
 #include "maskrl/action_space.hpp"
 #include "maskrl/errors.hpp"
+#include "maskrl/grid_shape.hpp"
 #include "maskrl/mask.hpp"
 
 namespace maskrl {
@@ -387,6 +394,44 @@ int observation_size_of(const E& env) {
         return E::observation_size;
     else
         return static_cast<int>(env.observation_size());
+}
+
+/// Whether `E` declares its observation's grid in an accepted form: a GridShape member (static
+/// constexpr, or a data member) or `GridShape observation_shape() const` (or static).
+template <class E>
+concept DeclaresGrid = requires(const E& env) {
+    { env.observation_shape } -> std::convertible_to<GridShape>;
+} || requires(const E& env) {
+    { env.observation_shape() } -> std::same_as<GridShape>;
+};
+
+/// The grid `env` declares its observation to be, or none when it declares none. Throws
+/// std::invalid_argument when the declared grid has an extent below 1 or does not hold
+/// exactly observation_size values. A member named `observation_shape` in another form (an
+/// std::array, a non-const function) is a compile error, not a grid silently ignored.
+template <Environment E>
+std::optional<GridShape> grid_shape_of(const E& env) {
+    GridShape shape;
+    if constexpr (requires { { env.observation_shape } -> std::convertible_to<GridShape>; }) {
+        shape = env.observation_shape;
+    } else if constexpr (DeclaresGrid<E>) {
+        shape = env.observation_shape();
+    } else if constexpr (requires { &E::observation_shape; } ||
+                         requires(E& e) { e.observation_shape(); }) {
+        static_assert(detail::always_false<E>,
+                      "maskrl: the environment's observation_shape is in no accepted form: "
+                      "declare `static constexpr maskrl::GridShape observation_shape{C, H, W};` "
+                      "or `maskrl::GridShape observation_shape() const`");
+    } else {
+        return std::nullopt;
+    }
+    if (!shape.valid() || shape.size() != observation_size_of(env))
+        throw std::invalid_argument(
+            "the environment declares a grid observation_shape of " + shape.describe() + " (" +
+            std::to_string(shape.size()) + " values), but its observation_size is " +
+            std::to_string(observation_size_of(env)) +
+            (shape.valid() ? "" : "; every extent must be at least 1"));
+    return shape;
 }
 
 /// The action space of `env` (Discrete(action_count) for a compile-time environment).

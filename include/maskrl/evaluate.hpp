@@ -175,6 +175,7 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
 template <Environment E>
 EvaluationResult evaluate(const ActorCritic& policy, E env, const EvaluateOptions& options = {}) {
     detail::check_evaluation(policy.observation_size(), policy.action_space(), env, options);
+    policy.require_grid_of(env, "maskrl::evaluate");
     MlpWorkspace ws;
     return detail::run_evaluation(
         env, options, [&](const Matrix& obs) -> const Matrix& { return policy.actor().forward(obs, ws); },

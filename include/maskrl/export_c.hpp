@@ -345,6 +345,11 @@ inline std::string dense_call(const std::string& P, bool int8, const std::string
 inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSpace& space,
                                  const ExportCOptions& options) {
     const std::string& P = options.prefix;
+    if (!head.trunk().empty())
+        throw std::invalid_argument("export_c: the actor has a conv trunk (" +
+                                    head.trunk().describe() + "); the C export writes dense "
+                                    "layers (and a GRU) only, so a conv policy is served by "
+                                    "ActorCritic::act_greedy in C++");
     if (!valid_c_prefix(P))
         throw std::invalid_argument("export_c: prefix '" + P.substr(0, 60) +
                                     "' is not a C identifier of 1 to 40 characters");

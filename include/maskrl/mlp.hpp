@@ -1,11 +1,20 @@
 #pragma once
 /// \file
 /// A multilayer perceptron with runtime layer sizes, batched forward and backward passes on
-/// Eigen matrices, and orthogonal initialisation.
+/// Eigen matrices, and orthogonal initialisation; optionally behind a convolutional trunk.
 ///
 /// Layout: a batch is a matrix with one *column* per sample (features x batch), so every layer
 /// is one matrix product `W * A` with no transposes. All parameters live in one flat vector
 /// (weights then bias, layer by layer), so an optimiser or a checkpoint treats them as one block.
+///
+/// A network for grid observations has a conv trunk (conv.hpp) before its dense layers: its
+/// parameters come first in the same flat vector, forward() runs the trunk and then the
+/// layers on the trunk's flat output, and backward() carries the gradient on through the
+/// trunk. So whatever handles a network's parameters as one block (Adam, the gradient clip,
+/// checkpoints, the trainers' thread teams and shards) handles a conv network unchanged, and a
+/// network without a trunk computes exactly what it did before trunks existed. sizes() are the
+/// dense layers' (sizes().front() the trunk's output size); input_size() is what the whole
+/// network reads.
 ///
 /// `BasicMlp<T>` computes in `T`; PPO trains `Mlp` (float), and the tests check gradients in
 /// double. Being a class template, its products and QR are compiled only in the translation
@@ -21,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "maskrl/conv.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/network_config.hpp"
 #include "maskrl/detail/orthogonal.hpp"
@@ -48,6 +58,8 @@ struct BasicMlpWorkspace {
     /// bf16 operands of the products (Precision::bf16 only).
     std::vector<std::uint16_t> bf16_a, bf16_b;
     MatrixOf<T> accumulate_scratch;  ///< a bf16 weight gradient before it is added
+    BasicConvWorkspace<T> conv;      ///< the conv trunk's buffers (a network with one)
+    MatrixOf<T> d_features;          ///< d_loss_d_(trunk output), trunk outputs x batch
 };
 
 /// Why Precision::bf16 cannot be used in this build on this CPU, or "" when it can.
@@ -94,16 +106,24 @@ public:
 
     BasicMlp() = default;
 
-    /// Builds a network with the given layer sizes (at least input and output) and zeros.
-    BasicMlp(std::vector<int> sizes, Activation hidden_activation)
-        : sizes_(std::move(sizes)), activation_(hidden_activation) {
+    /// Builds a network with the given layer sizes (at least input and output) and zeros;
+    /// with a `trunk`, the dense layers read its output (sizes.front() must be its
+    /// output_size()).
+    BasicMlp(std::vector<int> sizes, Activation hidden_activation,
+             BasicConvStack<T> trunk = {})
+        : sizes_(std::move(sizes)), activation_(hidden_activation), trunk_(std::move(trunk)) {
         if (sizes_.size() < 2)
             throw std::invalid_argument("Mlp needs at least an input and an output size");
         for (int s : sizes_)
             if (s <= 0)
                 throw std::invalid_argument("Mlp layer size must be positive, got " +
                                             std::to_string(s));
-        offsets_.push_back(0);
+        if (!trunk_.empty() && sizes_.front() != trunk_.output_size())
+            throw std::invalid_argument("Mlp: the first dense layer takes " +
+                                        std::to_string(sizes_.front()) + " inputs, its conv "
+                                        "trunk (" + trunk_.describe() + ") gives " +
+                                        std::to_string(trunk_.output_size()));
+        offsets_.push_back(trunk_.parameter_count());
         for (int l = 0; l + 1 < static_cast<int>(sizes_.size()); ++l)
             offsets_.push_back(offsets_.back() +
                                static_cast<Eigen::Index>(sizes_[l + 1]) * (sizes_[l] + 1));
@@ -114,7 +134,9 @@ public:
     /// Orthogonal initialisation (as in PPO implementations): each weight matrix is a random
     /// orthogonal matrix scaled by `hidden_gain` (hidden layers) or `output_gain` (last
     /// layer); biases are zero.
+    /// A conv trunk's kernels are drawn first, with `hidden_gain`.
     void init_orthogonal(Rng& rng, T hidden_gain, T output_gain) {
+        if (!trunk_.empty()) trunk_.init_orthogonal(parameters_.data(), rng, hidden_gain);
         for (int l = 0; l < layer_count(); ++l) {
             const T gain = l + 1 == layer_count() ? output_gain : hidden_gain;
             weight(l) = random_orthogonal<T>(rows(l), cols(l), rng) * gain;
@@ -125,16 +147,18 @@ public:
 
     /// Number of weight layers.
     int layer_count() const { return static_cast<int>(sizes_.size()) - 1; }
-    /// Layer sizes, input first.
+    /// Dense layer sizes, input first (after a conv trunk: its output size first).
     const std::vector<int>& sizes() const { return sizes_; }
-    /// Input size.
-    int input_size() const { return sizes_.front(); }
+    /// Values the network reads per sample (the trunk's grid, when it has one).
+    int input_size() const { return trunk_.empty() ? sizes_.front() : trunk_.input_size(); }
+    /// The conv trunk before the dense layers (empty() when there is none).
+    const BasicConvStack<T>& trunk() const { return trunk_; }
     /// Output size.
     int output_size() const { return sizes_.back(); }
     /// Hidden nonlinearity.
     Activation activation() const { return activation_; }
 
-    /// All parameters, flat (layer by layer: weights column-major, then bias).
+    /// All parameters, flat (the trunk's, then layer by layer: weights column-major, bias).
     Vector& parameters() { return parameters_; }
     const Vector& parameters() const { return parameters_; }
     /// Gradient accumulator, same layout as parameters().
@@ -193,7 +217,7 @@ public:
 
     /// Multiply-add count of one forward pass for `batch` samples (a FLOP is 2 of them).
     double forward_flops(int batch) const {
-        double flops = 0;
+        double flops = trunk_.forward_flops(batch);
         for (int l = 0; l < layer_count(); ++l) flops += 2.0 * rows(l) * cols(l) * batch;
         return flops;
     }
@@ -208,7 +232,12 @@ public:
             throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) +
                                         " rows, network expects " + std::to_string(input_size()));
         prepare(ws, input.cols());
-        ws.activations[0] = input;
+        if (trunk_.empty()) {
+            ws.activations[0] = input;
+        } else {
+            ws.conv.team = ws.team;
+            trunk_.forward(parameters_.data(), input, ws.activations[0], ws.conv);
+        }
         const Eigen::Index batch = input.cols();
         for (int l = 0; l < layer_count(); ++l) {
             const Matrix& in = ws.activations[l];
@@ -241,8 +270,7 @@ public:
         const int last = layer_count() - 1;
         const bool overwrite = mode == GradientMode::overwrite;
         if (overwrite)
-            ws.gradient_norm_parts.assign(static_cast<std::size_t>(layer_count() * (max_blocks + 1)),
-                                          0.0);
+            ws.gradient_norm_parts.assign(norm_part_count(), 0.0);
         else
             ws.gradient_norm_parts.clear();
         ws.deltas[last] = d_loss_d_output;
@@ -272,6 +300,7 @@ public:
                 if (l == 0) break;
                 continue;
             }
+            if (l == 0 && !trunk_.empty()) break;  // its weight gradient below, with the trunk's
             if (l == 0) {
                 // no input gradient: split the weight gradient by rows instead (the first
                 // layer has few inputs and many outputs)
@@ -297,6 +326,7 @@ public:
             };
             run_chunks(ws.team, blocks.count, block);
         }
+        if (!trunk_.empty()) backward_into_trunk(ws, overwrite, store);
     }
 
     /// Squared norm of gradients() as the last backward() in GradientMode::overwrite on `ws`
@@ -304,7 +334,7 @@ public:
     /// (T within a block, double across blocks, in a fixed order). Throws
     /// std::logic_error when the last backward on `ws` accumulated instead.
     double gradient_squared_norm(const Workspace& ws) const {
-        if (ws.gradient_norm_parts.size() != static_cast<std::size_t>(layer_count() * (max_blocks + 1)))
+        if (ws.gradient_norm_parts.size() != norm_part_count())
             throw std::logic_error("Mlp::gradient_squared_norm: the last backward() on this "
                                    "workspace did not use GradientMode::overwrite");
         double sum = 0;
@@ -316,6 +346,9 @@ public:
     /// (inputs x batch) into `d_input` (backward() itself skips it, as PPO's networks read the
     /// observation). For a network behind another layer, such as a GRU.
     void input_gradient(const Workspace& ws, Matrix& d_input) const {
+        if (!trunk_.empty())
+            throw std::logic_error("Mlp::input_gradient: not for a network with a conv trunk "
+                                   "(its backward() ends at the trunk's input)");
         if (ws.deltas.empty() || ws.deltas[0].rows() != rows(0))
             throw std::logic_error("Mlp::input_gradient: no backward() on this workspace");
         d_input.noalias() = weight(0).transpose() * ws.deltas[0];
@@ -324,12 +357,58 @@ public:
     /// Sets the gradient accumulator to zero.
     void zero_gradients() { gradients_.setZero(); }
 
-    /// Whether two networks have the same shape and activation.
+    /// Whether two networks have the same shape and activation (and conv trunk).
     bool same_shape(const BasicMlp& other) const {
-        return sizes_ == other.sizes_ && activation_ == other.activation_;
+        return sizes_ == other.sizes_ && activation_ == other.activation_ &&
+               trunk_ == other.trunk_;
+    }
+
+    /// The shape in words: "conv trunk <trunk> -> dense 1152 x 64 x 9 (relu)", for messages.
+    std::string describe_shape() const {
+        std::string dense;
+        for (std::size_t i = 0; i < sizes_.size(); ++i)
+            dense += (i ? " x " : "") + std::to_string(sizes_[i]);
+        dense += activation_ == Activation::relu ? " (relu)" : " (tanh)";
+        return trunk_.empty() ? "dense " + dense
+                              : "conv trunk " + trunk_.describe() + ", then dense " + dense;
     }
 
 private:
+    // Slots of gradient_norm_parts: max_blocks + 1 per dense layer, then one for the trunk.
+    std::size_t norm_part_count() const {
+        return static_cast<std::size_t>(layer_count() * (max_blocks + 1)) +
+               (trunk_.empty() ? 0 : 1);
+    }
+
+    // After the dense layers' backward pass on a network with a trunk: the first dense
+    // layer's weight gradient (`store` as for the others) and d_loss_d_features = W_0^T
+    // delta_0 (the trunk's output is the layer's input, with no nonlinearity between: the
+    // trunk applies its own), then the trunk's backward pass, whose squared norm takes the
+    // last slot.
+    template <class Store>
+    void backward_into_trunk(Workspace& ws, bool overwrite, const Store& store) {
+        const Matrix& delta = ws.deltas[0];
+        const Matrix& features = ws.activations[0];
+        const Eigen::Index batch = delta.cols();
+        if (!layer_uses_bf16(0, batch)) {
+            const Blocks blocks(cols(0), 2 * work(0, batch), batch);
+            run_chunks(ws.team, blocks.count, [&](int c) {
+                const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
+                store(gradient_weight(0).middleCols(k0, n),
+                      delta * features.middleRows(k0, n).transpose(), part(0, c));
+            });
+        }
+        if (ws.d_features.rows() != cols(0) || ws.d_features.cols() != batch)
+            ws.d_features.resize(cols(0), batch);
+        ws.d_features.noalias() = weight(0).transpose() * delta;
+        ws.conv.team = ws.team;
+        trunk_.backward(parameters_.data(), gradients_.data(), features, ws.d_features, ws.conv,
+                        overwrite);
+        if (overwrite)
+            ws.gradient_norm_parts.back() =
+                gradients_.head(trunk_.parameter_count()).squaredNorm();
+    }
+
     void require_bf16() const {
         if constexpr (!std::is_same_v<T, float>)
             throw std::invalid_argument("Mlp: bf16 products are for float networks only");
@@ -499,6 +578,7 @@ private:
 
     std::vector<int> sizes_;
     Activation activation_ = Activation::relu;
+    BasicConvStack<T> trunk_;  // empty(): none
     std::vector<Eigen::Index> offsets_;  // start of each layer's weights in parameters_
     Vector parameters_;
     Vector gradients_;

@@ -2,11 +2,18 @@
 /// \file
 /// The actor-critic pair PPO trains: separate actor (logits) and critic (value) networks, and
 /// acting with them under a mask.
+///
+/// For an environment with a grid observation (DeclaresGrid) and a NetworkConfig with conv
+/// layers, each network is a conv trunk followed by its dense layers, one BasicMlp with one
+/// flat parameter vector (see mlp.hpp): the trainers, checkpoints and evaluation treat it as
+/// any other network. The trunk's grid comes from the environment, never from the settings, so
+/// the two cannot disagree.
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <concepts>
+#include <optional>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -81,18 +88,29 @@ class BasicActorCritic {
         : BasicActorCritic(observation_size, ActionSpace::discrete(action_count), net) {}
 
     /// Builds both networks for `observation_size` inputs and `space` (one logit per entry of
-    /// its flat mask).
-    BasicActorCritic(int observation_size, ActionSpace space, const NetworkConfig& net)
-        : actor_(layer_sizes(observation_size, net.actor_hidden, space.size()), net.activation),
-          critic_(layer_sizes(observation_size, net.critic_hidden, 1), net.activation),
+    /// its flat mask). With conv layers in `net`, each network reads `grid` (which must hold
+    /// observation_size values) through a trunk of them; conv layers without a grid are
+    /// refused (std::invalid_argument), naming both.
+    BasicActorCritic(int observation_size, ActionSpace space, const NetworkConfig& net,
+                     std::optional<GridShape> grid = std::nullopt)
+        : actor_(network(observation_size, grid, net, net.actor_hidden, space.size())),
+          critic_(network(observation_size, grid, net, net.critic_hidden, 1)),
           space_(std::move(space)) {}
+
+    /// Builds both networks for `env`'s observations (its grid, when it declares one) and
+    /// action space.
+    template <Environment E>
+    BasicActorCritic(const E& env, const NetworkConfig& net)
+        : BasicActorCritic(observation_size_of(env), action_space_of(env), net,
+                           grid_shape_of(env)) {}
 
     /// Takes trained networks (e.g. read from a checkpoint); throws std::invalid_argument when
     /// they do not fit each other or `space`.
     BasicActorCritic(Network actor, Network critic, ActionSpace space)
         : actor_(std::move(actor)), critic_(std::move(critic)), space_(std::move(space)) {
         if (actor_.input_size() != critic_.input_size() || critic_.output_size() != 1 ||
-            actor_.output_size() != space_.size())
+            actor_.output_size() != space_.size() ||
+            actor_.trunk().input_shape() != critic_.trunk().input_shape())
             throw std::invalid_argument(
                 "ActorCritic: an actor of " + std::to_string(actor_.input_size()) + " inputs and " +
                 std::to_string(actor_.output_size()) + " outputs, a critic of " +
@@ -101,8 +119,8 @@ class BasicActorCritic {
                 " do not fit together");
     }
 
-    /// Orthogonal initialisation with the usual PPO gains: sqrt(2) hidden, 0.01 policy head,
-    /// 1 value head.
+    /// Orthogonal initialisation with the usual PPO gains: sqrt(2) hidden (and conv kernels),
+    /// 0.01 policy head, 1 value head.
     void init(Rng& rng) {
         actor_.init_orthogonal(rng, std::sqrt(T(2)), T(0.01));
         critic_.init_orthogonal(rng, std::sqrt(T(2)), T(1));
@@ -115,6 +133,25 @@ class BasicActorCritic {
 
     /// Observation size both networks expect.
     int observation_size() const { return actor_.input_size(); }
+    /// The grid the networks' conv trunks read, or none when they have no trunk.
+    std::optional<GridShape> grid_shape() const {
+        if (actor_.trunk().empty()) return std::nullopt;
+        return actor_.trunk().input_shape();
+    }
+    /// Throws std::invalid_argument, naming `caller`, when the policy has a conv trunk and
+    /// `env` declares another grid or none (a policy without one reads any observation of
+    /// its size).
+    template <Environment E>
+    void require_grid_of(const E& env, const std::string& caller) const {
+        const std::optional<GridShape> mine = grid_shape();
+        if (!mine) return;
+        const std::optional<GridShape> theirs = grid_shape_of(env);
+        if (theirs != mine)
+            throw std::invalid_argument(
+                caller + ": the policy's conv trunk reads grids of " + mine->describe() +
+                "; the environment declares " +
+                (theirs ? "a grid of " + theirs->describe() : std::string("no grid")));
+    }
     /// The action space the actor chooses in.
     const ActionSpace& action_space() const { return space_; }
     /// Entries of the flat mask (the actor's outputs): the number of actions of a Discrete
@@ -329,6 +366,7 @@ private:
     void act_in(std::span<const float> observation, const E& env, Rng* rng,
                 std::span<int> action, const char* caller) const {
         static_assert(mask_declared_correctly<E>());
+        require_grid_of(env, caller);
         if (observation_size_of(env) != observation_size() || action_space_of(env) != space_)
             throw std::invalid_argument(std::string(caller) + ": the policy takes " +
                                         std::to_string(observation_size()) +
@@ -400,6 +438,30 @@ private:
         sizes.insert(sizes.end(), hidden.begin(), hidden.end());
         sizes.push_back(out);
         return sizes;
+    }
+
+    // One network: dense layers on the observation, or on a conv trunk over `grid`.
+    static Network network(int observation_size, const std::optional<GridShape>& grid,
+                           const NetworkConfig& net, const std::vector<int>& hidden, int out) {
+        if (net.conv.empty())
+            return Network(layer_sizes(observation_size, hidden, out), net.activation);
+        std::string layers;
+        for (const ConvLayer& layer : net.conv) layers += (layers.empty() ? "" : ", ") +
+                                                          layer.describe();
+        if (!grid)
+            throw std::invalid_argument(
+                "NetworkConfig.conv has " + std::to_string(net.conv.size()) + " layer(s) (" +
+                layers + "), but the environment declares no grid observation: give it "
+                "`static constexpr maskrl::GridShape observation_shape{C, H, W};` or "
+                "`maskrl::GridShape observation_shape() const`, or leave NetworkConfig.conv "
+                "empty");
+        if (grid->size() != observation_size)
+            throw std::invalid_argument("ActorCritic: the grid " + grid->describe() + " holds " +
+                                        std::to_string(grid->size()) + " values, the "
+                                        "observation " + std::to_string(observation_size));
+        BasicConvStack<T> trunk(*grid, net.conv);
+        const int features = trunk.output_size();
+        return Network(layer_sizes(features, hidden, out), net.activation, std::move(trunk));
     }
 
     Network actor_, critic_;

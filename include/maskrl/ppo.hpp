@@ -156,7 +156,7 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParall
             std::move(config)),
            seed),
       parallel_(parallel),
-      policy_(envs_.observation_size(), envs_.action_space(), config_.network),
+      policy_(prototype, config_.network),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
     policy_.init(rng_);  // the same parameters on every rank
     if (parallel_.rank() > 0) {

@@ -204,6 +204,18 @@ struct PpoConfig {
                 if (!hidden_size_range.contains(s))
                     fail(std::string(name) + "[]", number(s), hidden_size_range.describe());
         }
+        // the kernel against the grid is checked where the grid is known (the networks)
+        for (std::size_t l = 0; l < network.conv.size(); ++l) {
+            const ConvLayer& layer = network.conv[l];
+            const std::string name = "network.conv[" + std::to_string(l) + "]";
+            if (layer.kind == ConvLayer::Kind::maxpool2) continue;
+            if (layer.kind != ConvLayer::Kind::conv)
+                fail(name + ".kind", number(static_cast<int>(layer.kind)), "conv or maxpool2");
+            if (layer.out_channels < 1 || layer.out_channels > 4096)
+                fail(name + ".out_channels", number(layer.out_channels), "1 to 4096");
+            if (layer.kernel < 1 || layer.kernel > 64)
+                fail(name + ".kernel", number(layer.kernel), "1 to 64");
+        }
     }
 
     /// Hidden layers per network, at most.

@@ -216,6 +216,11 @@ class BasicRecurrentActorCritic {
                   net.activation),
           space_(std::move(space)) {
         rec.validate();
+        if (!net.conv.empty())
+            throw std::invalid_argument("RecurrentActorCritic: NetworkConfig.conv has " +
+                                        std::to_string(net.conv.size()) + " layer(s); conv "
+                                        "trunks are for the feed-forward policy (Ppo), not "
+                                        "behind a GRU: leave NetworkConfig.conv empty");
     }
 
     /// Takes trained networks; throws std::invalid_argument when they do not fit together.

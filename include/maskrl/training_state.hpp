@@ -23,6 +23,39 @@
 
 namespace maskrl {
 
+namespace detail {
+
+/// Reads NetworkConfig::conv as encode_ppo_config writes it: "-" (none), or layers joined by
+/// commas, each "conv<planes>k<kernel>" or "maxpool2".
+inline std::vector<ConvLayer> parse_conv_layers(const std::string& text, const std::string& what) {
+    std::vector<ConvLayer> layers;
+    if (text == "-") return layers;
+    std::istringstream items(text);
+    for (std::string item; std::getline(items, item, ',');) {
+        if (item == "maxpool2") {
+            layers.push_back(ConvLayer::maxpool2());
+            continue;
+        }
+        int planes = 0, kernel = 0;
+        const char* end = item.data() + item.size();
+        const auto k = item.find('k');
+        bool ok = item.rfind("conv", 0) == 0 && k != std::string::npos && k > 4;
+        if (ok) {
+            const auto a = std::from_chars(item.data() + 4, item.data() + k, planes);
+            const auto b = std::from_chars(item.data() + k + 1, end, kernel);
+            ok = a.ec == std::errc() && a.ptr == item.data() + k && b.ec == std::errc() &&
+                 b.ptr == end;
+        }
+        if (!ok)
+            throw CheckpointError(what + ": field 'network.conv' has '" + item.substr(0, 40) +
+                                  "', expected conv<planes>k<kernel> or maxpool2");
+        layers.push_back(ConvLayer::conv(planes, kernel));
+    }
+    return layers;
+}
+
+}  // namespace detail
+
 /// PpoConfig as text, one `name value` line per field of its table (floats to 9 significant
 /// digits, so they read back exactly), then the networks: the "ppo" section of a checkpoint.
 inline std::string encode_ppo_config(const PpoConfig& config) {
@@ -52,6 +85,10 @@ inline std::string encode_ppo_config(const PpoConfig& config) {
     out += "network.critic_hidden " + layers(config.network.critic_hidden) + "\n";
     out += "network.activation " + std::to_string(static_cast<int>(config.network.activation)) +
            "\n";
+    std::string conv;
+    for (const ConvLayer& layer : config.network.conv)
+        conv += (conv.empty() ? "" : ",") + layer.describe();
+    out += "network.conv " + (conv.empty() ? std::string("-") : conv) + "\n";
     out += "precision " + std::string(to_string(config.precision)) + "\n";
     return out;
 }
@@ -120,6 +157,12 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
             member = static_cast<T>(number(f.name, text));
         }
     });
+    // files written before conv trunks existed had none
+    for (const auto& [key, value] : lines) {
+        if (key != "network.conv") continue;
+        c.network.conv = detail::parse_conv_layers(value, what);
+        ++known;
+    }
     // files written before the precision was recorded trained in fp32
     for (const auto& [key, value] : lines) {
         if (key != "precision") continue;
@@ -325,9 +368,17 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
             throw CheckpointError(origin + " (recurrent): saved as '" + rec.substr(0, 120) +
                                   "', the trainer has '" + expected + "'");
     }
-    if (!policy.actor().same_shape(trainer.policy().actor()) ||
-        !policy.critic().same_shape(trainer.policy().critic()))
-        throw CheckpointError(origin + ": its network shapes differ from the configured ones");
+    for (const bool actor : {true, false}) {
+        const auto& saved = actor ? policy.actor() : policy.critic();
+        const auto& configured = actor ? trainer.policy().actor() : trainer.policy().critic();
+        if (saved.same_shape(configured)) continue;
+        if constexpr (recurrent)
+            throw CheckpointError(origin + ": its network shapes differ from the configured ones");
+        else
+            throw CheckpointError(origin + ": its " + (actor ? "actor" : "critic") + " is " +
+                                  saved.describe_shape() + "; the trainer's is " +
+                                  configured.describe_shape());
+    }
     // the rank and shard counts must be the run's (the generators are per rank and shard)
     const DataParallel& parallel = trainer.data_parallel();
     std::uint64_t saved_ranks = 1, saved_shards = 1;
