@@ -301,7 +301,7 @@ TEST_CASE("conv: an environment's grid is checked against its observation and th
 namespace {
 
 PpoConfig marker_config() {
-    return {.n_envs = 8, .n_steps = 32, .batch_size = 64, .n_epochs = 4, .ent_coef = 0.0f,
+    return {.n_envs = 8, .n_steps = 32, .batch_size = 64, .n_epochs = 4, .ent_coef = 0.01f,
             .learning_rate = 1e-3f,
             .network = {.actor_hidden = {64}, .critic_hidden = {64},
                         .activation = Activation::relu,
@@ -316,11 +316,12 @@ TEST_CASE("conv: Ppo trains a conv policy to pick the marked cell; same seed, sa
     REQUIRE(trainer.policy().grid_shape() == GridShape{2, 5, 5});
     const EvaluateOptions eval{.episodes = 200, .seed = 77};
     const double before = evaluate(trainer.policy(), MarkerGrid{}, eval).success_rate();
-    for (int i = 0; i < 40; ++i) trainer.iterate();
+    for (int i = 0; i < 100; ++i) trainer.iterate();  // 25 600 one-step episodes
     const double after = evaluate(trainer.policy(), MarkerGrid{}, eval).success_rate();
     MESSAGE("greedy success before " << before << ", after " << after);
     // chance under the mask is about 1/13 (the marker and half of the 24 other cells); a
-    // policy that reads the marker plane wins every episode
+    // policy that reads the marker plane wins every episode. Seeds 1 to 4 reached 0.97 to 1
+    // by this iteration (0.84 to 0.94 at 60), so 0.9 leaves room for a compiler's rounding.
     CHECK(before < 0.3);
     CHECK(after > 0.9);
     Ppo<MarkerGrid> again(MarkerGrid{}, marker_config(), 3);
