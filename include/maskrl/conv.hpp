@@ -9,8 +9,9 @@
 /// after it is no operation at all: its columns already are the flat features.
 ///
 /// A convolution is one matrix product (im2col): every output cell's receptive field, C * k * k
-/// values, is copied into a column of `columns` (C k k x cells), and `W columns` (W: out x C k k)
-/// gives every output plane at once. The batch is cut into groups of samples whose columns fit
+/// values, is copied into a row of `columns` (cells x C k k), and `columns W^T` (W: out x
+/// C k k) gives every output plane at once, each plane of a sample a run of consecutive
+/// entries, as the channel-major output stores it. The batch is cut into groups of samples whose columns fit
 /// a fixed budget, so the buffer stays small while each product still has thousands of columns
 /// and runs near the GEMM ceiling (OpenBLAS through Eigen where the program links it). The
 /// backward pass rebuilds a group's columns rather than keeping them from the forward pass
@@ -91,9 +92,9 @@ struct BasicConvWorkspace {
     /// [l] = a pool's choice per output value: the index, in its input column, of the maximum
     /// (empty for a convolution).
     std::vector<Eigen::Matrix<std::int32_t, Eigen::Dynamic, Eigen::Dynamic>> pool_argmax;
-    MatrixOf<T> columns;        ///< im2col of one group: C k k x (group samples * cells)
-    MatrixOf<T> planes;         ///< W columns of one group, or its gradient: out x (group * cells)
-    MatrixOf<T> column_deltas;  ///< d_loss_d_columns of one group, C k k x (group * cells)
+    MatrixOf<T> columns;        ///< im2col of one group: (group samples * cells) x C k k
+    MatrixOf<T> planes;         ///< columns W^T of one group, or its gradient: cells x out
+    MatrixOf<T> column_deltas;  ///< d_loss_d_columns of one group, as `columns`
     ThreadTeam* team = nullptr;  ///< threads for the work (none: the caller's only)
 };
 
@@ -293,59 +294,82 @@ private:
         for (std::size_t l = 0; l < n; ++l) resize(ws.inputs[l], shapes_[l].size(), batch);
     }
 
-    // Copies the receptive fields of samples [b0, b0 + g) of `in` into ws.columns: column
-    // s H'W' + y W' + x holds sample b0 + s's field at output cell (y, x), plane-major.
-    void im2col(int l, const Matrix& in, Eigen::Index b0, Eigen::Index g, Workspace& ws) const {
+    // Blocks of a group's g samples for the team: each block's im2col, products and copies
+    // run in one chunk, on its own rows of the group's buffers.
+    detail::ConvBlocks sample_blocks(int l, Eigen::Index g) const {
+        return detail::ConvBlocks(g, static_cast<double>(out_planes(l) * patch(l) * cells(l)) * g,
+                                  1);
+    }
+
+    // Copies the receptive fields of samples [b0 + s0, b0 + s1) of `in` into their rows of
+    // ws.columns (sample s's cells are rows s H'W' to (s + 1) H'W' - 1; column (c k + dy) k + dx
+    // holds each cell's value of plane c at offset (dy, dx)): a row of the grid, shifted,
+    // is a run of W' consecutive entries.
+    void im2col(int l, const Matrix& in, Eigen::Index b0, Eigen::Index s0, Eigen::Index s1,
+                Workspace& ws) const {
         const GridShape& s = in_shape(l);
-        const Eigen::Index k = kernel(l), p = patch(l), n = cells(l);
         const GridShape o = output_shape(l);
-        resize(ws.columns, p, g * n);
-        const detail::ConvBlocks blocks(g, static_cast<double>(p * n * g), 1);
-        run_chunks(ws.team, blocks.count, [&](int c) {
-            for (Eigen::Index b = blocks.begin(c); b < blocks.begin(c) + blocks.size(c); ++b) {
-                const T* x = in.col(b0 + b).data();
-                T* dst = ws.columns.data() + b * n * p;
-                for (int y = 0; y < o.height; ++y)
-                    for (int xo = 0; xo < o.width; ++xo, dst += p)
-                        for (int ch = 0; ch < s.channels; ++ch)
-                            for (Eigen::Index dy = 0; dy < k; ++dy)
-                                std::copy_n(x + (Eigen::Index{ch} * s.height + y + dy) * s.width + xo,
-                                            k, dst + (ch * k + dy) * k);
-            }
-        });
+        const Eigen::Index k = kernel(l), n = cells(l), ld = ws.columns.rows();
+        for (Eigen::Index b = s0; b < s1; ++b) {
+            const T* x = in.col(b0 + b).data();
+            for (int ch = 0; ch < s.channels; ++ch)
+                for (Eigen::Index dy = 0; dy < k; ++dy)
+                    for (Eigen::Index dx = 0; dx < k; ++dx) {
+                        T* dst = ws.columns.data() + ((ch * k + dy) * k + dx) * ld + b * n;
+                        const T* src = x + (Eigen::Index{ch} * s.height + dy) * s.width + dx;
+                        for (int y = 0; y < o.height; ++y, dst += o.width, src += s.width)
+                            for (int i = 0; i < o.width; ++i) dst[i] = src[i];
+                    }
+        }
     }
 
-    // planes (out x g H'W') = W columns, split over the columns.
-    void product(const T* parameters, int l, Workspace& ws) const {
-        const auto w = weight(parameters, l);
-        const Eigen::Index cols = ws.columns.cols();
-        resize(ws.planes, out_planes(l), cols);
-        const detail::ConvBlocks blocks(cols, static_cast<double>(w.size()) * cols);
-        run_chunks(ws.team, blocks.count, [&](int c) {
-            ws.planes.middleCols(blocks.begin(c), blocks.size(c)).noalias() =
-                w * ws.columns.middleCols(blocks.begin(c), blocks.size(c));
-        });
+    // The inverse of im2col for d_loss_d_columns (ws.column_deltas, the same layout): every
+    // input cell gets the sum of the entries copied from it (receptive fields overlap).
+    void col2im(int l, Matrix& d_in, Eigen::Index b0, Eigen::Index s0, Eigen::Index s1,
+                const Workspace& ws) const {
+        const GridShape& s = in_shape(l);
+        const GridShape o = output_shape(l);
+        const Eigen::Index k = kernel(l), n = cells(l), ld = ws.column_deltas.rows();
+        for (Eigen::Index b = s0; b < s1; ++b) {
+            T* x = d_in.col(b0 + b).data();
+            std::fill_n(x, s.size(), T(0));
+            for (int ch = 0; ch < s.channels; ++ch)
+                for (Eigen::Index dy = 0; dy < k; ++dy)
+                    for (Eigen::Index dx = 0; dx < k; ++dx) {
+                        const T* src =
+                            ws.column_deltas.data() + ((ch * k + dy) * k + dx) * ld + b * n;
+                        T* dst = x + (Eigen::Index{ch} * s.height + dy) * s.width + dx;
+                        for (int y = 0; y < o.height; ++y, src += o.width, dst += s.width)
+                            for (int i = 0; i < o.width; ++i) dst[i] += src[i];
+                    }
+        }
     }
 
+    // ws.planes (group cells x out: row s H'W' + p, column o) = columns W^T: each output
+    // plane of a sample is a run of H'W' entries of a column, as the output's layout has it.
     void conv_forward(const T* parameters, int l, const Matrix& in, Matrix& out,
                       Workspace& ws) const {
         const Eigen::Index batch = in.cols(), n = cells(l), planes = out_planes(l);
         const Eigen::Index group = group_size(l);
+        const auto w = weight(parameters, l);
         const auto b = bias(parameters, l);
         for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
             const Eigen::Index g = std::min(group, batch - b0);
-            im2col(l, in, b0, g, ws);
-            product(parameters, l, ws);
-            // z = W columns + b, out = relu(z); planes is out x (sample, cell), a sample's
-            // output column is plane-major (plane, cell): a transpose per sample
-            const detail::ConvBlocks blocks(g, static_cast<double>(planes * n * g), 1);
+            resize(ws.columns, g * n, patch(l));
+            resize(ws.planes, g * n, planes);
+            const detail::ConvBlocks blocks = sample_blocks(l, g);
             run_chunks(ws.team, blocks.count, [&](int c) {
-                for (Eigen::Index s = blocks.begin(c); s < blocks.begin(c) + blocks.size(c); ++s) {
-                    Eigen::Map<Matrix> y(out.col(b0 + s).data(), n, planes);  // cells x planes
-                    y.noalias() = ws.planes.middleCols(s * n, n).transpose();
-                    y.rowwise() += b.transpose();
-                    y = y.cwiseMax(T(0));
-                }
+                const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
+                im2col(l, in, b0, s0, s1, ws);
+                // z = W field + b for every cell, out = relu(z)
+                ws.planes.middleRows(s0 * n, (s1 - s0) * n).noalias() =
+                    ws.columns.middleRows(s0 * n, (s1 - s0) * n) * w.transpose();
+                for (Eigen::Index s = s0; s < s1; ++s)
+                    for (Eigen::Index o = 0; o < planes; ++o)
+                        out.col(b0 + s).segment(o * n, n) =
+                            (ws.planes.col(o).segment(s * n, n).array() + b(o))
+                                .cwiseMax(T(0))
+                                .matrix();
             });
         }
     }
@@ -354,62 +378,45 @@ private:
                        const Eigen::Ref<const Matrix>& d_out, Matrix* d_in, Workspace& ws) const {
         const Eigen::Index batch = d_out.cols(), n = cells(l), planes = out_planes(l);
         const Eigen::Index p = patch(l), group = group_size(l);
-        const GridShape& s_in = in_shape(l);
-        const Eigen::Index k = kernel(l);
-        const GridShape o = output_shape(l);
         const auto w = weight(parameters, l);
         Eigen::Map<Matrix> d_loss_d_weight(gradients + offsets_[l], planes, p);
         Eigen::Map<VectorOf<T>> d_loss_d_bias(gradients + offsets_[l] + planes * p, planes);
         const Matrix& in = ws.inputs[static_cast<std::size_t>(l)];
         for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
             const Eigen::Index g = std::min(group, batch - b0);
-            // out = relu(z)  =>  d_loss_d_z = d_loss_d_out where out > 0, else 0; into
-            // ws.planes in the product's layout (plane, (sample, cell))
-            resize(ws.planes, planes, g * n);
-            const detail::ConvBlocks samples(g, static_cast<double>(planes * n * g), 1);
-            run_chunks(ws.team, samples.count, [&](int c) {
-                for (Eigen::Index s = samples.begin(c); s < samples.begin(c) + samples.size(c);
-                     ++s) {
-                    const Eigen::Map<const Matrix> y(out.col(b0 + s).data(), n, planes);
-                    const Eigen::Map<const Matrix> dy(d_out.col(b0 + s).data(), n, planes);
-                    ws.planes.middleCols(s * n, n) =
-                        (y.array() > T(0)).select(dy, T(0)).transpose();
-                }
+            resize(ws.columns, g * n, p);
+            resize(ws.planes, g * n, planes);
+            const detail::ConvBlocks blocks = sample_blocks(l, g);
+            run_chunks(ws.team, blocks.count, [&](int c) {
+                const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
+                // out = relu(z)  =>  d_loss_d_z = d_loss_d_out where out > 0, else 0 (into
+                // ws.planes, the forward product's layout)
+                for (Eigen::Index s = s0; s < s1; ++s)
+                    for (Eigen::Index o = 0; o < planes; ++o) {
+                        const auto y = out.col(b0 + s).segment(o * n, n).array();
+                        ws.planes.col(o).segment(s * n, n) =
+                            (y > T(0)).select(d_out.col(b0 + s).segment(o * n, n).array(), T(0))
+                                .matrix();
+                    }
+                im2col(l, in, b0, s0, s1, ws);  // the fields again, cheaper than keeping them
             });
-            // z = W columns + b  =>  d_loss_d_b = sum over (sample, cell) of d_loss_d_z
-            d_loss_d_bias += ws.planes.rowwise().sum();
-            // d_loss_d_W = d_loss_d_z columns^T, split over W's columns (the field's values)
-            im2col(l, in, b0, g, ws);
+            // z = W field + b  =>  d_loss_d_b = sum over (sample, cell) of d_loss_d_z, and
+            // d_loss_d_W = d_loss_d_z^T columns, split over W's columns (the fields' values)
+            d_loss_d_bias += ws.planes.colwise().sum().transpose();
             const detail::ConvBlocks fields(p, static_cast<double>(planes * p) * g * n, 8);
             run_chunks(ws.team, fields.count, [&](int c) {
                 d_loss_d_weight.middleCols(fields.begin(c), fields.size(c)).noalias() +=
-                    ws.planes * ws.columns.middleRows(fields.begin(c), fields.size(c)).transpose();
+                    ws.planes.transpose() * ws.columns.middleCols(fields.begin(c), fields.size(c));
             });
             if (d_in == nullptr) continue;
-            // d_loss_d_columns = W^T d_loss_d_z; each column's values go back to the input
-            // cells they were copied from (col2im: a sum where fields overlap)
-            resize(ws.column_deltas, p, g * n);
-            const detail::ConvBlocks cols(g * n, static_cast<double>(planes * p) * g * n);
-            run_chunks(ws.team, cols.count, [&](int c) {
-                ws.column_deltas.middleCols(cols.begin(c), cols.size(c)).noalias() =
-                    w.transpose() * ws.planes.middleCols(cols.begin(c), cols.size(c));
-            });
-            run_chunks(ws.team, samples.count, [&](int c) {
-                for (Eigen::Index s = samples.begin(c); s < samples.begin(c) + samples.size(c);
-                     ++s) {
-                    T* dx = d_in->col(b0 + s).data();
-                    std::fill_n(dx, s_in.size(), T(0));
-                    const T* src = ws.column_deltas.data() + s * n * p;
-                    for (int y = 0; y < o.height; ++y)
-                        for (int xo = 0; xo < o.width; ++xo, src += p)
-                            for (int ch = 0; ch < s_in.channels; ++ch)
-                                for (Eigen::Index dy = 0; dy < k; ++dy) {
-                                    T* row = dx + (Eigen::Index{ch} * s_in.height + y + dy) *
-                                                      s_in.width + xo;
-                                    const T* field = src + (ch * k + dy) * k;
-                                    for (Eigen::Index i = 0; i < k; ++i) row[i] += field[i];
-                                }
-                }
+            // d_loss_d_columns = d_loss_d_z W; each entry goes back to the input cell it was
+            // copied from (col2im)
+            resize(ws.column_deltas, g * n, p);
+            run_chunks(ws.team, blocks.count, [&](int c) {
+                const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
+                ws.column_deltas.middleRows(s0 * n, (s1 - s0) * n).noalias() =
+                    ws.planes.middleRows(s0 * n, (s1 - s0) * n) * w;
+                col2im(l, *d_in, b0, s0, s1, ws);
             });
         }
     }
