@@ -12,8 +12,8 @@
 ///     checksum              u64      FNV-1a 64 of every byte before it
 ///
 /// Sections hold the actor and critic (activation, layer sizes, parameters; a conv trunk's grid
-/// and layers in "actor.conv" and "critic.conv", its parameters first in the network's), optionally the
-/// optimiser state, generators, counters, and free-form metadata (the example stores JSON).
+/// and layers in "actor.conv" and "critic.conv", its parameters first in the network's),
+/// optionally the optimiser state, generators, counters, and free-form metadata (the example stores JSON).
 /// Reading checks size, magic, version, length and checksum before parsing anything, and every
 /// parse is bounds-checked, so a truncated, corrupt or foreign file gives a CheckpointError that
 /// names the file and the problem. Writing goes to a temporary file that is flushed, synced and
@@ -472,8 +472,9 @@ inline PolicySpaces decode_spaces(std::string_view data, const std::string& what
 inline void store_policy(CheckpointSections& sections, const ActorCritic& policy) {
     sections["actor"] = encode_mlp(policy.actor());
     sections["critic"] = encode_mlp(policy.critic());
-    for (const auto& [name, net] : {std::pair<const char*, const Mlp*>{"actor.conv", &policy.actor()},
-                                    {"critic.conv", &policy.critic()}}) {
+    using Named = std::pair<const char*, const Mlp*>;
+    for (const auto& [name, net] :
+         {Named{"actor.conv", &policy.actor()}, Named{"critic.conv", &policy.critic()}}) {
         if (net->trunk().empty())
             sections.erase(name);
         else

@@ -11,11 +11,12 @@
 /// A convolution is one matrix product (im2col): every output cell's receptive field, C * k * k
 /// values, is copied into a row of `columns` (cells x C k k), and `columns W^T` (W: out x
 /// C k k) gives every output plane at once, each plane of a sample a run of consecutive
-/// entries, as the channel-major output stores it. The batch is cut into groups of samples whose columns fit
-/// a fixed budget, so the buffer stays small while each product still has thousands of columns
-/// and runs near the GEMM ceiling (OpenBLAS through Eigen where the program links it). The
-/// backward pass rebuilds a group's columns rather than keeping them from the forward pass
-/// (a copy is far cheaper than the product, and the memory is the batch's times C k k).
+/// entries, as the channel-major output stores it. The batch is cut into groups of samples
+/// whose columns fit a fixed budget, so the buffer stays bounded while each product still has
+/// thousands of rows and runs near the GEMM ceiling (OpenBLAS through Eigen where the program
+/// links it). The backward pass rebuilds a group's columns rather than keeping them from the
+/// forward pass (a copy is far cheaper than the product, and the memory would be the batch's
+/// input times k k).
 ///
 /// Parameters live in a flat block the owner passes in (BasicMlp keeps the trunk's at the
 /// start of its one vector): per convolution, its weights (out x C k k, column-major) then its
@@ -68,7 +69,8 @@ namespace detail {
 /// last; they depend on the arguments alone.
 struct ConvBlocks {
     ConvBlocks(Eigen::Index extent, double work, Eigen::Index align = 16) : extent(extent) {
-        const Eigen::Index most = std::max<Eigen::Index>(1, extent / std::max<Eigen::Index>(align, 1));
+        const Eigen::Index most =
+            std::max<Eigen::Index>(1, extent / std::max<Eigen::Index>(align, 1));
         count = static_cast<int>(std::min<Eigen::Index>(chunk_count(work), most));
         step = (extent + count - 1) / count;
         step = (step + align - 1) / align * align;
@@ -92,9 +94,11 @@ struct BasicConvWorkspace {
     /// [l] = a pool's choice per output value: the index, in its input column, of the maximum
     /// (empty for a convolution).
     std::vector<Eigen::Matrix<std::int32_t, Eigen::Dynamic, Eigen::Dynamic>> pool_argmax;
-    MatrixOf<T> columns;        ///< im2col of one group: (group samples * cells) x C k k
-    MatrixOf<T> planes;         ///< columns W^T of one group, or its gradient: cells x out
-    MatrixOf<T> column_deltas;  ///< d_loss_d_columns of one group, as `columns`
+    // One group's matrices, as storage the layers share (each views it in its own shape, so
+    // it grows to the largest layer's once and is never reallocated after):
+    VectorOf<T> columns;        ///< im2col of one group: (group samples * cells) x C k k
+    VectorOf<T> planes;         ///< columns W^T of one group, or its gradient: cells x out
+    VectorOf<T> column_deltas;  ///< d_loss_d_columns of one group, as `columns`
     ThreadTeam* team = nullptr;  ///< threads for the work (none: the caller's only)
 };
 
@@ -286,6 +290,12 @@ private:
         if (m.rows() != rows || m.cols() != cols) m.resize(rows, cols);
     }
 
+    // `storage` as a rows x cols matrix, grown (never shrunk) to hold it.
+    static Eigen::Map<Matrix> view(VectorOf<T>& storage, Eigen::Index rows, Eigen::Index cols) {
+        if (storage.size() < rows * cols) storage.resize(rows * cols);
+        return {storage.data(), rows, cols};
+    }
+
     void prepare(Workspace& ws, Eigen::Index batch) const {
         const std::size_t n = layers_.size();
         ws.inputs.resize(n);
@@ -302,20 +312,20 @@ private:
     }
 
     // Copies the receptive fields of samples [b0 + s0, b0 + s1) of `in` into their rows of
-    // ws.columns (sample s's cells are rows s H'W' to (s + 1) H'W' - 1; column (c k + dy) k + dx
+    // `columns` (sample s's cells are rows s H'W' to (s + 1) H'W' - 1; column (c k + dy) k + dx
     // holds each cell's value of plane c at offset (dy, dx)): a row of the grid, shifted,
     // is a run of W' consecutive entries.
     void im2col(int l, const Matrix& in, Eigen::Index b0, Eigen::Index s0, Eigen::Index s1,
-                Workspace& ws) const {
+                Eigen::Map<Matrix>& columns) const {
         const GridShape& s = in_shape(l);
         const GridShape o = output_shape(l);
-        const Eigen::Index k = kernel(l), n = cells(l), ld = ws.columns.rows();
+        const Eigen::Index k = kernel(l), n = cells(l), ld = columns.rows();
         for (Eigen::Index b = s0; b < s1; ++b) {
             const T* x = in.col(b0 + b).data();
             for (int ch = 0; ch < s.channels; ++ch)
                 for (Eigen::Index dy = 0; dy < k; ++dy)
                     for (Eigen::Index dx = 0; dx < k; ++dx) {
-                        T* dst = ws.columns.data() + ((ch * k + dy) * k + dx) * ld + b * n;
+                        T* dst = columns.data() + ((ch * k + dy) * k + dx) * ld + b * n;
                         const T* src = x + (Eigen::Index{ch} * s.height + dy) * s.width + dx;
                         for (int y = 0; y < o.height; ++y, dst += o.width, src += s.width)
                             for (int i = 0; i < o.width; ++i) dst[i] = src[i];
@@ -323,13 +333,13 @@ private:
         }
     }
 
-    // The inverse of im2col for d_loss_d_columns (ws.column_deltas, the same layout): every
+    // The inverse of im2col for d_loss_d_columns (`column_deltas`, the same layout): every
     // input cell gets the sum of the entries copied from it (receptive fields overlap).
     void col2im(int l, Matrix& d_in, Eigen::Index b0, Eigen::Index s0, Eigen::Index s1,
-                const Workspace& ws) const {
+                const Eigen::Map<Matrix>& column_deltas) const {
         const GridShape& s = in_shape(l);
         const GridShape o = output_shape(l);
-        const Eigen::Index k = kernel(l), n = cells(l), ld = ws.column_deltas.rows();
+        const Eigen::Index k = kernel(l), n = cells(l), ld = column_deltas.rows();
         for (Eigen::Index b = s0; b < s1; ++b) {
             T* x = d_in.col(b0 + b).data();
             std::fill_n(x, s.size(), T(0));
@@ -337,7 +347,7 @@ private:
                 for (Eigen::Index dy = 0; dy < k; ++dy)
                     for (Eigen::Index dx = 0; dx < k; ++dx) {
                         const T* src =
-                            ws.column_deltas.data() + ((ch * k + dy) * k + dx) * ld + b * n;
+                            column_deltas.data() + ((ch * k + dy) * k + dx) * ld + b * n;
                         T* dst = x + (Eigen::Index{ch} * s.height + dy) * s.width + dx;
                         for (int y = 0; y < o.height; ++y, src += o.width, dst += s.width)
                             for (int i = 0; i < o.width; ++i) dst[i] += src[i];
@@ -345,7 +355,7 @@ private:
         }
     }
 
-    // ws.planes (group cells x out: row s H'W' + p, column o) = columns W^T: each output
+    // z (ws.planes: group cells x out, row s H'W' + p, column o) = columns W^T: each output
     // plane of a sample is a run of H'W' entries of a column, as the output's layout has it.
     void conv_forward(const T* parameters, int l, const Matrix& in, Matrix& out,
                       Workspace& ws) const {
@@ -355,19 +365,19 @@ private:
         const auto b = bias(parameters, l);
         for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
             const Eigen::Index g = std::min(group, batch - b0);
-            resize(ws.columns, g * n, patch(l));
-            resize(ws.planes, g * n, planes);
+            auto columns = view(ws.columns, g * n, patch(l));
+            auto z = view(ws.planes, g * n, planes);
             const detail::ConvBlocks blocks = sample_blocks(l, g);
             run_chunks(ws.team, blocks.count, [&](int c) {
                 const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
-                im2col(l, in, b0, s0, s1, ws);
+                im2col(l, in, b0, s0, s1, columns);
                 // z = W field + b for every cell, out = relu(z)
-                ws.planes.middleRows(s0 * n, (s1 - s0) * n).noalias() =
-                    ws.columns.middleRows(s0 * n, (s1 - s0) * n) * w.transpose();
+                z.middleRows(s0 * n, (s1 - s0) * n).noalias() =
+                    columns.middleRows(s0 * n, (s1 - s0) * n) * w.transpose();
                 for (Eigen::Index s = s0; s < s1; ++s)
                     for (Eigen::Index o = 0; o < planes; ++o)
                         out.col(b0 + s).segment(o * n, n) =
-                            (ws.planes.col(o).segment(s * n, n).array() + b(o))
+                            (z.col(o).segment(s * n, n).array() + b(o))
                                 .cwiseMax(T(0))
                                 .matrix();
             });
@@ -384,39 +394,39 @@ private:
         const Matrix& in = ws.inputs[static_cast<std::size_t>(l)];
         for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
             const Eigen::Index g = std::min(group, batch - b0);
-            resize(ws.columns, g * n, p);
-            resize(ws.planes, g * n, planes);
+            auto columns = view(ws.columns, g * n, p);
+            auto d_loss_d_z = view(ws.planes, g * n, planes);
             const detail::ConvBlocks blocks = sample_blocks(l, g);
             run_chunks(ws.team, blocks.count, [&](int c) {
                 const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
-                // out = relu(z)  =>  d_loss_d_z = d_loss_d_out where out > 0, else 0 (into
-                // ws.planes, the forward product's layout)
+                // out = relu(z)  =>  d_loss_d_z = d_loss_d_out where out > 0, else 0 (in the
+                // forward product's layout)
                 for (Eigen::Index s = s0; s < s1; ++s)
                     for (Eigen::Index o = 0; o < planes; ++o) {
                         const auto y = out.col(b0 + s).segment(o * n, n).array();
-                        ws.planes.col(o).segment(s * n, n) =
+                        d_loss_d_z.col(o).segment(s * n, n) =
                             (y > T(0)).select(d_out.col(b0 + s).segment(o * n, n).array(), T(0))
                                 .matrix();
                     }
-                im2col(l, in, b0, s0, s1, ws);  // the fields again, cheaper than keeping them
+                im2col(l, in, b0, s0, s1, columns);  // the fields again, cheaper than keeping them
             });
             // z = W field + b  =>  d_loss_d_b = sum over (sample, cell) of d_loss_d_z, and
             // d_loss_d_W = d_loss_d_z^T columns, split over W's columns (the fields' values)
-            d_loss_d_bias += ws.planes.colwise().sum().transpose();
+            d_loss_d_bias += d_loss_d_z.colwise().sum().transpose();
             const detail::ConvBlocks fields(p, static_cast<double>(planes * p) * g * n, 8);
             run_chunks(ws.team, fields.count, [&](int c) {
                 d_loss_d_weight.middleCols(fields.begin(c), fields.size(c)).noalias() +=
-                    ws.planes.transpose() * ws.columns.middleCols(fields.begin(c), fields.size(c));
+                    d_loss_d_z.transpose() * columns.middleCols(fields.begin(c), fields.size(c));
             });
             if (d_in == nullptr) continue;
             // d_loss_d_columns = d_loss_d_z W; each entry goes back to the input cell it was
             // copied from (col2im)
-            resize(ws.column_deltas, g * n, p);
+            auto column_deltas = view(ws.column_deltas, g * n, p);
             run_chunks(ws.team, blocks.count, [&](int c) {
                 const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
-                ws.column_deltas.middleRows(s0 * n, (s1 - s0) * n).noalias() =
-                    ws.planes.middleRows(s0 * n, (s1 - s0) * n) * w;
-                col2im(l, *d_in, b0, s0, s1, ws);
+                column_deltas.middleRows(s0 * n, (s1 - s0) * n).noalias() =
+                    d_loss_d_z.middleRows(s0 * n, (s1 - s0) * n) * w;
+                col2im(l, *d_in, b0, s0, s1, column_deltas);
             });
         }
     }

@@ -57,3 +57,38 @@ TEST_CASE("inference: act_greedy and act_sampled allocate nothing after the firs
     CHECK(allocations.load() == counted + 2);
     CHECK(eigen_buffer.size() + static_cast<Eigen::Index>(library_buffer.size()) > 0);
 }
+
+TEST_CASE("inference: a conv policy acts, and a conv network trains, allocating nothing after "
+          "the first call") {
+    using namespace maskrl;
+    const GridShape grid{3, 7, 7};
+    const NetworkConfig net{.actor_hidden = {32}, .critic_hidden = {32},
+                            .activation = Activation::relu,
+                            .conv = {ConvLayer::conv(8, 3), ConvLayer::maxpool2(),
+                                     ConvLayer::conv(8, 2)}};
+    ActorCritic policy(static_cast<int>(grid.size()), ActionSpace::discrete(5), net, grid);
+    Rng rng(2);
+    policy.init(rng);
+    std::vector<float> observation(static_cast<std::size_t>(grid.size()));
+    for (float& v : observation) v = static_cast<float>(rng.normal());
+    const Mask<5> mask = Mask<5>::only({1, 2, 4});
+    int sum = policy.act_greedy(observation, mask);
+    // a training step's passes on a reused workspace
+    Mlp& actor = policy.actor();
+    Matrix batch(grid.size(), 16), d_logits(5, 16);
+    for (Eigen::Index i = 0; i < batch.size(); ++i) batch(i) = static_cast<float>(rng.normal());
+    d_logits.setConstant(0.1f);
+    MlpWorkspace ws;
+    actor.forward(batch, ws);
+    actor.backward(d_logits, ws, GradientMode::overwrite);
+    const long long before = allocations.load();
+    for (int k = 0; k < 100; ++k) {
+        observation[static_cast<std::size_t>(k % 40)] += 0.01f;
+        sum += policy.act_greedy(observation, mask);
+        actor.forward(batch, ws);
+        actor.backward(d_logits, ws, GradientMode::overwrite);
+    }
+    CHECK(allocations.load() == before);
+    CHECK(sum >= 0);
+    CHECK(actor.gradient_squared_norm(ws) > 0);
+}
