@@ -374,6 +374,28 @@ TEST_CASE("conv: checkpoints store and restore conv policies and refuse another 
                          CheckpointError);
 }
 
+TEST_CASE("conv: the trunk's settings are saved, read back and checked") {
+    PpoConfig c = marker_config();
+    c.network.conv = {ConvLayer::conv(16, 3), ConvLayer::maxpool2(), ConvLayer::conv(32, 2)};
+    const std::string text = encode_ppo_config(c);
+    CHECK(text.find("network.conv conv16k3,maxpool2,conv32k2\n") != std::string::npos);
+    CHECK(decode_ppo_config(text, "ppo").network.conv == c.network.conv);
+    // written before trunks existed: no line, no trunk
+    std::string old = encode_ppo_config(PpoConfig{});
+    old.erase(old.find("network.conv"), std::string("network.conv -\n").size());
+    CHECK(decode_ppo_config(old, "ppo").network.conv.empty());
+    std::string bad = text;
+    bad.replace(bad.find("conv32k2"), 8, "conv32x2");
+    CHECK_THROWS_WITH_AS(decode_ppo_config(bad, "x.mrl (ppo)"),
+                         doctest::Contains("field 'network.conv' has 'conv32x2', expected "
+                                           "conv<planes>k<kernel> or maxpool2"),
+                         CheckpointError);
+    // a GRU behind a trunk is not offered
+    CHECK_THROWS_WITH_AS(RecurrentActorCritic(50, ActionSpace::discrete(25), c.network, {}),
+                         doctest::Contains("conv trunks are for the feed-forward policy"),
+                         std::invalid_argument);
+}
+
 TEST_CASE("conv: the C export refuses a conv policy, saying why") {
     ActorCritic policy(testing::MarkerGrid{}, marker_config().network);
     Rng rng(1);
