@@ -111,8 +111,8 @@ public:
     using Matrix = MatrixOf<T>;              ///< grid size x batch
     using Workspace = BasicConvWorkspace<T>;  ///< buffers of forward() and backward()
 
-    /// Floats of one group's im2col columns, at most (16 MiB of floats); a group is at least
-    /// one sample.
+    /// Values of one group's im2col columns, at most (2^22 floats, 16 MiB); a group is at
+    /// least one sample.
     static constexpr Eigen::Index group_budget = Eigen::Index{1} << 22;
 
     BasicConvStack() = default;
@@ -164,7 +164,8 @@ public:
     Eigen::Index parameter_count() const { return offsets_.empty() ? 0 : offsets_.back(); }
 
     /// Weights of convolution l in `parameters`: out x C k k, entry (o, (c k + dy) k + dx)
-    /// the weight of input plane c at offset (dy, dx) for output plane o.
+    /// the weight of input plane c at offset (dy, dx) for output plane o (PyTorch's
+    /// weight[o][c][dy][dx], each output plane's kernels one row).
     Eigen::Map<const Matrix> weight(const T* parameters, int l) const {
         return {parameters + offsets_[l], out_planes(l), patch(l)};
     }
