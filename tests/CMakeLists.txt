@@ -101,6 +101,27 @@ set_tests_properties(compile-fail/mask-overload-set-through-vec-env PROPERTIES
 add_test(NAME compile-fail/mask-correct-through-vec-env-compiles COMMAND ${MASKRL_SYNTAX_CHECK}
     -DMISTAKE=0 -DTHROUGH_VEC_ENV COMMAND_EXPAND_LISTS)
 
+# A grid observation declared almost right (tests/compile-fail/grid-mistakes.cpp): MISTAKE 0 to
+# 2 compile, 10 on must name the accepted forms.
+set(MASKRL_GRID_CHECK ${CMAKE_CXX_COMPILER} -std=c++20 -fsyntax-only
+    -I${PROJECT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR}/compile-fail/grid-mistakes.cpp)
+foreach(correct "0|static-member" "1|const-function" "2|static-function")
+    string(REPLACE "|" ";" parts "${correct}")
+    list(GET parts 0 number)
+    list(GET parts 1 name)
+    add_test(NAME compile-fail/grid-${name}-compiles COMMAND ${MASKRL_GRID_CHECK}
+        -DMISTAKE=${number} COMMAND_EXPAND_LISTS)
+endforeach()
+foreach(mistake "10|array" "11|not-const" "12|array-function")
+    string(REPLACE "|" ";" parts "${mistake}")
+    list(GET parts 0 number)
+    list(GET parts 1 name)
+    add_test(NAME compile-fail/grid-${name} COMMAND ${MASKRL_GRID_CHECK} -DMISTAKE=${number}
+        COMMAND_EXPAND_LISTS)
+    set_tests_properties(compile-fail/grid-${name} PROPERTIES
+        PASS_REGULAR_EXPRESSION "observation_shape is in no accepted form: declare")
+endforeach()
+
 # The packaging itself: an outside project consumes maskrl three ways.
 foreach(via subdirectory fetchcontent package)
     add_test(NAME maskrl-packaging-${via}

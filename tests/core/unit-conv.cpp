@@ -310,7 +310,8 @@ PpoConfig marker_config() {
 
 }  // namespace
 
-TEST_CASE("conv: Ppo trains a conv policy to pick the marked cell; same seed, same bits") {
+TEST_CASE("conv: Ppo trains a conv policy to pick the marked cell; same seed, same bits "
+          "(on 1 or 2 learner threads)") {
     using testing::MarkerGrid;
     Ppo<MarkerGrid> trainer(MarkerGrid{}, marker_config(), 3);
     REQUIRE(trainer.policy().grid_shape() == GridShape{2, 5, 5});
@@ -326,7 +327,9 @@ TEST_CASE("conv: Ppo trains a conv policy to pick the marked cell; same seed, sa
     CHECK(after > 0.9);
     Ppo<MarkerGrid> again(MarkerGrid{}, marker_config(), 3);
     for (int i = 0; i < 3; ++i) again.iterate();
-    Ppo<MarkerGrid> twice(MarkerGrid{}, marker_config(), 3);
+    PpoConfig threads = marker_config();
+    threads.learner_threads = 2;  // a team in the products (its splits: the test above)
+    Ppo<MarkerGrid> twice(MarkerGrid{}, threads, 3);
     for (int i = 0; i < 3; ++i) twice.iterate();
     CHECK(again.policy().actor().parameters() == twice.policy().actor().parameters());
     CHECK(again.policy().critic().parameters() == twice.policy().critic().parameters());
