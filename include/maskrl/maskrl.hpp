@@ -5,6 +5,7 @@
 
 #include "maskrl/adam.hpp"
 #include "maskrl/checkpoint.hpp"
+#include "maskrl/conv.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
@@ -12,6 +13,7 @@
 #include "maskrl/export_c.hpp"
 #include "maskrl/file_io.hpp"
 #include "maskrl/gae.hpp"
+#include "maskrl/grid_shape.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mask.hpp"
 #include "maskrl/matrix.hpp"

@@ -310,8 +310,8 @@ PpoConfig marker_config() {
 
 }  // namespace
 
-TEST_CASE("conv: Ppo trains a conv policy to pick the marked cell; same seed, same bits "
-          "(on 1 or 2 learner threads)") {
+TEST_CASE("conv: Ppo trains a conv policy to pick the marked cell, the same bits for a seed "
+          "on 1 or 2 learner threads") {
     using testing::MarkerGrid;
     Ppo<MarkerGrid> trainer(MarkerGrid{}, marker_config(), 3);
     REQUIRE(trainer.policy().grid_shape() == GridShape{2, 5, 5});
