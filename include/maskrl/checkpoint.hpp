@@ -16,8 +16,9 @@
 /// optionally the optimiser state, generators, counters, and free-form metadata (the example
 /// stores JSON). Reading checks size, magic, version, length and checksum before parsing
 /// anything, and every parse is bounds-checked, so a truncated, corrupt or foreign file gives a
-/// CheckpointError that names the file and the problem. Writing goes to a temporary file that is flushed, synced and
-/// renamed over the target, so a crash mid-save leaves the previous checkpoint intact.
+/// CheckpointError that names the file and the problem. Writing goes to a temporary file that
+/// is flushed, synced and renamed over the target, so a crash mid-save leaves the previous
+/// checkpoint intact.
 
 #include <atomic>
 #include <cerrno>
