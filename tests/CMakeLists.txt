@@ -39,6 +39,14 @@ target_compile_definitions(maskrl-env-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
 doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
 
+# The harvest task (include/maskrl/envs/harvest.hpp) and the masking regimes of Huang and
+# Ontanon's study, in a program of their own (harvest/): one small file to build beside the
+# core tests' large one.
+file(GLOB MASKRL_HARVEST_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/harvest/unit-*.cpp)
+add_executable(maskrl-harvest-tests main.cpp ${MASKRL_HARVEST_TESTS})
+maskrl_test_program(maskrl-harvest-tests)
+doctest_discover_tests(maskrl-harvest-tests TEST_PREFIX "harvest/")
+
 # Compile-fail tests: a mask declared almost right must stop compilation with a message that
 # names the mistake and the accepted forms for the environment's kind
 # (tests/compile-fail/mask-mistakes.cpp); MISTAKE 0 and 100 on are correct declarations and must

@@ -52,6 +52,10 @@ struct StepResult {
     float reward = 0.0f;     ///< reward for this transition
     bool terminated = false; ///< the task ended (goal reached, failure): do not bootstrap
     bool truncated = false;  ///< an outside limit cut the episode: bootstrap from the last state
+    /// Invalid actions the step contained, as the environment defines them (0 for environments
+    /// that have none): counted per episode (EpisodeRecord, EvaluationResult) and penalised
+    /// by PpoConfig::invalid_action_penalty.
+    int invalid_actions = 0;
 };
 
 /// An environment with compile-time sizes: `observation_size` floats per observation,

@@ -50,7 +50,25 @@ struct EvaluationResult {
     std::vector<char> successes;       ///< the environment's success() (0 without it)
     std::vector<char> cut;             ///< ended by max_episode_steps, not by the environment
     long long invalid_actions = 0;     ///< actions with a choice the mask forbade (use_mask off)
+    /// Per episode: the invalid actions the environment reported (StepResult::invalid_actions,
+    /// its own definition, which may differ from a forbidden choice of the mask's).
+    std::vector<long long> reported_invalid;
     long long steps = 0;               ///< steps over all episodes
+
+    /// Actions with a choice the mask forbade, per episode.
+    double invalid_actions_per_episode() const {
+        return returns.empty() ? 0.0
+                               : static_cast<double>(invalid_actions) /
+                                     static_cast<double>(returns.size());
+    }
+    /// Mean of reported_invalid.
+    double reported_invalid_per_episode() const {
+        return reported_invalid.empty()
+                   ? 0.0
+                   : static_cast<double>(std::accumulate(reported_invalid.begin(),
+                                                         reported_invalid.end(), 0LL)) /
+                         static_cast<double>(reported_invalid.size());
+    }
 
     /// Mean of the returns.
     double mean_return() const {
@@ -115,6 +133,7 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
         check_finite_step(observation, 0.0f, 0, name);
         begin_episode();
         double episode_return = 0.0;
+        long long reported_invalid = 0;
         bool ended = false;
         while (!ended && length < options.max_episode_steps) {
             for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
@@ -154,10 +173,12 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
             check_observation_guard(buffer.back(), n_obs, "step()", length, name);
             check_finite_step(observation, r.reward, length, name);
             episode_return += r.reward;
+            reported_invalid += r.invalid_actions;
             ended = r.terminated || r.truncated;
         }
         result.returns.push_back(episode_return);
         result.lengths.push_back(length);
+        result.reported_invalid.push_back(reported_invalid);
         char success = 0;
         if constexpr (ReportsSuccess<E>) success = ended && env.success() ? 1 : 0;
         result.successes.push_back(success);

@@ -137,6 +137,8 @@ private:
     std::vector<Eigen::Index> permutation_, mb_indices_;
     Matrix mb_observations_, mb_d_logits_, mb_d_values_;
     MaskMatrix mb_masks_;
+    // every entry allowed, for naive masking: a minibatch's columns, a step's copies
+    MaskMatrix open_masks_, open_step_masks_;
     Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
     std::vector<int> mb_actions_;
     Vector column_scratch_;
@@ -240,7 +242,7 @@ void Ppo<E>::collect_steps() {
         }
         for (int e = 0; e < n_envs; ++e) {
             const Eigen::Index i = slot(t, e);
-            rollout_.rewards[i] = envs_.rewards()(e) * config_.reward_scale;
+            rollout_.rewards[i] = detail::training_reward(envs_, e, config_);
             rollout_.ends[i] = detail::step_end(envs_, e);
             if (rollout_.ends[i] == StepEnd::truncated)
                 rollout_.bootstrap_values[i] = value_of(envs_.final_observations().col(e));
@@ -281,6 +283,13 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
         Rng& rng = shard_rng(l);
         const Matrix& logits = policy_.actor().forward(obs.middleCols(first, m), actor_ws_);
         detail::draw_actions(envs_, dist_, logits, first, m, step_actions_, rng);
+        // Naive masking (one of its two places): the action was drawn under the mask, but its
+        // log-probability is recorded under the unmasked logits, as the update will see it.
+        if (config_.naive_masking) {
+            if (open_step_masks_.cols() != m)
+                open_step_masks_.setConstant(action_space().size(), m, true);
+            dist_.compute(logits, open_step_masks_, action_space().nvec);
+        }
         for (int b = 0; b < m; ++b) {
             const std::span<const int> chosen =
                 std::span<const int>(step_actions_).subspan((first + b) * k, k);
@@ -475,7 +484,15 @@ MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size, IterationStats& sta
     const Matrix& logits = policy_.actor().forward(mb_observations_, actor_ws_);
     const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
     stats.products_seconds += detail::seconds_since(forward_start);
-    dist_.compute(logits, mb_masks_, action_space().nvec);
+    // Where masking enters the update: the stored masks are applied again to the recomputed
+    // log-probabilities and entropy; naive masking (its other place) leaves them out.
+    if (config_.naive_masking) {
+        if (open_masks_.cols() != size)
+            open_masks_.setConstant(action_space().size(), size, true);
+        dist_.compute(logits, open_masks_, action_space().nvec);
+    } else {
+        dist_.compute(logits, mb_masks_, action_space().nvec);
+    }
     for (Eigen::Index b = 0; b < size; ++b) {
         const Eigen::Index i = mb_indices_[b];
         const Eigen::Index k = components();

@@ -70,6 +70,8 @@ struct PpoField {
     std::string_view name;  ///< the member's name, also its key in config files and logs
     SettingRange range;     ///< allowed values (unused for true/false fields)
     std::string_view help;  ///< what it does, in one line
+    /// Added after settings files existed: a file without it reads as the default.
+    bool may_be_absent = false;
 };
 
 /// PPO settings; names and defaults follow stable-baselines3. Each field's meaning and range
@@ -94,6 +96,12 @@ struct PpoConfig {
     bool normalize_advantage = true;
     float reward_scale = 1.0f;
     float adam_eps = 1e-5f;
+    /// Reward added per invalid action an environment reports (StepResult::invalid_actions)
+    /// before reward_scale; <= 0, 0 = off. Episode returns are reported without it.
+    float invalid_action_penalty = 0.0f;
+    /// Naive masking: actions are drawn under the mask, but the update recomputes their
+    /// log-probabilities and the entropy from the unmasked logits (a biased gradient).
+    bool naive_masking = false;
     int env_threads = 1;
     int learner_threads = 1;
     bool flush_denormals = true;
@@ -153,6 +161,18 @@ struct PpoConfig {
                    "unscaled); 1 = off"},
           config.reward_scale);
         f(PpoField{"adam_eps", R::reals(0, true, 1, true), "Adam epsilon"}, config.adam_eps);
+        f(PpoField{"invalid_action_penalty", R::reals(-1e6, false, 0, false),
+                   "reward per invalid action the environment reports (<= 0, before "
+                   "reward_scale; episode returns are reported without it); 0 = off",
+                   true},
+          config.invalid_action_penalty);
+        f(PpoField{"naive_masking",
+                   {},
+                   "sample under the mask but recompute the update's log-probabilities and "
+                   "entropy without it (Huang and Ontanon's naive masking); false = masked "
+                   "update",
+                   true},
+          config.naive_masking);
         f(PpoField{"env_threads", R::integers(1, 256), "threads stepping the environment copies"},
           config.env_threads);
         f(PpoField{"learner_threads", R::integers(1, 256),

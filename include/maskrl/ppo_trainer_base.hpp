@@ -68,6 +68,17 @@ StepEnd step_end(const Envs& envs, int e) {
                                : StepEnd::none;
 }
 
+/// The reward PPO learns from for copy `e`'s last step: the environment's reward, plus
+/// invalid_action_penalty per invalid action the step reported, times reward_scale.
+template <class Envs>
+float training_reward(const Envs& envs, int e, const PpoConfig& config) {
+    float reward = envs.rewards()(e);
+    // only when set: adding 0 would turn a reward of -0 into +0, and the bits must stay
+    if (config.invalid_action_penalty != 0.0f)
+        reward += config.invalid_action_penalty * static_cast<float>(envs.invalid_actions(e));
+    return reward * config.reward_scale;
+}
+
 /// Runs one iteration's two phases into a fresh IterationStats with their wall times.
 template <class Collect, class Update>
 IterationStats timed_iteration(Collect&& collect, Update&& update) {

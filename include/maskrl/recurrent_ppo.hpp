@@ -201,6 +201,9 @@ RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentCon
     if (config_.precision != Precision::fp32)
         throw std::invalid_argument("RecurrentPpo: precision bf16 is not supported for recurrent "
                                     "policies; use fp32");
+    if (config_.naive_masking)
+        throw std::invalid_argument("RecurrentPpo: naive_masking is not supported for recurrent "
+                                    "policies (Ppo has it); expected false");
     if (config_.learner_threads != 1)
         throw std::invalid_argument("RecurrentPpo: learner_threads " +
                                     std::to_string(config_.learner_threads) +
@@ -285,7 +288,7 @@ void RecurrentPpo<E>::collect_steps() {
         }
         for (int e = 0; e < n_envs; ++e) {
             const Eigen::Index i = index(t, e);
-            rollout_.rewards[i] = envs_.rewards()(e) * config_.reward_scale;
+            rollout_.rewards[i] = detail::training_reward(envs_, e, config_);
             rollout_.ends[i] = detail::step_end(envs_, e);
             if (rollout_.ends[i] == StepEnd::truncated) {
                 // the final observation is read with the state its episode reached

@@ -3,6 +3,7 @@
 /// Saving and restoring a PPO trainer's (Ppo's or RecurrentPpo's) whole state (networks, optimiser, generators,
 /// counters) for resuming training.
 
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <limits>
@@ -100,6 +101,10 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
     std::size_t known = 3;  // the network lines
     PpoConfig::for_each_field(c, [&](const PpoField& f, auto& member) {
         using T = std::remove_cvref_t<decltype(member)>;
+        if (f.may_be_absent && std::none_of(lines.begin(), lines.end(), [&](const auto& l) {
+                return l.first == f.name;
+            }))
+            return;  // a file from before the field: its default
         const std::string& text = value_of(f.name);
         ++known;
         if constexpr (std::is_same_v<T, std::optional<float>>) {

@@ -27,6 +27,7 @@ struct EpisodeRecord {
     bool success = false;         ///< the environment's success(), false if it has none
     bool truncated = false;       ///< ended by a time limit rather than by the task
     int env_index = 0;            ///< which copy ran it
+    long long invalid_actions = 0;  ///< the steps' StepResult::invalid_actions, summed
 };
 
 /// N environment copies in lockstep. When a copy's episode ends, its final observation is kept
@@ -73,6 +74,8 @@ public:
         truncated_.assign(n, 0);
         episode_returns_.assign(n, 0.0);
         episode_lengths_.assign(n, 0);
+        episode_invalid_.assign(n, 0);
+        invalid_actions_.assign(n, 0);
         pending_.resize(n);
     }
 
@@ -128,6 +131,8 @@ public:
     }
     /// Rewards of the last step.
     const Vector& rewards() const { return rewards_; }
+    /// Invalid actions copy i's last step contained (its StepResult::invalid_actions).
+    int invalid_actions(int i) const { return invalid_actions_[static_cast<std::size_t>(i)]; }
     /// Whether copy i's episode ended in the last step by termination / truncation.
     bool terminated(int i) const { return terminated_[i] != 0; }
     bool truncated(int i) const { return truncated_[i] != 0; }
@@ -157,6 +162,7 @@ private:
     void reset_one(int i) {
         episode_returns_[i] = 0.0;
         episode_lengths_[i] = 0;
+        episode_invalid_[i] = 0;
         envs_[i].reset(rngs_[i].split(), observation_span(i));
         check_guard(i, "reset()");
         check_finite(i, 0.0f);
@@ -178,6 +184,13 @@ private:
         terminated_[i] = r.terminated;
         truncated_[i] = r.truncated && !r.terminated;
         episode_returns_[i] += r.reward;
+        if (r.invalid_actions < 0)
+            throw std::invalid_argument(name_of(i) + " reported " +
+                                        std::to_string(r.invalid_actions) +
+                                        " invalid actions at episode step " +
+                                        std::to_string(episode_lengths_[i]) + ", expected >= 0");
+        invalid_actions_[i] = r.invalid_actions;
+        episode_invalid_[i] += r.invalid_actions;
         check_finite(i, r.reward);
         if (r.terminated || r.truncated) {
             final_observations_.col(i) = observations_.col(i).head(observation_size_);
@@ -197,6 +210,7 @@ private:
         if constexpr (ReportsSuccess<E>) rec.success = envs_[i].success();
         rec.truncated = truncated_[i] != 0;
         rec.env_index = i;
+        rec.invalid_actions = episode_invalid_[i];
         pending_[i] = rec;
     }
     void record_end(int i) { finished_.push_back(pending_[i]); }
@@ -238,7 +252,8 @@ private:
     Vector rewards_;
     std::vector<char> terminated_, truncated_;
     std::vector<double> episode_returns_;
-    std::vector<long long> episode_lengths_;
+    std::vector<long long> episode_lengths_, episode_invalid_;
+    std::vector<int> invalid_actions_;  // per copy, of the last step
     std::vector<EpisodeRecord> pending_, finished_;
 };
 
