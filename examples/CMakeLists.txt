@@ -28,3 +28,8 @@ target_compile_definitions(maskrl-nav PRIVATE MASKRL_SOURCE_DIR="${PROJECT_SOURC
 if(MASKRL_HAVE_MPI)
     target_link_libraries(maskrl-nav PRIVATE maskrl_mpi)
 endif()
+
+# maskrl-harvest: the four regimes of Huang and Ontanon's masking study on the harvest task.
+add_executable(maskrl-harvest harvest/main.cpp harvest/train.cpp)
+target_link_libraries(maskrl-harvest PRIVATE maskrl_programs_core maskrl_program_flags
+    CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -159,6 +159,10 @@ if(MASKRL_BUILD_EXAMPLES)
         MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     doctest_discover_tests(maskrl-nav-tests TEST_PREFIX "example/")
+    # maskrl-harvest: short runs write result.json and curve.svg; bad flags are named
+    add_test(NAME maskrl-harvest-cli
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/harvest-cli.sh $<TARGET_FILE:maskrl-harvest>
+                ${CMAKE_CURRENT_BINARY_DIR}/harvest-cli)
     add_test(NAME maskrl-nav-cli
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)

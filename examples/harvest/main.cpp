@@ -1,0 +1,26 @@
+// maskrl-harvest: Huang and Ontanon's comparison of ways to handle invalid actions (masking,
+// naive masking, a penalty, masking removed at evaluation) on the microRTS-style harvest task
+// (maskrl/envs/harvest.hpp). The subcommand lives in train.cpp; this wires it up and reports
+// errors.
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+
+#include "train.hpp"
+
+int main(int argc, char** argv) {
+    CLI::App app{"maskrl-harvest: invalid-action masking, naive masking, an invalid-action "
+                 "penalty and masking removed, on the study's harvest maps"};
+    app.require_subcommand(1);
+    harvest_example::setup_train(app);
+    try {
+        app.parse(argc, argv);  // the subcommand runs in its callback
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "maskrl-harvest: error: %s\n", e.what());
+        return 1;
+    }
+    return 0;
+}

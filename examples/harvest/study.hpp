@@ -1,0 +1,92 @@
+#pragma once
+// maskrl-harvest's settings: the four regimes of Huang and Ontanon's comparison, the study's
+// PPO settings, and the one function that chooses the networks.
+
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include <maskrl/envs/harvest.hpp>
+#include <maskrl/ppo_config.hpp>
+
+namespace harvest_example {
+
+/// How invalid actions are handled, in training and in the final evaluation.
+enum class Regime { masking, naive, penalty, removed };
+
+/// The regime's name on the command line and in result.json.
+inline std::string_view to_string(Regime r) {
+    switch (r) {
+        case Regime::masking: return "masking";
+        case Regime::naive: return "naive";
+        case Regime::penalty: return "penalty";
+        case Regime::removed: return "removed";
+    }
+    return "?";
+}
+
+/// Everything one training run is made of.
+struct RunSettings {
+    int map_size = 4;                  ///< 4, 10, 16 or 24
+    Regime regime = Regime::masking;
+    float penalty = -0.1f;             ///< reward per invalid action (penalty regime)
+    std::uint64_t seed = 1;
+    long long steps = 500'000;         ///< environment steps
+    int eval_episodes = 10;            ///< episodes of the final evaluation
+};
+
+/// The networks, chosen in this one place. The study puts a convolutional stack before a
+/// 128-unit layer (Conv(27->16, k2) on 4x4; two k3 convolutions on 10x10 and 16x16; two
+/// convolutions with 2x2 max-pooling on 24x24); until maskrl has convolutional layers both
+/// networks are an MLP of one 128-unit ReLU layer on the flattened 27 x H x W observation.
+inline maskrl::NetworkConfig harvest_network(int /*map_size*/) {
+    return {{128}, {128}, maskrl::Activation::relu};
+}
+
+/// The layers harvest_network() gives, in words ("MLP 128 ReLU").
+inline std::string network_layers(int map_size) {
+    const maskrl::NetworkConfig n = harvest_network(map_size);
+    std::string layers;
+    for (const int s : n.actor_hidden) layers += (layers.empty() ? "" : "-") + std::to_string(s);
+    return "MLP " + layers + (n.activation == maskrl::Activation::relu ? " ReLU" : " tanh");
+}
+
+/// Which networks a run on `map_size` trains (for the log and result.json).
+inline std::string network_description(int map_size) {
+    return network_layers(map_size) + " on the flattened 27 x " + std::to_string(map_size) +
+           " x " + std::to_string(map_size) +
+           " observation (the study's convolutional networks are not in maskrl yet)";
+}
+
+/// The study's PPO settings: one environment, 2048-step rollouts, 10 epochs of 8 minibatches,
+/// gamma 0.99, lambda 0.97, clip 0.2, entropy 0.01, learning rate 3e-4 decayed linearly to 0
+/// over the run, gradient norm clipped at 0.5, values clipped at 0.2 around the old ones;
+/// with the regime's switches. Observation normalisation, which the study also applies, is
+/// not in maskrl (the observation is one-hot planes, already in [0, 1]).
+inline maskrl::PpoConfig study_config(const RunSettings& s) {
+    return {.n_envs = 1,
+            .n_steps = 2048,
+            .batch_size = 2048 / 8,
+            .n_epochs = 10,
+            .gamma = 0.99f,
+            .gae_lambda = 0.97f,
+            .clip_range = 0.2f,
+            .clip_range_vf = 0.2f,
+            .ent_coef = 0.01f,
+            .max_grad_norm = 0.5f,
+            .learning_rate = 3e-4f,
+            .lr_schedule = maskrl::LrSchedule::linear,
+            .lr_horizon = s.steps,
+            .invalid_action_penalty = s.regime == Regime::penalty ? s.penalty : 0.0f,
+            .naive_masking = s.regime == Regime::naive,
+            .network = harvest_network(s.map_size)};
+}
+
+/// The training environment: masked for masking, naive and removed; open for penalty.
+inline maskrl::envs::Harvest training_env(const RunSettings& s) {
+    return maskrl::envs::Harvest({.map_size = s.map_size, .masked = s.regime != Regime::penalty});
+}
+
+}  // namespace harvest_example

@@ -1,0 +1,270 @@
+// maskrl-harvest train: one run of one regime on one map, into an output folder
+// (result.json, curve.svg).
+
+#include "train.hpp"
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include <maskrl/evaluate.hpp>
+#include <maskrl/file_io.hpp>
+#include <maskrl/ppo.hpp>
+
+#include "../nav/draw/curves_svg.hpp"
+#include "study.hpp"
+
+namespace harvest_example {
+
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+
+/// Episodes averaged for final_return and the threshold test, and the threshold.
+constexpr std::size_t window = 10;
+constexpr double threshold = 40.0;
+
+/// One training episode: when it ended (environment steps), its return, its invalid actions.
+struct Episode {
+    long long end_step = 0;
+    double episode_return = 0;
+    long long invalid = 0;
+};
+
+template <class T>
+double mean_of_last(const std::vector<Episode>& e, std::size_t n, T Episode::*field) {
+    const std::size_t k = std::min(n, e.size());
+    double sum = 0;
+    for (std::size_t i = e.size() - k; i < e.size(); ++i) sum += static_cast<double>(e[i].*field);
+    return k ? sum / static_cast<double>(k) : 0.0;
+}
+
+/// h:mm:ss.
+std::string duration(double seconds) {
+    const long long total = std::llround(std::max(0.0, seconds));
+    char text[32];
+    std::snprintf(text, sizeof text, "%lld:%02lld:%02lld", total / 3600, total / 60 % 60,
+                  total % 60);
+    return text;
+}
+
+/// A float as the decimal it was written as (0.2, not 0.20000000298023224).
+json decimal(float x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.7g", static_cast<double>(x));
+    return std::strtod(buf, nullptr);
+}
+
+json ppo_json(const maskrl::PpoConfig& c) {
+    json out = json::object();
+    maskrl::PpoConfig::for_each_field(c, [&](const maskrl::PpoField& f, const auto& v) {
+        using T = std::remove_cvref_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, std::optional<float>>)
+            out[std::string(f.name)] = v ? decimal(*v) : json(nullptr);
+        else if constexpr (std::is_same_v<T, float>)
+            out[std::string(f.name)] = decimal(v);
+        else if constexpr (std::is_same_v<T, maskrl::LrSchedule>)
+            out[std::string(f.name)] = v == maskrl::LrSchedule::linear ? "linear" : "constant";
+        else
+            out[std::string(f.name)] = v;
+    });
+    return out;
+}
+
+std::string curve_svg(const std::vector<Episode>& episodes, const RunSettings& s) {
+    nav_example::Series each{"episode return", "#9ecae1", {}, {}};
+    nav_example::Series rolling{"mean of the last 10", "#08519c", {}, {}};
+    nav_example::Series invalid{"invalid actions per episode", "#a50f15", {}, {}};
+    for (std::size_t i = 0; i < episodes.size(); ++i) {
+        const double x = static_cast<double>(episodes[i].end_step);
+        each.x.push_back(x);
+        each.y.push_back(episodes[i].episode_return);
+        invalid.x.push_back(x);
+        invalid.y.push_back(static_cast<double>(episodes[i].invalid));
+        if (i + 1 >= window) {
+            const std::vector<Episode> head(episodes.begin(), episodes.begin() + i + 1);
+            rolling.x.push_back(x);
+            rolling.y.push_back(mean_of_last(head, window, &Episode::episode_return));
+        }
+    }
+    const std::string heading = "harvest " + std::to_string(s.map_size) + "x" +
+                                std::to_string(s.map_size) + ", " +
+                                std::string(to_string(s.regime)) + ", seed " +
+                                std::to_string(s.seed);
+    return nav_example::plot_panels({{"episode return (training)", {each, rolling}},
+                                     {"invalid actions per episode (training)", {invalid}}},
+                                    heading);
+}
+
+/// Trains, evaluates and writes `out`/result.json and `out`/curve.svg.
+void run_train(const RunSettings& s, const fs::path& out, double progress_seconds) {
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (!fs::is_directory(out))
+        throw maskrl::FileError("--out " + out.string() + ": cannot create the folder" +
+                                (ec ? " (" + ec.message() + ")" : ""));
+    const maskrl::PpoConfig config = study_config(s);
+    maskrl::Ppo<maskrl::envs::Harvest> trainer(training_env(s), config, s.seed);
+    std::printf("maskrl-harvest: %dx%d, regime %s, seed %llu, %lld steps; %s\n", s.map_size,
+                s.map_size, std::string(to_string(s.regime)).c_str(),
+                static_cast<unsigned long long>(s.seed), s.steps,
+                network_description(s.map_size).c_str());
+    std::vector<Episode> episodes;
+    std::optional<long long> first_40;
+    double kl_sum = 0, last_kl = 0;
+    long long iterations = 0, step_count = 0;
+    const auto start = std::chrono::steady_clock::now();
+    auto last_print = start;
+    while (trainer.total_steps() < s.steps) {
+        const maskrl::IterationStats stats = trainer.iterate();
+        ++iterations;
+        kl_sum += stats.approx_kl;
+        last_kl = stats.approx_kl;
+        // one environment: episodes follow each other, so each ends at the running sum
+        for (const maskrl::EpisodeRecord& e : stats.episodes) {
+            step_count += e.length;
+            episodes.push_back({step_count, e.episode_return, e.invalid_actions});
+            if (!first_40 && episodes.size() >= window &&
+                mean_of_last(episodes, window, &Episode::episode_return) >= threshold)
+                first_40 = step_count;
+        }
+        const auto now = std::chrono::steady_clock::now();
+        const double elapsed = std::chrono::duration<double>(now - start).count();
+        if (std::chrono::duration<double>(now - last_print).count() >= progress_seconds ||
+            trainer.total_steps() >= s.steps) {
+            last_print = now;
+            const double rate = static_cast<double>(trainer.total_steps()) / elapsed;
+            std::printf("steps %lld / %lld (%.0f %%), %.0f steps/s, ETA %s; return (last 10) "
+                        "%.2f, invalid per episode %.1f, approx_kl %.4f\n",
+                        trainer.total_steps(), s.steps,
+                        100.0 * static_cast<double>(trainer.total_steps()) /
+                            static_cast<double>(s.steps),
+                        rate,
+                        duration(static_cast<double>(s.steps - trainer.total_steps()) / rate)
+                            .c_str(),
+                        mean_of_last(episodes, window, &Episode::episode_return),
+                        mean_of_last(episodes, window, &Episode::invalid), stats.approx_kl);
+            std::fflush(stdout);
+        }
+    }
+    const double train_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    // the final evaluation: sampled, as training acts; the mask removed for `removed`
+    const maskrl::EvaluationResult eval = maskrl::evaluate(
+        trainer.policy(), training_env(s),
+        {.episodes = s.eval_episodes, .seed = s.seed + 1000, .deterministic = false,
+         .use_mask = s.regime != Regime::removed});
+    const bool removed = s.regime == Regime::removed;
+    const double train_return = mean_of_last(episodes, window, &Episode::episode_return);
+    const double train_invalid = mean_of_last(episodes, window, &Episode::invalid);
+    const auto or_null = [](const std::optional<long long>& v) {
+        return v ? json(*v) : json(nullptr);
+    };
+    json result = {
+        {"map", s.map_size},
+        {"regime", std::string(to_string(s.regime))},
+        {"penalty", s.regime == Regime::penalty ? decimal(s.penalty) : json(nullptr)},
+        {"seed", s.seed},
+        {"steps", trainer.total_steps()},
+        {"network", network_description(s.map_size)},
+        {"final_return", removed ? eval.mean_return() : train_return},
+        {"final_return_of", removed ? "the evaluation without the mask (mean over its episodes)"
+                                    : "training: mean of the last 10 episodes"},
+        {"train_final_return", train_return},
+        {"first_step_return_40", or_null(first_40)},
+        // of the budget asked for, as the study gives it
+        {"first_fraction_return_40",
+         first_40 ? json(static_cast<double>(*first_40) / static_cast<double>(s.steps))
+                  : json(nullptr)},
+        {"approx_kl", iterations ? kl_sum / static_cast<double>(iterations) : 0.0},
+        {"approx_kl_last", last_kl},
+        {"invalid_per_episode", removed ? eval.reported_invalid_per_episode() : train_invalid},
+        {"invalid_per_episode_of",
+         removed ? "the evaluation without the mask" : "training: the last 10 episodes"},
+        {"evaluation",
+         {{"episodes", s.eval_episodes},
+          {"use_mask", !removed},
+          {"mean_return", eval.mean_return()},
+          {"invalid_per_episode", eval.reported_invalid_per_episode()},
+          {"mask_forbidden_choices_per_episode", eval.invalid_actions_per_episode()}}},
+        {"episodes", episodes.size()},
+        {"iterations", iterations},
+        {"train_seconds", train_seconds},
+        {"steps_per_second", static_cast<double>(trainer.total_steps()) / train_seconds},
+        {"ppo", ppo_json(config)},
+    };
+    maskrl::write_file_atomically(out / "result.json", result.dump(2) + "\n");
+    maskrl::write_file_atomically(out / "curve.svg", curve_svg(episodes, s));
+    std::printf("final_return %.2f, first_step_return_40 %s, approx_kl %.4f, invalid per "
+                "episode %.2f; %s in %s\n",
+                result["final_return"].get<double>(), or_null(first_40).dump().c_str(),
+                result["approx_kl"].get<double>(), result["invalid_per_episode"].get<double>(),
+                (out / "result.json").string().c_str(), duration(train_seconds).c_str());
+}
+
+}  // namespace
+
+void setup_train(CLI::App& app) {
+    struct Flags {
+        RunSettings settings;
+        std::string regime;
+        std::string out;
+        double progress = 10;
+    };
+    auto flags = std::make_shared<Flags>();
+    CLI::App* cmd = app.add_subcommand(
+        "train", "train one regime on one map; writes OUT/result.json and OUT/curve.svg. "
+                 "Networks: " + network_layers(4) +
+                     " on the flattened observation, until maskrl has the study's "
+                     "convolutional layers (chosen in harvest_network(), study.hpp)");
+    cmd->add_option("--map", flags->settings.map_size, "map size: 4, 10, 16 or 24")
+        ->required()
+        ->check(CLI::IsMember({4, 10, 16, 24}));
+    cmd->add_option("--regime", flags->regime,
+                    "masking: trained and evaluated with the mask; naive: sampled with the "
+                    "mask, log-probabilities without it; penalty: no mask, --penalty per "
+                    "invalid action; removed: trained with the mask, evaluated without it")
+        ->required()
+        ->check(CLI::IsMember({"masking", "naive", "penalty", "removed"}));
+    CLI::Option* penalty =
+        cmd->add_option("--penalty", flags->settings.penalty,
+                        "reward per invalid action, <= 0 (the study: 0, -0.01, -0.1, -1); "
+                        "--regime penalty only")
+            ->check(CLI::Range(-1e6f, 0.0f))
+            ->capture_default_str();
+    cmd->add_option("--seed", flags->settings.seed, "training seed")->required();
+    cmd->add_option("--steps", flags->settings.steps,
+                    "environment steps (whole 2048-step rollouts: rounded up)")
+        ->check(CLI::Range(1LL, 1LL << 40))
+        ->capture_default_str();
+    cmd->add_option("--out", flags->out, "output folder (created if absent)")->required();
+    cmd->add_option("--eval-episodes", flags->settings.eval_episodes,
+                    "episodes of the final evaluation")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
+    cmd->add_option("--progress", flags->progress, "seconds between progress lines")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
+    cmd->callback([flags, penalty] {
+        RunSettings s = flags->settings;
+        for (const Regime r : {Regime::masking, Regime::naive, Regime::penalty, Regime::removed})
+            if (to_string(r) == flags->regime) s.regime = r;
+        if (penalty->count() > 0 && s.regime != Regime::penalty)
+            throw CLI::ValidationError("--penalty", "applies to --regime penalty only, not " +
+                                                        flags->regime);
+        run_train(s, flags->out, flags->progress);
+    });
+}
+
+}  // namespace harvest_example

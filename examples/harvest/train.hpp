@@ -1,0 +1,11 @@
+#pragma once
+// maskrl-harvest's one subcommand.
+
+#include <CLI/CLI.hpp>
+
+namespace harvest_example {
+
+/// Adds `train` (its options and the callback that runs it) to `app`.
+void setup_train(CLI::App& app);
+
+}  // namespace harvest_example

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# harvest-comparison.sh ROOT [TRAIN FLAGS...]: Huang and Ontanon's comparison, every regime x
+# map x seed, each run in ROOT/map<M>/<regime>/seed<S> (result.json, curve.svg, train.log),
+# then the table by scripts/harvest-summary.py ROOT (ROOT/summary.md). Runs that already have
+# result.json are skipped, so an interrupted comparison is continued by starting it again.
+# The choice is narrowed by variables (space-separated lists; the defaults are the study's):
+#   MAPS="4 10 16 24" REGIMES="masking naive removed penalty:0 penalty:-0.01 penalty:-0.1
+#   penalty:-1" SEEDS="1 2 3 4"; MASKRL_HARVEST_JOBS runs at once (default 1); MASKRL_HARVEST
+# names the program (default build/examples/maskrl-harvest). Extra flags go to every run
+# (e.g. --steps 100000).
+set -euo pipefail
+root=${1:?usage: harvest-comparison.sh ROOT [TRAIN FLAGS...]}
+shift
+here=$(cd "$(dirname "$0")" && pwd)
+harvest=${MASKRL_HARVEST:-build/examples/maskrl-harvest}
+if [ ! -x "$harvest" ]; then
+    echo "harvest-comparison.sh: no program at $harvest (set MASKRL_HARVEST)" >&2
+    exit 2
+fi
+maps=${MAPS:-4 10 16 24}
+regimes=${REGIMES:-masking naive removed penalty:0 penalty:-0.01 penalty:-0.1 penalty:-1}
+seeds=${SEEDS:-1 2 3 4}
+jobs=${MASKRL_HARVEST_JOBS:-1}
+
+one() {  # map regime[:penalty] seed [flags...]
+    local map=$1 spec=$2 seed=$3
+    shift 3
+    local regime=${spec%%:*} name=${spec/:/}
+    local dir="$root/map$map/$name/seed$seed"
+    [ -f "$dir/result.json" ] && return 0
+    mkdir -p "$dir"
+    local extra=()
+    [ "$regime" != "$spec" ] && extra=(--penalty "${spec#*:}")
+    "$harvest" train --map "$map" --regime "$regime" "${extra[@]}" --seed "$seed" \
+        --out "$dir" --progress 60 "$@" >"$dir/train.log" 2>&1 ||
+        { echo "failed: map $map $name seed $seed (see $dir/train.log)" >&2; return 1; }
+    echo "done: map $map $name seed $seed"
+}
+
+start=$(date +%s)
+status=0
+running=0
+for map in $maps; do
+    for spec in $regimes; do
+        for seed in $seeds; do
+            one "$map" "$spec" "$seed" "$@" &
+            running=$((running + 1))
+            if [ "$running" -ge "$jobs" ]; then
+                wait -n || status=1
+                running=$((running - 1))
+            fi
+        done
+    done
+done
+while [ "$running" -gt 0 ]; do
+    wait -n || status=1
+    running=$((running - 1))
+done
+echo "wall time: $(($(date +%s) - start)) s for the runs not already done"
+python3 "$here/harvest-summary.py" "$root" | tee "$root/summary.md"
+exit $status

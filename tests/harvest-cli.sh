@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# maskrl-harvest in seconds: two short runs write result.json with the fields the comparison
+# reads and curve.svg; bad flags exit non-zero naming the flag.
+# Usage: harvest-cli.sh <maskrl-harvest> <scratch dir>
+set -uo pipefail
+harvest=$1
+work=$2
+rm -rf "$work"
+mkdir -p "$work"
+failures=0
+fail() {
+    echo "FAIL: $*"
+    failures=$((failures + 1))
+}
+
+number='-?[0-9]+(\.[0-9]+)?([eE][-+]?[0-9]+)?'
+expect_field() {  # file, key, value pattern
+    grep -qE "^  \"$2\": $3,?\$" "$1" || fail "$1: no \"$2\" matching $3"
+}
+
+for regime in masking removed penalty; do
+    out="$work/$regime"
+    if ! "$harvest" train --map 4 --regime "$regime" --seed 3 --steps 4096 --eval-episodes 2 \
+        --progress 0 --out "$out" >"$work/$regime.log" 2>&1; then
+        fail "train --regime $regime exited non-zero"
+        cat "$work/$regime.log"
+        continue
+    fi
+    json="$out/result.json"
+    expect_field "$json" final_return "$number"
+    expect_field "$json" first_step_return_40 "($number|null)"
+    expect_field "$json" approx_kl "$number"
+    expect_field "$json" invalid_per_episode "$number"
+    expect_field "$json" regime "\"$regime\""
+    expect_field "$json" steps 4096
+    head -c 4 "$out/curve.svg" | grep -q '<svg' || fail "$out/curve.svg is not an SVG"
+done
+# with the mask no invalid action is possible; without it an untrained policy makes many
+expect_field "$work/masking/result.json" invalid_per_episode '0(\.0)?'
+grep -qE '"invalid_per_episode": [1-9]' "$work/removed/result.json" ||
+    fail "removed: no invalid actions counted in the unmasked evaluation"
+expect_field "$work/penalty/result.json" penalty '-0\.1'
+grep -q "^steps 4096 / 4096 (100 %), [0-9]* steps/s, ETA 0:00:00" "$work/masking.log" ||
+    fail "no progress line with steps, rate and ETA"
+
+expect_error() {  # message substring, args...
+    local want=$1
+    shift
+    local msg
+    msg=$("$harvest" "$@" 2>&1 >/dev/null)
+    local rc=$?
+    [ $rc -ne 0 ] || fail "exit 0: maskrl-harvest $*"
+    grep -qF -- "$want" <<<"$msg" || fail "maskrl-harvest $*: wanted '$want', got '$msg'"
+}
+expect_error "--map: 5 not in {4,10,16,24}" train --map 5 --regime masking --seed 1 --out "$work/x"
+expect_error "--regime: clever not in" train --map 4 --regime clever --seed 1 --out "$work/x"
+expect_error "--penalty: applies to --regime penalty only, not naive" \
+    train --map 4 --regime naive --penalty -1 --seed 1 --out "$work/x"
+expect_error "--penalty: Value 0.5 not in range" \
+    train --map 4 --regime penalty --penalty 0.5 --seed 1 --out "$work/x"
+expect_error "--seed is required" train --map 4 --regime masking --out "$work/x"
+touch "$work/file"
+expect_error "--out $work/file: cannot create the folder" \
+    train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"
+
+[ $failures -eq 0 ] && echo "maskrl-harvest: all checks passed"
+exit $((failures > 0))
