@@ -35,6 +35,7 @@ struct RunSettings {
     std::uint64_t seed = 1;
     long long steps = 500'000;         ///< environment steps
     int eval_episodes = 10;            ///< episodes of the final evaluation
+    bool normalize_observations = true;  ///< the study's running mean and variance, clip 10
 };
 
 /// The networks, chosen in this one place. The study puts a convolutional stack before a
@@ -62,9 +63,9 @@ inline std::string network_description(int map_size) {
 
 /// The study's PPO settings: one environment, 2048-step rollouts, 10 epochs of 8 minibatches,
 /// gamma 0.99, lambda 0.97, clip 0.2, entropy 0.01, learning rate 3e-4 decayed linearly to 0
-/// over the run, gradient norm clipped at 0.5, values clipped at 0.2 around the old ones;
-/// with the regime's switches. Observation normalisation, which the study also applies, is
-/// not in maskrl (the observation is one-hot planes, already in [0, 1]).
+/// over the run, each network's gradient norm clipped at 0.5, values clipped at 0.2 around
+/// the old ones, observations normalised by a running mean and variance clipped at +-10; with
+/// the regime's switches. (How maskrl's PPO differs from the study's code: docs/MICRORTS.md.)
 inline maskrl::PpoConfig study_config(const RunSettings& s) {
     return {.n_envs = 1,
             .n_steps = 2048,
@@ -76,11 +77,14 @@ inline maskrl::PpoConfig study_config(const RunSettings& s) {
             .clip_range_vf = 0.2f,
             .ent_coef = 0.01f,
             .max_grad_norm = 0.5f,
+            .clip_grad_per_network = true,  // the study steps each network on its own
             .learning_rate = 3e-4f,
             .lr_schedule = maskrl::LrSchedule::linear,
             .lr_horizon = s.steps,
             .invalid_action_penalty = s.regime == Regime::penalty ? s.penalty : 0.0f,
             .naive_masking = s.regime == Regime::naive,
+            .normalize_observations = s.normalize_observations,
+            .observation_clip = 10.0f,
             .network = harvest_network(s.map_size)};
 }
 

@@ -164,7 +164,9 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     const maskrl::EvaluationResult eval = maskrl::evaluate(
         trainer.policy(), training_env(s),
         {.episodes = s.eval_episodes, .seed = s.seed + 1000, .deterministic = false,
-         .use_mask = s.regime != Regime::removed});
+         .use_mask = s.regime != Regime::removed,
+         .observation_normalizer =
+             s.normalize_observations ? &trainer.observation_normalizer() : nullptr});
     const bool removed = s.regime == Regime::removed;
     const double train_return = mean_of_last(episodes, window, &Episode::episode_return);
     const double train_invalid = mean_of_last(episodes, window, &Episode::invalid);
@@ -178,6 +180,7 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         {"seed", s.seed},
         {"steps", trainer.total_steps()},
         {"network", network_description(s.map_size)},
+        {"normalize_observations", s.normalize_observations},
         {"final_return", removed ? eval.mean_return() : train_return},
         {"final_return_of", removed ? "the evaluation without the mask (mean over its episodes)"
                                     : "training: mean of the last 10 episodes"},
@@ -253,6 +256,9 @@ void setup_train(CLI::App& app) {
                     "episodes of the final evaluation")
         ->check(CLI::Range(1, 100000))
         ->capture_default_str();
+    cmd->add_flag("!--no-normalize-observations", flags->settings.normalize_observations,
+                  "feed the raw observation planes (the study normalises them by a running "
+                  "mean and variance, clipped at +-10)");
     cmd->add_option("--progress", flags->progress, "seconds between progress lines")
         ->check(CLI::Range(0.0, 1e6))
         ->capture_default_str();

@@ -29,6 +29,7 @@
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/mask.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/random.hpp"
 
@@ -41,6 +42,9 @@ struct EvaluateOptions {
     bool deterministic = true;          ///< the most probable allowed action, or sampled
     bool use_mask = true;               ///< act under the environment's mask, or without it
     long long max_episode_steps = 1'000'000;  ///< an episode still running here is cut
+    /// Applied, frozen, to every observation before the policy sees it: the statistics of a
+    /// run trained with normalize_observations (Ppo::observation_normalizer()); none if null.
+    const ObservationNormalizer* observation_normalizer = nullptr;
 };
 
 /// What an evaluation measured, one entry per episode.
@@ -101,6 +105,10 @@ void check_evaluation(int n_obs, const ActionSpace& space, const E& env,
     if (options.episodes < 0 || options.max_episode_steps < 1)
         throw std::invalid_argument("maskrl::evaluate: episodes must be >= 0 and "
                                     "max_episode_steps >= 1");
+    if (options.observation_normalizer && options.observation_normalizer->size() != n_obs)
+        throw std::invalid_argument("maskrl::evaluate: the observation statistics are of " +
+                                    std::to_string(options.observation_normalizer->size()) +
+                                    " values, the policy takes " + std::to_string(n_obs));
 }
 
 /// The evaluation loop for any policy: `logits_of(observation column)` returns the actor's
@@ -120,7 +128,7 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
     MaskBuffer allowed(mask_size);
     const std::span<bool> allowed_span = allowed;
     std::vector<int> action(static_cast<std::size_t>(space.components()));
-    Matrix obs_column(n_obs, 1);
+    Matrix obs_column(n_obs, 1), normalized_column(n_obs, 1);
     MaskMatrix mask_column(space.size(), 1);
     MaskedCategorical dist;
     EvaluationResult result;
@@ -137,6 +145,10 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
         bool ended = false;
         while (!ended && length < options.max_episode_steps) {
             for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
+            if (options.observation_normalizer) {
+                options.observation_normalizer->normalize(obs_column, normalized_column);
+                obs_column = normalized_column;
+            }
             const Matrix& logits = logits_of(obs_column);
             if constexpr (ConditionalMaskedEnvironment<E>) {
                 // the logits once, then each component under the mask its turn gives

@@ -17,6 +17,7 @@
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/network_config.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/ppo.hpp"
 #include "maskrl/ppo_config.hpp"

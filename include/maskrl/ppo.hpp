@@ -32,6 +32,7 @@
 #include "maskrl/gae.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/ppo_config.hpp"
 #include "maskrl/ppo_trainer_base.hpp"
@@ -96,6 +97,16 @@ public:
         policy_.actor().refresh_bf16();
         policy_.critic().refresh_bf16();
     }
+    /// The running observation statistics (size 0 unless config().normalize_observations).
+    const ObservationNormalizer& observation_normalizer() const { return normalizer_; }
+    /// Replaces them (a checkpoint's); throws std::invalid_argument on another size.
+    void set_observation_normalizer(ObservationNormalizer n) {
+        if (n.size() != normalizer_.size())
+            throw std::invalid_argument("Ppo::set_observation_normalizer: statistics of " +
+                                        std::to_string(n.size()) + " values, the trainer has " +
+                                        std::to_string(normalizer_.size()));
+        normalizer_ = std::move(n);
+    }
     /// The generators of this process's other shards (shards - 1 of them), for checkpoints.
     std::vector<Rng>& shard_rngs() { return shard_rngs_; }
 
@@ -106,6 +117,8 @@ private:
     void sample_actions(const Eigen::Ref<const Matrix>& obs, int t);
     Eigen::Index slot(int t, int e) const { return rollout_.slot(t, e); }
     float value_of(const Eigen::Ref<const Matrix>& observation);
+    Eigen::Ref<const Matrix> policy_input(const Eigen::Ref<const Matrix>& raw, Matrix& scratch,
+                                          bool update);
     void compute_advantages();
     void update(IterationStats& stats);
     void update_one_shard(IterationStats& stats);
@@ -131,6 +144,8 @@ private:
     double value_pass_seconds_ = 0;  // the last collection's critic pass (for IterationStats)
 
     RolloutBuffer rollout_;  // its blocks are the shards
+    ObservationNormalizer normalizer_;  // with normalize_observations
+    Matrix normalized_step_, normalized_final_, normalized_last_;  // its outputs
     std::vector<int> step_actions_;  // n_envs x components: the current step's choices
 
     // minibatch scratch
@@ -160,6 +175,8 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParall
       parallel_(parallel),
       policy_(envs_.observation_size(), envs_.action_space(), config_.network),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
+    if (config_.normalize_observations)
+        normalizer_ = ObservationNormalizer(envs_.observation_size(), config_.observation_clip);
     policy_.init(rng_);  // the same parameters on every rank
     if (parallel_.rank() > 0) {
         // copy i of rank r has the episode seeds of copy r * n_envs + i of one run
@@ -223,7 +240,9 @@ void Ppo<E>::collect_steps() {
     const int n_envs = config_.n_envs;
     const int per_shard = n_envs / parallel_.shards;
     for (int t = 0; t < config_.n_steps; ++t) {
-        const auto obs = envs_.observations();  // observation_size x n_envs
+        // observation_size x n_envs, normalised if asked (the statistics first take it in)
+        const Eigen::Ref<const Matrix> obs =
+            policy_input(envs_.observations(), normalized_step_, /*update=*/true);
         for (int l = 0; l < parallel_.shards; ++l)
             rollout_.observations.middleCols(slot(t, l * per_shard), per_shard) =
                 obs.middleCols(l * per_shard, per_shard);
@@ -245,14 +264,18 @@ void Ppo<E>::collect_steps() {
             rollout_.rewards[i] = detail::training_reward(envs_, e, config_);
             rollout_.ends[i] = detail::step_end(envs_, e);
             if (rollout_.ends[i] == StepEnd::truncated)
-                rollout_.bootstrap_values[i] = value_of(envs_.final_observations().col(e));
+                rollout_.bootstrap_values[i] = value_of(
+                    policy_input(envs_.final_observations().col(e), normalized_final_,
+                                 /*update=*/false));
         }
         total_steps_ += static_cast<long long>(n_envs) * parallel_.ranks();
     }
     const FlushDenormals flush(config_.flush_denormals);
+    const Eigen::Ref<const Matrix> next =
+        policy_input(envs_.observations(), normalized_last_, /*update=*/false);
     for (int l = 0; l < parallel_.shards; ++l) {
-        const Matrix& last = policy_.critic().forward(
-            envs_.observations().middleCols(l * per_shard, per_shard), critic_ws_);
+        const Matrix& last =
+            policy_.critic().forward(next.middleCols(l * per_shard, per_shard), critic_ws_);
         for (int e = 0; e < per_shard; ++e) rollout_.last_values[l * per_shard + e] = last(0, e);
     }
     // The values do not steer the collection, so the critic runs once over the whole rollout
@@ -298,6 +321,18 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
             rollout_.log_probs[i] = dist_.log_prob(b, chosen);
         }
     }
+}
+
+// What the networks see of `raw`: `raw` itself, or with normalize_observations its normalised
+// copy in `scratch`, after `raw` has updated the statistics when `update` is set. (`raw` is
+// always a block of a matrix, which a Ref binds without a copy, so returning it is safe.)
+template <Environment E>
+Eigen::Ref<const Matrix> Ppo<E>::policy_input(const Eigen::Ref<const Matrix>& raw,
+                                              Matrix& scratch, bool update) {
+    if (!config_.normalize_observations) return raw;
+    if (update) normalizer_.update(raw);
+    normalizer_.normalize(raw, scratch);
+    return scratch;
 }
 
 template <Environment E>

@@ -102,6 +102,10 @@ struct PpoConfig {
     /// Naive masking: actions are drawn under the mask, but the update recomputes their
     /// log-probabilities and the entropy from the unmasked logits (a biased gradient).
     bool naive_masking = false;
+    /// Normalise observations by their running mean and variance (ObservationNormalizer)
+    /// before the networks see them, clipped to [-observation_clip, observation_clip].
+    bool normalize_observations = false;
+    float observation_clip = 10.0f;
     int env_threads = 1;
     int learner_threads = 1;
     bool flush_denormals = true;
@@ -173,6 +177,15 @@ struct PpoConfig {
                    "update",
                    true},
           config.naive_masking);
+        f(PpoField{"normalize_observations",
+                   {},
+                   "normalise observations by a running mean and variance (saved in "
+                   "checkpoints; evaluate() takes them)",
+                   true},
+          config.normalize_observations);
+        f(PpoField{"observation_clip", R::reals(0, true, 1e6, false),
+                   "bound of normalised observations (normalize_observations)", true},
+          config.observation_clip);
         f(PpoField{"env_threads", R::integers(1, 256), "threads stepping the environment copies"},
           config.env_threads);
         f(PpoField{"learner_threads", R::integers(1, 256),

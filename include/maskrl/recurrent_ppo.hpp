@@ -201,9 +201,12 @@ RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentCon
     if (config_.precision != Precision::fp32)
         throw std::invalid_argument("RecurrentPpo: precision bf16 is not supported for recurrent "
                                     "policies; use fp32");
-    if (config_.naive_masking)
-        throw std::invalid_argument("RecurrentPpo: naive_masking is not supported for recurrent "
-                                    "policies (Ppo has it); expected false");
+    if (config_.naive_masking || config_.normalize_observations)
+        throw std::invalid_argument(std::string("RecurrentPpo: ") +
+                                    (config_.naive_masking ? "naive_masking"
+                                                           : "normalize_observations") +
+                                    " is not supported for recurrent policies (Ppo has it); "
+                                    "expected false");
     if (config_.learner_threads != 1)
         throw std::invalid_argument("RecurrentPpo: learner_threads " +
                                     std::to_string(config_.learner_threads) +

@@ -248,7 +248,8 @@ concept PpoTrainer = detail::trainer_kind<T>::ppo;
 
 /// Adds the trainer's policy (with its spaces), settings ("ppo", and "recurrent" for a
 /// recurrent trainer), optimiser state ("adam." + each of Trainer::optimizer_names),
-/// generators and counters to `sections`. The environments' own state is not saved, nor a
+/// generators, counters and, with normalize_observations, the observation statistics
+/// ("observation_normalizer") to `sections`. The environments' own state is not saved, nor a
 /// recurrent trainer's memory (see restore_training). In data-parallel training (more than one
 /// rank) every rank must call it (it gathers every rank's generators; each rank gets the same
 /// sections, and one of them writes the file): "rng" holds rank 0's, "rng.rank<r>" rank r's,
@@ -286,6 +287,9 @@ void store_training(CheckpointSections& sections, Trainer& trainer) {
         dp.u64(static_cast<std::uint64_t>(parallel.shards));
         sections["data_parallel"] = std::move(dp.str());
     }
+    if constexpr (!detail::trainer_kind<Trainer>::recurrent)
+        if (trainer.config().normalize_observations)
+            sections["observation_normalizer"] = trainer.observation_normalizer().encode();
     sections["progress"] = detail::encode_progress(trainer.total_steps(), trainer.iterations());
 }
 
@@ -370,6 +374,18 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
                                     trainer.optimizers()[p].first_moment.size(),
                                     origin + " (" + name + ")"));
     }
+    std::optional<ObservationNormalizer> normalizer;  // the running observation statistics
+    if constexpr (!recurrent) {
+        if (trainer.config().normalize_observations) {
+            const std::string& bytes = require_section(sections, "observation_normalizer", origin);
+            try {
+                normalizer = ObservationNormalizer::decode(bytes, trainer.observation_size(),
+                                                           origin + " (observation_normalizer)");
+            } catch (const std::invalid_argument& e) {
+                throw CheckpointError(e.what());
+            }
+        }
+    }
     const auto [total_steps, iterations] =
         detail::decode_progress(sections, origin, trainer.steps_per_iteration());
     // everything is checked: only now is the trainer changed (a refused file leaves it whole)
@@ -379,6 +395,7 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     for (std::size_t i = 0; i < shard_states.size(); ++i)
         trainer.shard_rngs()[i].set_state(shard_states[i]);
+    if (normalizer) trainer.set_observation_normalizer(std::move(*normalizer));
     trainer.set_progress(total_steps, iterations);
 }
 
