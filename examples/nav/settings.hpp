@@ -521,6 +521,11 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
     } catch (const std::invalid_argument& e) {
         throw SettingsError(origin + ": " + e.what());
     }
+    // the agent file, evaluation, search and the C export read raw observations
+    if (s.ppo.normalize_observations) {
+        throw SettingsError(origin + ": 'ppo.normalize_observations' = true, expected false "
+                            "(maskrl-nav's agents act on raw sonar readings)");
+    }
 }
 
 /// Every setting as JSON (what config.json records, and what apply_json reads back).

@@ -395,7 +395,8 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
     for (std::size_t i = 0; i < env_rngs.size(); ++i) env_rngs[i].set_state(rngs[i + 1]);
     for (std::size_t i = 0; i < shard_states.size(); ++i)
         trainer.shard_rngs()[i].set_state(shard_states[i]);
-    if (normalizer) trainer.set_observation_normalizer(std::move(*normalizer));
+    if constexpr (!recurrent)
+        if (normalizer) trainer.set_observation_normalizer(std::move(*normalizer));
     trainer.set_progress(total_steps, iterations);
 }
 
