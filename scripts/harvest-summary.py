@@ -2,11 +2,18 @@
 """Tables the runs of scripts/harvest-comparison.sh: for each map and regime, over its seeds,
 the final return (mean of the last 10 episodes; for `removed`, of the evaluation without the
 mask), the share of the budget at which the mean of 10 episodes first reached 40, the mean
-approx_kl and the invalid actions per episode. Usage: harvest-summary.py ROOT"""
+approx_kl and the invalid actions per episode. With --svg DIR, also one chart per map in DIR
+(harvest-<M>x<M>.svg): each regime's mean of 10 consecutive episode returns against steps,
+averaged over its seeds (from each run's episodes.csv).
+Usage: harvest-summary.py ROOT [--svg DIR]"""
+import bisect
+import csv
 import json
 import pathlib
 import statistics
 import sys
+
+COLOURS = ["#08519c", "#e6550d", "#31a354", "#756bb1", "#636363", "#d6616b", "#8c6d31"]
 
 
 def cell(values, digits=1, percent=False):
@@ -19,14 +26,75 @@ def cell(values, digits=1, percent=False):
     return f"{mean:.{digits}f} ± {statistics.stdev(values) * scale:.{digits}f}"
 
 
+def rolling_curve(csv_path, window=10):
+    """(steps, mean of the last `window` returns) at each episode's end from the window-th."""
+    with open(csv_path, newline="") as f:
+        rows = [(int(r["end_step"]), float(r["return"])) for r in csv.DictReader(f)]
+    steps, means = [], []
+    for i in range(window - 1, len(rows)):
+        steps.append(rows[i][0])
+        means.append(sum(r for _, r in rows[i - window + 1:i + 1]) / window)
+    return steps, means
+
+
+def value_at(curve, step):
+    """The curve's last value at or before `step` (None before its first point)."""
+    steps, means = curve
+    i = bisect.bisect_right(steps, step) - 1
+    return means[i] if i >= 0 else None
+
+
+def chart(size, regimes, budget):
+    """One SVG: a line per regime, the mean over its seeds on a grid of 200 steps."""
+    w, h, left, right, top, bottom = 720, 380, 60, 170, 40, 50
+    pw, ph = w - left - right, h - top - bottom
+    y_max = 45.0
+    grid = [budget * k / 200 for k in range(201)]
+    out = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{w}' height='{h}' "
+           "font-family='sans-serif' font-size='12'>",
+           "<rect width='100%' height='100%' fill='white'/>",
+           f"<text x='{left + pw / 2}' y='22' text-anchor='middle' font-size='15'>harvest "
+           f"{size}x{size}: mean return of 10 episodes (mean over seeds)</text>",
+           f"<rect x='{left}' y='{top}' width='{pw}' height='{ph}' fill='none' stroke='#888'/>"]
+    for t in range(6):
+        yv, xv = y_max * t / 5, budget * t / 5
+        y = top + ph - ph * yv / y_max
+        x = left + pw * xv / budget
+        out.append(f"<line x1='{left}' x2='{left + pw}' y1='{y}' y2='{y}' stroke='#eee'/>")
+        out.append(f"<text x='{left - 6}' y='{y + 4}' text-anchor='end'>{yv:.0f}</text>")
+        out.append(f"<text x='{x}' y='{top + ph + 16}' text-anchor='middle'>{xv / 1e3:.0f}k"
+                   "</text>")
+    out.append(f"<text x='{left + pw / 2}' y='{h - 10}' text-anchor='middle'>environment "
+               "steps</text>")
+    for k, (name, curves) in enumerate(sorted(regimes.items())):
+        colour = COLOURS[k % len(COLOURS)]
+        points = []
+        for step in grid:
+            values = [v for v in (value_at(c, step) for c in curves) if v is not None]
+            if len(values) == len(curves):
+                y = top + ph - ph * min(statistics.mean(values), y_max) / y_max
+                points.append(f"{left + pw * step / budget:.1f},{y:.1f}")
+        out.append(f"<polyline fill='none' stroke='{colour}' stroke-width='1.8' "
+                   f"points='{' '.join(points)}'/>")
+        out.append(f"<text x='{left + pw + 10}' y='{top + 16 + 18 * k}' fill='{colour}'>"
+                   f"{name} ({len(curves)} seed{'s' if len(curves) > 1 else ''})</text>")
+    out.append("</svg>")
+    return "\n".join(out) + "\n"
+
+
 def main():
-    if len(sys.argv) != 2:
-        sys.exit("usage: harvest-summary.py ROOT")
-    root = pathlib.Path(sys.argv[1])
+    args = sys.argv[1:]
+    svg_dir = None
+    if len(args) == 3 and args[1] == "--svg":
+        svg_dir = pathlib.Path(args[2])
+    elif len(args) != 1:
+        sys.exit("usage: harvest-summary.py ROOT [--svg DIR]")
+    root = pathlib.Path(args[0])
     rows = {}
     for path in sorted(root.glob("map*/*/seed*/result.json")):
         r = json.loads(path.read_text())
         name = r["regime"] + ("" if r["penalty"] is None else f" {r['penalty']:g}")
+        r["dir"] = path.parent
         rows.setdefault((r["map"], name), []).append(r)
     if not rows:
         sys.exit(f"harvest-summary.py: no result.json under {root}")
@@ -45,6 +113,23 @@ def main():
               f"{cell([r['approx_kl'] for r in runs], 4)} | "
               f"{cell([r['invalid_per_episode'] for r in runs])} | "
               f"{cell([r['train_seconds'] for r in runs], 0)} |")
+    if svg_dir is None:
+        return
+    svg_dir.mkdir(parents=True, exist_ok=True)
+    for size in sorted({size for size, _ in rows}):
+        regimes, budget = {}, 1
+        for (s, name), runs in rows.items():
+            if s != size:
+                continue
+            curves = [rolling_curve(r["dir"] / "episodes.csv") for r in runs
+                      if (r["dir"] / "episodes.csv").exists()]
+            if curves and all(c[0] for c in curves):
+                regimes[name] = curves
+            budget = max([budget] + [r["steps"] for r in runs])
+        if regimes:
+            path = svg_dir / f"harvest-{size}x{size}.svg"
+            path.write_text(chart(size, regimes, budget))
+            print(f"\n{path}: {len(regimes)} regimes")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 // maskrl-harvest train: one run of one regime on one map, into an output folder
-// (result.json, curve.svg).
+// (result.json, curve.svg, episodes.csv).
 
 #include "train.hpp"
 
@@ -107,7 +107,19 @@ std::string curve_svg(const std::vector<Episode>& episodes, const RunSettings& s
                                     heading);
 }
 
-/// Trains, evaluates and writes `out`/result.json and `out`/curve.svg.
+/// One line per training episode: the step it ended at, its return, its invalid actions.
+std::string episodes_csv(const std::vector<Episode>& episodes) {
+    std::string text = "end_step,return,invalid_actions\n";
+    char line[96];
+    for (const Episode& e : episodes) {
+        std::snprintf(line, sizeof line, "%lld,%.17g,%lld\n", e.end_step, e.episode_return,
+                      e.invalid);
+        text += line;
+    }
+    return text;
+}
+
+/// Trains, evaluates and writes `out`/result.json, curve.svg and episodes.csv.
 void run_train(const RunSettings& s, const fs::path& out, double progress_seconds) {
     std::error_code ec;
     fs::create_directories(out, ec);
@@ -209,6 +221,7 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     };
     maskrl::write_file_atomically(out / "result.json", result.dump(2) + "\n");
     maskrl::write_file_atomically(out / "curve.svg", curve_svg(episodes, s));
+    maskrl::write_file_atomically(out / "episodes.csv", episodes_csv(episodes));
     std::printf("final_return %.2f, first_step_return_40 %s, approx_kl %.4f, invalid per "
                 "episode %.2f; %s in %s\n",
                 result["final_return"].get<double>(), or_null(first_40).dump().c_str(),
@@ -227,7 +240,8 @@ void setup_train(CLI::App& app) {
     };
     auto flags = std::make_shared<Flags>();
     CLI::App* cmd = app.add_subcommand(
-        "train", "train one regime on one map; writes OUT/result.json and OUT/curve.svg. "
+        "train", "train one regime on one map; writes OUT/result.json, OUT/curve.svg and "
+                 "OUT/episodes.csv. "
                  "Networks: " + network_layers(4) +
                      " on the flattened observation, until maskrl has the study's "
                      "convolutional layers (chosen in harvest_network(), study.hpp)");
