@@ -3,6 +3,7 @@
 // and an allocation-free step.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstdlib>
@@ -255,6 +256,12 @@ TEST_CASE("harvest: a worker attacks an adjacent enemy; the game ends with the l
     CHECK(g.env.cell(2, 2).type == HarvestUnitType::empty);
     CHECK(r.terminated);
     CHECK(g.total == 0);
+    // no enemy left: the attack-target component stays open (a component must allow something)
+    maskrl::MaskBuffer mask(static_cast<std::size_t>(g.env.action_space().size()));
+    g.env.action_mask(mask);
+    const std::span<const bool> all = mask;
+    CHECK(std::all_of(all.end() - 16, all.end(), [](bool b) { return b; }));
+    CHECK(std::count(all.begin(), all.begin() + 16, true) == 2);  // our base and worker
 }
 
 TEST_CASE("harvest: the mask opens exactly our idle units and the enemy's cells") {

@@ -68,14 +68,15 @@ namespace maskrl::envs {
 enum class HarvestUnitType : std::uint8_t {
     empty = 0, resource, base, barracks, worker, light, heavy, ranged
 };
-/// The order a unit is carrying out (none when idle); also the action-type component's values.
+/// The order a unit is carrying out (none when idle); also the action-type component's values
+/// (`ret` is the return to base: `return` is a keyword).
 enum class HarvestAction : std::uint8_t { none = 0, move, harvest, ret, produce, attack };
 
 /// One cell of the Harvest grid and the unit on it.
 struct HarvestCell {
-    HarvestUnitType type = HarvestUnitType::empty;
+    HarvestUnitType type = HarvestUnitType::empty;  ///< what stands here
     int owner = -1;      ///< 0 the agent, 1 the passive player, -1 none (resources, empty)
-    int hit_points = 0;
+    int hit_points = 0;  ///< 0 on an empty cell
     int carried = 0;     ///< a worker's load, or a resource patch's amount left
     HarvestAction action = HarvestAction::none;  ///< the order in progress
     int ticks_left = 0;  ///< until the order completes
@@ -92,12 +93,15 @@ struct HarvestOptions {
 /// The microRTS-style harvest task (see the file comment).
 class Harvest {
 public:
-    static constexpr int planes = 27;
-    static constexpr int episode_steps = 200;
-    static constexpr int ticks_per_step = 10;
+    static constexpr int planes = 27;          ///< one-hot planes per cell
+    static constexpr int episode_steps = 200;  ///< the truncation limit
+    static constexpr int ticks_per_step = 10;  ///< game time one step advances
+    /// How long each order takes, in ticks.
     static constexpr int move_ticks = 10, harvest_ticks = 10, return_ticks = 10;
     static constexpr int produce_ticks = 50, attack_ticks = 5;
+    /// A worker's price, and each player's resources at the start.
     static constexpr int worker_cost = 1, starting_stock = 5;
+    /// Hit points of a new unit.
     static constexpr int worker_hit_points = 1, base_hit_points = 10;
     /// Components of the action, in order.
     enum Component : int {
@@ -121,15 +125,18 @@ public:
     /// serves every regime.
     static constexpr bool has_action_mask = true;
 
+    /// planes x size x size.
     int observation_size() const { return planes * size_ * size_; }
     /// The observation as a grid: {channels, height, width}.
     std::array<int, 3> observation_shape() const { return {planes, size_, size_}; }
+    /// MultiDiscrete([hw, 6, 4, 4, 4, 4, 7, hw]), hw = size * size.
     ActionSpace action_space() const {
         const int hw = size_ * size_;
         return ActionSpace::multi_discrete({hw, 6, 4, 4, 4, 4, 7, hw});
     }
     /// Cells per side.
     int size() const { return size_; }
+    /// The settings it was built with.
     const HarvestOptions& options() const { return options_; }
 
     /// Lays out the map; the seed is unused (the task is deterministic).
@@ -227,6 +234,7 @@ private:
 
     std::size_t index(int x, int y) const { return static_cast<std::size_t>(y * size_ + x); }
     HarvestCell& at(int i) { return cells_[static_cast<std::size_t>(i)]; }
+    const HarvestCell& at(int i) const { return cells_[static_cast<std::size_t>(i)]; }
     void place(Point p, int owner, HarvestUnitType type) {
         cells_[index(p.x, p.y)] = {
             .type = type, .owner = owner,
@@ -240,9 +248,8 @@ private:
         return x >= 0 && x < size_ && y >= 0 && y < size_ ? y * size_ + x : -1;
     }
     bool free_cell(int i) const {
-        return i >= 0 && at_const(i).type == HarvestUnitType::empty && !at_const(i).reserved;
+        return i >= 0 && at(i).type == HarvestUnitType::empty && !at(i).reserved;
     }
-    const HarvestCell& at_const(int i) const { return cells_[static_cast<std::size_t>(i)]; }
     bool has_units(int player) const {
         return std::any_of(cells_.begin(), cells_.end(),
                            [&](const HarvestCell& c) { return c.owner == player; });
