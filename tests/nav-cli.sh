@@ -65,6 +65,9 @@ expect_error "cannot create the directory" train --out /proc/maskrl-cannot-write
 expect_error "--config $work/none.json: cannot open" train --config "$work/none.json" --out "$work/x"
 echo '{"ppo": {"gamma": 2}}' >"$work/bad.json"
 expect_error "'ppo.gamma' = 2, expected (0, 1]" train --config "$work/bad.json" --out "$work/x"
+echo '{"ppo": {"normalize_observations": true}}' >"$work/normalized.json"
+expect_error "'ppo.normalize_observations' = true, expected false" \
+    train --config "$work/normalized.json" --out "$work/x"
 echo '{"ppo": {' >"$work/broken.json"
 expect_error "not valid JSON" train --config "$work/broken.json" --out "$work/x"
 
