@@ -48,22 +48,27 @@ def chart(size, regimes, budget):
     """One SVG: a line per regime, the mean over its seeds on a grid of 200 steps."""
     w, h, left, right, top, bottom = 720, 380, 60, 170, 40, 50
     pw, ph = w - left - right, h - top - bottom
-    y_max = 45.0
+    highest = max(m for curves in regimes.values() for c in curves for m in c[1])
+    y_max = max(50.0, 10.0 * -(-highest // 10))  # ticks every 10
     grid = [budget * k / 200 for k in range(201)]
+    x_tick = 100_000 if budget >= 200_000 else budget / 5
     out = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{w}' height='{h}' "
            "font-family='sans-serif' font-size='12'>",
            "<rect width='100%' height='100%' fill='white'/>",
            f"<text x='{left + pw / 2}' y='22' text-anchor='middle' font-size='15'>harvest "
            f"{size}x{size}: mean return of 10 episodes (mean over seeds)</text>",
            f"<rect x='{left}' y='{top}' width='{pw}' height='{ph}' fill='none' stroke='#888'/>"]
-    for t in range(6):
-        yv, xv = y_max * t / 5, budget * t / 5
+    for t in range(int(y_max // 10) + 1):
+        yv = 10.0 * t
         y = top + ph - ph * yv / y_max
-        x = left + pw * xv / budget
         out.append(f"<line x1='{left}' x2='{left + pw}' y1='{y}' y2='{y}' stroke='#eee'/>")
         out.append(f"<text x='{left - 6}' y='{y + 4}' text-anchor='end'>{yv:.0f}</text>")
+    xv = 0.0
+    while xv <= budget:
+        x = left + pw * xv / budget
         out.append(f"<text x='{x}' y='{top + ph + 16}' text-anchor='middle'>{xv / 1e3:.0f}k"
                    "</text>")
+        xv += x_tick
     out.append(f"<text x='{left + pw / 2}' y='{h - 10}' text-anchor='middle'>environment "
                "steps</text>")
     for k, (name, curves) in enumerate(sorted(regimes.items())):
@@ -72,7 +77,7 @@ def chart(size, regimes, budget):
         for step in grid:
             values = [v for v in (value_at(c, step) for c in curves) if v is not None]
             if len(values) == len(curves):
-                y = top + ph - ph * min(statistics.mean(values), y_max) / y_max
+                y = top + ph - ph * statistics.mean(values) / y_max
                 points.append(f"{left + pw * step / budget:.1f},{y:.1f}")
         out.append(f"<polyline fill='none' stroke='{colour}' stroke-width='1.8' "
                    f"points='{' '.join(points)}'/>")
