@@ -29,6 +29,7 @@
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/mask.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/random.hpp"
 
@@ -41,6 +42,9 @@ struct EvaluateOptions {
     bool deterministic = true;          ///< the most probable allowed action, or sampled
     bool use_mask = true;               ///< act under the environment's mask, or without it
     long long max_episode_steps = 1'000'000;  ///< an episode still running here is cut
+    /// Applied, frozen, to every observation before the policy sees it: the statistics of a
+    /// run trained with normalize_observations (Ppo::observation_normalizer()); none if null.
+    const ObservationNormalizer* observation_normalizer = nullptr;
 };
 
 /// What an evaluation measured, one entry per episode.
@@ -50,7 +54,25 @@ struct EvaluationResult {
     std::vector<char> successes;       ///< the environment's success() (0 without it)
     std::vector<char> cut;             ///< ended by max_episode_steps, not by the environment
     long long invalid_actions = 0;     ///< actions with a choice the mask forbade (use_mask off)
+    /// Per episode: the invalid actions the environment reported (StepResult::invalid_actions,
+    /// its own definition, which may differ from a forbidden choice of the mask's).
+    std::vector<long long> reported_invalid;
     long long steps = 0;               ///< steps over all episodes
+
+    /// Actions with a choice the mask forbade, per episode.
+    double invalid_actions_per_episode() const {
+        return returns.empty() ? 0.0
+                               : static_cast<double>(invalid_actions) /
+                                     static_cast<double>(returns.size());
+    }
+    /// Mean of reported_invalid.
+    double reported_invalid_per_episode() const {
+        return reported_invalid.empty()
+                   ? 0.0
+                   : static_cast<double>(std::accumulate(reported_invalid.begin(),
+                                                         reported_invalid.end(), 0LL)) /
+                         static_cast<double>(reported_invalid.size());
+    }
 
     /// Mean of the returns.
     double mean_return() const {
@@ -83,6 +105,10 @@ void check_evaluation(int n_obs, const ActionSpace& space, const E& env,
     if (options.episodes < 0 || options.max_episode_steps < 1)
         throw std::invalid_argument("maskrl::evaluate: episodes must be >= 0 and "
                                     "max_episode_steps >= 1");
+    if (options.observation_normalizer && options.observation_normalizer->size() != n_obs)
+        throw std::invalid_argument("maskrl::evaluate: the observation statistics are of " +
+                                    std::to_string(options.observation_normalizer->size()) +
+                                    " values, the policy takes " + std::to_string(n_obs));
 }
 
 /// The evaluation loop for any policy: `logits_of(observation column)` returns the actor's
@@ -102,7 +128,7 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
     MaskBuffer allowed(mask_size);
     const std::span<bool> allowed_span = allowed;
     std::vector<int> action(static_cast<std::size_t>(space.components()));
-    Matrix obs_column(n_obs, 1);
+    Matrix obs_column(n_obs, 1), normalized_column(n_obs, 1);
     MaskMatrix mask_column(space.size(), 1);
     MaskedCategorical dist;
     EvaluationResult result;
@@ -115,9 +141,14 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
         check_finite_step(observation, 0.0f, 0, name);
         begin_episode();
         double episode_return = 0.0;
+        long long reported_invalid = 0;
         bool ended = false;
         while (!ended && length < options.max_episode_steps) {
             for (int i = 0; i < n_obs; ++i) obs_column(i, 0) = observation[i];
+            if (options.observation_normalizer) {
+                options.observation_normalizer->normalize(obs_column, normalized_column);
+                obs_column = normalized_column;
+            }
             const Matrix& logits = logits_of(obs_column);
             if constexpr (ConditionalMaskedEnvironment<E>) {
                 // the logits once, then each component under the mask its turn gives
@@ -154,10 +185,12 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
             check_observation_guard(buffer.back(), n_obs, "step()", length, name);
             check_finite_step(observation, r.reward, length, name);
             episode_return += r.reward;
+            reported_invalid += r.invalid_actions;
             ended = r.terminated || r.truncated;
         }
         result.returns.push_back(episode_return);
         result.lengths.push_back(length);
+        result.reported_invalid.push_back(reported_invalid);
         char success = 0;
         if constexpr (ReportsSuccess<E>) success = ended && env.success() ? 1 : 0;
         result.successes.push_back(success);

@@ -32,6 +32,7 @@
 #include "maskrl/gae.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/mlp.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/ppo_config.hpp"
 #include "maskrl/ppo_trainer_base.hpp"
@@ -96,6 +97,16 @@ public:
         policy_.actor().refresh_bf16();
         policy_.critic().refresh_bf16();
     }
+    /// The running observation statistics (size 0 unless config().normalize_observations).
+    const ObservationNormalizer& observation_normalizer() const { return normalizer_; }
+    /// Replaces them (a checkpoint's); throws std::invalid_argument on another size.
+    void set_observation_normalizer(ObservationNormalizer n) {
+        if (n.size() != normalizer_.size())
+            throw std::invalid_argument("Ppo::set_observation_normalizer: statistics of " +
+                                        std::to_string(n.size()) + " values, the trainer has " +
+                                        std::to_string(normalizer_.size()));
+        normalizer_ = std::move(n);
+    }
     /// The generators of this process's other shards (shards - 1 of them), for checkpoints.
     std::vector<Rng>& shard_rngs() { return shard_rngs_; }
 
@@ -106,6 +117,8 @@ private:
     void sample_actions(const Eigen::Ref<const Matrix>& obs, int t);
     Eigen::Index slot(int t, int e) const { return rollout_.slot(t, e); }
     float value_of(const Eigen::Ref<const Matrix>& observation);
+    Eigen::Ref<const Matrix> policy_input(const Eigen::Ref<const Matrix>& raw, Matrix& scratch,
+                                          bool update);
     void compute_advantages();
     void update(IterationStats& stats);
     void update_one_shard(IterationStats& stats);
@@ -131,12 +144,16 @@ private:
     double value_pass_seconds_ = 0;  // the last collection's critic pass (for IterationStats)
 
     RolloutBuffer rollout_;  // its blocks are the shards
+    ObservationNormalizer normalizer_;  // with normalize_observations
+    Matrix normalized_step_, normalized_final_, normalized_last_;  // its outputs
     std::vector<int> step_actions_;  // n_envs x components: the current step's choices
 
     // minibatch scratch
     std::vector<Eigen::Index> permutation_, mb_indices_;
     Matrix mb_observations_, mb_d_logits_, mb_d_values_;
     MaskMatrix mb_masks_;
+    // every entry allowed, for naive masking: a minibatch's columns, a step's copies
+    MaskMatrix open_masks_, open_step_masks_;
     Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
     std::vector<int> mb_actions_;
     Vector column_scratch_;
@@ -158,6 +175,8 @@ Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParall
       parallel_(parallel),
       policy_(prototype, config_.network),
       team_(std::make_unique<ThreadTeam>(config_.learner_threads)) {
+    if (config_.normalize_observations)
+        normalizer_ = ObservationNormalizer(envs_.observation_size(), config_.observation_clip);
     policy_.init(rng_);  // the same parameters on every rank
     if (parallel_.rank() > 0) {
         // copy i of rank r has the episode seeds of copy r * n_envs + i of one run
@@ -221,7 +240,9 @@ void Ppo<E>::collect_steps() {
     const int n_envs = config_.n_envs;
     const int per_shard = n_envs / parallel_.shards;
     for (int t = 0; t < config_.n_steps; ++t) {
-        const auto obs = envs_.observations();  // observation_size x n_envs
+        // observation_size x n_envs, normalised if asked (the statistics first take it in)
+        const Eigen::Ref<const Matrix> obs =
+            policy_input(envs_.observations(), normalized_step_, /*update=*/true);
         for (int l = 0; l < parallel_.shards; ++l)
             rollout_.observations.middleCols(slot(t, l * per_shard), per_shard) =
                 obs.middleCols(l * per_shard, per_shard);
@@ -240,17 +261,21 @@ void Ppo<E>::collect_steps() {
         }
         for (int e = 0; e < n_envs; ++e) {
             const Eigen::Index i = slot(t, e);
-            rollout_.rewards[i] = envs_.rewards()(e) * config_.reward_scale;
+            rollout_.rewards[i] = detail::training_reward(envs_, e, config_);
             rollout_.ends[i] = detail::step_end(envs_, e);
             if (rollout_.ends[i] == StepEnd::truncated)
-                rollout_.bootstrap_values[i] = value_of(envs_.final_observations().col(e));
+                rollout_.bootstrap_values[i] = value_of(
+                    policy_input(envs_.final_observations().col(e), normalized_final_,
+                                 /*update=*/false));
         }
         total_steps_ += static_cast<long long>(n_envs) * parallel_.ranks();
     }
     const FlushDenormals flush(config_.flush_denormals);
+    const Eigen::Ref<const Matrix> next =
+        policy_input(envs_.observations(), normalized_last_, /*update=*/false);
     for (int l = 0; l < parallel_.shards; ++l) {
-        const Matrix& last = policy_.critic().forward(
-            envs_.observations().middleCols(l * per_shard, per_shard), critic_ws_);
+        const Matrix& last =
+            policy_.critic().forward(next.middleCols(l * per_shard, per_shard), critic_ws_);
         for (int e = 0; e < per_shard; ++e) rollout_.last_values[l * per_shard + e] = last(0, e);
     }
     // The values do not steer the collection, so the critic runs once over the whole rollout
@@ -281,6 +306,13 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
         Rng& rng = shard_rng(l);
         const Matrix& logits = policy_.actor().forward(obs.middleCols(first, m), actor_ws_);
         detail::draw_actions(envs_, dist_, logits, first, m, step_actions_, rng);
+        // Naive masking (one of its two places): the action was drawn under the mask, but its
+        // log-probability is recorded under the unmasked logits, as the update will see it.
+        if (config_.naive_masking) {
+            if (open_step_masks_.cols() != m)
+                open_step_masks_.setConstant(action_space().size(), m, true);
+            dist_.compute(logits, open_step_masks_, action_space().nvec);
+        }
         for (int b = 0; b < m; ++b) {
             const std::span<const int> chosen =
                 std::span<const int>(step_actions_).subspan((first + b) * k, k);
@@ -289,6 +321,18 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
             rollout_.log_probs[i] = dist_.log_prob(b, chosen);
         }
     }
+}
+
+// What the networks see of `raw`: `raw` itself, or with normalize_observations its normalised
+// copy in `scratch`, after `raw` has updated the statistics when `update` is set. (`raw` is
+// always a block of a matrix, which a Ref binds without a copy, so returning it is safe.)
+template <Environment E>
+Eigen::Ref<const Matrix> Ppo<E>::policy_input(const Eigen::Ref<const Matrix>& raw,
+                                              Matrix& scratch, bool update) {
+    if (!config_.normalize_observations) return raw;
+    if (update) normalizer_.update(raw);
+    normalizer_.normalize(raw, scratch);
+    return scratch;
 }
 
 template <Environment E>
@@ -475,7 +519,15 @@ MinibatchLoss Ppo<E>::minibatch_gradients(Eigen::Index size, IterationStats& sta
     const Matrix& logits = policy_.actor().forward(mb_observations_, actor_ws_);
     const Matrix& values = policy_.critic().forward(mb_observations_, critic_ws_);
     stats.products_seconds += detail::seconds_since(forward_start);
-    dist_.compute(logits, mb_masks_, action_space().nvec);
+    // Where masking enters the update: the stored masks are applied again to the recomputed
+    // log-probabilities and entropy; naive masking (its other place) leaves them out.
+    if (config_.naive_masking) {
+        if (open_masks_.cols() != size)
+            open_masks_.setConstant(action_space().size(), size, true);
+        dist_.compute(logits, open_masks_, action_space().nvec);
+    } else {
+        dist_.compute(logits, mb_masks_, action_space().nvec);
+    }
     for (Eigen::Index b = 0; b < size; ++b) {
         const Eigen::Index i = mb_indices_[b];
         const Eigen::Index k = components();
