@@ -38,27 +38,37 @@ struct RunSettings {
     bool normalize_observations = true;  ///< the study's running mean and variance, clip 10
 };
 
-/// The networks, chosen in this one place. The study puts a convolutional stack before a
-/// 128-unit layer (Conv(27->16, k2) on 4x4; two k3 convolutions on 10x10 and 16x16; two
-/// convolutions with 2x2 max-pooling on 24x24); until maskrl has convolutional layers both
-/// networks are an MLP of one 128-unit ReLU layer on the flattened 27 x H x W observation.
-inline maskrl::NetworkConfig harvest_network(int /*map_size*/) {
-    return {{128}, {128}, maskrl::Activation::relu};
+/// The networks, chosen in this one place: the study's convolutional trunk (each network its
+/// own), then one 128-unit ReLU layer and the heads. 4x4: Conv(27->16, k2); 10x10 and 16x16:
+/// Conv(16, k3), Conv(32, k3); 24x24: Conv(16, k3), 2x2 max pool, Conv(32, k2), 2x2 max pool
+/// (the study names the kernels and the pools there; 16 and 32 planes as on the other maps).
+inline maskrl::NetworkConfig harvest_network(int map_size) {
+    using maskrl::ConvLayer;
+    std::vector<ConvLayer> trunk;
+    if (map_size == 4)
+        trunk = {ConvLayer::conv(16, 2)};
+    else if (map_size == 24)
+        trunk = {ConvLayer::conv(16, 3), ConvLayer::maxpool2(), ConvLayer::conv(32, 2),
+                 ConvLayer::maxpool2()};
+    else
+        trunk = {ConvLayer::conv(16, 3), ConvLayer::conv(32, 3)};
+    return {{128}, {128}, maskrl::Activation::relu, trunk};
 }
 
-/// The layers harvest_network() gives, in words ("MLP 128 ReLU").
+/// The layers harvest_network() gives, in words ("conv16k3-conv32k3, dense 128 ReLU").
 inline std::string network_layers(int map_size) {
     const maskrl::NetworkConfig n = harvest_network(map_size);
-    std::string layers;
-    for (const int s : n.actor_hidden) layers += (layers.empty() ? "" : "-") + std::to_string(s);
-    return "MLP " + layers + (n.activation == maskrl::Activation::relu ? " ReLU" : " tanh");
+    std::string trunk, dense;
+    for (const auto& l : n.conv) trunk += (trunk.empty() ? "" : "-") + l.describe();
+    for (const int s : n.actor_hidden) dense += (dense.empty() ? "" : "-") + std::to_string(s);
+    return trunk + ", dense " + dense +
+           (n.activation == maskrl::Activation::relu ? " ReLU" : " tanh");
 }
 
 /// Which networks a run on `map_size` trains (for the log and result.json).
 inline std::string network_description(int map_size) {
-    return network_layers(map_size) + " on the flattened 27 x " + std::to_string(map_size) +
-           " x " + std::to_string(map_size) +
-           " observation (the study's convolutional networks are not in maskrl yet)";
+    return network_layers(map_size) + " on the 27 x " + std::to_string(map_size) + " x " +
+           std::to_string(map_size) + " grid (actor and critic each)";
 }
 
 /// The study's PPO settings: one environment, 2048-step rollouts, 10 epochs of 8 minibatches,

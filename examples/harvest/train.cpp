@@ -242,9 +242,9 @@ void setup_train(CLI::App& app) {
     CLI::App* cmd = app.add_subcommand(
         "train", "train one regime on one map; writes OUT/result.json, OUT/curve.svg and "
                  "OUT/episodes.csv. "
-                 "Networks: " + network_layers(4) +
-                     " on the flattened observation, until maskrl has the study's "
-                     "convolutional layers (chosen in harvest_network(), study.hpp)");
+                 "Networks: the study's, a convolutional trunk then 128 ReLU units (4x4: " +
+                     network_layers(4) + "; 10x10 and 16x16: " + network_layers(10) +
+                     "; 24x24: " + network_layers(24) + ")");
     cmd->add_option("--map", flags->settings.map_size, "map size: 4, 10, 16 or 24")
         ->required()
         ->check(CLI::IsMember({4, 10, 16, 24}));

@@ -101,7 +101,7 @@ TEST_CASE("harvest: the four maps as the study lays them out") {
         CHECK(g.env.stock(1) == 5);
         const int hw = m.size * m.size;
         CHECK(g.env.observation_size() == 27 * hw);
-        CHECK(g.env.observation_shape() == std::array<int, 3>{27, m.size, m.size});
+        CHECK(g.env.observation_shape() == maskrl::GridShape{27, m.size, m.size});
         CHECK(g.env.action_space() ==
               maskrl::ActionSpace::multi_discrete({hw, 6, 4, 4, 4, 4, 7, hw}));
     }

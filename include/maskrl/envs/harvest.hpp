@@ -60,6 +60,7 @@
 #include <vector>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/grid_shape.hpp"
 #include "maskrl/environment.hpp"
 
 namespace maskrl::envs {
@@ -128,7 +129,7 @@ public:
     /// planes x size x size.
     int observation_size() const { return planes * size_ * size_; }
     /// The observation as a grid: {channels, height, width}.
-    std::array<int, 3> observation_shape() const { return {planes, size_, size_}; }
+    GridShape observation_shape() const { return {planes, size_, size_}; }
     /// MultiDiscrete([hw, 6, 4, 4, 4, 4, 7, hw]), hw = size * size.
     ActionSpace action_space() const {
         const int hw = size_ * size_;
