@@ -54,12 +54,10 @@ void substep_table() {
     std::printf("\n");
 }
 
-const char* contact_name(ContactModel m) { return m == ContactModel::rigid ? "rigid" : "axes"; }
-
 void scenario_table(ContactModel model) {
     std::printf("### Contact scenarios, kinematic model (%s contact) against ODE (%d sub-steps)"
                 "\n\n",
-                contact_name(model), OdeSettings{}.substeps);
+                std::string(contact_model_name(model)).c_str(), OdeSettings{}.substeps);
     std::printf("| scenario | steps | end pose, kinematic (x, y m; yaw deg) | end pose, ODE | "
                 "largest gap (mm) | end gap (mm) | largest heading gap (deg) | steps touching, "
                 "kinematic / ODE | touch agreement |\n");
