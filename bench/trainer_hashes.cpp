@@ -10,6 +10,7 @@
 
 #include "../tests/core/cartpole.hpp"
 #include "maskrl/envs/cue_corridor.hpp"
+#include "maskrl/envs/harvest.hpp"
 #include "maskrl/envs/nav/nav_env.hpp"
 #include "maskrl/envs/unit_commands.hpp"
 #include "maskrl/ppo.hpp"
@@ -94,6 +95,22 @@ int main() {
     mlp_case("nav", nav_env, nav, 2);
     nav.learner_threads = 2;
     mlp_case("nav-2-threads", nav_env, nav, 2);
+    // the harvest task's paths: a conv trunk, normalised observations, naive masking and a
+    // penalty for the actions its rules refuse
+    PpoConfig grid{.n_envs = 2, .n_steps = 64, .batch_size = 32, .n_epochs = 2};
+    grid.network = {{32}, {32}, maskrl::Activation::relu, {maskrl::ConvLayer::conv(8, 2)}};
+    const maskrl::envs::Harvest harvest;
+    mlp_case("harvest-conv", harvest, grid, 2);
+    PpoConfig normalized = grid;
+    normalized.normalize_observations = true;
+    mlp_case("harvest-conv-normalized", harvest, normalized, 2);
+    PpoConfig naive = grid;
+    naive.naive_masking = true;
+    mlp_case("harvest-conv-naive", harvest, naive, 2);
+    PpoConfig penalty = grid;
+    penalty.invalid_action_penalty = -0.1f;
+    mlp_case("harvest-unmasked-penalty", maskrl::envs::Harvest({.masked = false}), penalty, 2);
+    mlp_case("harvest-conv-normalized-2-shards", harvest, normalized, 2, {.shards = 2});
     const maskrl::RecurrentConfig gru{.hidden = 16, .sequence_length = 8};
     gru_case("cue-corridor-gru", maskrl::envs::CueCorridor(6), small, gru, 3);
     PpoConfig gru_kl = kl;
