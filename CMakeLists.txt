@@ -36,6 +36,21 @@ target_include_directories(maskrl INTERFACE
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 
+# maskrl::instances, for users: links the core, adds src/instances.cpp (the float networks and
+# PPO's learner, explicitly instantiated) to the sources of the target that links it, and
+# defines MASKRL_EXTERN_TEMPLATES in its files, so that those parts are compiled once for the
+# program instead of once in every file that trains (docs/BENCHMARKS.md has the figures). Link
+# it to the one target that makes the executable; its files then see the same definitions and
+# flags as the instantiations.
+add_library(maskrl_instances_for_users INTERFACE)
+add_library(maskrl::instances ALIAS maskrl_instances_for_users)
+set_target_properties(maskrl_instances_for_users PROPERTIES EXPORT_NAME instances)
+target_link_libraries(maskrl_instances_for_users INTERFACE maskrl)
+target_sources(maskrl_instances_for_users INTERFACE
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src/instances.cpp>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_DATADIR}/maskrl/instances.cpp>)
+target_compile_definitions(maskrl_instances_for_users INTERFACE MASKRL_EXTERN_TEMPLATES)
+
 # Optional dependencies are tried in a child CMake run first (cmake/MaskrlProbe.cmake): one that
 # is missing, or installed but broken, turns its part off with one line; it never fails here.
 include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/MaskrlProbe.cmake)
@@ -181,7 +196,7 @@ if(MASKRL_FUZZ)
 endif()
 
 if(MASKRL_INSTALL)
-    install(TARGETS maskrl EXPORT maskrlTargets)
+    install(TARGETS maskrl maskrl_instances_for_users EXPORT maskrlTargets)
     if(MASKRL_HAVE_DNNL)
         install(TARGETS maskrl_dnnl EXPORT maskrlDnnlTargets)
         install(EXPORT maskrlDnnlTargets NAMESPACE maskrl::

@@ -2,8 +2,9 @@
 # Front-end cost of including maskrl's headers: user CPU seconds of `g++ -std=c++20 -O2
 # -fsyntax-only` on a one-line file per header (best of N runs, default 3), and of maskrl-nav's
 # heaviest source files; then the whole compile (`-O3 -c`) of the README's sample beside
-# `#include <Eigen/Dense>` alone, with and without the networks compiled once elsewhere
-# (MASKRL_EXTERN_TEMPLATES, as a program linking share/maskrl/instances.cpp compiles it).
+# `#include <Eigen/Dense>` alone, with and without the networks and PPO's learner compiled once
+# elsewhere (MASKRL_EXTERN_TEMPLATES, as a program linking maskrl::instances compiles it), and
+# that instances.cpp itself.
 # Usage: scripts/compile-times.sh [runs]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -43,5 +44,6 @@ printf '#include <Eigen/Dense>\nint main() {}\n' >"$tmp/dense.cpp"
 printf "\n%-58s %s\n" "whole compile, -O3 -c" "user CPU (s)"
 printf "%-58s %s\n" "#include <Eigen/Dense> alone" "$(best_of "$tmp/dense.cpp")"
 printf "%-58s %s\n" "README sample (Corridor + Ppo::iterate)" "$(best_of "$tmp/readme.cpp")"
-printf "%-58s %s\n" "README sample, networks compiled elsewhere" \
+printf "%-58s %s\n" "README sample with maskrl::instances" \
     "$(best_of "$tmp/readme.cpp" -DMASKRL_EXTERN_TEMPLATES)"
+printf "%-58s %s\n" "src/instances.cpp (once per program)" "$(best_of src/instances.cpp)"

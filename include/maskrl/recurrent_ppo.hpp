@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "maskrl/adam.hpp"
+#include "maskrl/collector.hpp"
 #include "maskrl/data_parallel.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
@@ -250,61 +251,51 @@ void RecurrentPpo<E>::collect_rollout() {
     Base::collect_or_discard([this] { reset_copies(); }, [this] { collect_steps(); });
 }
 
+// The collection (collector.hpp) with the memory carried through it: a copy's state is zeroed
+// where its episode starts, the states each training sequence starts from are kept, and the
+// critic's value of each step is computed with the state it has then. The whole collection
+// runs with denormals flushed, the environment's steps included.
 template <Environment E>
 void RecurrentPpo<E>::collect_steps() {
     const int n_envs = config_.n_envs, length = recurrent_.sequence_length;
     const FlushDenormals flush(config_.flush_denormals);
     RecurrentNet& actor = policy_.actor();
     RecurrentNet& critic = policy_.critic();
-    for (int t = 0; t < config_.n_steps; ++t) {
-        const auto obs = envs_.observations();
-        rollout_.observations.middleCols(index(t, 0), n_envs) = obs;
-        for (int e = 0; e < n_envs; ++e) {
-            if (next_starts_[e]) state_.reset(e);
-            starts_[index(t, e)] = next_starts_[e];
-        }
-        if (t % length == 0) {  // a sequence begins: keep the states it starts from
-            for (int e = 0; e < n_envs; ++e) {
-                const Eigen::Index s = static_cast<Eigen::Index>(e) * sequences_per_copy() +
-                                       t / length;
-                if (actor.recurrent()) sequence_actor_.col(s) = state_.actor.col(e);
-                if (critic.recurrent()) sequence_critic_.col(s) = state_.critic.col(e);
-            }
-        }
-        const Matrix& logits = actor.forward(obs, zeros_, state_.actor, actor_ws_);
-        sample_actions(logits, t);
-        if (actor.recurrent()) state_.actor = actor.states(actor_ws_);
-        const Matrix& values = critic.forward(obs, zeros_, state_.critic, critic_ws_);
-        for (int e = 0; e < n_envs; ++e) rollout_.values[index(t, e)] = values(0, e);
-        if (critic.recurrent()) state_.critic = critic.states(critic_ws_);
-        rollout_.masks.middleCols(index(t, 0), n_envs) = envs_.masks();
-        for (int e = 0; e < n_envs; ++e) {
-            const auto k = static_cast<std::size_t>(components());
-            const auto i = static_cast<std::size_t>(index(t, e));
-            std::copy_n(step_actions_.begin() + e * k, k, rollout_.actions.begin() + i * k);
-        }
-        try {
-            envs_.step(step_actions_);
-        } catch (const NonFiniteError& err) {
-            throw NonFiniteError("recurrent PPO update " + std::to_string(iterations_ + 1) +
-                                 " (collection): " + err.what());
-        }
-        for (int e = 0; e < n_envs; ++e) {
-            const Eigen::Index i = index(t, e);
-            rollout_.rewards[i] = detail::training_reward(envs_, e, config_);
-            rollout_.ends[i] = detail::step_end(envs_, e);
-            if (rollout_.ends[i] == StepEnd::truncated) {
+    auto hooks = detail::StepHooks{
+        .observe = [this](int) { return Eigen::Ref<const Matrix>(envs_.observations()); },
+        .act =
+            [&](const Eigen::Ref<const Matrix>& obs, int t, std::vector<int>&) {
+                for (int e = 0; e < n_envs; ++e) {
+                    if (next_starts_[e]) state_.reset(e);
+                    starts_[index(t, e)] = next_starts_[e];
+                }
+                if (t % length == 0) {  // a sequence begins: keep the states it starts from
+                    for (int e = 0; e < n_envs; ++e) {
+                        const Eigen::Index s =
+                            static_cast<Eigen::Index>(e) * sequences_per_copy() + t / length;
+                        if (actor.recurrent()) sequence_actor_.col(s) = state_.actor.col(e);
+                        if (critic.recurrent()) sequence_critic_.col(s) = state_.critic.col(e);
+                    }
+                }
+                const Matrix& logits = actor.forward(obs, zeros_, state_.actor, actor_ws_);
+                sample_actions(logits, t);
+                if (actor.recurrent()) state_.actor = actor.states(actor_ws_);
+                const Matrix& values = critic.forward(obs, zeros_, state_.critic, critic_ws_);
+                for (int e = 0; e < n_envs; ++e) rollout_.values[index(t, e)] = values(0, e);
+                if (critic.recurrent()) state_.critic = critic.states(critic_ws_);
+            },
+        .bootstrap =
+            [&](int e) {
                 // the final observation is read with the state its episode reached
                 const std::uint8_t no_start = 0;
-                const Matrix initial = critic.recurrent() ? Matrix(state_.critic.col(e))
-                                                          : Matrix(0, 1);
-                rollout_.bootstrap_values[i] = critic.forward(envs_.final_observations().col(e),
-                                                      {&no_start, 1}, initial, bootstrap_ws_)(0, 0);
-            }
-            next_starts_[e] = rollout_.ends[i] != StepEnd::none;
-        }
-        total_steps_ += n_envs;
-    }
+                const Matrix initial =
+                    critic.recurrent() ? Matrix(state_.critic.col(e)) : Matrix(0, 1);
+                return critic.forward(envs_.final_observations().col(e), {&no_start, 1},
+                                      initial, bootstrap_ws_)(0, 0);
+            },
+        .stepped = [this](int e, StepEnd end) { next_starts_[e] = end != StepEnd::none; }};
+    detail::collect_steps(envs_, rollout_, hooks, config_, step_actions_, total_steps_, n_envs,
+                          update_name());
     // the value of what follows the rollout, from the state the next collection starts with
     // (zero where an episode starts: the flags restart those columns)
     const Matrix& last = critic.forward(envs_.observations(), next_starts_, state_.critic,

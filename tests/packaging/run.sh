@@ -31,6 +31,12 @@ cmake -S "$src/tests/packaging/consumer" -B "$work/package" "${gen[@]}" -DMASKRL
     -DCMAKE_PREFIX_PATH="$work/prefix" >"$work/package.log"
 cmake --build "$work/package" >>"$work/package.log"
 "$work/package/consumer"
+# maskrl::instances took effect: squad.cpp calls PPO's update without compiling it
+symbols=$(nm -C "$work/package/CMakeFiles/squad.dir/squad.cpp.o")
+if ! grep -q ' U maskrl::BasicPpoLearner<float>::update(' <<<"$symbols"; then
+    echo "packaging: squad.cpp compiled PPO's learner itself: maskrl::instances had no effect" >&2
+    exit 1
+fi
 # train and save in one process, load and act in another
 "$work/package/squad" train "$work/package/squad.mrl"
 "$work/package/squad" act "$work/package/squad.mrl"

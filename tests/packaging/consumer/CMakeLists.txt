@@ -30,6 +30,7 @@ target_link_libraries(consumer PRIVATE maskrl::maskrl)
 # here, as a user's release build would be; the one-way build keeps the other two quick.
 if(MASKRL_VIA STREQUAL "package")
     add_executable(squad squad.cpp)
-    target_link_libraries(squad PRIVATE maskrl::maskrl)
+    # the networks and PPO's learner compiled once, in the program (maskrl::instances)
+    target_link_libraries(squad PRIVATE maskrl::maskrl maskrl::instances)
     target_compile_options(squad PRIVATE -O2)
 endif()
