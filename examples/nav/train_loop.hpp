@@ -248,37 +248,119 @@ inline std::string run_curves_svg(const TrainingCurves& curves, const TrainSetti
                                    std::to_string(s.seed));
 }
 
-/// train()'s loop with either trainer.
+/// The run's log as a run opens it: the partial log `part` (on --resume, the rows up to the
+/// checkpoint, which replace the old log in one atomic step; rank 0's only), the run's id and
+/// the stage it starts at.
+struct RunStart {
+    std::size_t first_stage = 0;
+    std::string run_id;  // run_id_of_settings; empty when resuming a run from before run ids
+    std::optional<LogFile> csv;
+};
+
+/// Opens a new run in `out` into `r`, or the interrupted one with control.resume (its curves
+/// so far into `curves`). (`r` is filled in place: its log file cannot be moved.)
+template <class Trainer>
+void open_run(RunStart& r, Trainer& trainer, const TrainSettings& s, const fs::path& out,
+              const std::string& part, bool root, const TrainControl& control,
+              TrainingCurves& curves) {
+    std::string kept_rows;
+    if (control.resume) {
+        ResumePoint p = resume_run(trainer, s, out, part, root, control, curves);
+        r.first_stage = p.first_stage;
+        r.run_id = std::move(p.run_id);
+        kept_rows = std::move(p.kept_rows);
+    } else if (root) {
+        r.run_id = start_run(s, out);
+    }
+    if (root) {
+        if (control.resume) write_text_file(part, log_header() + kept_rows);
+        r.csv.emplace(part, control.resume);
+        if (!control.resume) r.csv->write(log_header());
+    }
+}
+
+/// One iteration's row of train.csv: the training columns, by name, then the periodic
+/// evaluation's columns left empty.
+inline std::string training_row(const maskrl::IterationStats& st, std::size_t stage,
+                                const EpisodeWindow& window, double steps_per_second) {
+    LogFields<log_training_columns> fields(log_training_names);
+    fields.set_integer("total_steps", st.total_steps)
+        .set_integer("stage", static_cast<long long>(stage))
+        .set_integer("episodes", window.total())
+        .set("success_rate", window.success_rate())
+        .set("ep_reward_mean", window.reward_mean())
+        .set("ep_length_mean", window.length_mean())
+        .set("policy_loss", st.policy_loss)
+        .set("value_loss", st.value_loss)
+        .set("entropy", st.entropy)
+        .set("approx_kl", st.approx_kl)
+        .set("clip_fraction", st.clip_fraction)
+        .set("explained_variance", st.explained_variance)
+        .set("learning_rate", st.learning_rate)
+        .set("steps_per_second", steps_per_second, "%.1f");
+    return fields.text() + std::string(log_eval_columns, ',');
+}
+
+/// The progress line: stage, steps, rate, success, elapsed time and the time left.
+inline void print_progress(std::size_t stage, std::size_t stages, long long steps, long long total,
+                           double steps_per_second, const EpisodeWindow& window,
+                           double elapsed) {
+    std::fprintf(stderr,
+                 "stage %zu/%zu | steps %lld/%lld | %.0f steps/s | success %s (%lld episodes) | "
+                 "elapsed %s | left %s\n",
+                 stage + 1, stages, steps, total, steps_per_second,
+                 percent(window.success_rate()).c_str(), window.total(),
+                 format_duration(elapsed).c_str(),
+                 format_duration((total - steps) / steps_per_second).c_str());
+}
+
+/// The checkpoint at the end of stage `k`: every rank takes part (store_training gathers their
+/// generators), rank 0 writes agent.mrl and says so.
+template <class Trainer>
+void write_stage_checkpoint(Trainer& trainer, const TrainSettings& s, std::size_t k,
+                            const std::string& run_id, const fs::path& out, bool root,
+                            const EpisodeWindow& window) {
+    maskrl::CheckpointSections sections;
+    maskrl::store_training(sections, trainer);
+    sections["meta"] =
+        agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps(), run_id).dump();
+    if (!root) return;
+    maskrl::write_checkpoint_file(out / "agent.mrl", sections);
+    std::fprintf(stderr,
+                 "stage %zu done at %lld steps: success %s over the last %d episodes; "
+                 "checkpoint %s\n",
+                 k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
+                 s.rolling_window, (out / "agent.mrl").c_str());
+}
+
+/// The end of a whole run (rank 0): the partial log renamed to train.csv, and curves.svg.
+inline void finish_run(LogFile& csv, const std::string& part, const fs::path& out,
+                       const TrainingCurves& curves, const TrainSettings& s, bool evals) {
+    csv.close();
+    const fs::path csv_path = out / "train.csv";
+    std::error_code ec;
+    fs::rename(part, csv_path, ec);
+    if (ec)
+        throw maskrl::FileError(part + ": cannot rename to " + csv_path.string() + " (" +
+                                ec.message() + ")");
+    write_text_file(out / "curves.svg", run_curves_svg(curves, s, evals));
+}
+
+/// train()'s loop with either trainer: the curriculum's stages, each a loop of iterations
+/// (logged, with the periodic evaluation and the progress line) and a checkpoint at its end.
 template <class Trainer>
 void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                   double progress_seconds, const TrainControl& control) {
     const bool root = is_root(control.ranks);
     const long long total = s.total_steps();
     TrainingCurves curves;
-    std::size_t first_stage = 0;
-    std::string run_id;  // run_id_of_settings; empty when resuming a run from before run ids
-    const fs::path csv_path = out / "train.csv";
-    const std::string part = csv_path.string() + ".part";
-    std::string kept_rows;
-    if (control.resume) {
-        ResumePoint r = resume_run(trainer, s, out, part, root, control, curves);
-        first_stage = r.first_stage;
-        run_id = std::move(r.run_id);
-        kept_rows = std::move(r.kept_rows);
-    }
-    if (!control.resume && root) run_id = start_run(s, out);
-    // on --resume the kept rows replace the old log in one atomic step, and the run appends
-    std::optional<LogFile> csv;  // rank 0's
-    if (root) {
-        if (control.resume) write_text_file(part, log_header() + kept_rows);
-        csv.emplace(part, control.resume);
-        if (!control.resume) csv->write(log_header());
-    }
-
-    PeriodicEvalBook evals(s, out, run_id, control.resume && root, root,
+    const std::string part = (out / "train.csv").string() + ".part";
+    RunStart run;
+    open_run(run, trainer, s, out, part, root, control, curves);
+    PeriodicEvalBook evals(s, out, run.run_id, control.resume && root, root,
                            trainer.total_steps(), progress_seconds);
-    int stages_done = static_cast<int>(first_stage);
-    const auto finish_eval = [&](bool wait) { evals.finish(wait, *csv, curves, stages_done); };
+    int stages_done = static_cast<int>(run.first_stage);
+    const auto finish_eval = [&](bool wait) { evals.finish(wait, *run.csv, curves, stages_done); };
 
     if (progress_seconds > 0)
         std::fprintf(stderr,
@@ -305,10 +387,9 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                                                     checkpoint_steps));
         }
     };
-    for (std::size_t k = first_stage; k < s.curriculum.size(); ++k) {
-        const auto& stage = s.curriculum[k];
+    for (std::size_t k = run.first_stage; k < s.curriculum.size(); ++k) {
         for (int i = 0; i < trainer.envs().size(); ++i)
-            trainer.envs().env(i).set_difficulty(stage.difficulty);
+            trainer.envs().env(i).set_difficulty(s.curriculum[k].difficulty);
         reset_copies(trainer);
         trainer.set_lr_horizon(lr_horizon(s, k));
         while (trainer.total_steps() < stage_end(s, k)) {
@@ -318,40 +399,20 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
             const double elapsed =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
             const double rate = (st.total_steps - start_steps) / std::max(elapsed, 1e-9);
-            LogFields<log_training_columns> fields(log_training_names);
-            fields.set_integer("total_steps", st.total_steps)
-                .set_integer("stage", static_cast<long long>(k))
-                .set_integer("episodes", window.total())
-                .set("success_rate", window.success_rate())
-                .set("ep_reward_mean", window.reward_mean())
-                .set("ep_length_mean", window.length_mean())
-                .set("policy_loss", st.policy_loss)
-                .set("value_loss", st.value_loss)
-                .set("entropy", st.entropy)
-                .set("approx_kl", st.approx_kl)
-                .set("clip_fraction", st.clip_fraction)
-                .set("explained_variance", st.explained_variance)
-                .set("learning_rate", st.learning_rate)
-                .set("steps_per_second", rate, "%.1f");
-            const std::string row = fields.text() + std::string(log_eval_columns, ',');
             curves.add_training(static_cast<double>(st.total_steps), window.success_rate(),
                                 window.reward_mean(), window.length_mean());
             if (root) {
                 finish_eval(false);
-                evals.start_if_due(trainer.policy(), st.total_steps, *csv, curves, stages_done);
-                evals.add_row(row, *csv);
+                evals.start_if_due(trainer.policy(), st.total_steps, *run.csv, curves,
+                                   stages_done);
+                evals.add_row(training_row(st, k, window, rate), *run.csv);
             }
             const auto now = std::chrono::steady_clock::now();
             if (progress_seconds > 0 &&
                 std::chrono::duration<double>(now - last_print).count() >= progress_seconds) {
                 last_print = now;
-                std::fprintf(stderr,
-                             "stage %zu/%zu | steps %lld/%lld | %.0f steps/s | success %s "
-                             "(%lld episodes) | elapsed %s | left %s\n",
-                             k + 1, s.curriculum.size(), st.total_steps, total, rate,
-                             percent(window.success_rate()).c_str(), window.total(),
-                             format_duration(elapsed).c_str(),
-                             format_duration((total - st.total_steps) / rate).c_str());
+                print_progress(k, s.curriculum.size(), st.total_steps, total, rate, window,
+                               elapsed);
             }
             // the iteration that ends a stage goes on to write its checkpoint first
             if (trainer.total_steps() < stage_end(s, k)) stop_if_asked(k);
@@ -359,18 +420,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
         // the log and best.mrl are complete up to the checkpoint before it is written
         if (root) finish_eval(true);
         stages_done = static_cast<int>(k + 1);
-        maskrl::CheckpointSections sections;
-        maskrl::store_training(sections, trainer);  // every rank: it gathers their generators
-        sections["meta"] =
-            agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps(), run_id).dump();
-        if (root) {
-            maskrl::write_checkpoint_file(out / "agent.mrl", sections);
-            std::fprintf(stderr,
-                         "stage %zu done at %lld steps: success %s over the last %d "
-                         "episodes; checkpoint %s\n",
-                         k + 1, trainer.total_steps(), percent(window.success_rate()).c_str(),
-                         s.rolling_window, (out / "agent.mrl").c_str());
-        }
+        write_stage_checkpoint(trainer, s, k, run.run_id, out, root, window);
         checkpoint_steps = trainer.total_steps();
         if (k + 1 < s.curriculum.size()) stop_if_asked(k);
         if (control.stop_after_stages > 0 &&
@@ -381,14 +431,7 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
     if (evals.enabled() && progress_seconds > 0)
         std::fprintf(stderr, "periodic evaluation: training waited %.1f s for it\n",
                      evals.waited_seconds());
-    if (!root) return;
-    csv->close();
-    std::error_code ec;
-    fs::rename(part, csv_path, ec);
-    if (ec)
-        throw maskrl::FileError(part + ": cannot rename to " + csv_path.string() + " (" +
-                                ec.message() + ")");
-    write_text_file(out / "curves.svg", run_curves_svg(curves, s, evals.enabled()));
+    if (root) finish_run(*run.csv, part, out, curves, s, evals.enabled());
 }
 
 }  // namespace nav_example
