@@ -13,6 +13,13 @@
 /// team has more threads than the machine has cores), then sleep on a futex: the workers until
 /// the next job, the caller until its last chunk is done.
 ///
+/// Stealing cannot help with a worker preempted in the middle of a chunk (the caller waits for
+/// it), nor with workers that seldom get a core but poll between jobs on the caller's. Where
+/// other processes keep the cores busy, that made 2 threads slower than 1; so the caller times
+/// each job, and a detail::TeamGate (detail/team_gate.hpp) runs the next jobs on the caller
+/// alone while the team loses more time than it saves or its workers run too few of the
+/// chunks, trying the team again after stretches that grow while it keeps losing.
+///
 /// Workers compute under the caller's floating-point mode (see detail/float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
 ///
@@ -33,6 +40,7 @@
 #include <vector>
 
 #include "maskrl/detail/float_mode.hpp"
+#include "maskrl/detail/team_gate.hpp"
 
 namespace maskrl {
 
@@ -40,7 +48,7 @@ namespace maskrl {
 class ThreadTeam {
 public:
     /// A team of `threads` threads in all (the caller counts as one); 1 runs everything inline.
-    explicit ThreadTeam(int threads = 1) {
+    explicit ThreadTeam(int threads = 1) : gate_(std::max(threads, 2)) {
         if (threads < 1 || threads > 256)
             throw std::invalid_argument("ThreadTeam: threads = " + std::to_string(threads) +
                                         " is out of range: expected 1..256");
@@ -67,13 +75,18 @@ public:
     /// Number of threads, the caller included.
     int size() const { return size_; }
 
+    /// Jobs of more than one chunk that the caller ran alone because the team was losing time
+    /// on this machine (see detail::TeamGate); read it on the thread that calls parallel_for.
+    long long jobs_alone() const { return jobs_alone_; }
+
     /// Calls `f(c)` once for every chunk c in [0, chunks). Thread t (the caller is 0) starts on
     /// its own share, the contiguous range [chunks * t / size, chunks * (t + 1) / size), so
     /// that it reads the same weights job after job; a thread done with its share takes the
     /// chunks still left in the others', so a job never waits for a worker the system has not
-    /// scheduled yet. Returns when all calls are done and rethrows the first exception one of
-    /// them raised. One caller at a time: a call from a second thread, or from inside `f`,
-    /// while a job runs throws std::logic_error.
+    /// scheduled yet. While the team loses time on this machine, the caller runs the chunks
+    /// alone (see detail::TeamGate); results are the same either way. Returns when all calls
+    /// are done and rethrows the first exception one of them raised. One caller at a time: a
+    /// call from a second thread, or from inside `f`, while a job runs throws std::logic_error.
     template <class F>
     void parallel_for(int chunks, F&& f) {
         if (size_ == 1 || chunks <= 1) {
@@ -87,9 +100,27 @@ public:
             std::atomic<bool>& busy;
             ~Release() { busy.store(false, std::memory_order_release); }
         } release{busy_};
+        // the gate's state is the caller's alone: `busy_` orders one caller after the last
+        if (!gate_.next_on_team()) {
+            ++jobs_alone_;
+            // alone, without the tickets: a worker still in the loop of an earlier job finds
+            // none to claim, so none can hold this job up
+            std::exception_ptr error;
+            for (int c = 0; c < chunks; ++c) {
+                try {
+                    f(c);
+                } catch (...) {
+                    if (!error) error = std::current_exception();
+                }
+            }
+            if (error) std::rethrow_exception(error);
+            return;
+        }
         using Job = std::remove_reference_t<F>;
         job_ = const_cast<void*>(static_cast<const void*>(&f));
         invoke_ = [](void* job, int c) { (*static_cast<Job*>(job))(c); };
+        using Clock = std::chrono::steady_clock;
+        const auto publish = Clock::now();
         mode_ = float_mode();
         error_ = nullptr;
         chunks_ = chunks;
@@ -101,15 +132,21 @@ public:
                 ticket(chunks * t / size_, chunks * (t + 1) / size_), std::memory_order_release);
         generation_.fetch_add(1, std::memory_order_release);
         generation_.notify_all();
-        run_chunks_claimed(0);
+        const auto woken = Clock::now();
+        const int own_chunks = run_chunks_claimed(0);
+        const auto own_done = Clock::now();
         // the chunks other threads took: poll briefly, then sleep until the last one is done
-        const auto start = std::chrono::steady_clock::now();
         for (unsigned polls = 1;; ++polls) {
             const int done = done_.load(std::memory_order_acquire);
             if (done == chunks) break;
-            if (polls % 64 == 0 && std::chrono::steady_clock::now() - start > spin_time_)
+            if (polls % 64 == 0 && Clock::now() - own_done > spin_time_)
                 done_.wait(done, std::memory_order_acquire);
         }
+        const auto seconds = [](Clock::duration d) {
+            return std::chrono::duration<double>(d).count();
+        };
+        gate_.record(seconds(own_done - woken), own_chunks,
+                     seconds(woken - publish) + seconds(Clock::now() - own_done), chunks);
         if (error_) std::rethrow_exception(error_);
     }
 
@@ -133,7 +170,9 @@ private:
     // Claims and runs chunks until none is left: thread t's own share first, then the others'.
     // A claim succeeds only while its share has unclaimed chunks, and the caller waits for
     // every claimed chunk, so the job's fields stay valid for as long as they are read here.
-    void run_chunks_claimed(int t) {
+    // Returns how many chunks it ran.
+    int run_chunks_claimed(int t) {
+        int ran = 0;
         for (int k = 0; k < size_; ++k) {
             std::atomic<std::uint64_t>& share =
                 tickets_[static_cast<std::size_t>((t + k) % size_)].next_and_end;
@@ -157,9 +196,11 @@ private:
                     if (!error_) error_ = std::current_exception();
                 }
                 if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == total) done_.notify_one();
+                ++ran;
                 now = share.load(std::memory_order_acquire);
             }
         }
+        return ran;
     }
 
     void stop_workers() {
@@ -204,6 +245,8 @@ private:
     unsigned mode_ = 0;  // the caller's floating-point mode for this job
     std::mutex error_mutex_;
     std::exception_ptr error_;
+    detail::TeamGate gate_;     // whether the next job wakes the workers; the caller's alone
+    long long jobs_alone_ = 0;  // the caller's alone too
 };
 
 /// Runs `f(c)` for every chunk c in [0, chunks): on `team` when there is one, else inline.
