@@ -100,8 +100,6 @@ public:
     }
     /// The generators of this process's other shards (shards - 1 of them), for checkpoints.
     std::vector<Rng>& shard_rngs() { return learner_.shard_rngs(); }
-    /// Everything of the trainer that does not depend on the environment (ppo_learner.hpp).
-    PpoLearner& learner() { return learner_; }
 
 private:
     void sample_actions(const Eigen::Ref<const Matrix>& obs, int t);
