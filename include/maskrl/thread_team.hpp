@@ -10,15 +10,19 @@
 /// a worker the system has not scheduled (on a busy machine, a fixed share per thread made 2
 /// threads slower than 1 many times over). Waiting threads poll briefly (the next job of a
 /// training loop usually follows within microseconds; 100 µs at most, and not at all when the
-/// team has more threads than the machine has cores), then sleep on a futex: the workers until
-/// the next job, the caller until its last chunk is done.
+/// team has more threads than the machine has cores or while the cores are contended, below),
+/// then sleep on a futex: the workers until the next job, the caller until its last chunk is
+/// done.
 ///
 /// Stealing cannot help with a worker preempted in the middle of a chunk (the caller waits for
-/// it), nor with workers that seldom get a core but poll between jobs on the caller's. Where
-/// other processes keep the cores busy, that made 2 threads slower than 1; so the caller times
-/// each job, and a detail::TeamGate (detail/team_gate.hpp) runs the next jobs on the caller
-/// alone while the team loses more time than it saves or its workers run too few of the
-/// chunks, trying the team again after stretches that grow while it keeps losing.
+/// it), nor with workers that seldom get a core but take it from the caller when they do.
+/// Where other processes keep the cores busy, that made 2 threads slower than 1; so the
+/// caller times its jobs, and a detail::TeamGate (detail/team_gate.hpp) runs the next jobs on
+/// the caller alone while the team is slower per chunk than the caller alone, trying the team
+/// again after stretches that grow while it keeps losing. And a thread that polls and finds
+/// itself preempted in between (a gap in its polling) makes every thread of the team sleep
+/// instead of polling for the next 200 ms: on a busy machine, polling only takes a core from
+/// a thread with work.
 ///
 /// Workers compute under the caller's floating-point mode (see detail/float_mode.hpp), so a job
 /// gives the same bits whichever thread runs a chunk.
@@ -105,6 +109,7 @@ public:
             ++jobs_alone_;
             // alone, without the tickets: a worker still in the loop of an earlier job finds
             // none to claim, so none can hold this job up
+            const double since = seconds_since_mark(true);
             std::exception_ptr error;
             for (int c = 0; c < chunks; ++c) {
                 try {
@@ -113,6 +118,7 @@ public:
                     if (!error) error = std::current_exception();
                 }
             }
+            gate_.record_alone(since + seconds_since_mark(false), chunks);
             if (error) std::rethrow_exception(error);
             return;
         }
@@ -120,7 +126,7 @@ public:
         job_ = const_cast<void*>(static_cast<const void*>(&f));
         invoke_ = [](void* job, int c) { (*static_cast<Job*>(job))(c); };
         using Clock = std::chrono::steady_clock;
-        const auto publish = Clock::now();
+        const double since = seconds_since_mark(true);
         mode_ = float_mode();
         error_ = nullptr;
         chunks_ = chunks;
@@ -132,21 +138,16 @@ public:
                 ticket(chunks * t / size_, chunks * (t + 1) / size_), std::memory_order_release);
         generation_.fetch_add(1, std::memory_order_release);
         generation_.notify_all();
-        const auto woken = Clock::now();
         const int own_chunks = run_chunks_claimed(0);
         const auto own_done = Clock::now();
         // the chunks other threads took: poll briefly, then sleep until the last one is done
+        Poll poll(*this, own_done);
         for (unsigned polls = 1;; ++polls) {
             const int done = done_.load(std::memory_order_acquire);
             if (done == chunks) break;
-            if (polls % 64 == 0 && Clock::now() - own_done > spin_time_)
-                done_.wait(done, std::memory_order_acquire);
+            if (polls % 64 == 0 && !poll.again()) done_.wait(done, std::memory_order_acquire);
         }
-        const auto seconds = [](Clock::duration d) {
-            return std::chrono::duration<double>(d).count();
-        };
-        gate_.record(seconds(own_done - woken), own_chunks,
-                     seconds(woken - publish) + seconds(Clock::now() - own_done), chunks);
+        gate_.record_team(since + seconds_since_mark(false), own_chunks, chunks);
         if (error_) std::rethrow_exception(error_);
     }
 
@@ -156,6 +157,50 @@ private:
     // awake when the next job comes, without a futex wake-up. None when the team has more
     // threads than the machine has cores.
     static constexpr std::chrono::microseconds max_spin_time{100};
+
+    // A thread that polls and finds, between two of its looks at the clock, a gap no loop of
+    // polls takes was off its core: another thread wanted it. Polling then only takes the cores
+    // from threads with work (on 2 cores beside two busy processes, the workers' polling
+    // between jobs slowed the caller's own work between them, which no job's timing shows, so
+    // the gate saw a team that won while 2 threads were 10 % slower than 1). So for a while
+    // after such a gap, every thread of the team sleeps at once instead of polling.
+    static constexpr std::chrono::microseconds preempted_gap{250};
+    static constexpr std::chrono::milliseconds contended_pause{200};
+
+    // One thread's polling: whether it goes on, checked every few dozen polls.
+    class Poll {
+    public:
+        Poll(ThreadTeam& team, std::chrono::steady_clock::time_point start)
+            : team_(team), start_(start), last_(start) {}
+        bool again() {
+            const auto now = std::chrono::steady_clock::now();
+            const auto ticks = now.time_since_epoch().count();
+            if (now - last_ > preempted_gap)
+                team_.contended_until_.store(
+                    ticks + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                contended_pause)
+                                .count(),
+                    std::memory_order_relaxed);
+            last_ = now;
+            return now - start_ <= team_.spin_time_ &&
+                   ticks >= team_.contended_until_.load(std::memory_order_relaxed);
+        }
+
+    private:
+        ThreadTeam& team_;
+        std::chrono::steady_clock::time_point start_, last_;
+    };
+
+    // Seconds since the caller's last mark, and now the mark: taken where a job starts (the
+    // time between two jobs counts only up to `max_gap`: a pause in the program says nothing
+    // of the team) and where it ends (the job's own time counts whole).
+    static constexpr std::chrono::milliseconds max_gap{5};
+    double seconds_since_mark(bool job_start) {
+        const auto now = std::chrono::steady_clock::now();
+        const auto since = now - mark_;
+        mark_ = now;
+        return job_start && since > max_gap ? 0.0 : std::chrono::duration<double>(since).count();
+    }
 
     // A share's ticket: its next chunk to claim (high half) and its end (low half); a cache
     // line each, so that claims in one share do not slow down another's.
@@ -215,10 +260,9 @@ private:
         unsigned long long seen = 0;
         for (;;) {
             unsigned long long now = generation_.load(std::memory_order_acquire);
-            const auto start = std::chrono::steady_clock::now();
+            Poll poll(*this, std::chrono::steady_clock::now());
             for (unsigned polls = 1; now == seen; ++polls) {
-                if (polls % 64 == 0 && std::chrono::steady_clock::now() - start > spin_time_)
-                    break;
+                if (polls % 64 == 0 && !poll.again()) break;
                 now = generation_.load(std::memory_order_acquire);
             }
             if (now == seen) {
@@ -238,6 +282,8 @@ private:
     std::vector<Ticket> tickets_;                    // one per thread's share of the job
     std::atomic<int> done_{0};                       // chunks of the job finished
     std::atomic<bool> stopping_{false};
+    // until when (steady_clock ticks) the team's threads sleep instead of polling; see Poll
+    std::atomic<std::chrono::steady_clock::rep> contended_until_{0};
     std::atomic<bool> busy_{false};  // a job is running
     void* job_ = nullptr;
     void (*invoke_)(void*, int) = nullptr;
@@ -245,6 +291,7 @@ private:
     unsigned mode_ = 0;  // the caller's floating-point mode for this job
     std::mutex error_mutex_;
     std::exception_ptr error_;
+    std::chrono::steady_clock::time_point mark_{};  // the caller's last job start or end
     detail::TeamGate gate_;     // whether the next job wakes the workers; the caller's alone
     long long jobs_alone_ = 0;  // the caller's alone too
 };

@@ -1,23 +1,31 @@
 #pragma once
 /// \file
-/// When a fork-join team is worth waking, judged from the timings of its own jobs.
+/// When a fork-join team is worth waking, judged by timing its caller's jobs on the team and
+/// alone.
 ///
-/// On a machine whose cores other processes keep busy, a team loses in two ways. The system
-/// preempts a worker in the middle of a chunk for a whole time slice (milliseconds), and the
-/// caller, out of chunks, waits for it: a job of a few hundred microseconds then takes ten times
-/// as long as the caller would have needed alone. And the workers seldom get a core at all: the
-/// caller, which takes over the chunks they leave, ends up running nearly all of them (93 to
-/// 98 % in `maskrl-nav train` beside two busy loops on 2 cores), while the workers' polling
-/// between jobs takes CPU time from the caller's own. The first cost shows in the caller's wait; the second
-/// shows nowhere in a job's timings (the caller's pace drops everywhere), so the gate reads it
-/// from the share of the chunks the workers ran.
+/// On a machine whose cores other processes keep busy, a team can lose: the system preempts
+/// a worker in the middle of a chunk for a whole time slice (milliseconds) and the caller,
+/// out of chunks, waits for it; or the workers seldom get a core, and the caller, which takes
+/// over the chunks they leave, also runs slower than alone, because its own threads now
+/// compete with it for the cores. Estimates made inside a team job missed the second cost
+/// (in an earlier version, `maskrl-nav eval` beside two busy loops on 2 cores ran 10 to 15 %
+/// slower on 2 threads than on 1 while the gate saw the team win), so the gate compares
+/// like with like: wall seconds per chunk, the time between jobs included, on the team and
+/// on the caller alone.
 ///
-/// Stalls are rare events of large cost, so one job says little: the gate judges a window of
-/// jobs, and when over it the team saved less time than it cost, or its workers ran less than a
-/// quarter of their fair share of the chunks, the next jobs run on the caller alone (the
-/// workers then sleep). That stretch doubles after each losing window, so that the probes of a
-/// machine that stays busy cost ever less, and starts again from one window as soon as the
-/// team wins one, so that a machine that became free gets its threads back within a stretch.
+/// The gate starts with a window of jobs on the caller alone, which measures its pace. A team
+/// window of up to 32 jobs is lost when its jobs took longer per chunk than that pace, or its
+/// workers ran less than a quarter of their fair share of the chunks; it ends at once, lost,
+/// when it falls more than a millisecond (about one stall) behind. After a lost window the
+/// next jobs run on the caller alone (the workers then sleep), and that stretch, which also
+/// measures the caller's pace again, doubles after each lost window, so that the probes of a
+/// machine that stays busy cost ever less; after a won window it starts again from one
+/// window, and after 64 won windows in a row one window alone measures the pace again (on a
+/// machine that became busy, a pace measured when it was free would flatter the caller).
+///
+/// The comparison assumes that a chunk of one job costs about what a chunk of the next costs:
+/// true of a loop that repeats the same jobs (evaluation steps, training updates), whose
+/// windows hold the same mix of them.
 ///
 /// The gate only picks which threads run the chunks; the chunks and their arithmetic are the
 /// same either way, so its decisions never change a result.
@@ -38,6 +46,11 @@ public:
     /// machine that stays busy, one job in 129 then goes to the team, and at some 100 us a
     /// job, a machine that became free gets its threads back within half a second.
     static constexpr int max_serial_jobs = 128 * window;
+    /// Winning team windows between two stretches alone that measure the caller's own pace
+    /// again (on a machine that stays free they cost some 1.5 % of the jobs, at half speed).
+    static constexpr int windows_between_references = 64;
+    /// How far (seconds) a window may fall behind the caller's pace alone before it ends, lost.
+    static constexpr double max_lag = 1e-3;
 
     /// Whether the next job runs on the team; counts the job when it does not.
     bool next_on_team() {
@@ -46,41 +59,72 @@ public:
         return false;
     }
 
-    /// Records a job the team ran, in seconds: the caller spent `overhead` waking the team and
-    /// waiting for chunks other threads held once it had none left, and `own` computing
-    /// `own_chunks` of the job's `chunks`.
-    void record(double own, int own_chunks, double overhead, int chunks) {
-        // the team saved the caller's time for the other threads' chunks, at the caller's own
-        // pace, and cost the overhead (a caller that ran none of the chunks saved at least that)
-        const double saved = own_chunks > 0 ? own / own_chunks * (chunks - own_chunks) : overhead;
-        gain_ += saved - overhead;
+    /// Records a job the team ran: `wall` seconds from the end of the job before to the end
+    /// of this one, for its `chunks`, of which the caller ran `own_chunks`.
+    void record_team(double wall, int own_chunks, int chunks) {
+        team_wall_ += wall;
         chunks_ += chunks;
         others_chunks_ += chunks - own_chunks;
-        if (++judged_ < window) return;
+        // a window already behind by more than a stall ends there: on a busy machine a
+        // losing window would otherwise cost a time slice in most of its jobs
+        const bool behind =
+            has_pace_ && team_wall_ - alone_seconds_per_chunk_ * static_cast<double>(chunks_) >
+                             max_lag;
+        if (++judged_ < window && !behind) return;
         // workers with the caller's share of the cores would run (threads - 1) / threads of
         // the chunks; a quarter of that says they were mostly off a core
         const bool starved = 4.0 * threads_ * others_chunks_ < (threads_ - 1.0) * chunks_;
-        if (gain_ < 0 || starved) {
+        const bool slower =
+            has_pace_ && team_wall_ >= alone_seconds_per_chunk_ * static_cast<double>(chunks_);
+        if (behind || starved || slower) {
             serial_left_ = serial_stretch_;
             serial_stretch_ = std::min(2 * serial_stretch_, max_serial_jobs);
+            won_ = 0;
         } else {
             serial_stretch_ = window;
+            if (++won_ >= windows_between_references) {
+                serial_left_ = window;
+                won_ = 0;
+            }
         }
-        gain_ = 0;
+        team_wall_ = 0;
         chunks_ = others_chunks_ = 0;
         judged_ = 0;
+    }
+
+    /// Records a job the caller ran alone: `wall` seconds from the end of the job before to
+    /// the end of this one, for its `chunks`. A stretch alone ends with the caller's pace
+    /// measured again.
+    void record_alone(double wall, int chunks) {
+        alone_wall_ += wall;
+        alone_chunks_ += chunks;
+        if (serial_left_ > 0) return;
+        if (alone_chunks_ > 0) {
+            alone_seconds_per_chunk_ = alone_wall_ / static_cast<double>(alone_chunks_);
+            has_pace_ = true;
+        }
+        alone_wall_ = 0;
+        alone_chunks_ = 0;
     }
 
     /// Jobs still to run on the caller alone before the team is tried again.
     int serial_left() const { return serial_left_; }
 
+    /// Wall seconds per chunk of the caller's last stretch alone (the gate starts with one).
+    double alone_seconds_per_chunk() const { return alone_seconds_per_chunk_; }
+
 private:
     int threads_;
-    double gain_ = 0;              // seconds the team saved over the window so far (< 0: lost)
+    double team_wall_ = 0;         // the window's team jobs so far: wall seconds
     long long chunks_ = 0;         // the window's chunks so far
     long long others_chunks_ = 0;  // those the workers ran
     int judged_ = 0;               // team jobs recorded in the window so far
-    int serial_left_ = 0;
+    int won_ = 0;                  // team windows won since the last stretch alone
+    double alone_wall_ = 0;        // the stretch alone so far: wall seconds
+    long long alone_chunks_ = 0;   // and chunks
+    double alone_seconds_per_chunk_ = 0;  // of the last stretch alone
+    bool has_pace_ = false;               // whether one was measured
+    int serial_left_ = window;            // starts alone, to measure the caller's pace
     int serial_stretch_ = window;  // the caller-alone stretch after the next losing window
 };
 
