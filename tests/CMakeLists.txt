@@ -130,6 +130,22 @@ foreach(mistake "10|array" "11|not-const" "12|array-function")
         PASS_REGULAR_EXPRESSION "observation_shape is in no accepted form: declare")
 endforeach()
 
+# The headers through a second compiler (clang beside g++, g++ beside clang), where one is
+# installed: tests/portability/trainers.cpp instantiates both trainers, a conv environment,
+# evaluation and the checkpoint functions, with -fsyntax-only (some 10 s).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    find_program(MASKRL_SECOND_CXX NAMES clang++ clang++-14 clang++-15 clang++-16)
+else()
+    find_program(MASKRL_SECOND_CXX NAMES g++ g++-12)
+endif()
+if(MASKRL_SECOND_CXX)
+    add_test(NAME portability/trainers-second-compiler COMMAND ${MASKRL_SECOND_CXX} -std=c++20
+        -fsyntax-only -I${PROJECT_SOURCE_DIR}/include ${MASKRL_EIGEN_INCLUDES}
+        ${CMAKE_CURRENT_SOURCE_DIR}/portability/trainers.cpp COMMAND_EXPAND_LISTS)
+else()
+    message(STATUS "maskrl: no second C++ compiler found; the portability test is off")
+endif()
+
 # The packaging itself: an outside project consumes maskrl three ways.
 foreach(via subdirectory fetchcontent package)
     add_test(NAME maskrl-packaging-${via}

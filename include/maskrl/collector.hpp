@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "maskrl/environment.hpp"
@@ -22,7 +23,7 @@
 
 namespace maskrl::detail {
 
-/// A trainer's part in each step of a collection (built with designated initialisers):
+/// A trainer's part in each step of a collection (built by step_hooks, in this order):
 /// - `observe(t)`: the networks' input for step t, observation_size x n_envs (a Ref that
 ///   stays valid through the step); it is what the buffer stores;
 /// - `act(obs, t, actions)`: draws every copy's choices into `actions` (copy e's at
@@ -37,6 +38,14 @@ struct StepHooks {
     Bootstrap bootstrap;
     Stepped stepped;
 };
+
+/// A StepHooks from its four parts, in the order of its members. (A function rather than
+/// deduction from designated initialisers, which clang before 17 cannot do for aggregates.)
+template <class Observe, class Act, class Bootstrap, class Stepped>
+StepHooks<Observe, Act, Bootstrap, Stepped> step_hooks(Observe observe, Act act,
+                                                       Bootstrap bootstrap, Stepped stepped) {
+    return {std::move(observe), std::move(act), std::move(bootstrap), std::move(stepped)};
+}
 
 /// Runs config.n_steps steps of every copy of `envs` into `buffer` (each at its slot): the
 /// observation, then the action drawn under the mask, the mask as the draw left it
@@ -72,7 +81,8 @@ void collect_steps(VecEnv<E>& envs, RolloutBuffer& buffer, Hooks& hooks, const P
             const auto i = static_cast<std::size_t>(buffer.slot(t, e));
             buffer.rewards[i] = training_reward(envs, e, config);
             buffer.ends[i] = step_end(envs, e);
-            if (buffer.ends[i] == StepEnd::truncated) buffer.bootstrap_values[i] = hooks.bootstrap(e);
+            if (buffer.ends[i] == StepEnd::truncated)
+                buffer.bootstrap_values[i] = hooks.bootstrap(e);
             hooks.stepped(e, buffer.ends[i]);
         }
         total_steps += steps_per_step;

@@ -165,19 +165,20 @@ IterationStats Ppo<E>::iterate() {
 // normalised when normalize_observations is set (the statistics take in each step's first).
 template <Environment E>
 void Ppo<E>::collect_rollout() {
-    auto hooks = detail::StepHooks{
-        .observe = [this](int) { return learner_.input(envs_.observations(), PolicyInput::step); },
-        .act =
-            [this](const Eigen::Ref<const Matrix>& obs, int t, std::vector<int>&) {
-                const FlushDenormals flush(config_.flush_denormals);
-                sample_actions(obs, t);
-            },
-        .bootstrap =
-            [this](int e) {
-                return learner_.bootstrap_value(
-                    learner_.input(envs_.final_observations().col(e), PolicyInput::final));
-            },
-        .stepped = [](int, StepEnd) {}};
+    auto hooks = detail::step_hooks(
+        /* observe */
+        [this](int) { return learner_.input(envs_.observations(), PolicyInput::step); },
+        /* act */
+        [this](const Eigen::Ref<const Matrix>& obs, int t, std::vector<int>&) {
+            const FlushDenormals flush(config_.flush_denormals);
+            sample_actions(obs, t);
+        },
+        /* bootstrap */
+        [this](int e) {
+            return learner_.bootstrap_value(
+                learner_.input(envs_.final_observations().col(e), PolicyInput::final));
+        },
+        /* stepped */ [](int, StepEnd) {});
     Base::collect_or_discard([this] { envs_.reset(); }, [&] {
         detail::collect_steps(envs_, learner_.rollout(), hooks, config_, step_actions_,
                               total_steps_, steps_per_iteration() / config_.n_steps,

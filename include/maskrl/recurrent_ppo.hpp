@@ -261,39 +261,39 @@ void RecurrentPpo<E>::collect_steps() {
     const FlushDenormals flush(config_.flush_denormals);
     RecurrentNet& actor = policy_.actor();
     RecurrentNet& critic = policy_.critic();
-    auto hooks = detail::StepHooks{
-        .observe = [this](int) { return Eigen::Ref<const Matrix>(envs_.observations()); },
-        .act =
-            [&](const Eigen::Ref<const Matrix>& obs, int t, std::vector<int>&) {
+    auto hooks = detail::step_hooks(
+        /* observe */ [this](int) { return Eigen::Ref<const Matrix>(envs_.observations()); },
+        /* act */
+        [&](const Eigen::Ref<const Matrix>& obs, int t, std::vector<int>&) {
+            for (int e = 0; e < n_envs; ++e) {
+                if (next_starts_[e]) state_.reset(e);
+                starts_[index(t, e)] = next_starts_[e];
+            }
+            if (t % length == 0) {  // a sequence begins: keep the states it starts from
                 for (int e = 0; e < n_envs; ++e) {
-                    if (next_starts_[e]) state_.reset(e);
-                    starts_[index(t, e)] = next_starts_[e];
+                    const Eigen::Index s =
+                        static_cast<Eigen::Index>(e) * sequences_per_copy() + t / length;
+                    if (actor.recurrent()) sequence_actor_.col(s) = state_.actor.col(e);
+                    if (critic.recurrent()) sequence_critic_.col(s) = state_.critic.col(e);
                 }
-                if (t % length == 0) {  // a sequence begins: keep the states it starts from
-                    for (int e = 0; e < n_envs; ++e) {
-                        const Eigen::Index s =
-                            static_cast<Eigen::Index>(e) * sequences_per_copy() + t / length;
-                        if (actor.recurrent()) sequence_actor_.col(s) = state_.actor.col(e);
-                        if (critic.recurrent()) sequence_critic_.col(s) = state_.critic.col(e);
-                    }
-                }
-                const Matrix& logits = actor.forward(obs, zeros_, state_.actor, actor_ws_);
-                sample_actions(logits, t);
-                if (actor.recurrent()) state_.actor = actor.states(actor_ws_);
-                const Matrix& values = critic.forward(obs, zeros_, state_.critic, critic_ws_);
-                for (int e = 0; e < n_envs; ++e) rollout_.values[index(t, e)] = values(0, e);
-                if (critic.recurrent()) state_.critic = critic.states(critic_ws_);
-            },
-        .bootstrap =
-            [&](int e) {
-                // the final observation is read with the state its episode reached
-                const std::uint8_t no_start = 0;
-                const Matrix initial =
-                    critic.recurrent() ? Matrix(state_.critic.col(e)) : Matrix(0, 1);
-                return critic.forward(envs_.final_observations().col(e), {&no_start, 1},
-                                      initial, bootstrap_ws_)(0, 0);
-            },
-        .stepped = [this](int e, StepEnd end) { next_starts_[e] = end != StepEnd::none; }};
+            }
+            const Matrix& logits = actor.forward(obs, zeros_, state_.actor, actor_ws_);
+            sample_actions(logits, t);
+            if (actor.recurrent()) state_.actor = actor.states(actor_ws_);
+            const Matrix& values = critic.forward(obs, zeros_, state_.critic, critic_ws_);
+            for (int e = 0; e < n_envs; ++e) rollout_.values[index(t, e)] = values(0, e);
+            if (critic.recurrent()) state_.critic = critic.states(critic_ws_);
+        },
+        /* bootstrap */
+        [&](int e) {
+            // the final observation is read with the state its episode reached
+            const std::uint8_t no_start = 0;
+            const Matrix initial =
+                critic.recurrent() ? Matrix(state_.critic.col(e)) : Matrix(0, 1);
+            return critic.forward(envs_.final_observations().col(e), {&no_start, 1},
+                                  initial, bootstrap_ws_)(0, 0);
+        },
+        /* stepped */ [this](int e, StepEnd end) { next_starts_[e] = end != StepEnd::none; });
     detail::collect_steps(envs_, rollout_, hooks, config_, step_actions_, total_steps_, n_envs,
                           update_name());
     // the value of what follows the rollout, from the state the next collection starts with
