@@ -65,18 +65,15 @@ public:
         team_wall_ += wall;
         chunks_ += chunks;
         others_chunks_ += chunks - own_chunks;
-        // a window already behind by more than a stall ends there: on a busy machine a
-        // losing window would otherwise cost a time slice in most of its jobs
-        const bool behind =
-            has_pace_ && team_wall_ - alone_seconds_per_chunk_ * static_cast<double>(chunks_) >
-                             max_lag;
-        if (++judged_ < window && !behind) return;
+        // seconds the window is behind the caller's pace alone (< 0: ahead); one already
+        // behind by more than a stall ends there: on a busy machine a losing window would
+        // otherwise cost a time slice in most of its jobs
+        const double lag = team_wall_ - alone_seconds_per_chunk_ * static_cast<double>(chunks_);
+        if (++judged_ < window && !(has_pace_ && lag > max_lag)) return;
         // workers with the caller's share of the cores would run (threads - 1) / threads of
         // the chunks; a quarter of that says they were mostly off a core
         const bool starved = 4.0 * threads_ * others_chunks_ < (threads_ - 1.0) * chunks_;
-        const bool slower =
-            has_pace_ && team_wall_ >= alone_seconds_per_chunk_ * static_cast<double>(chunks_);
-        if (behind || starved || slower) {
+        if (starved || (has_pace_ && lag >= 0)) {
             serial_left_ = serial_stretch_;
             serial_stretch_ = std::min(2 * serial_stretch_, max_serial_jobs);
             won_ = 0;
