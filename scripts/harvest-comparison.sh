@@ -4,10 +4,13 @@
 # then the table by scripts/harvest-summary.py ROOT (ROOT/summary.md). Runs that already have
 # result.json are skipped, so an interrupted comparison is continued by starting it again.
 # The choice is narrowed by variables (space-separated lists; the defaults are the study's):
-#   MAPS="4 10 16 24" REGIMES="masking naive removed penalty:0 penalty:-0.01 penalty:-0.1
-#   penalty:-1" SEEDS="1 2 3 4"; MASKRL_HARVEST_JOBS runs at once (default 1); MASKRL_HARVEST
-# names the program (default build/examples/maskrl-harvest). Extra flags go to every run
-# (e.g. --steps 100000).
+#   MAPS="4 10 16 24" REGIMES="masking naive penalty:0 penalty:-0.01 penalty:-0.1 penalty:-1"
+#   SEEDS="1 2 3 4"; MASKRL_HARVEST_JOBS runs at once (default 1); MASKRL_HARVEST names the
+#   program (default build/examples/maskrl-harvest). Extra flags go to every run (e.g.
+#   --steps 100000).
+# The study's `removed` row needs no training of its own: a masking run also evaluates its
+# agent without the mask, and harvest-summary.py tables that. Add "removed" to REGIMES to train
+# it apart anyway (the same training, bit for bit).
 set -euo pipefail
 root=${1:?usage: harvest-comparison.sh ROOT [TRAIN FLAGS...]}
 shift
@@ -18,7 +21,7 @@ if [ ! -x "$harvest" ]; then
     exit 2
 fi
 maps=${MAPS:-4 10 16 24}
-regimes=${REGIMES:-masking naive removed penalty:0 penalty:-0.01 penalty:-0.1 penalty:-1}
+regimes=${REGIMES:-masking naive penalty:0 penalty:-0.01 penalty:-0.1 penalty:-1}
 seeds=${SEEDS:-1 2 3 4}
 jobs=${MASKRL_HARVEST_JOBS:-1}
 

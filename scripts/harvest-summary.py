@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Tables the runs of scripts/harvest-comparison.sh: for each map and regime, over its seeds,
 the final return (mean of the last 10 episodes; for `removed`, of the evaluation without the
-mask), the share of the budget at which the mean of 10 episodes first reached 40, the mean
+mask: a removed run's own, or else the masking run's of the same seed, which trained the same
+bits), the share of the budget at which the mean of 10 episodes first reached 40, the mean
 approx_kl and the invalid actions per episode. With --svg DIR, also one chart per map in DIR
 (harvest-<M>x<M>.svg): each regime's mean of 10 consecutive episode returns against steps,
 averaged over its seeds (from each run's episodes.csv).
@@ -96,11 +97,26 @@ def main():
         sys.exit("usage: harvest-summary.py ROOT [--svg DIR]")
     root = pathlib.Path(args[0])
     rows = {}
+    trained_removed = set()
     for path in sorted(root.glob("map*/*/seed*/result.json")):
         r = json.loads(path.read_text())
         name = r["regime"] + ("" if r["penalty"] is None else f" {r['penalty']:g}")
         r["dir"] = path.parent
         rows.setdefault((r["map"], name), []).append(r)
+        if r["regime"] == "removed":
+            trained_removed.add((r["map"], r["seed"]))
+    # `removed` trains as `masking` does, bit for bit: a masking run's evaluation without the
+    # mask is the removed row of its seed wherever no removed run of its own exists
+    for (size, name), runs in list(rows.items()):
+        if name != "masking":
+            continue
+        for r in runs:
+            unmasked = r.get("evaluation_without_mask")
+            if unmasked is None or (size, r["seed"]) in trained_removed:
+                continue
+            derived = dict(r, regime="removed", final_return=unmasked["mean_return"],
+                           invalid_per_episode=unmasked["invalid_per_episode"])
+            rows.setdefault((size, "removed"), []).append(derived)
     if not rows:
         sys.exit(f"harvest-summary.py: no result.json under {root}")
     print("| map | regime | seeds | steps | final return | first 40 (% of steps) | "

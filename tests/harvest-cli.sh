@@ -40,6 +40,26 @@ expect_field "$work/masking/result.json" invalid_per_episode '0(\.0)?'
 grep -qE '"invalid_per_episode": [1-9]' "$work/removed/result.json" ||
     fail "removed: no invalid actions counted in the unmasked evaluation"
 expect_field "$work/penalty/result.json" penalty '-0\.1'
+# a masking run also evaluates without the mask; as `removed` trains the same bits, that block
+# is the removed run's result
+block_value() {  # file, block, key: the key's value inside the named object of result.json
+    awk -v block="  \"$2\": {" -v key="    \"$3\": " '
+        $0 == block { inside = 1; next }
+        inside && /^  }/ { inside = 0 }
+        inside && index($0, key) == 1 { v = substr($0, length(key) + 1); sub(/,$/, "", v); print v }
+    ' "$1"
+}
+for key in mean_return invalid_per_episode mask_forbidden_choices_per_episode; do
+    unmasked=$(block_value "$work/masking/result.json" evaluation_without_mask $key)
+    removed=$(block_value "$work/removed/result.json" evaluation $key)
+    [ -n "$unmasked" ] || fail "masking: no evaluation_without_mask.$key in result.json"
+    [ "$unmasked" = "$removed" ] ||
+        fail "$key: masking's evaluation without the mask ($unmasked) is not removed's ($removed)"
+done
+expect_field "$work/removed/result.json" final_return \
+    "$(block_value "$work/removed/result.json" evaluation mean_return)"
+[ -z "$(block_value "$work/removed/result.json" evaluation_without_mask mean_return)" ] ||
+    fail "removed: an evaluation_without_mask block (only masking writes one)"
 grep -q "^steps 4096 / 4096 (100 %), [0-9]* steps/s, ETA 0:00:00" "$work/masking.log" ||
     fail "no progress line with steps, rate and ETA"
 

@@ -173,13 +173,16 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     const double train_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     // the final evaluation: sampled, as training acts; the mask removed for `removed`
-    const maskrl::EvaluationResult eval = maskrl::evaluate(
-        trainer.policy(), training_env(s),
-        {.episodes = s.eval_episodes, .seed = s.seed + 1000, .deterministic = false,
-         .use_mask = s.regime != Regime::removed,
-         .observation_normalizer =
-             s.normalize_observations ? &trainer.observation_normalizer() : nullptr});
+    const auto evaluate = [&](bool use_mask) {
+        return maskrl::evaluate(
+            trainer.policy(), training_env(s),
+            {.episodes = s.eval_episodes, .seed = s.seed + 1000, .deterministic = false,
+             .use_mask = use_mask,
+             .observation_normalizer =
+                 s.normalize_observations ? &trainer.observation_normalizer() : nullptr});
+    };
     const bool removed = s.regime == Regime::removed;
+    const maskrl::EvaluationResult eval = evaluate(!removed);
     const double train_return = mean_of_last(episodes, window, &Episode::episode_return);
     const double train_invalid = mean_of_last(episodes, window, &Episode::invalid);
     const auto or_null = [](const std::optional<long long>& v) {
@@ -219,6 +222,17 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         {"steps_per_second", static_cast<double>(trainer.total_steps()) / train_seconds},
         {"ppo", ppo_json(config)},
     };
+    if (s.regime == Regime::masking) {
+        // `removed` trains exactly as `masking` does (same seed, same bits), so a masking run
+        // also reports the evaluation without the mask: the comparison then needs no second
+        // training for that row (scripts/harvest-summary.py derives it from this block)
+        const maskrl::EvaluationResult unmasked = evaluate(false);
+        result["evaluation_without_mask"] = {
+            {"episodes", s.eval_episodes},
+            {"mean_return", unmasked.mean_return()},
+            {"invalid_per_episode", unmasked.reported_invalid_per_episode()},
+            {"mask_forbidden_choices_per_episode", unmasked.invalid_actions_per_episode()}};
+    }
     maskrl::write_file_atomically(out / "result.json", result.dump(2) + "\n");
     maskrl::write_file_atomically(out / "curve.svg", curve_svg(episodes, s));
     maskrl::write_file_atomically(out / "episodes.csv", episodes_csv(episodes));
