@@ -222,6 +222,35 @@ TEST_CASE("nav env: the collision-step limit terminates, the step limit truncate
     }
 }
 
+TEST_CASE("nav env: a robot that never moves earns 0 a step facing the target, -1 if not") {
+    // The authors' training reward has a fixed point in doing nothing: at rest d stays 1 (the
+    // initial distance), so the distance term is -1, and the angle term is +1 while the target
+    // lies inside the facing cone, 0 otherwise; with every sonar clear the sum is exactly 0
+    // facing the target and -1 away from it, for as long as the episode lasts.
+    const auto rewards_at_rest = [](double yaw) {
+        NavEnv env(quiet());
+        Obs obs;
+        env.reset(open_corridor(yaw, 6), 1, obs);
+        std::vector<float> rewards;
+        for (int k = 0; k < 300; ++k) {
+            const maskrl::StepResult r = env.step(no_action, obs);
+            REQUIRE_FALSE((r.terminated || r.truncated));
+            rewards.push_back(r.reward);
+        }
+        CHECK(env.pose() == env.map().robot_pose());
+        CHECK(env.last_reward_terms().sensors == 0.0);
+        return rewards;
+    };
+    const std::vector<float> facing = rewards_at_rest(std::numbers::pi / 2);
+    const std::vector<float> away = rewards_at_rest(-std::numbers::pi / 2);
+    CHECK(facing.front() == 0.0f);  // the first step's reward is 0 in any case
+    CHECK(away.front() == 0.0f);
+    for (std::size_t k = 1; k < facing.size(); ++k) {
+        CHECK(facing[k] == 0.0f);
+        CHECK(away[k] == -1.0f);
+    }
+}
+
 TEST_CASE("nav env: the mask is the selected mask of what the agent senses, once per step") {
     for (MaskKind kind : {MaskKind::none, MaskKind::simple, MaskKind::advanced}) {
         CAPTURE(to_string(kind));
