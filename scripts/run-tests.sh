@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up, builds (Release) and runs the whole test suite: unit tests, packaging checks, and a
-# build of the examples. The benchmarks are not part of it (`cmake --build build --target
-# maskrl-bench` builds them; .ci/run does).
+# build of the examples. The benchmarks are not part of it (`cmake -S . -B build
+# -DMASKRL_BUILD_BENCHMARKS=ON && cmake --build build --target maskrl-bench` builds them in the
+# same folder; .ci/run does).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
