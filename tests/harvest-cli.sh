@@ -40,6 +40,15 @@ expect_field "$work/masking/result.json" invalid_per_episode '0(\.0)?'
 grep -qE '"invalid_per_episode": [1-9]' "$work/removed/result.json" ||
     fail "removed: no invalid actions counted in the unmasked evaluation"
 expect_field "$work/penalty/result.json" penalty '-0\.1'
+# a negative entropy weight (the sign of the study's code) is taken and recorded
+if "$harvest" train --map 4 --regime masking --ent-coef -0.01 --seed 3 --steps 2048 \
+    --eval-episodes 1 --progress 0 --out "$work/entropy-penalty" >"$work/entropy.log" 2>&1; then
+    grep -qE '^    "ent_coef": -0\.01,?$' "$work/entropy-penalty/result.json" ||
+        fail "--ent-coef -0.01: not recorded as the run's ent_coef"
+else
+    fail "train --ent-coef -0.01 exited non-zero"
+    cat "$work/entropy.log"
+fi
 # a masking run also evaluates without the mask; as `removed` trains the same bits, that block
 # is the removed run's result
 block_value() {  # file, block, key: the key's value inside the named object of result.json
@@ -79,6 +88,8 @@ expect_error "--penalty: applies to --regime penalty only, not naive" \
 expect_error "--penalty: Value 0.5 not in range" \
     train --map 4 --regime penalty --penalty 0.5 --seed 1 --out "$work/x"
 expect_error "--seed is required" train --map 4 --regime masking --out "$work/x"
+expect_error "--ent-coef: Value 2 not in range" \
+    train --map 4 --regime masking --ent-coef 2 --seed 1 --out "$work/x"
 touch "$work/file"
 expect_error "--out $work/file: cannot create the folder" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"

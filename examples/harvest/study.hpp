@@ -36,6 +36,9 @@ struct RunSettings {
     long long steps = 500'000;         ///< environment steps
     int eval_episodes = 10;            ///< episodes of the final evaluation
     bool normalize_observations = true;  ///< the study's running mean and variance, clip 10
+    /// The entropy bonus (PpoConfig::ent_coef): the study's 0.01; its code's sign is a
+    /// penalty, which -0.01 imitates.
+    float ent_coef = 0.01f;
 };
 
 /// The networks, chosen in this one place: the study's convolutional trunk (each network its
@@ -85,7 +88,7 @@ inline maskrl::PpoConfig study_config(const RunSettings& s) {
             .gae_lambda = 0.97f,
             .clip_range = 0.2f,
             .clip_range_vf = 0.2f,
-            .ent_coef = 0.01f,
+            .ent_coef = s.ent_coef,
             .max_grad_norm = 0.5f,
             .clip_grad_per_network = true,  // the study steps each network on its own
             .learning_rate = 3e-4f,

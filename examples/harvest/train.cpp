@@ -284,6 +284,11 @@ void setup_train(CLI::App& app) {
                     "episodes of the final evaluation")
         ->check(CLI::Range(1, 100000))
         ->capture_default_str();
+    cmd->add_option("--ent-coef", flags->settings.ent_coef,
+                    "entropy bonus weight (the study's setting 0.01); negative values penalise "
+                    "entropy, as the sign of the study's code does (-0.01 imitates it)")
+        ->check(CLI::Range(-1.0f, 1.0f))
+        ->capture_default_str();
     cmd->add_flag("!--no-normalize-observations", flags->settings.normalize_observations,
                   "feed the raw observation planes (the study normalises them by a running "
                   "mean and variance, clipped at +-10)");

@@ -85,6 +85,9 @@ struct PpoConfig {
     float gae_lambda = 0.95f;
     float clip_range = 0.2f;
     std::optional<float> clip_range_vf;
+    /// Weight of the entropy bonus: the loss subtracts ent_coef times the mean entropy of the
+    /// (masked) distributions. Negative values make it a penalty on entropy, as the sign of
+    /// Huang and Ontañón's code has it (docs/MICRORTS.md).
     float ent_coef = 0.0f;
     float vf_coef = 0.5f;
     float max_grad_norm = 0.5f;
@@ -137,7 +140,8 @@ struct PpoConfig {
         f(PpoField{"clip_range_vf", R::reals(0, true, 1e6, false),
                    "value clip around the old value (null: off)"},
           config.clip_range_vf);
-        f(PpoField{"ent_coef", R::reals(0, false, 100, false), "entropy bonus weight"},
+        f(PpoField{"ent_coef", R::reals(-100, false, 100, false),
+                   "entropy bonus weight (negative: a penalty on entropy)"},
           config.ent_coef);
         f(PpoField{"vf_coef", R::reals(0, false, 100, false), "value loss weight"}, config.vf_coef);
         f(PpoField{"max_grad_norm", R::reals(0, true, 1e6, false), "gradient-norm clip"},
