@@ -9,8 +9,8 @@ Reads maskrl-nav's train.csv (or train.csv.part) and the authors' TensorBoard ex
 and the mean return and length over the last WINDOW finished episodes (SB3's and
 maskrl-nav's --rolling-window, both 100). An update where one episode ended gives that
 episode exactly; where k ended, their mean (k > 1 only with short episodes, never at the step
-limit). A counter that falls (a run resumed from its checkpoint restarts its window) starts
-the reconstruction afresh.
+limit). A counter that falls (a run resumed from a checkpoint written before checkpoints kept
+the rolling window restarted it) starts the reconstruction afresh.
 
 Usage: idle-episodes.py LOG [LOG...] [--window 100] [--limit 16384] [--cost 500] [--list]"""
 import argparse

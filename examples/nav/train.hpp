@@ -93,10 +93,57 @@ inline void require_same_run(const std::string& origin, const std::string& found
         ": the folder mixes two runs, and resuming would continue one under the other's files");
 }
 
-/// Rolling means over the last `window` finished episodes.
+/// Rolling means over the last `window` finished episodes. A stage's checkpoint keeps them
+/// (to_json, field "episode_window" of its metadata), so that a resumed run logs the same
+/// rolling means as one that never stopped.
 class EpisodeWindow {
   public:
     explicit EpisodeWindow(int window) : window_(window) {}
+
+    /// {"total": episodes so far, "episodes": [[return, length, success, truncated], ...]}
+    /// with the episodes of the window, oldest first. The returns are written to round-trip.
+    json to_json() const {
+        json list = json::array();
+        for (const auto& e : episodes_)
+            list.push_back({e.episode_return, e.length, e.success, e.truncated});
+        return {{"total", total_}, {"episodes", std::move(list)}};
+    }
+
+    /// The window `field` records (to_json's form), for `window` episodes; throws
+    /// CheckpointError naming `origin` and the field when it is not such a record.
+    static EpisodeWindow from_json(const json& field, int window, const std::string& origin) {
+        const auto bad = [&](const std::string& what) {
+            return maskrl::CheckpointError(origin + ": field 'episode_window' " + what);
+        };
+        if (!field.is_object() || !field.contains("total") || !field.contains("episodes") ||
+            !field["total"].is_number_integer() || !field["episodes"].is_array())
+            throw bad("is not {\"total\": an integer, \"episodes\": a list}");
+        const json& list = field["episodes"];
+        const long long total = field["total"].get<long long>();
+        if (list.size() > static_cast<std::size_t>(window) || total < 0 ||
+            static_cast<std::size_t>(total) < list.size())
+            throw bad("holds " + std::to_string(list.size()) + " episodes of " +
+                      std::to_string(total) + ", expected at most the window's " +
+                      std::to_string(window) + " and no more than the total");
+        EpisodeWindow w(window);
+        for (std::size_t i = 0; i < list.size(); ++i) {
+            const json& e = list[i];
+            if (!e.is_array() || e.size() != 4 || !e[0].is_number() || !e[1].is_number_integer() ||
+                !e[2].is_boolean() || !e[3].is_boolean() || !std::isfinite(e[0].get<double>()) ||
+                e[1].get<long long>() < 1)
+                throw bad("episode " + std::to_string(i) + " = " + e.dump().substr(0, 80) +
+                          ", expected [a finite return, a length >= 1, success, truncated]");
+            maskrl::EpisodeRecord r;
+            r.episode_return = e[0].get<double>();
+            r.length = e[1].get<long long>();
+            r.success = e[2].get<bool>();
+            r.truncated = e[3].get<bool>();
+            w.episodes_.push_back(r);
+        }
+        w.total_ = total;
+        return w;
+    }
+
     void add(const maskrl::EpisodeRecord& e) {
         episodes_.push_back(e);
         if (static_cast<int>(episodes_.size()) > window_) episodes_.pop_front();

@@ -41,6 +41,7 @@ inline std::string stopped_line(int sig, const fs::path& out, long long steps, s
 struct ResumePoint {
     std::size_t first_stage = 0;
     std::string run_id, kept_rows;
+    std::optional<EpisodeWindow> window;  ///< the checkpoint's rolling window (none before it had one)
 };
 
 /// --resume: restores `trainer` from `out`/agent.mrl, checks that the folder's files are this
@@ -65,6 +66,9 @@ ResumePoint resume_run(Trainer& trainer, const TrainSettings& s, const fs::path&
     r.first_stage = stages_done.get<std::size_t>();
     // the folder's other files must be this run's (files from before run ids have none)
     r.run_id = run_id_of(meta, agent.string() + " (meta)");
+    if (meta.contains("episode_window"))
+        r.window = EpisodeWindow::from_json(meta["episode_window"], s.rolling_window,
+                                            agent.string() + " (meta)");
     if (!r.run_id.empty() && root) {
         const fs::path config = out / "config.json";
         if (std::error_code ec; fs::exists(fs::symlink_status(config, ec))) {
@@ -255,6 +259,7 @@ struct RunStart {
     std::size_t first_stage = 0;
     std::string run_id;  // run_id_of_settings; empty when resuming a run from before run ids
     std::optional<LogFile> csv;
+    std::optional<EpisodeWindow> window;  // on --resume, the checkpoint's rolling window
 };
 
 /// Opens a new run in `out` into `r`, or the interrupted one with control.resume (its curves
@@ -269,6 +274,7 @@ void open_run(RunStart& r, Trainer& trainer, const TrainSettings& s, const fs::p
         r.first_stage = p.first_stage;
         r.run_id = std::move(p.run_id);
         kept_rows = std::move(p.kept_rows);
+        r.window = std::move(p.window);
     } else if (root) {
         r.run_id = start_run(s, out);
     }
@@ -322,8 +328,9 @@ void write_stage_checkpoint(Trainer& trainer, const TrainSettings& s, std::size_
                             const EpisodeWindow& window) {
     maskrl::CheckpointSections sections;
     maskrl::store_training(sections, trainer);
-    sections["meta"] =
-        agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps(), run_id).dump();
+    json meta = agent_metadata(s, static_cast<int>(k + 1), trainer.total_steps(), run_id);
+    meta["episode_window"] = window.to_json();
+    sections["meta"] = meta.dump();
     if (!root) return;
     maskrl::write_checkpoint_file(out / "agent.mrl", sections);
     std::fprintf(stderr,
@@ -368,7 +375,9 @@ void run_training(Trainer& trainer, const TrainSettings& s, const fs::path& out,
                      s.policy == PolicyKind::gru ? "a GRU" : "an MLP",
                      std::string(maskrl::to_string(s.ppo.precision)).c_str(),
                      maskrl::products_backend().c_str(), s.ppo.learner_threads);
-    EpisodeWindow window(s.rolling_window);
+    // a resumed run goes on from the checkpoint's window, so its log reads as if it had not
+    // stopped (a checkpoint from before the window was kept starts an empty one)
+    EpisodeWindow window = run.window ? *run.window : EpisodeWindow(s.rolling_window);
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     const long long start_steps = trainer.total_steps();

@@ -220,6 +220,58 @@ TEST_CASE("nav example: an interrupted run resumed ends bit-identical to an unin
                       doctest::Contains("training already finished"));
 }
 
+TEST_CASE("nav example: a resumed run logs the rolling means an uninterrupted one logs") {
+    // episodes that end within a stage (a target one cell ahead in an empty corridor), so the
+    // rolling window holds some when the run stops
+    const fs::path base = fs::temp_directory_path() / "maskrl-nav-resume-window";
+    fs::remove_all(base);
+    TrainSettings s = tiny_settings();
+    s.rolling_window = 5;
+    s.curriculum.assign(3, {{MapKind::corridor, 0, 1, 1}, 4096});
+    fs::create_directories(base / "full");
+    fs::create_directories(base / "part");
+    train(s, base / "full", 0);
+    train(s, base / "part", 0, {.stop_after_stages = 1});
+    const json meta = json::parse(maskrl::read_checkpoint_file(base / "part" / "agent.mrl").at("meta"));
+    REQUIRE(meta.contains("episode_window"));
+    const json& kept = meta["episode_window"];
+    REQUIRE(kept["episodes"].size() > 0);  // else the check below would be idle
+    CHECK(kept["total"].get<long long>() >= static_cast<long long>(kept["episodes"].size()));
+    CHECK(kept["episodes"].size() <= 5);
+    train(settings_of_checkpoint(base / "part" / "agent.mrl"), base / "part", 0, {.resume = true});
+    // every row the same but its rate (steps_per_second, column 14)
+    const auto without_rate = [](const fs::path& file) {
+        std::vector<std::string> rows;
+        std::ifstream in(file);
+        for (std::string line; std::getline(in, line);) {
+            std::size_t at = 0;
+            for (int c = 0; c < 13; ++c) at = line.find(',', at) + 1;
+            rows.push_back(line.substr(0, at) + line.substr(line.find(',', at)));
+        }
+        return rows;
+    };
+    const auto a = without_rate(base / "full" / "train.csv");
+    const auto b = without_rate(base / "part" / "train.csv");
+    REQUIRE(a.size() == b.size());
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        CAPTURE(i);
+        CHECK(a[i] == b[i]);
+    }
+    // a damaged window is refused by name
+    EpisodeWindow w = EpisodeWindow::from_json(kept, 5, "a.mrl (meta)");
+    CHECK(w.to_json() == kept);
+    json bad = kept;
+    bad["episodes"][0][1] = 0;
+    CHECK_THROWS_WITH(EpisodeWindow::from_json(bad, 5, "a.mrl (meta)"),
+                      doctest::Contains("a.mrl (meta): field 'episode_window' episode 0"));
+    bad = kept;
+    bad["total"] = 0;
+    CHECK_THROWS_WITH(EpisodeWindow::from_json(bad, 5, "a.mrl (meta)"),
+                      doctest::Contains("no more than the total"));
+    CHECK_THROWS_WITH(EpisodeWindow::from_json(kept, 0, "a.mrl (meta)"),
+                      doctest::Contains("at most the window's 0"));
+}
+
 namespace {
 
 std::vector<std::string> lines_of(const fs::path& file) {
