@@ -2,7 +2,9 @@
 # harvest-comparison.sh ROOT [TRAIN FLAGS...]: Huang and Ontanon's comparison, every regime x
 # map x seed, each run in ROOT/map<M>/<regime>/seed<S> (result.json, curve.svg, train.log),
 # then the table by scripts/harvest-summary.py ROOT (ROOT/summary.md). Runs that already have
-# result.json are skipped, so an interrupted comparison is continued by starting it again.
+# result.json are skipped, so an interrupted comparison is continued by starting it again, and
+# a run that another copy of this script is training (it holds the flock on DIR/.lock) is
+# skipped too, so two copies with overlapping choices share the work on two cores.
 # The choice is narrowed by variables (space-separated lists; the defaults are the study's):
 #   MAPS="4 10 16 24" REGIMES="masking naive penalty:0 penalty:-0.01 penalty:-0.1 penalty:-1"
 #   SEEDS="1 2 3 4"; MASKRL_HARVEST_JOBS runs at once (default 1); MASKRL_HARVEST names the
@@ -32,6 +34,13 @@ one() {  # map regime[:penalty] seed [flags...]
     local dir="$root/map$map/$name/seed$seed"
     [ -f "$dir/result.json" ] && return 0
     mkdir -p "$dir"
+    local lock
+    exec {lock}>"$dir/.lock"
+    if ! flock -n "$lock"; then
+        echo "busy: map $map $name seed $seed (another copy is training it)"
+        return 0
+    fi
+    [ -f "$dir/result.json" ] && return 0
     local extra=()
     [ "$regime" != "$spec" ] && extra=(--penalty "${spec#*:}")
     "$harvest" train --map "$map" --regime "$regime" "${extra[@]}" --seed "$seed" \

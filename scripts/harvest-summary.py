@@ -88,6 +88,25 @@ def chart(size, regimes, budget):
     return "\n".join(out) + "\n"
 
 
+REQUIRED = ("map", "regime", "penalty", "seed", "final_return", "approx_kl",
+            "invalid_per_episode", "first_fraction_return_40", "steps", "train_seconds")
+
+
+def read_result(path):
+    """One run's result.json, or exit naming the file and what is wrong with it."""
+    try:
+        r = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        sys.exit(f"harvest-summary.py: {path}: not a readable JSON result ({e})")
+    if not isinstance(r, dict):
+        sys.exit(f"harvest-summary.py: {path}: expected a JSON object")
+    missing = [k for k in REQUIRED if k not in r]
+    if missing:
+        sys.exit(f"harvest-summary.py: {path}: missing field(s) {', '.join(missing)} "
+                 "(an unfinished or foreign run?)")
+    return r
+
+
 def main():
     args = sys.argv[1:]
     svg_dir = None
@@ -99,7 +118,7 @@ def main():
     rows = {}
     trained_removed = set()
     for path in sorted(root.glob("map*/*/seed*/result.json")):
-        r = json.loads(path.read_text())
+        r = read_result(path)
         name = r["regime"] + ("" if r["penalty"] is None else f" {r['penalty']:g}")
         r["dir"] = path.parent
         rows.setdefault((r["map"], name), []).append(r)
