@@ -49,6 +49,21 @@ else
     fail "train --ent-coef -0.01 exited non-zero"
     cat "$work/entropy.log"
 fi
+# a policy head drawn with another gain is recorded and changes the updates (two iterations:
+# the linear schedule reaches lr 0 at the budget's end, so a one-iteration run never moves)
+kl_of() { grep -E '^  "approx_kl": ' "$1" | head -1; }
+if "$harvest" train --map 4 --regime masking --policy-head-gain 1 --seed 3 --steps 4096 \
+    --eval-episodes 1 --progress 0 --out "$work/head-gain" >"$work/head-gain.log" 2>&1 &&
+    "$harvest" train --map 4 --regime masking --seed 3 --steps 4096 --eval-episodes 1 \
+        --progress 0 --out "$work/head-default" >>"$work/head-gain.log" 2>&1; then
+    expect_field "$work/head-gain/result.json" policy_head_gain '1(\.0)?'
+    expect_field "$work/head-default/result.json" policy_head_gain '0\.01'
+    [ "$(kl_of "$work/head-gain/result.json")" != "$(kl_of "$work/head-default/result.json")" ] ||
+        fail "--policy-head-gain 1: approx_kl over two iterations is the default head's"
+else
+    fail "train --policy-head-gain 1 exited non-zero"
+    cat "$work/head-gain.log"
+fi
 # a masking run also evaluates without the mask; as `removed` trains the same bits, that block
 # is the removed run's result
 block_value() {  # file, block, key: the key's value inside the named object of result.json
@@ -90,6 +105,8 @@ expect_error "--penalty: Value 0.5 not in range" \
 expect_error "--seed is required" train --map 4 --regime masking --out "$work/x"
 expect_error "--ent-coef: Value 2 not in range" \
     train --map 4 --regime masking --ent-coef 2 --seed 1 --out "$work/x"
+expect_error "--policy-head-gain: Value 0 not in range" \
+    train --map 4 --regime masking --policy-head-gain 0 --seed 1 --out "$work/x"
 touch "$work/file"
 expect_error "--out $work/file: cannot create the folder" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"

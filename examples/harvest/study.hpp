@@ -39,6 +39,10 @@ struct RunSettings {
     /// The entropy bonus (PpoConfig::ent_coef): the study's 0.01; its code's sign is a
     /// penalty, which -0.01 imitates.
     float ent_coef = 0.01f;
+    /// When set, the actor's initial weights are drawn again (orthogonal, hidden gain sqrt 2)
+    /// with this gain on the policy head instead of the library's 0.01; the study's code keeps
+    /// PyTorch's default initialisation, the scale of a gain of 0.6 (4x4) to 0.8 (10x10 on).
+    std::optional<float> policy_head_gain;
 };
 
 /// The networks, chosen in this one place: the study's convolutional trunk (each network its
