@@ -64,6 +64,18 @@ else
     fail "train --policy-head-gain 1 exited non-zero"
     cat "$work/head-gain.log"
 fi
+# per-component ratios are recorded and change the updates (the default-head run above is
+# the same run with one ratio per action)
+if "$harvest" train --map 4 --regime masking --per-component-ratio --seed 3 --steps 4096 \
+    --eval-episodes 1 --progress 0 --out "$work/per-component" >"$work/per-component.log" 2>&1; then
+    expect_field "$work/per-component/result.json" per_component_ratio true
+    expect_field "$work/head-default/result.json" per_component_ratio false
+    [ "$(kl_of "$work/per-component/result.json")" != "$(kl_of "$work/head-default/result.json")" ] ||
+        fail "--per-component-ratio: approx_kl over two iterations is the joint ratio's"
+else
+    fail "train --per-component-ratio exited non-zero"
+    cat "$work/per-component.log"
+fi
 # a masking run also evaluates without the mask; as `removed` trains the same bits, that block
 # is the removed run's result
 block_value() {  # file, block, key: the key's value inside the named object of result.json
@@ -107,6 +119,8 @@ expect_error "--ent-coef: Value 2 not in range" \
     train --map 4 --regime masking --ent-coef 2 --seed 1 --out "$work/x"
 expect_error "--policy-head-gain: Value 0 not in range" \
     train --map 4 --regime masking --policy-head-gain 0 --seed 1 --out "$work/x"
+expect_error "--policy-head-gain: Value 11 not in range" \
+    train --map 4 --regime masking --policy-head-gain 11 --seed 1 --out "$work/x"
 touch "$work/file"
 expect_error "--out $work/file: cannot create the folder" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <utility>
 
 #include <maskrl/envs/harvest.hpp>
 #include <maskrl/ppo_config.hpp>
@@ -39,10 +40,12 @@ struct RunSettings {
     /// The entropy bonus (PpoConfig::ent_coef): the study's 0.01; its code's sign is a
     /// penalty, which -0.01 imitates.
     float ent_coef = 0.01f;
-    /// When set, the actor's initial weights are drawn again (orthogonal, hidden gain sqrt 2)
-    /// with this gain on the policy head instead of the library's 0.01; the study's code keeps
-    /// PyTorch's default initialisation, the scale of a gain of 0.6 (4x4) to 0.8 (10x10 on).
-    std::optional<float> policy_head_gain;
+    /// The orthogonal gain of the policy head's initial weights (NetworkConfig::
+    /// policy_head_gain): the library's 0.01; the study's code keeps PyTorch's default
+    /// initialisation, the scale of a gain of 0.6 (4x4) to 0.8 (10x10 on).
+    float policy_head_gain = maskrl::NetworkConfig{}.policy_head_gain;
+    /// PpoConfig::per_component_ratio: the study's code clips each component's ratio.
+    bool per_component_ratio = false;
 };
 
 /// The networks, chosen in this one place: the study's convolutional trunk (each network its
@@ -84,6 +87,8 @@ inline std::string network_description(int map_size) {
 /// the old ones, observations normalised by a running mean and variance clipped at +-10; with
 /// the regime's switches. (How maskrl's PPO differs from the study's code: docs/MICRORTS.md.)
 inline maskrl::PpoConfig study_config(const RunSettings& s) {
+    maskrl::NetworkConfig network = harvest_network(s.map_size);
+    network.policy_head_gain = s.policy_head_gain;
     return {.n_envs = 1,
             .n_steps = 2048,
             .batch_size = 2048 / 8,
@@ -100,9 +105,10 @@ inline maskrl::PpoConfig study_config(const RunSettings& s) {
             .lr_horizon = s.steps,
             .invalid_action_penalty = s.regime == Regime::penalty ? s.penalty : 0.0f,
             .naive_masking = s.regime == Regime::naive,
+            .per_component_ratio = s.per_component_ratio,
             .normalize_observations = s.normalize_observations,
             .observation_clip = 10.0f,
-            .network = harvest_network(s.map_size)};
+            .network = std::move(network)};
 }
 
 /// The training environment: masked for masking, naive and removed; open for penalty.

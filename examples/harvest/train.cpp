@@ -128,11 +128,6 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
                                 (ec ? " (" + ec.message() + ")" : ""));
     const maskrl::PpoConfig config = study_config(s);
     maskrl::Ppo<maskrl::envs::Harvest> trainer(training_env(s), config, s.seed);
-    if (s.policy_head_gain) {
-        // a stream of its own, so the rest of the run draws what it would have drawn
-        maskrl::Rng init_rng(s.seed * 7919 + 13);
-        trainer.policy().actor().init_orthogonal(init_rng, std::sqrt(2.0f), *s.policy_head_gain);
-    }
     std::printf("maskrl-harvest: %dx%d, regime %s, seed %llu, %lld steps; %s\n", s.map_size,
                 s.map_size, std::string(to_string(s.regime)).c_str(),
                 static_cast<unsigned long long>(s.seed), s.steps,
@@ -201,7 +196,8 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         {"steps", trainer.total_steps()},
         {"network", network_description(s.map_size)},
         {"normalize_observations", s.normalize_observations},
-        {"policy_head_gain", s.policy_head_gain ? decimal(*s.policy_head_gain) : json(0.01)},
+        {"per_component_ratio", s.per_component_ratio},
+        {"policy_head_gain", decimal(s.policy_head_gain)},
         {"final_return", removed ? eval.mean_return() : train_return},
         {"final_return_of", removed ? "the evaluation without the mask (mean over its episodes)"
                                     : "training: mean of the last 10 episodes"},
@@ -296,10 +292,15 @@ void setup_train(CLI::App& app) {
         ->check(CLI::Range(-1.0f, 1.0f))
         ->capture_default_str();
     cmd->add_option("--policy-head-gain", flags->settings.policy_head_gain,
-                    "draw the actor's initial weights again with this orthogonal gain on the "
-                    "policy head (the library's: 0.01; PyTorch's default initialisation, "
-                    "which the study's code keeps, has the scale of a gain of 0.6 to 0.8 here)")
-        ->check(CLI::Range(1e-6f, 100.0f));
+                    "orthogonal gain of the policy head's initial weights, in (0, 10] (the "
+                    "library's 0.01; PyTorch's default initialisation, which the study's code "
+                    "keeps, has the scale of a gain of 0.6 to 0.8 here)")
+        ->check(CLI::Range(1e-6f, 10.0f))
+        ->capture_default_str();
+    cmd->add_flag("--per-component-ratio", flags->settings.per_component_ratio,
+                  "clip each action component's probability ratio on its own and average the "
+                  "components' surrogates, as the study's code does (PpoConfig::"
+                  "per_component_ratio; the library's default clips the whole action's ratio)");
     cmd->add_flag("!--no-normalize-observations", flags->settings.normalize_observations,
                   "feed the raw observation planes (the study normalises them by a running "
                   "mean and variance, clipped at +-10)");

@@ -501,6 +501,8 @@ inline void apply_json(const json& j, const std::string& origin, TrainSettings& 
             else
                 r.fail(k, "relu or tanh", x);
         });
+        r.number("policy_head_gain", maskrl::PpoConfig::policy_head_gain_range,
+                 s.ppo.network.policy_head_gain);
         r.finish();
     });
     top.visit("curriculum", [&](const json& v, const std::string& n) {
@@ -604,7 +606,8 @@ inline json to_json(const TrainSettings& s) {
         {"network",
          {{"actor", p.network.actor_hidden},
           {"critic", p.network.critic_hidden},
-          {"activation", p.network.activation == maskrl::Activation::relu ? "relu" : "tanh"}}},
+          {"activation", p.network.activation == maskrl::Activation::relu ? "relu" : "tanh"},
+          {"policy_head_gain", p.network.policy_head_gain}}},
         {"curriculum", curriculum},
     };
 }

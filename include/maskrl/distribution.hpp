@@ -150,6 +150,18 @@ public:
         for (int c = 0; c < components(); ++c) out(offsets_[c] + action[c]) += T(1);
     }
 
+    /// sum_c weights[c] * d log p_c(action[c]) / d logits for sample b, written into `out`
+    /// (actions): component c's rows are weights[c] ([j = action[c]] - p_j), 0 for masked j.
+    void d_component_log_probs_d_logits(Eigen::Index b, std::span<const int> action,
+                                        std::span<const T> weights,
+                                        Eigen::Ref<Vector> out) const {
+        for (int c = 0; c < components(); ++c) {
+            const Eigen::Index r0 = offsets_[c], r1 = offsets_[c + 1];
+            for (Eigen::Index a = r0; a < r1; ++a) out(a) = -weights[c] * probs_(a, b);
+            out(r0 + action[c]) += weights[c];
+        }
+    }
+
     /// d entropy / d logits for sample b, written into `out` (actions). With H_c the entropy
     /// of the component holding logit j: H = sum_c H_c, H_c = -sum p log p over c's rows
     ///   =>  dH/dz_j = -p_j (log p_j + H_c)  (0 for masked j, where p_j = 0).

@@ -44,6 +44,9 @@ struct NetworkConfig {
     /// Convolutional layers before the hidden layers, input first (empty: none). Each network
     /// has a trunk of its own; the environment must declare its grid (observation_shape).
     std::vector<ConvLayer> conv = {};
+    /// Gain of the orthogonal initialisation of the actor's output layer (PPO's usual 0.01: a
+    /// nearly uniform first policy; PyTorch's default layer initialisation is closer to 1).
+    float policy_head_gain = 0.01f;
 };
 
 }  // namespace maskrl

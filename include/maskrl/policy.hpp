@@ -95,7 +95,8 @@ class BasicActorCritic {
                      std::optional<GridShape> grid = std::nullopt)
         : actor_(network(observation_size, grid, net, net.actor_hidden, space.size())),
           critic_(network(observation_size, grid, net, net.critic_hidden, 1)),
-          space_(std::move(space)) {}
+          space_(std::move(space)),
+          policy_head_gain_(static_cast<T>(net.policy_head_gain)) {}
 
     /// Builds both networks for `env`'s observations (its grid, when it declares one) and
     /// action space.
@@ -120,9 +121,10 @@ class BasicActorCritic {
     }
 
     /// Orthogonal initialisation with the usual PPO gains: sqrt(2) hidden (and conv kernels),
-    /// 0.01 policy head, 1 value head.
+    /// NetworkConfig::policy_head_gain on the policy head (0.01 unless set; 0.01 for a pair
+    /// built from trained networks), 1 on the value head.
     void init(Rng& rng) {
-        actor_.init_orthogonal(rng, std::sqrt(T(2)), T(0.01));
+        actor_.init_orthogonal(rng, std::sqrt(T(2)), policy_head_gain_);
         critic_.init_orthogonal(rng, std::sqrt(T(2)), T(1));
     }
 
@@ -466,6 +468,7 @@ private:
 
     Network actor_, critic_;
     ActionSpace space_;
+    T policy_head_gain_ = T(0.01);  ///< NetworkConfig::policy_head_gain, for init()
     Workspace ws_;
 };
 

@@ -211,8 +211,11 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
         for (int b = 0; b < m; ++b) {
             const std::span<const int> chosen =
                 std::span<const int>(step_actions_).subspan((first + b) * k, k);
-            rollout.log_probs[static_cast<std::size_t>(rollout.slot(t, first + b))] =
-                dist.log_prob(b, chosen);
+            const auto slot = static_cast<std::size_t>(rollout.slot(t, first + b));
+            rollout.log_probs[slot] = dist.log_prob(b, chosen);
+            for (std::size_t c = 0; c < k; ++c)
+                rollout.component_log_probs[slot * k + c] =
+                    dist.log_probs()(dist.offset(static_cast<int>(c)) + chosen[c], b);
         }
     }
 }

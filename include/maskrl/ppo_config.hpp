@@ -105,6 +105,11 @@ struct PpoConfig {
     /// Naive masking: actions are drawn under the mask, but the update recomputes their
     /// log-probabilities and the entropy from the unmasked logits (a biased gradient).
     bool naive_masking = false;
+    /// With several action components (MultiDiscrete, MultiBinary): clip each component's
+    /// probability ratio on its own and average the components' clipped surrogates, as Huang
+    /// and Ontanon's MicroRTS code does, instead of clipping the ratio of the whole action
+    /// (false, the usual PPO). The same update for one component.
+    bool per_component_ratio = false;
     /// Normalise observations by their running mean and variance (ObservationNormalizer)
     /// before the networks see them, clipped to [-observation_clip, observation_clip].
     bool normalize_observations = false;
@@ -181,6 +186,13 @@ struct PpoConfig {
                    "update",
                    true},
           config.naive_masking);
+        f(PpoField{"per_component_ratio",
+                   {},
+                   "clip each action component's probability ratio on its own and average "
+                   "the components' surrogates (Huang and Ontanon's code); false = one ratio "
+                   "for the whole action",
+                   true},
+          config.per_component_ratio);
         f(PpoField{"normalize_observations",
                    {},
                    "normalise observations by a running mean and variance (saved in "
@@ -241,6 +253,9 @@ struct PpoConfig {
                 if (!hidden_size_range.contains(s))
                     fail(std::string(name) + "[]", number(s), hidden_size_range.describe());
         }
+        if (!policy_head_gain_range.contains(network.policy_head_gain))
+            fail("network.policy_head_gain", number(network.policy_head_gain),
+                 policy_head_gain_range.describe());
         // the kernel against the grid is checked where the grid is known (the networks)
         for (std::size_t l = 0; l < network.conv.size(); ++l) {
             const ConvLayer& layer = network.conv[l];
@@ -259,6 +274,8 @@ struct PpoConfig {
     static constexpr std::size_t max_hidden_layers = 16;
     /// Units per hidden layer.
     static constexpr SettingRange hidden_size_range = SettingRange::integers(1, 65536);
+    /// NetworkConfig::policy_head_gain: positive and at most 10.
+    static constexpr SettingRange policy_head_gain_range = SettingRange::reals(0, true, 10, false);
 
   private:
     template <class T>

@@ -157,6 +157,7 @@ private:
     MaskMatrix mb_masks_;
     MaskMatrix open_masks_;  // every entry allowed, for naive masking
     Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_;
+    Matrix mb_old_component_log_probs_;  // components x minibatch
     std::vector<int> mb_actions_;
     Vector column_scratch_;
 
@@ -403,6 +404,7 @@ void BasicPpoLearner<T>::gather(std::span<const Eigen::Index> indices) {
         mb_d_values_.resize(1, size);
         mb_advantages_.resize(size);
         mb_old_log_probs_.resize(size);
+        mb_old_component_log_probs_.resize(components(), size);
         mb_old_values_.resize(size);
         mb_returns_.resize(size);
         mb_actions_.resize(static_cast<std::size_t>(size * components()));
@@ -440,11 +442,16 @@ MinibatchLoss BasicPpoLearner<T>::minibatch_gradients(Eigen::Index size, const s
         std::copy_n(rollout_.actions.begin() + static_cast<std::ptrdiff_t>(i) * k, k,
                     mb_actions_.begin() + b * k);
         mb_old_log_probs_(b) = rollout_.log_probs[i];
+        for (Eigen::Index c = 0; c < k; ++c)
+            mb_old_component_log_probs_(c, b) =
+                rollout_.component_log_probs[i * static_cast<std::size_t>(k) +
+                                             static_cast<std::size_t>(c)];
         mb_old_values_(b) = rollout_.values[i];
         mb_returns_(b) = rollout_.returns[i];
     }
     const MinibatchLoss r = ppo_loss(dist_, values, mb_actions_, mb_old_log_probs_,
-                                     mb_advantages_, mb_returns_, mb_old_values_, config_,
+                                     mb_old_component_log_probs_, mb_advantages_, mb_returns_,
+                                     mb_old_values_, config_,
                                      mb_d_logits_, mb_d_values_, column_scratch_);
     detail::check_finite(r, name);
     const auto backward_start = std::chrono::steady_clock::now();

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -33,7 +34,8 @@ struct IterationStats {
     float entropy = 0.0f;             ///< mean entropy of the masked policy
     float entropy_loss = 0.0f;        ///< -entropy, as sb3 logs it
     float approx_kl = 0.0f;           ///< mean (ratio - 1) - log ratio, last epoch
-    float clip_fraction = 0.0f;       ///< share of samples with |ratio - 1| > clip_range
+    /// share of samples with |ratio - 1| > clip_range (per_component_ratio: some component's)
+    float clip_fraction = 0.0f;
     float explained_variance = 0.0f;  ///< 1 - Var(returns - values) / Var(returns)
     int epochs_run = 0;               ///< epochs completed (fewer when target_kl stopped them)
     double collect_seconds = 0.0;     ///< wall time of the collection phase
@@ -51,7 +53,7 @@ struct MinibatchLoss {
     float value_loss = 0;    ///< mean((V' - R)^2), V' the (optionally clipped) prediction
     float entropy = 0;       ///< mean entropy of the masked distributions
     float approx_kl = 0;     ///< mean((ratio - 1) - log ratio)
-    long long clipped = 0;   ///< samples with |ratio - 1| > clip_range
+    long long clipped = 0;   ///< samples with |ratio - 1| > clip_range (some component's)
     /// The total loss that is minimised.
     float total(const PpoConfig& c) const {
         return policy_loss - c.ent_coef * entropy + c.vf_coef * value_loss;
@@ -63,40 +65,75 @@ struct MinibatchLoss {
 /// for one minibatch of B samples and writes its gradients with respect to the actor's logits
 /// (`d_loss_d_logits`: actions x B) and the critic's outputs (`d_loss_d_values`: 1 x B).
 /// `dist` holds the current masked distributions, `values` the current values (1 x B); the
-/// other inputs are per sample (`actions`: one choice per component, B x components);
-/// `scratch` is an `actions` vector.
+/// other inputs are per sample (`actions`: one choice per component, B x components;
+/// `old_component_log_probs`: each choice's log-probability when it was drawn, components x
+/// B, read only under PpoConfig::per_component_ratio, where the surrogate is the mean over
+/// the K components of min(ratio_c A, clip(ratio_c) A)); `scratch` is an `actions` vector.
 inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<const Matrix>& values,
                               std::span<const int> actions, const Vector& old_log_probs,
-                              const Vector& advantages, const Vector& returns,
-                              const Vector& old_values, const PpoConfig& config,
-                              Matrix& d_loss_d_logits, Matrix& d_loss_d_values, Vector& scratch) {
+                              const Matrix& old_component_log_probs, const Vector& advantages,
+                              const Vector& returns, const Vector& old_values,
+                              const PpoConfig& config, Matrix& d_loss_d_logits,
+                              Matrix& d_loss_d_values, Vector& scratch) {
     MinibatchLoss r;
     const Eigen::Index size = values.cols();
     const float inv_b = 1.0f / static_cast<float>(size);
     const float clip = config.clip_range;
     double kl = 0, policy_loss = 0, value_loss = 0, entropy = 0;
     const auto k = static_cast<std::size_t>(dist.components());
-    for (Eigen::Index b = 0; b < size; ++b) {
-        const std::span<const int> action = actions.subspan(static_cast<std::size_t>(b) * k, k);
-        const float advantage = advantages(b);
-        const float log_ratio = dist.log_prob(b, action) - old_log_probs(b);
+    const bool per_component = config.per_component_ratio && k > 1;
+    if (per_component && (old_component_log_probs.rows() != static_cast<Eigen::Index>(k) ||
+                          old_component_log_probs.cols() < size))
+        throw std::invalid_argument(
+            "ppo_loss: per_component_ratio needs " + std::to_string(k) + " x " +
+            std::to_string(size) + " old log-probabilities, got " +
+            std::to_string(old_component_log_probs.rows()) + " x " +
+            std::to_string(old_component_log_probs.cols()));
+    const float inv_k = 1.0f / static_cast<float>(k);
+    // the clipped surrogate of one ratio: adds its loss, returns d loss / d log-probability
+    // (d(-ratio A)/d ratio = -A times d ratio / d log_prob = ratio where the min takes the
+    // unclipped term or the clip is inactive; 0 on the clipped side) and whether it clipped
+    const auto surrogate_of = [&](float log_ratio, float advantage, float weight,
+                                  bool& outside) {
         const float ratio = std::exp(log_ratio);
         const float clipped_ratio = std::clamp(ratio, 1.0f - clip, 1.0f + clip);
         const float surrogate = ratio * advantage;
         const float clipped_surrogate = clipped_ratio * advantage;
-        policy_loss -= std::min(surrogate, clipped_surrogate);
+        policy_loss -= weight * std::min(surrogate, clipped_surrogate);
         const bool ratio_inside = ratio >= 1.0f - clip && ratio <= 1.0f + clip;
-        if (!ratio_inside) ++r.clipped;
+        outside = outside || !ratio_inside;
+        const bool unclipped_active = surrogate <= clipped_surrogate || ratio_inside;
+        return unclipped_active ? -advantage * ratio * inv_b * weight : 0.0f;
+    };
+    for (Eigen::Index b = 0; b < size; ++b) {
+        const std::span<const int> action = actions.subspan(static_cast<std::size_t>(b) * k, k);
+        const float advantage = advantages(b);
+        auto d_logits = d_loss_d_logits.col(b);
+        bool outside = false;
+        float log_ratio = 0;
+        if (per_component) {
+            // weights of the components' log-probability gradients, in scratch's first k
+            // entries until the entropy's gradient below overwrites them
+            for (std::size_t c = 0; c < k; ++c) {
+                const auto ci = static_cast<Eigen::Index>(c);
+                const float component_log_ratio =
+                    dist.log_probs()(dist.offset(static_cast<int>(c)) + action[c], b) -
+                    old_component_log_probs(ci, b);
+                log_ratio += component_log_ratio;
+                scratch(ci) = surrogate_of(component_log_ratio, advantage, inv_k, outside);
+            }
+            dist.d_component_log_probs_d_logits(
+                b, action, std::span<const float>(scratch.data(), k), d_logits);
+        } else {
+            log_ratio = dist.log_prob(b, action) - old_log_probs(b);
+            const float d_loss_d_log_prob = surrogate_of(log_ratio, advantage, 1.0f, outside);
+            dist.d_log_prob_d_logits(b, action, d_logits);
+            d_logits *= d_loss_d_log_prob;
+        }
+        if (outside) ++r.clipped;
+        const float ratio = std::exp(log_ratio);
         kl += (ratio - 1.0f) - log_ratio;
         entropy += dist.entropy(b);
-        // d_loss_d_log_prob = d_loss_d_ratio * d_ratio_d_log_prob: where the min takes the
-        // unclipped term (or the clip is inactive) d(-ratio A)/d ratio = -A and
-        // d ratio / d log_prob = ratio; on the clipped side the gradient is 0.
-        const bool unclipped_active = surrogate <= clipped_surrogate || ratio_inside;
-        const float d_loss_d_log_prob = unclipped_active ? -advantage * ratio * inv_b : 0.0f;
-        auto d_logits = d_loss_d_logits.col(b);
-        dist.d_log_prob_d_logits(b, action, d_logits);
-        d_logits *= d_loss_d_log_prob;
         // d(-ent_coef mean H)/dz = -ent_coef / B * dH/dz
         dist.d_entropy_d_logits(b, scratch);
         d_logits -= (config.ent_coef * inv_b) * scratch;

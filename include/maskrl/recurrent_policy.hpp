@@ -214,7 +214,8 @@ class BasicRecurrentActorCritic {
                  space.size(), net.activation),
           critic_(observation_size, rec.critic_recurrent ? rec.hidden : 0, net.critic_hidden, 1,
                   net.activation),
-          space_(std::move(space)) {
+          space_(std::move(space)),
+          policy_head_gain_(static_cast<T>(net.policy_head_gain)) {
         rec.validate();
         if (!net.conv.empty())
             throw std::invalid_argument("RecurrentActorCritic: NetworkConfig.conv has " +
@@ -237,9 +238,11 @@ class BasicRecurrentActorCritic {
                                         " do not fit together");
     }
 
-    /// Orthogonal initialisation with PPO's gains (0.01 policy head, 1 value head).
+    /// Orthogonal initialisation with PPO's gains: NetworkConfig::policy_head_gain on the
+    /// policy head (0.01 unless set; 0.01 for a pair built from trained networks), 1 on the
+    /// value head.
     void init(Rng& rng) {
-        actor_.init(rng, T(0.01));
+        actor_.init(rng, policy_head_gain_);
         critic_.init(rng, T(1));
     }
 
@@ -288,6 +291,7 @@ class BasicRecurrentActorCritic {
   private:
     Network actor_, critic_;
     ActionSpace space_;
+    T policy_head_gain_ = T(0.01);  ///< NetworkConfig::policy_head_gain, for init()
 };
 
 using RecurrentNet = BasicRecurrentNet<float>;

@@ -179,6 +179,7 @@ class RecurrentPpo : public PpoTrainerBase<E> {
     Matrix mb_logits_, mb_values_, mb_d_logits_, mb_d_values_, d_logits_full_, d_values_full_;
     MaskMatrix mb_valid_masks_;
     Vector mb_advantages_, mb_old_log_probs_, mb_old_values_, mb_returns_, column_scratch_;
+    Matrix mb_old_component_log_probs_;  // components x minibatch
     std::vector<int> mb_actions_;
 };
 
@@ -312,7 +313,11 @@ void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
     detail::draw_actions(envs_, dist_, logits, 0, m, step_actions_, rng_);
     for (int b = 0; b < m; ++b) {
         const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(b * k, k);
-        rollout_.log_probs[index(t, b)] = dist_.log_prob(b, chosen);
+        const auto slot = static_cast<std::size_t>(index(t, b));
+        rollout_.log_probs[slot] = dist_.log_prob(b, chosen);
+        for (std::size_t c = 0; c < k; ++c)
+            rollout_.component_log_probs[slot * k + c] =
+                dist_.log_probs()(dist_.offset(static_cast<int>(c)) + chosen[c], b);
     }
 }
 
@@ -379,6 +384,7 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
     mb_valid_masks_.resize(action_space().size(), valid);
     mb_advantages_.resize(valid);
     mb_old_log_probs_.resize(valid);
+    mb_old_component_log_probs_.resize(k, valid);
     mb_old_values_.resize(valid);
     mb_returns_.resize(valid);
     mb_actions_.resize(static_cast<std::size_t>(valid * k));
@@ -387,6 +393,10 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
         mb_valid_masks_.col(j) = rollout_.masks.col(static_cast<Eigen::Index>(i));
         mb_advantages_(j) = rollout_.advantages[i];
         mb_old_log_probs_(j) = rollout_.log_probs[i];
+        for (Eigen::Index c = 0; c < k; ++c)
+            mb_old_component_log_probs_(c, j) =
+                rollout_.component_log_probs[i * static_cast<std::size_t>(k) +
+                                             static_cast<std::size_t>(c)];
         mb_old_values_(j) = rollout_.values[i];
         mb_returns_(j) = rollout_.returns[i];
         std::copy_n(rollout_.actions.begin() + static_cast<std::ptrdiff_t>(i * k), k,
@@ -423,7 +433,8 @@ void RecurrentPpo<E>::update(IterationStats& stats) {
         }
         dist_.compute(mb_logits_, mb_valid_masks_, action_space().nvec);
         const MinibatchLoss r = ppo_loss(dist_, mb_values_, mb_actions_, mb_old_log_probs_,
-                                         mb_advantages_, mb_returns_, mb_old_values_, config_,
+                                         mb_old_component_log_probs_, mb_advantages_,
+                                         mb_returns_, mb_old_values_, config_,
                                          mb_d_logits_, mb_d_values_, column_scratch_);
         detail::check_finite(r, update_name());
         return detail::MinibatchOutcome{r.policy_loss, r.value_loss,

@@ -26,6 +26,8 @@ struct RolloutBuffer {
     MaskMatrix masks;     ///< action_count x rollout: the masks the actions were drawn under
     std::vector<int> actions;        ///< rollout x components: each transition's choices
     std::vector<float> log_probs;    ///< of the actions, under the policy that drew them
+    /// rollout x components: each choice's log-probability (PpoConfig::per_component_ratio)
+    std::vector<float> component_log_probs;
     std::vector<float> values;       ///< the critic's values of the observations
     std::vector<float> rewards;      ///< scaled by reward_scale
     std::vector<StepEnd> ends;       ///< how each step ended its episode
@@ -45,6 +47,7 @@ struct RolloutBuffer {
         observations.setZero(observation_size, size());
         masks.setConstant(space.size(), size(), false);
         actions.assign(n * static_cast<std::size_t>(space.components()), 0);
+        component_log_probs.assign(n * static_cast<std::size_t>(space.components()), 0.0f);
         for (auto* v : {&log_probs, &values, &rewards, &bootstrap_values, &advantages, &returns})
             v->assign(n, 0.0f);
         ends.assign(n, StepEnd::none);

@@ -90,6 +90,9 @@ inline std::string encode_ppo_config(const PpoConfig& config) {
     for (const ConvLayer& layer : config.network.conv)
         conv += (conv.empty() ? "" : ",") + layer.describe();
     out += "network.conv " + (conv.empty() ? std::string("-") : conv) + "\n";
+    char gain[32];
+    std::snprintf(gain, sizeof gain, "%.9g", static_cast<double>(config.network.policy_head_gain));
+    out += "network.policy_head_gain " + std::string(gain) + "\n";
     out += "precision " + std::string(to_string(config.precision)) + "\n";
     return out;
 }
@@ -166,6 +169,12 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
     for (const auto& [key, value] : lines) {
         if (key != "network.conv") continue;
         c.network.conv = detail::parse_conv_layers(value, what);
+        ++known;
+    }
+    // files written before the head's gain was a setting initialised it with 0.01
+    for (const auto& [key, value] : lines) {
+        if (key != "network.policy_head_gain") continue;
+        c.network.policy_head_gain = static_cast<float>(number(key, value));
         ++known;
     }
     // files written before the precision was recorded trained in fp32

@@ -8,6 +8,8 @@
 
 #include "cartpole.hpp"
 #include "maskrl/checkpoint.hpp"
+#include "maskrl/ppo.hpp"
+#include "maskrl/recurrent_policy.hpp"
 #include "maskrl/training_state.hpp"
 
 using namespace maskrl;
@@ -345,4 +347,62 @@ TEST_CASE("checkpoint: every field of the training state is checked against what
     adam.steps = -1;
     CHECK(refused("adam.critic", encode_adam(adam)).find("field 'steps'") != std::string::npos);
     CHECK(refused("progress", good.at("progress")) == "accepted");  // the real one still loads
+}
+
+TEST_CASE("checkpoint: the policy head's initial gain is a setting, saved and checked") {
+    // the same draws under two gains: the actor's output layer scales, nothing else changes
+    NetworkConfig small{.actor_hidden = {16}, .critic_hidden = {16}};
+    NetworkConfig large = small;
+    large.policy_head_gain = 1.0f;
+    ActorCritic a(6, 3, small), b(6, 3, large);
+    Rng ra(11), rb(11);
+    a.init(ra);
+    b.init(rb);
+    const int last = a.actor().layer_count() - 1;
+    CHECK(a.actor().weight(0) == b.actor().weight(0));
+    CHECK(a.critic().parameters() == b.critic().parameters());
+    CHECK(b.actor().weight(last).isApprox(a.actor().weight(last) * 100.0f, 1e-5f));
+    // orthogonal rows (3 outputs over 16 inputs): each row's norm is the gain
+    for (int r = 0; r < 3; ++r) CHECK(b.actor().weight(last).row(r).norm() == doctest::Approx(1));
+
+    // the trainer initialises with it, the recurrent policy too
+    PpoConfig config{.n_envs = 2, .n_steps = 32, .batch_size = 32, .n_epochs = 1};
+    config.network.policy_head_gain = 0.5f;
+    Ppo<testing::CartPole> trainer(testing::CartPole{}, config, 3);
+    const auto& head = trainer.policy().actor().weight(trainer.policy().actor().layer_count() - 1);
+    for (int r = 0; r < head.rows(); ++r) CHECK(head.row(r).norm() == doctest::Approx(0.5));
+    RecurrentActorCritic ra_small(6, ActionSpace::discrete(3), small, {.hidden = 8}),
+        ra_large(6, ActionSpace::discrete(3), large, {.hidden = 8});
+    Rng rc(5), rd(5);
+    ra_small.init(rc);
+    ra_large.init(rd);
+    const auto& hs = ra_small.actor().head();
+    const auto& hl = ra_large.actor().head();
+    CHECK(hl.weight(hl.layer_count() - 1)
+              .isApprox(hs.weight(hs.layer_count() - 1) * 100.0f, 1e-5f));
+
+    // saved and read back; a file from before the setting reads as 0.01; nonsense is refused
+    const std::string text = encode_ppo_config(config);
+    CHECK(text.find("network.policy_head_gain 0.5\n") != std::string::npos);
+    CHECK(decode_ppo_config(text, "ppo").network.policy_head_gain == 0.5f);
+    std::string old = text;
+    old.erase(old.find("network.policy_head_gain"),
+              std::string("network.policy_head_gain 0.5\n").size());
+    CHECK(decode_ppo_config(old, "ppo").network.policy_head_gain == 0.01f);
+    for (const char* value : {"0", "-1", "nan", "11"}) {
+        std::string bad = text;
+        bad.replace(bad.find("policy_head_gain 0.5"), 20, std::string("policy_head_gain ") + value);
+        CHECK_THROWS_WITH_AS(decode_ppo_config(bad, "x.mrl (ppo)"),
+                             doctest::Contains("network.policy_head_gain"), CheckpointError);
+    }
+    config.network.policy_head_gain = 0.0f;
+    CHECK_THROWS_WITH_AS(config.validate(),
+                         doctest::Contains("PpoConfig.network.policy_head_gain = 0 is out of "
+                                           "range: expected (0, 10]"),
+                         std::invalid_argument);
+    // a resume into another gain is not the same run
+    PpoConfig other = config;
+    config.network.policy_head_gain = 0.5f;
+    other.network.policy_head_gain = 1.0f;
+    CHECK(resume_mismatch(config, other).find("network.policy_head_gain") != std::string::npos);
 }

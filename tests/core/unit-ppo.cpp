@@ -1,5 +1,6 @@
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <numeric>
 
 #include "cartpole.hpp"
@@ -65,7 +66,7 @@ TEST_CASE("ppo loss gradients through both networks match finite differences") {
         const Matrix& v = p.critic().forward(x, wc);
         Matrix dl(actions, batch), dv(1, batch);
         return static_cast<double>(
-            ppo_loss(dist, v, taken, old_logp, adv, ret, old_v, config, dl, dv, scratch)
+            ppo_loss(dist, v, taken, old_logp, Matrix(), adv, ret, old_v, config, dl, dv, scratch)
                 .total(config));
     };
     MlpWorkspace wa, wc;
@@ -73,7 +74,8 @@ TEST_CASE("ppo loss gradients through both networks match finite differences") {
     dist.compute(policy.actor().forward(x, wa), mask);
     const Matrix& v = policy.critic().forward(x, wc);
     const MinibatchLoss loss =
-        ppo_loss(dist, v, taken, old_logp, adv, ret, old_v, config, d_logits, d_values, scratch);
+        ppo_loss(dist, v, taken, old_logp, Matrix(), adv, ret, old_v, config, d_logits, d_values,
+                 scratch);
     CHECK(loss.clipped > 0);  // the test exercises both sides of the clip
     policy.actor().zero_gradients();
     policy.critic().zero_gradients();
@@ -95,6 +97,122 @@ TEST_CASE("ppo loss gradients through both networks match finite differences") {
         }
     }
     CHECK(checked > 30);
+}
+
+TEST_CASE("ppo loss: per-component ratios clip each choice on its own") {
+    // one sample of two components of two choices at even odds; the old policy gave the first
+    // choice e^0.5 times and the second e^-0.05 times today's probability
+    const std::vector<int> nvec = {2, 2}, taken = {0, 1};
+    MaskedCategorical dist;
+    const Matrix zero = Matrix::Zero(4, 1);
+    const MaskMatrix open = MaskMatrix::Constant(4, 1, true);
+    dist.compute(zero, open, nvec);
+    Matrix old_components(2, 1);
+    old_components << std::log(0.5f) + 0.5f, std::log(0.5f) - 0.05f;
+    Vector old_joint(1), adv(1), ret(1), old_v(1);
+    old_joint << old_components.sum();
+    adv << 1.0f;
+    ret << 0.0f;
+    old_v << 0.0f;
+    const Matrix v = Matrix::Zero(1, 1);
+    Matrix dl(4, 1), dv(1, 1);
+    Vector scratch(4);
+    PpoConfig config;  // clip 0.2
+    const MinibatchLoss joint =
+        ppo_loss(dist, v, taken, old_joint, old_components, adv, ret, old_v, config, dl, dv,
+                 scratch);
+    // joint ratio e^-0.45 = 0.638, below 0.8: the min keeps it
+    CHECK(joint.policy_loss == doctest::Approx(-std::exp(-0.45)));
+    CHECK(joint.clipped == 1);
+    config.per_component_ratio = true;
+    const MinibatchLoss parts =
+        ppo_loss(dist, v, taken, old_joint, old_components, adv, ret, old_v, config, dl, dv,
+                 scratch);
+    // ratios e^-0.5 = 0.607 (the min keeps it) and e^0.05 = 1.051 (inside), averaged
+    CHECK(parts.policy_loss == doctest::Approx(-(std::exp(-0.5) + std::exp(0.05)) / 2));
+    CHECK(parts.clipped == 1);
+    CHECK(parts.approx_kl == doctest::Approx(joint.approx_kl));
+    // d/dz: component c's rows get -A ratio_c / 2 ([j = taken] - 1/2); entropy 0.01 adds
+    // nothing at even odds (its gradient is 0 at the uniform distribution)
+    const double w0 = -std::exp(-0.5) / 2, w1 = -std::exp(0.05) / 2;
+    CHECK(dl(0, 0) == doctest::Approx(w0 * 0.5));
+    CHECK(dl(1, 0) == doctest::Approx(-w0 * 0.5));
+    CHECK(dl(2, 0) == doctest::Approx(-w1 * 0.5));
+    CHECK(dl(3, 0) == doctest::Approx(w1 * 0.5));
+    // too few rows of old log-probabilities are refused, not read past
+    CHECK_THROWS_WITH_AS(ppo_loss(dist, v, taken, old_joint, Matrix(1, 1), adv, ret, old_v,
+                                  config, dl, dv, scratch),
+                         doctest::Contains("per_component_ratio needs 2 x 1"),
+                         std::invalid_argument);
+}
+
+TEST_CASE("ppo loss: per-component gradients at the logits match finite differences") {
+    Rng rng(23);
+    const std::vector<int> nvec = {3, 2, 4};
+    const int actions = 9, batch = 10, k = 3;
+    Matrix z(actions, batch);
+    for (Eigen::Index i = 0; i < z.size(); ++i) z(i) = static_cast<float>(rng.normal());
+    MaskMatrix mask = MaskMatrix::Constant(actions, batch, true);
+    mask(1, 0) = mask(6, 3) = mask(8, 7) = false;
+    std::vector<int> taken(static_cast<std::size_t>(batch * k));
+    for (int b = 0; b < batch; ++b) {
+        taken[b * k] = 2 * (b % 2);
+        taken[b * k + 1] = b % 2;
+        taken[b * k + 2] = (b * 3) % 4;
+    }
+    taken[3 * k + 2] = 0;  // sample 3's choice 1 of component 2 (row 6) is masked
+    MaskedCategorical dist;
+    dist.compute(z, mask, nvec);
+    Matrix old_components(k, batch);
+    Vector old_joint(batch), adv(batch), ret(batch), old_v(batch);
+    for (int b = 0; b < batch; ++b) {
+        float sum = 0;
+        for (int c = 0; c < k; ++c) {
+            old_components(c, b) = dist.log_probs()(dist.offset(c) + taken[b * k + c], b) +
+                                   0.3f * static_cast<float>(rng.normal());
+            sum += old_components(c, b);
+        }
+        old_joint(b) = sum;
+        adv(b) = static_cast<float>(rng.normal());
+        ret(b) = old_v(b) = 0.0f;
+    }
+    PpoConfig config;
+    config.ent_coef = 0.05f;
+    config.per_component_ratio = true;
+    const Matrix v = Matrix::Zero(1, batch);
+    Matrix d_logits(actions, batch), dl(actions, batch), dv(1, batch);
+    Vector scratch(actions);
+    const MinibatchLoss loss = ppo_loss(dist, v, taken, old_joint, old_components, adv, ret,
+                                        old_v, config, d_logits, dv, scratch);
+    CHECK(loss.clipped > 0);  // both sides of the clip
+    CHECK(loss.clipped < batch);
+    const auto total = [&](const Matrix& logits) {
+        MaskedCategorical d;
+        d.compute(logits, mask, nvec);
+        return static_cast<double>(ppo_loss(d, v, taken, old_joint, old_components, adv, ret,
+                                            old_v, config, dl, dv, scratch)
+                                       .total(config));
+    };
+    const float h = 1e-3f;
+    for (int b = 0; b < batch; ++b)
+        for (int a = 0; a < actions; ++a) {
+            Matrix up = z, down = z;
+            up(a, b) += h;
+            down(a, b) -= h;
+            const double numeric = (total(up) - total(down)) / (2 * h);
+            CHECK(d_logits(a, b) == doctest::Approx(numeric).epsilon(2e-2).scale(0.05));
+        }
+}
+
+TEST_CASE("ppo: per-component ratios change nothing for one component") {
+    auto train = [](bool per_component) {
+        PpoConfig config{.n_envs = 2, .n_steps = 128, .batch_size = 64, .n_epochs = 3};
+        config.per_component_ratio = per_component;
+        Ppo<testing::CartPole> trainer(testing::CartPole{}, config, 5);
+        for (int i = 0; i < 3; ++i) trainer.iterate();
+        return Vector(trainer.policy().actor().parameters());
+    };
+    CHECK(train(true) == train(false));  // Discrete: the same bits
 }
 
 TEST_CASE("ppo: same seed, same build, bit-identical parameters") {

@@ -12,6 +12,7 @@
 #include "maskrl/envs/harvest.hpp"
 #include "maskrl/evaluate.hpp"
 #include "maskrl/ppo.hpp"
+#include "maskrl/recurrent_ppo.hpp"
 #include "maskrl/training_state.hpp"
 
 namespace {
@@ -206,6 +207,38 @@ TEST_CASE("regimes: a negative invalid-action count is refused by name") {
                          "environment 0 reported -1 invalid actions at episode step 1, "
                          "expected >= 0",
                          std::invalid_argument);
+}
+
+TEST_CASE("regimes: per-component ratios update harvest's MultiDiscrete policy otherwise") {
+    // the same collection (same seed), then updates that differ only in how the ratio is
+    // clipped: the feed-forward and the recurrent trainer both take the setting
+    PpoConfig c = small_config();
+    c.n_envs = 1;
+    c.n_steps = 256;
+    c.batch_size = 128;
+    c.n_epochs = 4;
+    c.learning_rate = 3e-3f;  // far enough from the old policy that clipping happens
+    const auto feed_forward = [&](bool per_component) {
+        PpoConfig config = c;
+        config.per_component_ratio = per_component;
+        Ppo<envs::Harvest> trainer(envs::Harvest({.map_size = 4}), config, 3);
+        const IterationStats s = trainer.iterate();
+        CHECK(s.clip_fraction > 0.0f);
+        CHECK(s.clip_fraction <= 1.0f);
+        const Vector p = trainer.policy().actor().parameters();
+        CHECK(p.allFinite());
+        return p;
+    };
+    CHECK(feed_forward(true) != feed_forward(false));
+    const auto recurrent = [&](bool per_component) {
+        PpoConfig config = c;
+        config.per_component_ratio = per_component;
+        RecurrentPpo<envs::Harvest> trainer(envs::Harvest({.map_size = 4}), config,
+                                            {.hidden = 8, .sequence_length = 16}, 3);
+        trainer.iterate();
+        return Vector(trainer.policy().actor().head().parameters());
+    };
+    CHECK(recurrent(true) != recurrent(false));
 }
 
 TEST_CASE("regimes: RecurrentPpo refuses naive masking by name") {
