@@ -3,6 +3,8 @@
 /// The shape of the actor's and the critic's networks, as settings (PpoConfig::network): no
 /// network code, so the settings need none.
 
+#include <cstdio>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -34,6 +36,21 @@ struct ConvLayer {
     }
     constexpr bool operator==(const ConvLayer&) const = default;
 };
+
+/// NetworkConfig::policy_head_gain's largest value: its range is (0, 10].
+inline constexpr float max_policy_head_gain = 10.0f;
+
+/// `gain` when it is in (0, max_policy_head_gain]; otherwise std::invalid_argument naming
+/// `who` and the value.
+inline float checked_policy_head_gain(float gain, const std::string& who) {
+    if (!(gain > 0.0f && gain <= max_policy_head_gain)) {
+        char value[32];
+        std::snprintf(value, sizeof value, "%g", static_cast<double>(gain));
+        throw std::invalid_argument(who + ": NetworkConfig.policy_head_gain = " + value +
+                                    ", expected (0, 10]");
+    }
+    return gain;
+}
 
 /// Hidden layer sizes and nonlinearity of the two networks, and an optional convolutional
 /// trunk that each network runs on a grid observation before its hidden layers.

@@ -96,7 +96,8 @@ class BasicActorCritic {
         : actor_(network(observation_size, grid, net, net.actor_hidden, space.size())),
           critic_(network(observation_size, grid, net, net.critic_hidden, 1)),
           space_(std::move(space)),
-          policy_head_gain_(static_cast<T>(net.policy_head_gain)) {}
+          policy_head_gain_(
+              static_cast<T>(checked_policy_head_gain(net.policy_head_gain, "ActorCritic"))) {}
 
     /// Builds both networks for `env`'s observations (its grid, when it declares one) and
     /// action space.

@@ -275,7 +275,8 @@ struct PpoConfig {
     /// Units per hidden layer.
     static constexpr SettingRange hidden_size_range = SettingRange::integers(1, 65536);
     /// NetworkConfig::policy_head_gain: positive and at most 10.
-    static constexpr SettingRange policy_head_gain_range = SettingRange::reals(0, true, 10, false);
+    static constexpr SettingRange policy_head_gain_range =
+        SettingRange::reals(0, true, max_policy_head_gain, false);
 
   private:
     template <class T>

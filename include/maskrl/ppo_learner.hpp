@@ -189,7 +189,8 @@ BasicPpoLearner<T>::BasicPpoLearner(ActorCritic policy, int observation_size,
         ws->team = team_.get();
     adam_[0].reset(policy_.actor().parameters().size());
     adam_[1].reset(policy_.critic().parameters().size());
-    rollout_.resize(observation_size_, space_, config_.n_steps, config_.n_envs, parallel_.shards);
+    rollout_.resize(observation_size_, space_, config_.n_steps, config_.n_envs, parallel_.shards,
+                    config_.per_component_ratio);
     permutation_.resize(static_cast<std::size_t>(rollout_.size()));
     column_scratch_ = Vector::Zero(space_.size());
 }
@@ -404,7 +405,8 @@ void BasicPpoLearner<T>::gather(std::span<const Eigen::Index> indices) {
         mb_d_values_.resize(1, size);
         mb_advantages_.resize(size);
         mb_old_log_probs_.resize(size);
-        mb_old_component_log_probs_.resize(components(), size);
+        if (rollout_.keeps_component_log_probs())
+            mb_old_component_log_probs_.resize(components(), size);
         mb_old_values_.resize(size);
         mb_returns_.resize(size);
         mb_actions_.resize(static_cast<std::size_t>(size * components()));
@@ -442,7 +444,7 @@ MinibatchLoss BasicPpoLearner<T>::minibatch_gradients(Eigen::Index size, const s
         std::copy_n(rollout_.actions.begin() + static_cast<std::ptrdiff_t>(i) * k, k,
                     mb_actions_.begin() + b * k);
         mb_old_log_probs_(b) = rollout_.log_probs[i];
-        for (Eigen::Index c = 0; c < k; ++c)
+        for (Eigen::Index c = 0; rollout_.keeps_component_log_probs() && c < k; ++c)
             mb_old_component_log_probs_(c, b) =
                 rollout_.component_log_probs[i * static_cast<std::size_t>(k) +
                                              static_cast<std::size_t>(c)];

@@ -215,7 +215,8 @@ class BasicRecurrentActorCritic {
           critic_(observation_size, rec.critic_recurrent ? rec.hidden : 0, net.critic_hidden, 1,
                   net.activation),
           space_(std::move(space)),
-          policy_head_gain_(static_cast<T>(net.policy_head_gain)) {
+          policy_head_gain_(static_cast<T>(
+              checked_policy_head_gain(net.policy_head_gain, "RecurrentActorCritic"))) {
         rec.validate();
         if (!net.conv.empty())
             throw std::invalid_argument("RecurrentActorCritic: NetworkConfig.conv has " +

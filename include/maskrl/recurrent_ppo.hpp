@@ -223,7 +223,8 @@ RecurrentPpo<E>::RecurrentPpo(const E& prototype, PpoConfig config, RecurrentCon
     const int copies = config_.n_envs;
     state_ = policy_.initial_state(copies);
     next_starts_.assign(static_cast<std::size_t>(copies), 1);
-    rollout_.resize(observation_size(), action_space(), config_.n_steps, copies, 1);
+    rollout_.resize(observation_size(), action_space(), config_.n_steps, copies, 1,
+                    config_.per_component_ratio);
     starts_.assign(static_cast<std::size_t>(n), 0);
     const Eigen::Index sequences = static_cast<Eigen::Index>(copies) * sequences_per_copy();
     sequence_actor_.setZero(policy_.actor().state_size(), sequences);
@@ -315,7 +316,7 @@ void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
         const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(b * k, k);
         const auto slot = static_cast<std::size_t>(index(t, b));
         rollout_.log_probs[slot] = dist_.log_prob(b, chosen);
-        for (std::size_t c = 0; c < k; ++c)
+        for (std::size_t c = 0; rollout_.keeps_component_log_probs() && c < k; ++c)
             rollout_.component_log_probs[slot * k + c] =
                 dist_.log_probs()(dist_.offset(static_cast<int>(c)) + chosen[c], b);
     }
@@ -384,7 +385,7 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
     mb_valid_masks_.resize(action_space().size(), valid);
     mb_advantages_.resize(valid);
     mb_old_log_probs_.resize(valid);
-    mb_old_component_log_probs_.resize(k, valid);
+    if (rollout_.keeps_component_log_probs()) mb_old_component_log_probs_.resize(k, valid);
     mb_old_values_.resize(valid);
     mb_returns_.resize(valid);
     mb_actions_.resize(static_cast<std::size_t>(valid * k));
@@ -393,7 +394,7 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
         mb_valid_masks_.col(j) = rollout_.masks.col(static_cast<Eigen::Index>(i));
         mb_advantages_(j) = rollout_.advantages[i];
         mb_old_log_probs_(j) = rollout_.log_probs[i];
-        for (Eigen::Index c = 0; c < k; ++c)
+        for (Eigen::Index c = 0; rollout_.keeps_component_log_probs() && c < k; ++c)
             mb_old_component_log_probs_(c, j) =
                 rollout_.component_log_probs[i * static_cast<std::size_t>(k) +
                                              static_cast<std::size_t>(c)];

@@ -26,7 +26,8 @@ struct RolloutBuffer {
     MaskMatrix masks;     ///< action_count x rollout: the masks the actions were drawn under
     std::vector<int> actions;        ///< rollout x components: each transition's choices
     std::vector<float> log_probs;    ///< of the actions, under the policy that drew them
-    /// rollout x components: each choice's log-probability (PpoConfig::per_component_ratio)
+    /// rollout x components: each choice's log-probability, kept only for
+    /// PpoConfig::per_component_ratio with several components (empty otherwise)
     std::vector<float> component_log_probs;
     std::vector<float> values;       ///< the critic's values of the observations
     std::vector<float> rewards;      ///< scaled by reward_scale
@@ -37,9 +38,10 @@ struct RolloutBuffer {
 
     int n_steps = 0, copies = 0, blocks = 1;
 
-    /// Sized for `n_steps` steps of `copies` copies in `blocks` blocks, zeroed.
+    /// Sized for `n_steps` steps of `copies` copies in `blocks` blocks, zeroed; with
+    /// `per_component` (and several components) also component_log_probs.
     void resize(int observation_size, const ActionSpace& space, int steps, int copy_count,
-                int block_count) {
+                int block_count, bool per_component = false) {
         n_steps = steps;
         copies = copy_count;
         blocks = block_count;
@@ -47,12 +49,18 @@ struct RolloutBuffer {
         observations.setZero(observation_size, size());
         masks.setConstant(space.size(), size(), false);
         actions.assign(n * static_cast<std::size_t>(space.components()), 0);
-        component_log_probs.assign(n * static_cast<std::size_t>(space.components()), 0.0f);
+        if (per_component && space.components() > 1)
+            component_log_probs.assign(n * static_cast<std::size_t>(space.components()), 0.0f);
+        else
+            component_log_probs.clear();
         for (auto* v : {&log_probs, &values, &rewards, &bootstrap_values, &advantages, &returns})
             v->assign(n, 0.0f);
         ends.assign(n, StepEnd::none);
         last_values.assign(static_cast<std::size_t>(copies), 0.0f);
     }
+
+    /// Whether the per-component log-probabilities are kept.
+    bool keeps_component_log_probs() const { return !component_log_probs.empty(); }
 
     /// Transitions in all.
     Eigen::Index size() const { return static_cast<Eigen::Index>(n_steps) * copies; }

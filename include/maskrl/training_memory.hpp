@@ -67,8 +67,10 @@ inline TrainingMemory estimate_training_memory(int observation_size, const Actio
     const double steps = static_cast<double>(config.n_steps) * config.n_envs;
     TrainingMemory m;
     // per step: observation, mask (bytes), choices, six float series, the end marker, the
-    // shuffle's index
-    m.rollout = steps * (obs * f + flat + k * sizeof(int) + 6 * f + 1 + sizeof(std::int64_t));
+    // shuffle's index, and with per-component ratios each choice's log-probability
+    const double component_floats = config.per_component_ratio && k > 1 ? k : 0;
+    m.rollout = steps * (obs * f + flat + k * sizeof(int) + 6 * f + 1 + sizeof(std::int64_t) +
+                         component_floats * f);
     double actor_params = 0, critic_params = 0, actor_widths = 0, critic_widths = 0;
     detail::mlp_shape(observation_size, config.network.actor_hidden, static_cast<int>(flat),
                       actor_params, actor_widths);
@@ -80,7 +82,8 @@ inline TrainingMemory estimate_training_memory(int observation_size, const Actio
     // gradient); the actor's serves the minibatch and the collection step, the critic's the
     // minibatch, the value batches (512 columns) and the last observations
     const double batch = config.batch_size, copies = config.n_envs;
-    const double minibatch_inputs = batch * (obs * f + flat + flat * f + k * sizeof(int) + 8 * f);
+    const double minibatch_inputs =
+        batch * (obs * f + flat + flat * f + k * sizeof(int) + 8 * f + component_floats * f);
     m.workspaces = 3 * f * (actor_widths * (batch + copies) +
                             critic_widths * (batch + 512 + 2 * copies)) +
                    minibatch_inputs;

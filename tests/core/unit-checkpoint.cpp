@@ -1,5 +1,6 @@
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #if __has_include(<sys/stat.h>)
@@ -400,6 +401,16 @@ TEST_CASE("checkpoint: the policy head's initial gain is a setting, saved and ch
                          doctest::Contains("PpoConfig.network.policy_head_gain = 0 is out of "
                                            "range: expected (0, 10]"),
                          std::invalid_argument);
+    // the networks refuse it too, built without a PpoConfig
+    NetworkConfig nan_gain = small;
+    nan_gain.policy_head_gain = std::nanf("");
+    CHECK_THROWS_WITH_AS(ActorCritic(6, 3, nan_gain),
+                         doctest::Contains("ActorCritic: NetworkConfig.policy_head_gain = nan, "
+                                           "expected (0, 10]"),
+                         std::invalid_argument);
+    nan_gain.policy_head_gain = -1.0f;
+    CHECK_THROWS_WITH_AS(RecurrentActorCritic(6, ActionSpace::discrete(3), nan_gain, {}),
+                         doctest::Contains("policy_head_gain = -1"), std::invalid_argument);
     // a resume into another gain is not the same run
     PpoConfig other = config;
     config.network.policy_head_gain = 0.5f;

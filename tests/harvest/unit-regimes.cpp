@@ -239,6 +239,14 @@ TEST_CASE("regimes: per-component ratios update harvest's MultiDiscrete policy o
         return Vector(trainer.policy().actor().head().parameters());
     };
     CHECK(recurrent(true) != recurrent(false));
+    // the memory estimate counts the per-component log-probabilities the setting keeps
+    PpoConfig with = c;
+    with.per_component_ratio = true;
+    const ActionSpace space = ActionSpace::multi_discrete({16, 6, 4, 4, 4, 4, 7, 16});
+    const TrainingMemory off = estimate_training_memory(432, space, c, 0);
+    const TrainingMemory on = estimate_training_memory(432, space, with, 0);
+    CHECK(on.rollout - off.rollout == doctest::Approx(256.0 * 8 * sizeof(float)));
+    CHECK(on.workspaces > off.workspaces);
 }
 
 TEST_CASE("regimes: RecurrentPpo refuses naive masking by name") {
