@@ -83,10 +83,14 @@ public:
 
     /// log p(action) for sample b (one component).
     T log_prob(Eigen::Index b, int action) const { return log_probs_(action, b); }
+    /// log p(choice) of component c alone, for sample b.
+    T component_log_prob(Eigen::Index b, int c, int choice) const {
+        return log_probs_(offsets_[c] + choice, b);
+    }
     /// log p(action) for sample b: the sum over components of the chosen entries' log p.
     T log_prob(Eigen::Index b, std::span<const int> action) const {
         T sum = 0;
-        for (int c = 0; c < components(); ++c) sum += log_probs_(offsets_[c] + action[c], b);
+        for (int c = 0; c < components(); ++c) sum += component_log_prob(b, c, action[c]);
         return sum;
     }
 

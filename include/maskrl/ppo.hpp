@@ -212,10 +212,7 @@ void Ppo<E>::sample_actions(const Eigen::Ref<const Matrix>& obs, int t) {
             const std::span<const int> chosen =
                 std::span<const int>(step_actions_).subspan((first + b) * k, k);
             const auto slot = static_cast<std::size_t>(rollout.slot(t, first + b));
-            rollout.log_probs[slot] = dist.log_prob(b, chosen);
-            for (std::size_t c = 0; rollout.keeps_component_log_probs() && c < k; ++c)
-                rollout.component_log_probs[slot * k + c] =
-                    dist.log_probs()(dist.offset(static_cast<int>(c)) + chosen[c], b);
+            rollout.record_log_probs(slot, dist, b, chosen);
         }
     }
 }

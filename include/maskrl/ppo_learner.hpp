@@ -444,10 +444,7 @@ MinibatchLoss BasicPpoLearner<T>::minibatch_gradients(Eigen::Index size, const s
         std::copy_n(rollout_.actions.begin() + static_cast<std::ptrdiff_t>(i) * k, k,
                     mb_actions_.begin() + b * k);
         mb_old_log_probs_(b) = rollout_.log_probs[i];
-        for (Eigen::Index c = 0; rollout_.keeps_component_log_probs() && c < k; ++c)
-            mb_old_component_log_probs_(c, b) =
-                rollout_.component_log_probs[i * static_cast<std::size_t>(k) +
-                                             static_cast<std::size_t>(c)];
+        rollout_.copy_component_log_probs(i, mb_old_component_log_probs_, b);
         mb_old_values_(b) = rollout_.values[i];
         mb_returns_(b) = rollout_.returns[i];
     }

@@ -117,7 +117,7 @@ inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<co
             for (std::size_t c = 0; c < k; ++c) {
                 const auto ci = static_cast<Eigen::Index>(c);
                 const float component_log_ratio =
-                    dist.log_probs()(dist.offset(static_cast<int>(c)) + action[c], b) -
+                    dist.component_log_prob(b, static_cast<int>(c), action[c]) -
                     old_component_log_probs(ci, b);
                 log_ratio += component_log_ratio;
                 scratch(ci) = surrogate_of(component_log_ratio, advantage, inv_k, outside);

@@ -315,10 +315,7 @@ void RecurrentPpo<E>::sample_actions(const Matrix& logits, int t) {
     for (int b = 0; b < m; ++b) {
         const std::span<const int> chosen = std::span<const int>(step_actions_).subspan(b * k, k);
         const auto slot = static_cast<std::size_t>(index(t, b));
-        rollout_.log_probs[slot] = dist_.log_prob(b, chosen);
-        for (std::size_t c = 0; rollout_.keeps_component_log_probs() && c < k; ++c)
-            rollout_.component_log_probs[slot * k + c] =
-                dist_.log_probs()(dist_.offset(static_cast<int>(c)) + chosen[c], b);
+        rollout_.record_log_probs(slot, dist_, b, chosen);
     }
 }
 
@@ -394,10 +391,7 @@ Eigen::Index RecurrentPpo<E>::gather(std::span<const Eigen::Index> sequences) {
         mb_valid_masks_.col(j) = rollout_.masks.col(static_cast<Eigen::Index>(i));
         mb_advantages_(j) = rollout_.advantages[i];
         mb_old_log_probs_(j) = rollout_.log_probs[i];
-        for (Eigen::Index c = 0; rollout_.keeps_component_log_probs() && c < k; ++c)
-            mb_old_component_log_probs_(c, j) =
-                rollout_.component_log_probs[i * static_cast<std::size_t>(k) +
-                                             static_cast<std::size_t>(c)];
+        rollout_.copy_component_log_probs(i, mb_old_component_log_probs_, j);
         mb_old_values_(j) = rollout_.values[i];
         mb_returns_(j) = rollout_.returns[i];
         std::copy_n(rollout_.actions.begin() + static_cast<std::ptrdiff_t>(i * k), k,

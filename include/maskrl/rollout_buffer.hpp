@@ -62,6 +62,29 @@ struct RolloutBuffer {
     /// Whether the per-component log-probabilities are kept.
     bool keeps_component_log_probs() const { return !component_log_probs.empty(); }
 
+    /// Records, at `slot`, the log-probability under sample b of `dist` (a
+    /// BasicMaskedCategorical) of the choices `chosen`, one per component, and each component's
+    /// own where they are kept.
+    template <class Distribution>
+    void record_log_probs(std::size_t slot, const Distribution& dist, Eigen::Index b,
+                          std::span<const int> chosen) {
+        log_probs[slot] = dist.log_prob(b, chosen);
+        if (!keeps_component_log_probs()) return;
+        const std::size_t k = chosen.size();
+        for (std::size_t c = 0; c < k; ++c)
+            component_log_probs[slot * k + c] =
+                dist.component_log_prob(b, static_cast<int>(c), chosen[c]);
+    }
+
+    /// Copies slot i's per-component log-probabilities into column `column` of `out`
+    /// (components x minibatch); nothing where they are not kept.
+    void copy_component_log_probs(std::size_t i, Matrix& out, Eigen::Index column) const {
+        if (!keeps_component_log_probs()) return;
+        const auto k = static_cast<std::size_t>(out.rows());
+        for (std::size_t c = 0; c < k; ++c)
+            out(static_cast<Eigen::Index>(c), column) = component_log_probs[i * k + c];
+    }
+
     /// Transitions in all.
     Eigen::Index size() const { return static_cast<Eigen::Index>(n_steps) * copies; }
     /// Copies per block.
