@@ -183,6 +183,10 @@ add_test(NAME check-setup-names-missing-package
             ${CMAKE_CURRENT_BINARY_DIR}/check-setup)
 set_tests_properties(check-setup-names-missing-package PROPERTIES SKIP_RETURN_CODE 77)
 
+# docs/CONCEPTS.md's header table names each header's own includes, and every header.
+add_test(NAME docs/header-table
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docs/header-table.sh ${PROJECT_SOURCE_DIR})
+
 # The maskrl-nav example: its parts and its command line.
 if(MASKRL_BUILD_EXAMPLES)
     file(GLOB MASKRL_EXAMPLE_TESTS CONFIGURE_DEPENDS
