@@ -30,6 +30,6 @@ if(MASKRL_HAVE_MPI)
 endif()
 
 # maskrl-harvest: the four regimes of Huang and Ontanon's masking study on the harvest task.
-add_executable(maskrl-harvest harvest/main.cpp harvest/train.cpp)
+add_executable(maskrl-harvest harvest/main.cpp harvest/train.cpp harvest/export.cpp)
 target_link_libraries(maskrl-harvest PRIVATE maskrl_programs_core maskrl_program_flags
     CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -264,18 +264,31 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMAND maskrl-export-cue ${MASKRL_CUE_DIR}
         DEPENDS maskrl-export-cue
         COMMENT "a GRU policy of the cue corridor, exported to C")
-    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C} ${MASKRL_SMALL_C} ${MASKRL_CUE_C})
+    # conv policies (the harvest study's 10x10 and 24x24 networks, random weights, normalised
+    # observations), exported by the library directly
+    add_executable(maskrl-export-grid export/grid_gen.cpp)
+    target_link_libraries(maskrl-export-grid PRIVATE maskrl_programs_core)
+    set(MASKRL_GRID_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-grid)
+    set(MASKRL_GRID_C ${MASKRL_GRID_DIR}/grid10.c ${MASKRL_GRID_DIR}/grid10_q8.c
+        ${MASKRL_GRID_DIR}/grid24.c ${MASKRL_GRID_DIR}/grid24_q8.c)
+    add_custom_command(OUTPUT ${MASKRL_GRID_C}
+        COMMAND maskrl-export-grid ${MASKRL_GRID_DIR}
+        DEPENDS maskrl-export-grid
+        COMMENT "conv policies of the harvest maps, exported to C")
+    add_library(maskrl-exported-c STATIC ${MASKRL_EXPORTED_C} ${MASKRL_SMALL_C} ${MASKRL_CUE_C}
+        ${MASKRL_GRID_C})
     set_target_properties(maskrl-exported-c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
         C_EXTENSIONS OFF)
     target_compile_options(maskrl-exported-c PRIVATE -Wall -Wextra -Werror -pedantic)
     target_include_directories(maskrl-exported-c PUBLIC ${MASKRL_EXPORT_DIR})
-    target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR})
+    target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR}
+        ${MASKRL_GRID_DIR})
     target_link_libraries(maskrl-exported-c PUBLIC m)
     add_executable(maskrl-export-tests main.cpp export/unit-export-c.cpp)
     maskrl_test_program(maskrl-export-tests)
     maskrl_unity(maskrl-export-tests 2)
     target_include_directories(maskrl-export-tests PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav
-        ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR})
+        ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR} ${MASKRL_GRID_DIR})
     target_compile_definitions(maskrl-export-tests PRIVATE
         MASKRL_CUE_POLICY="${MASKRL_CUE_DIR}/cue_gru.mrl")
     target_link_libraries(maskrl-export-tests PRIVATE maskrl-exported-c

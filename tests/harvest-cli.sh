@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # maskrl-harvest in seconds: two short runs write result.json with the fields the comparison
-# reads and curve.svg; bad flags exit non-zero naming the flag.
+# reads, curve.svg and agent.mrl; export turns the agent into C that compiles as C99 (with a C
+# compiler at hand); bad flags and files exit non-zero naming the flag or the file.
 # Usage: harvest-cli.sh <maskrl-harvest> <scratch dir>
 set -uo pipefail
 harvest=$1
@@ -124,6 +125,37 @@ expect_error "--policy-head-gain: Value 11 not in range" \
 touch "$work/file"
 expect_error "--out $work/file: cannot create the folder" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"
+
+# export: the masking run's agent as C (float32 and int8), strict C99
+agent="$work/masking/agent.mrl"
+[ -f "$agent" ] || fail "train wrote no agent.mrl"
+for weights in float32 int8; do
+    if "$harvest" export --agent "$agent" --weights $weights --prefix "h_$weights" \
+        --out "$work/c" >"$work/export-$weights.log" 2>&1; then
+        grep -q "4x4 map, $weights weights, observations normalised" "$work/export-$weights.log" ||
+            fail "export --weights $weights: $(cat "$work/export-$weights.log")"
+        grep -q "27 x 4 x 4 -> conv16k2 -> 16 x 3 x 3" "$work/c/h_$weights.h" ||
+            fail "export --weights $weights: the header does not name the trunk"
+        if command -v cc >/dev/null; then
+            cc -std=c99 -Wall -Wextra -Werror -pedantic -c "$work/c/h_$weights.c" \
+                -o "$work/c/h_$weights.o" || fail "h_$weights.c does not compile as C99"
+        fi
+    else
+        fail "export --weights $weights exited non-zero: $(cat "$work/export-$weights.log")"
+    fi
+done
+expect_error "h_float32.h exists (--force replaces it)" \
+    export --agent "$agent" --prefix h_float32 --out "$work/c"
+"$harvest" export --agent "$agent" --prefix h_float32 --out "$work/c" --force >/dev/null ||
+    fail "export --force did not replace the files"
+expect_error "$work/masking/result.json: not a maskrl checkpoint" \
+    export --agent "$work/masking/result.json" --out "$work/c"
+head -c 200 "$agent" >"$work/cut.mrl"
+expect_error "$work/cut.mrl" export --agent "$work/cut.mrl" --out "$work/c"
+expect_error "--prefix: '9x' is not a C identifier" \
+    export --agent "$agent" --prefix 9x --out "$work/c"
+expect_error "--weights: int4 not in {float32,int8}" \
+    export --agent "$agent" --weights int4 --out "$work/c"
 
 [ $failures -eq 0 ] && echo "maskrl-harvest: all checks passed"
 exit $((failures > 0))

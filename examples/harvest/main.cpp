@@ -1,12 +1,13 @@
 // maskrl-harvest: Huang and Ontanon's comparison of ways to handle invalid actions (masking,
 // naive masking, a penalty, masking removed at evaluation) on the microRTS-style harvest task
-// (maskrl/envs/harvest.hpp). The subcommand lives in train.cpp; this wires it up and reports
-// errors.
+// (maskrl/envs/harvest.hpp). The subcommands live in train.cpp and export.cpp; this wires them
+// up and reports errors.
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
 
+#include "export.hpp"
 #include "train.hpp"
 
 int main(int argc, char** argv) {
@@ -14,6 +15,7 @@ int main(int argc, char** argv) {
                  "penalty and masking removed, on the study's harvest maps"};
     app.require_subcommand(1);
     harvest_example::setup_train(app);
+    harvest_example::setup_export(app);
     try {
         app.parse(argc, argv);  // the subcommand runs in its callback
     } catch (const CLI::ParseError& e) {

@@ -1,5 +1,5 @@
 // maskrl-harvest train: one run of one regime on one map, into an output folder
-// (result.json, curve.svg, episodes.csv).
+// (result.json, curve.svg, episodes.csv, agent.mrl).
 
 #include "train.hpp"
 
@@ -17,6 +17,7 @@
 #include <type_traits>
 #include <vector>
 
+#include <maskrl/checkpoint.hpp>
 #include <maskrl/evaluate.hpp>
 #include <maskrl/file_io.hpp>
 #include <maskrl/ppo.hpp>
@@ -119,7 +120,7 @@ std::string episodes_csv(const std::vector<Episode>& episodes) {
     return text;
 }
 
-/// Trains, evaluates and writes `out`/result.json, curve.svg and episodes.csv.
+/// Trains, evaluates and writes `out`/result.json, curve.svg, episodes.csv and agent.mrl.
 void run_train(const RunSettings& s, const fs::path& out, double progress_seconds) {
     std::error_code ec;
     fs::create_directories(out, ec);
@@ -235,9 +236,22 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
             {"invalid_per_episode", unmasked.reported_invalid_per_episode()},
             {"mask_forbidden_choices_per_episode", unmasked.invalid_actions_per_episode()}};
     }
-    maskrl::write_file_atomically(out / "result.json", result.dump(2) + "\n");
+    // the agent: its policy, the observation statistics it acts with, and the map (what
+    // `export` needs to rebuild the environment's grid and action space); result.json last,
+    // as it marks a finished run (scripts/harvest-comparison.sh skips those)
+    maskrl::CheckpointSections agent;
+    maskrl::store_policy(agent, trainer.policy());
+    if (s.normalize_observations)
+        agent["observation_normalizer"] = trainer.observation_normalizer().encode();
+    agent["harvest"] = json{{"map", s.map_size},
+                            {"regime", std::string(to_string(s.regime))},
+                            {"seed", s.seed},
+                            {"steps", trainer.total_steps()}}
+                           .dump();
+    maskrl::write_file_atomically(out / "agent.mrl", maskrl::encode_checkpoint(agent));
     maskrl::write_file_atomically(out / "curve.svg", curve_svg(episodes, s));
     maskrl::write_file_atomically(out / "episodes.csv", episodes_csv(episodes));
+    maskrl::write_file_atomically(out / "result.json", result.dump(2) + "\n");
     std::printf("final_return %.2f, first_step_return_40 %s, approx_kl %.4f, invalid per "
                 "episode %.2f; %s in %s\n",
                 result["final_return"].get<double>(), or_null(first_40).dump().c_str(),
@@ -256,8 +270,8 @@ void setup_train(CLI::App& app) {
     };
     auto flags = std::make_shared<Flags>();
     CLI::App* cmd = app.add_subcommand(
-        "train", "train one regime on one map; writes OUT/result.json, OUT/curve.svg and "
-                 "OUT/episodes.csv. "
+        "train", "train one regime on one map; writes OUT/result.json, OUT/curve.svg, "
+                 "OUT/episodes.csv and OUT/agent.mrl (the agent, for export). "
                  "Networks: the study's, a convolutional trunk then 128 ReLU units (4x4: " +
                      network_layers(4) + "; 10x10 and 16x16: " + network_layers(10) +
                      "; 24x24: " + network_layers(24) + ")");

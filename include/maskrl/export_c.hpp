@@ -4,6 +4,10 @@
 /// arrays, the forward pass, and the most probable or a sampled action under a mask. No heap, no
 /// Eigen, nothing from the C library but <math.h> (tanhf, expf, roundf, fabsf).
 ///
+/// An actor is dense layers, optionally behind a GRU or behind a conv trunk (Conv2d + ReLU and
+/// MaxPool2d(2) on a channel-major grid, as conv.hpp computes them), optionally after the
+/// observation normalisation of a run trained with it (the statistics frozen as constants).
+///
 /// Two weight formats: float32, and int8 with one scale per output channel (row) whose products
 /// accumulate in int32, the layer's input quantised to int8 with one scale per call (its largest
 /// magnitude over 127). The generated functions keep their scratch in static arrays (the RAM
@@ -24,6 +28,7 @@
 #include "maskrl/action_space.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/recurrent_policy.hpp"
 
@@ -36,6 +41,10 @@ enum class CWeights { float32, int8 };
 struct ExportCOptions {
     std::string prefix = "policy";     ///< C identifier prefix and file stem (policy.h, policy.c)
     CWeights weights = CWeights::float32;
+    /// The statistics of a run trained with normalize_observations (Ppo::observation_normalizer()):
+    /// the C code then normalises each observation with them, in float, before the network
+    /// reads it. Null: the observation goes to the network as it is.
+    const ObservationNormalizer* observation_normalizer = nullptr;
 };
 
 /// The generated files and what they cost on the target.
@@ -251,6 +260,85 @@ static void @P@_dense_q8(const float *in, int n_in, float *out, int n_out,
 }
 )C";
 
+inline constexpr std::string_view conv_template = R"C(
+/* out = relu(b + the k x k convolution of in), stride 1, no padding: in C x H x W
+ * channel-major, w row-major (O x C k k: [o][c][dy][dx]), out O x (H - k + 1) x (W - k + 1) */
+static void @P@_conv(const float *in, int C, int H, int W, int k, float *out, int O,
+                        const float *w, const float *b) {
+    const int Ho = H - k + 1, Wo = W - k + 1;
+    int o, c, dy, dx, y, x;
+    for (o = 0; o < O; ++o) {
+        float *plane = out + (long)o * Ho * Wo;
+        for (y = 0; y < Ho * Wo; ++y) plane[y] = 0.0f;
+        for (c = 0; c < C; ++c)
+            for (dy = 0; dy < k; ++dy)
+                for (dx = 0; dx < k; ++dx) {
+                    const float v = w[(((long)o * C + c) * k + dy) * k + dx];
+                    const float *src = in + ((long)c * H + dy) * W + dx;
+                    for (y = 0; y < Ho; ++y)
+                        for (x = 0; x < Wo; ++x) plane[y * Wo + x] += v * src[(long)y * W + x];
+                }
+        for (y = 0; y < Ho * Wo; ++y) {
+            const float z = plane[y] + b[o];
+            plane[y] = z > 0.0f ? z : 0.0f;
+        }
+    }
+}
+)C";
+
+inline constexpr std::string_view conv_q8_template = R"C(
+/* The int8 convolution: the input grid quantised with one scale (its largest magnitude
+ * / 127), int32 sums of int8 products, then each output plane's weight scale, the bias and
+ * a ReLU (layout as in a float convolution). */
+static void @P@_conv_q8(const float *in, int C, int H, int W, int k, float *out, int O,
+                           const signed char *w, const float *ws, const float *b) {
+    const int Ho = H - k + 1, Wo = W - k + 1;
+    const long n = (long)C * H * W;
+    int o, c, dy, dx, y, x;
+    long i;
+    float largest = 0.0f, scale;
+    for (i = 0; i < n; ++i)
+        if (fabsf(in[i]) > largest) largest = fabsf(in[i]);
+    scale = largest > 0.0f ? largest / 127.0f : 1.0f;
+    for (i = 0; i < n; ++i) {
+        float v = roundf(in[i] / scale);
+        @P@_q[i] = (signed char)(v > 127.0f ? 127.0f : v < -127.0f ? -127.0f : v);
+    }
+    for (o = 0; o < O; ++o)
+        for (y = 0; y < Ho; ++y)
+            for (x = 0; x < Wo; ++x) {
+                long sum = 0;
+                float z;
+                for (c = 0; c < C; ++c)
+                    for (dy = 0; dy < k; ++dy)
+                        for (dx = 0; dx < k; ++dx)
+                            sum += (long)w[(((long)o * C + c) * k + dy) * k + dx] *
+                                   (long)@P@_q[((long)c * H + y + dy) * W + x + dx];
+                z = (float)sum * (ws[o] * scale) + b[o];
+                out[((long)o * Ho + y) * Wo + x] = z > 0.0f ? z : 0.0f;
+            }
+}
+)C";
+
+inline constexpr std::string_view maxpool_template = R"C(
+/* out = the maximum of each 2 x 2 window of in (C x H x W; an odd last row or column is
+ * dropped), C x H/2 x W/2 */
+static void @P@_maxpool2(const float *in, int C, int H, int W, float *out) {
+    const int Ho = H / 2, Wo = W / 2;
+    int c, y, x;
+    for (c = 0; c < C; ++c)
+        for (y = 0; y < Ho; ++y)
+            for (x = 0; x < Wo; ++x) {
+                const float *p = in + ((long)c * H + 2 * y) * W + 2 * x;
+                float m = p[0];
+                if (p[1] > m) m = p[1];
+                if (p[W] > m) m = p[W];
+                if (p[W + 1] > m) m = p[W + 1];
+                out[((long)c * Ho + y) * Wo + x] = m;
+            }
+}
+)C";
+
 inline constexpr std::string_view gru_step_template = R"C(
 /* One GRU step (gates r, z, n): h = (1 - z) n + z h. */
 static void @P@_gru_step(const float *x) {
@@ -341,15 +429,35 @@ inline std::string dense_call(const std::string& P, bool int8, const std::string
          {"act", act}});
 }
 
-/// The C files for an actor made of an optional GRU and an MLP head (see export_c).
+/// A call of a conv routine: out = relu(conv(in) + b), float or int8.
+inline std::string conv_call(const std::string& P, bool int8, const std::string& in,
+                             const GridShape& grid, int kernel, const std::string& dst,
+                             int out_planes, const std::string& id) {
+    return fill_template(
+        "    @P@_conv@q8@(@in@, @C@, @H@, @W@, @k@, @dst@, @O@, @id@_w, @scales@@id@_b);\n",
+        {{"P", P},
+         {"q8", int8 ? "_q8" : ""},
+         {"in", in},
+         {"C", std::to_string(grid.channels)},
+         {"H", std::to_string(grid.height)},
+         {"W", std::to_string(grid.width)},
+         {"k", std::to_string(kernel)},
+         {"dst", dst},
+         {"O", std::to_string(out_planes)},
+         {"id", id},
+         {"scales", int8 ? id + "_s, " : ""}});
+}
+
+/// The C files for an actor made of an optional GRU or conv trunk and an MLP head (see
+/// export_c).
 inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSpace& space,
                                  const ExportCOptions& options) {
     const std::string& P = options.prefix;
-    if (!head.trunk().empty())
-        throw std::invalid_argument("export_c: the actor has a conv trunk (" +
-                                    head.trunk().describe() + "); the C export writes dense "
-                                    "layers (and a GRU) only, so a conv policy is served by "
-                                    "ActorCritic::act_greedy in C++");
+    const ConvStack& trunk = head.trunk();
+    const ObservationNormalizer* normalizer = options.observation_normalizer;
+    if (gru && !trunk.empty())
+        throw std::invalid_argument("export_c: a GRU before a conv trunk is not a network "
+                                    "maskrl builds");
     if (!valid_c_prefix(P))
         throw std::invalid_argument("export_c: prefix '" + P.substr(0, 60) +
                                     "' is not a C identifier of 1 to 40 characters");
@@ -363,16 +471,46 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
     const bool int8 = options.weights == CWeights::int8;
     const int inputs = gru ? gru->input_size() : head.input_size();
     const int units = gru ? gru->hidden_size() : 0;
+    if (normalizer && normalizer->size() != inputs)
+        throw std::invalid_argument("export_c: the observation statistics are of " +
+                                    std::to_string(normalizer->size()) +
+                                    "-value observations, the actor reads " +
+                                    std::to_string(inputs));
     ExportedC out;
     out.parameters = static_cast<long long>(head.parameters().size()) +
                      (gru ? static_cast<long long>(gru->parameters().size()) : 0);
+    // the scratch arrays _a and _b hold every layer's input and output in turn: the widest
+    // dense layer, the trunk's grids, and the normalised observation
     int widest = head.input_size();
     for (int l = 0; l < head.layer_count(); ++l) widest = std::max(widest, head.sizes()[l + 1]);
-    const int quantised = std::max({widest, inputs, units});
+    int largest_grid = 0;  // the largest grid a convolution reads (int8: quantised at once)
+    for (int l = 0; l < trunk.layer_count(); ++l) {
+        const GridShape in = l == 0 ? trunk.input_shape() : trunk.output_shape(l - 1);
+        widest = std::max(widest, static_cast<int>(in.size()));
+        widest = std::max(widest, static_cast<int>(trunk.output_shape(l).size()));
+        if (trunk.layers()[static_cast<std::size_t>(l)].kind == ConvLayer::Kind::conv)
+            largest_grid = std::max(largest_grid, static_cast<int>(in.size()));
+    }
+    if (normalizer) widest = std::max(widest, inputs);
+    const int quantised = std::max({widest, inputs, units, largest_grid});
     const std::string H = std::to_string(units), G = std::to_string(3 * units);
 
     // the constant data (weights, biases, scales) and the static state, in the order used
-    std::string data, gru_step, layers;
+    std::string data, gru_step, layers, routines;
+    if (normalizer) {
+        std::vector<float> mean(static_cast<std::size_t>(inputs)),
+            inverse_deviation(static_cast<std::size_t>(inputs));
+        for (int i = 0; i < inputs; ++i) {
+            mean[static_cast<std::size_t>(i)] = static_cast<float>(normalizer->mean()(i));
+            inverse_deviation[static_cast<std::size_t>(i)] =
+                static_cast<float>(1.0 / std::sqrt(normalizer->variance()(i) + 1e-8));
+        }
+        data += "static const float " + P + "_obs_mean[" + std::to_string(inputs) + "] = {" +
+                c_array_body(mean, c_literal) + "};\n";
+        data += "static const float " + P + "_obs_scale[" + std::to_string(inputs) + "] = {" +
+                c_array_body(inverse_deviation, c_literal) + "};\n";
+        out.weight_bytes += 8LL * inputs;
+    }
     if (gru) {
         const std::string id_i = P + "_gru_i", id_h = P + "_gru_h";
         emit_weights(id_i, gru->input_weights(), int8, data, out);
@@ -392,7 +530,36 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
                          {"hidden_gates", dense_call(P, int8, P + "_h", units, P + "_gh",
                                                      3 * units, id_h, "0")}});
     }
-    // the head's layers ping-pong between the scratch arrays _a and _b, the last into logits
+    // each layer reads the scratch array `current` and writes the other, the last into logits
+    std::string current = P + "_a";
+    const auto other = [&] { return current == P + "_a" ? P + "_b" : P + "_a"; };
+    const int stages = trunk.layer_count() + head.layer_count();
+    bool any_conv = false, any_pool = false;
+    for (int l = 0; l < trunk.layer_count(); ++l) {
+        const ConvLayer& layer = trunk.layers()[static_cast<std::size_t>(l)];
+        const GridShape in = l == 0 ? trunk.input_shape() : trunk.output_shape(l - 1);
+        const GridShape o = trunk.output_shape(l);
+        const std::string dst = other();
+        if (layer.kind == ConvLayer::Kind::conv) {
+            const std::string id = P + "_conv" + std::to_string(l);
+            emit_weights(id, trunk.weight(head.parameters().data(), l), int8, data, out);
+            emit_bias(id, trunk.bias(head.parameters().data(), l), data, out);
+            out.macs += static_cast<long long>(o.size()) * in.channels * layer.kernel *
+                        layer.kernel;
+            layers += conv_call(P, int8, current, in, layer.kernel, dst, o.channels, id);
+            any_conv = true;
+        } else {
+            layers += fill_template("    @P@_maxpool2(@in@, @C@, @H@, @W@, @dst@);\n",
+                                    {{"P", P},
+                                     {"in", current},
+                                     {"C", std::to_string(in.channels)},
+                                     {"H", std::to_string(in.height)},
+                                     {"W", std::to_string(in.width)},
+                                     {"dst", dst}});
+            any_pool = true;
+        }
+        current = dst;
+    }
     for (int l = 0; l < head.layer_count(); ++l) {
         const auto w = head.weight(l);
         const int rows = static_cast<int>(w.rows()), cols = static_cast<int>(w.cols());
@@ -402,12 +569,14 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
         out.macs += static_cast<long long>(rows) * cols;
         const bool hidden = l + 1 < head.layer_count();
         const std::string act = !hidden ? "0" : head.activation() == Activation::relu ? "1" : "2";
-        const std::string in = l % 2 == 0 ? P + "_a" : P + "_b";
-        const std::string dst =
-            l + 1 == head.layer_count() ? "logits" : (l % 2 == 0 ? P + "_b" : P + "_a");
-        layers += dense_call(P, int8, in, cols, dst, rows, id, act);
+        const std::string dst = hidden ? other() : "logits";
+        layers += dense_call(P, int8, current, cols, dst, rows, id, act);
+        current = dst;
     }
-    out.scratch_bytes += (head.layer_count() > 1 ? 2LL : 1LL) * 4 * widest +
+    if (any_conv)
+        routines += fill_template(int8 ? conv_q8_template : conv_template, {{"P", P}});
+    if (any_pool) routines += fill_template(maxpool_template, {{"P", P}});
+    out.scratch_bytes += (stages > 1 ? 2LL : 1LL) * 4 * widest +
                          (int8 ? 1LL * quantised : 0) + 4LL * space.size();
 
     std::string guard = P + "_H";
@@ -415,10 +584,20 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
     std::string nvec, shape = std::to_string(inputs);
     for (std::size_t c = 0; c < space.nvec.size(); ++c)
         nvec += (c ? ", " : "") + std::to_string(space.nvec[c]);
+    if (!trunk.empty()) shape = trunk.describe() + ", then " + std::to_string(head.sizes()[0]);
     if (gru) shape += " -> GRU " + H;
     for (std::size_t i = 1; i < head.sizes().size(); ++i)
         shape += " x " + std::to_string(head.sizes()[i]);
     shape += head.activation() == Activation::relu ? ", ReLU" : ", tanh";
+    std::string notes = gru ? fill_template(memory_note_template, {{"P", P}}) : "";
+    if (!trunk.empty())
+        notes += " * The observation is the grid, channel-major: plane c, row y, column x at\n"
+                 " * (c * H + y) * W + x.\n";
+    if (normalizer)
+        notes += fill_template(
+            " * The observation is normalised first, with the training run's statistics frozen:\n"
+            " * clip((x - mean) / sqrt(var + 1e-8), -@clip@, @clip@), in float.\n",
+            {{"clip", c_literal(normalizer->clip())}});
     out.header = fill_template(header_template,
                       {{"P", P},
                        {"GUARD", guard},
@@ -426,7 +605,7 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
                                         : "float32 weights"},
                        {"shape", shape},
                        {"space", space.describe()},
-                       {"memory", gru ? fill_template(memory_note_template, {{"P", P}}) : ""},
+                       {"memory", notes},
                        {"inputs", std::to_string(inputs)},
                        {"mask_size", std::to_string(space.size())},
                        {"components", std::to_string(space.components())},
@@ -436,24 +615,37 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
     const std::string widest_s = std::to_string(widest);
     std::string s = fill_template(source_start_template, {{"P", P}, {"nvec", nvec}});
     s += data + "\n";
-    s += fill_template(head.layer_count() > 1 ? "static float @P@_a[@W@], @P@_b[@W@];\n"
-                                     : "static float @P@_a[@W@];\n",
+    s += fill_template(stages > 1 ? "static float @P@_a[@W@], @P@_b[@W@];\n"
+                                  : "static float @P@_a[@W@];\n",
               {{"P", P}, {"W", widest_s}});
     s += fill_template("static float @P@_out[@P@_MASK_SIZE];\n", {{"P", P}});
     s += fill_template(int8 ? dense_q8_template : dense_template,
               {{"P", P}, {"quantised", std::to_string(quantised)}});
+    s += routines;
     s += gru_step;
+    // the observation into _a (normalised where the run was), through the GRU if there is one
+    std::string first;
+    if (normalizer)
+        first = fill_template(
+            "    for (i = 0; i < @P@_OBSERVATIONS; ++i) {\n"
+            "        const float z = (observation[i] - @P@_obs_mean[i]) * @P@_obs_scale[i];\n"
+            "        @P@_a[i] = z > @clip@ ? @clip@ : z < -@clip@ ? -@clip@ : z;\n"
+            "    }\n",
+            {{"P", P}, {"clip", c_literal(normalizer->clip())}});
+    else if (!gru)
+        first = fill_template(
+            "    for (i = 0; i < @P@_OBSERVATIONS; ++i) @P@_a[i] = observation[i];\n", {{"P", P}});
+    if (gru)
+        first += fill_template("    @P@_gru_step(@x@);\n"
+                               "    for (i = 0; i < @H@; ++i) @P@_a[i] = @P@_h[i];\n",
+                               {{"P", P}, {"H", H}, {"x", normalizer ? P + "_a" : "observation"}});
     s += fill_template(reset_template,
               {{"P", P},
                {"clear_state",
                 gru ? fill_template("    int i;\n    for (i = 0; i < @H@; ++i) @P@_h[i] = 0.0f;\n",
                            {{"P", P}, {"H", H}})
                     : ""},
-               {"first_layer_input",
-                fill_template(gru ? "    @P@_gru_step(observation);\n"
-                           "    for (i = 0; i < @H@; ++i) @P@_a[i] = @P@_h[i];\n"
-                         : "    for (i = 0; i < @P@_OBSERVATIONS; ++i) @P@_a[i] = observation[i];\n",
-                     {{"P", P}, {"H", H}})},
+               {"first_layer_input", first},
                {"layers", layers}});
     s += fill_template(choose_template, {{"P", P}});
     out.source = std::move(s);

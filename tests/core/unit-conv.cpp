@@ -399,13 +399,14 @@ TEST_CASE("conv: the trunk's settings are saved, read back and checked") {
                          std::invalid_argument);
 }
 
-TEST_CASE("conv: the C export refuses a conv policy, saying why") {
+TEST_CASE("conv: the C export writes the trunk's layers (tests/export checks what they compute)") {
     ActorCritic policy(testing::MarkerGrid{}, marker_config().network);
     Rng rng(1);
     policy.init(rng);
-    CHECK_THROWS_WITH_AS(export_c(policy),
-                         doctest::Contains("export_c: the actor has a conv trunk (2 x 5 x 5 -> "
-                                           "conv16k3 -> 16 x 3 x 3); the C export writes dense "
-                                           "layers"),
-                         std::invalid_argument);
+    const ExportedC c = export_c(policy, {.prefix = "marker"});
+    CHECK(c.header.find("2 x 5 x 5 -> conv16k3 -> 16 x 3 x 3") != std::string::npos);
+    CHECK(c.source.find("marker_conv(marker_a, 2, 5, 5, 3, marker_b, 16, marker_conv0_w, "
+                        "marker_conv0_b);") != std::string::npos);
+    CHECK(c.source.find("maxpool2") == std::string::npos);  // no pool, no pool routine
+    CHECK(c.parameters == policy.actor().parameters().size());
 }

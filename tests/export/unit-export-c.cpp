@@ -22,10 +22,15 @@
 #include "agent.hpp"
 #include "evaluate.hpp"
 #include "export_nav_c.hpp"
+#include "grid_policies.hpp"
 
 extern "C" {
 #include "cue_gru.h"
 #include "cue_gru_q8.h"
+#include "grid10.h"
+#include "grid10_q8.h"
+#include "grid24.h"
+#include "grid24_q8.h"
 #include "nav_policy.h"
 #include "nav_policy_q8.h"
 #include "nav_robot.h"
@@ -351,4 +356,111 @@ TEST_CASE("export c: a GRU policy keeps its memory in C (the cue corridor)") {
     CHECK(solved_float >= 950);
     CHECK(solved_int8 >= 950);
     CHECK(largest < 1e-4);
+}
+
+namespace {
+
+/// One exported policy's entry points.
+struct CPolicy {
+    void (*logits)(const float*, float*);
+    int (*act_greedy)(const float*, const unsigned char*, int*);
+};
+
+/// How the C policy's logits and greedy choices compare with the library's on `states`.
+struct GridComparison {
+    long long components = 0, same = 0;
+    double largest = 0, logit_scale = 0;
+};
+
+GridComparison compare_grid(const grid_export::GridPolicy& g, const grid_export::States& states,
+                            CPolicy c) {
+    GridComparison r;
+    const int n_obs = g.policy.actor().input_size();
+    const auto mask_size = static_cast<std::size_t>(g.policy.action_space().size());
+    const std::size_t components = g.policy.action_space().nvec.size();
+    maskrl::Matrix raw(n_obs, 1), normalized(n_obs, 1);
+    maskrl::MlpWorkspace ws;
+    std::vector<float> c_logits(mask_size);
+    std::vector<int> library(components), exported(components);
+    const auto mask = std::make_unique<bool[]>(mask_size);
+    for (std::size_t t = 0; t < states.observations.size(); ++t) {
+        const std::vector<float>& obs = states.observations[t];
+        for (int i = 0; i < n_obs; ++i) raw(i, 0) = obs[static_cast<std::size_t>(i)];
+        g.normalizer.normalize(raw, normalized);
+        const maskrl::Matrix& lib = g.policy.actor().forward(normalized, ws);
+        c.logits(obs.data(), c_logits.data());
+        for (std::size_t a = 0; a < mask_size; ++a) {
+            const auto ai = static_cast<Eigen::Index>(a);
+            r.largest = std::max(r.largest, std::abs(static_cast<double>(c_logits[a]) - lib(ai, 0)));
+            r.logit_scale = std::max(r.logit_scale, std::abs(static_cast<double>(lib(ai, 0))));
+            mask[a] = states.masks[t][a] != 0;
+        }
+        g.policy.act_greedy({normalized.data(), static_cast<std::size_t>(n_obs)},
+                            {mask.get(), mask_size}, library);
+        REQUIRE(c.act_greedy(obs.data(), states.masks[t].data(), exported.data()) == 0);
+        for (std::size_t k = 0; k < components; ++k) {
+            ++r.components;
+            r.same += library[k] == exported[k];
+        }
+    }
+    return r;
+}
+
+}  // namespace
+
+TEST_CASE("export c: conv policies (grids, pools, normalised observations) act as the library's") {
+    // grid10 and grid24 (grid_policies.hpp; exported by maskrl-export-grid at build time): the
+    // harvest study's networks with random weights, after observation statistics from random
+    // play, on states of random-play episodes with other seeds. float32: the same logits up to
+    // rounding (the normalisation in float instead of double, sums of up to 4 608 products in
+    // another order: measured 2e-5 to 5e-5 on logits of 0.5 to 1.6, bounded here at 5e-4 of
+    // the logits' range) and every greedy choice the same. int8: each layer's input rounded to
+    // 8 bits moves the logits by about a hundredth of their range (measured 0.009 and 0.045),
+    // so a choice between two nearly equal logits may flip (measured 99.7 and 100 % equal);
+    // at least 95 % of the choices must agree.
+    struct Case {
+        int map, episodes;
+        CPolicy float32, int8;
+    };
+    for (const Case& k : {Case{10, 3, {grid10_logits, grid10_act_greedy},
+                               {grid10_q8_logits, grid10_q8_act_greedy}},
+                          Case{24, 1, {grid24_logits, grid24_act_greedy},
+                               {grid24_q8_logits, grid24_q8_act_greedy}}}) {
+        CAPTURE(k.map);
+        const grid_export::GridPolicy g = grid_export::make(k.map);
+        const grid_export::States states =
+            grid_export::random_play(k.map, k.episodes, 99 + static_cast<std::uint64_t>(k.map));
+        const GridComparison f = compare_grid(g, states, k.float32);
+        const GridComparison q = compare_grid(g, states, k.int8);
+        MESSAGE(k.map, "x", k.map, " conv policy in C over ", states.observations.size(),
+                " states: float32 largest logit difference ", f.largest, " (logits up to ",
+                f.logit_scale, "), greedy choices equal ", f.same, " of ", f.components,
+                "; int8 largest difference ", q.largest, ", choices equal ", q.same);
+        CHECK(f.same == f.components);
+        CHECK(f.largest < 5e-4 * std::max(1.0, f.logit_scale));
+        CHECK(static_cast<double>(q.same) >= 0.95 * static_cast<double>(q.components));
+        CHECK(q.largest < 0.1 * f.logit_scale);
+    }
+}
+
+TEST_CASE("export c: a conv policy's files say what they hold and cost") {
+    const grid_export::GridPolicy g = grid_export::make(24);
+    const maskrl::ExportedC c =
+        maskrl::export_c(g.policy, {.prefix = "g", .observation_normalizer = &g.normalizer});
+    // conv16k3 on 27 x 24 x 24, conv32k2 on 16 x 11 x 11, dense 800 -> 128 -> the heads
+    const long long heads = g.policy.action_space().size();
+    CHECK(c.macs == 16LL * 22 * 22 * 27 * 9 + 32LL * 10 * 10 * 16 * 4 + 800LL * 128 + 128 * heads);
+    CHECK(c.parameters == g.policy.actor().parameters().size());
+    CHECK(c.header.find("27 x 24 x 24 -> conv16k3 -> maxpool2 -> conv32k2 -> maxpool2") !=
+          std::string::npos);
+    CHECK(c.header.find("normalised first") != std::string::npos);
+    CHECK(c.source.find("g_maxpool2(") != std::string::npos);
+    // weights (4 bytes each, the biases included) and the statistics (8 bytes per input)
+    CHECK(c.weight_bytes == 4 * c.parameters + 8LL * 27 * 24 * 24);
+    // statistics of another size are refused
+    const maskrl::ObservationNormalizer wrong(10, 10.0f);
+    CHECK_THROWS_WITH_AS(maskrl::export_c(g.policy, {.observation_normalizer = &wrong}),
+                         doctest::Contains("statistics are of 10-value observations, the actor "
+                                           "reads 15552"),
+                         std::invalid_argument);
 }

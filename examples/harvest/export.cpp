@@ -1,0 +1,107 @@
+// maskrl-harvest export: a trained agent (OUT/agent.mrl of `train`) as dependency-free C99: the
+// conv trunk, the dense layers and the observation normalisation of the run, with masked
+// argmax and sampling (maskrl::export_c).
+
+#include "export.hpp"
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include <maskrl/checkpoint.hpp>
+#include <maskrl/envs/harvest.hpp>
+#include <maskrl/export_c.hpp>
+#include <maskrl/file_io.hpp>
+
+namespace harvest_example {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ExportFlags {
+    std::string agent, out, weights = "float32", prefix = "harvest_policy";
+    bool force = false;
+};
+
+/// The map an agent file was trained on (its "harvest" section), checked.
+int agent_map(const maskrl::CheckpointSections& sections, const std::string& origin) {
+    const std::string& text = maskrl::require_section(sections, "harvest", origin);
+    const nlohmann::json meta = nlohmann::json::parse(text, nullptr, false);
+    if (meta.is_discarded() || !meta.is_object() || !meta.contains("map") ||
+        !meta["map"].is_number_integer())
+        throw maskrl::CheckpointError(origin + " (harvest): not a JSON object with an integer "
+                                               "\"map\"");
+    const int map = meta["map"].get<int>();
+    if (map != 4 && map != 10 && map != 16 && map != 24)
+        throw maskrl::CheckpointError(origin + " (harvest): map " + std::to_string(map) +
+                                      ", expected 4, 10, 16 or 24");
+    return map;
+}
+
+void run_export(const ExportFlags& f) {
+    const std::string origin = f.agent;
+    const maskrl::CheckpointSections sections = maskrl::read_checkpoint_file(f.agent);
+    const int map = agent_map(sections, origin);
+    const maskrl::envs::Harvest env({.map_size = map});
+    const maskrl::ActorCritic policy = maskrl::load_policy(sections, origin, env);
+    std::optional<maskrl::ObservationNormalizer> normalizer;
+    if (const auto it = sections.find("observation_normalizer"); it != sections.end())
+        normalizer = maskrl::ObservationNormalizer::decode(
+            it->second, env.observation_size(), origin + " (observation_normalizer)");
+    const maskrl::ExportedC c = maskrl::export_c(
+        policy, {.prefix = f.prefix,
+                 .weights = f.weights == "int8" ? maskrl::CWeights::int8
+                                                : maskrl::CWeights::float32,
+                 .observation_normalizer = normalizer ? &*normalizer : nullptr});
+    const fs::path dir(f.out);
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (!fs::is_directory(dir))
+        throw maskrl::FileError("--out " + dir.string() + ": cannot create the folder" +
+                                (ec ? " (" + ec.message() + ")" : ""));
+    const fs::path header = dir / (f.prefix + ".h"), source = dir / (f.prefix + ".c");
+    for (const fs::path& p : {header, source})
+        if (!f.force && fs::exists(fs::symlink_status(p)))
+            throw maskrl::FileError("--out: " + p.string() +
+                                    " exists (--force replaces it)");
+    maskrl::write_file_atomically(header, c.header);
+    maskrl::write_file_atomically(source, c.source);
+    std::printf("wrote %s and %s: %dx%d map, %s weights%s, %lld parameters, %lld bytes of "
+                "constants, %lld bytes of static scratch, %lld multiply-adds per decision\n",
+                header.c_str(), source.c_str(), map, map, f.weights.c_str(),
+                normalizer ? ", observations normalised with the run's statistics" : "",
+                c.parameters, c.weight_bytes, c.scratch_bytes, c.macs);
+}
+
+}  // namespace
+
+void setup_export(CLI::App& app) {
+    auto f = std::make_shared<ExportFlags>();
+    CLI::App* cmd = app.add_subcommand(
+        "export", "write a trained agent (train's OUT/agent.mrl) as C99: PREFIX.h and PREFIX.c "
+                  "with the conv trunk, the dense layers, the run's observation "
+                  "normalisation, and masked argmax and sampling (docs/DEPLOY.md)");
+    cmd->add_option("--agent", f->agent, "the agent file (train's OUT/agent.mrl)")->required();
+    cmd->add_option("--out", f->out, "output folder (created if absent)")->required();
+    cmd->add_option("--weights", f->weights,
+                    "float32, or int8 (per-channel scales, int32 accumulation)")
+        ->check(CLI::IsMember({"float32", "int8"}))
+        ->capture_default_str();
+    cmd->add_option("--prefix", f->prefix, "the C names' prefix and file stem")
+        ->check([](const std::string& p) {
+            return maskrl::valid_c_prefix(p) ? std::string()
+                                             : "'" + p.substr(0, 60) +
+                                                   "' is not a C identifier of 1 to 40 "
+                                                   "characters";
+        })
+        ->capture_default_str();
+    cmd->add_flag("--force", f->force, "replace existing output files");
+    cmd->callback([f] { run_export(*f); });
+}
+
+}  // namespace harvest_example

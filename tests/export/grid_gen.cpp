@@ -1,0 +1,40 @@
+// Exports the conv policies of grid_policies.hpp (the harvest study's 10x10 and 24x24 networks,
+// with their observation statistics) to C: OUT/grid10.{h,c}, OUT/grid10_q8.{h,c}, OUT/grid24.{h,c}
+// and OUT/grid24_q8.{h,c}. The build runs it so that tests/export/unit-export-c.cpp can check
+// the exported conv layers, pools and normalisation against the library.
+//
+//     maskrl-export-grid OUT
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <maskrl/export_c.hpp>
+
+#include "grid_policies.hpp"
+
+int main(int argc, char** argv) try {
+    if (argc != 2) {
+        std::fprintf(stderr, "usage: maskrl-export-grid OUT\n");
+        return 2;
+    }
+    const std::filesystem::path out(argv[1]);
+    std::filesystem::create_directories(out);
+    for (const int map : {10, 24}) {
+        const grid_export::GridPolicy g = grid_export::make(map);
+        for (const bool int8 : {false, true}) {
+            const std::string prefix = "grid" + std::to_string(map) + (int8 ? "_q8" : "");
+            const maskrl::ExportedC c = maskrl::export_c(
+                g.policy, {.prefix = prefix,
+                           .weights = int8 ? maskrl::CWeights::int8 : maskrl::CWeights::float32,
+                           .observation_normalizer = &g.normalizer});
+            std::ofstream(out / (prefix + ".h")) << c.header;
+            std::ofstream(out / (prefix + ".c")) << c.source;
+        }
+    }
+    return 0;
+} catch (const std::exception& e) {
+    std::fprintf(stderr, "maskrl-export-grid: %s\n", e.what());
+    return 1;
+}

@@ -1,0 +1,104 @@
+#pragma once
+// The conv policies of the C export's tests: the harvest study's networks on its 10x10 and 24x24
+// maps (conv16k3-conv32k3 and conv16k3-maxpool2-conv32k2-maxpool2, then dense 128 ReLU), with
+// fixed random weights and observation statistics taken from random play. maskrl-export-grid
+// (grid_gen.cpp) exports them at build time; unit-export-c.cpp rebuilds the same ones here and
+// compares the C files with the library. No training: what is checked is that the C forward
+// pass computes the library's, which random weights exercise as well as trained ones.
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include <maskrl/envs/harvest.hpp>
+#include <maskrl/observation_normalizer.hpp>
+#include <maskrl/policy.hpp>
+#include <maskrl/random.hpp>
+
+namespace grid_export {
+
+/// A policy and the statistics it normalises its observations with.
+struct GridPolicy {
+    maskrl::ActorCritic policy;
+    maskrl::ObservationNormalizer normalizer;
+};
+
+/// The study's network for `map` (10 or 24), weights drawn with a seed of its own; the policy
+/// head's gain is 1, not the library's 0.01, so that the logits differ by more than rounding
+/// and the argmax is a real comparison.
+inline maskrl::NetworkConfig network(int map) {
+    maskrl::NetworkConfig net{{128}, {128}, maskrl::Activation::relu};
+    net.conv = map == 24 ? std::vector<maskrl::ConvLayer>{maskrl::ConvLayer::conv(16, 3),
+                                                          maskrl::ConvLayer::maxpool2(),
+                                                          maskrl::ConvLayer::conv(32, 2),
+                                                          maskrl::ConvLayer::maxpool2()}
+                         : std::vector<maskrl::ConvLayer>{maskrl::ConvLayer::conv(16, 3),
+                                                          maskrl::ConvLayer::conv(32, 3)};
+    net.policy_head_gain = 1.0;
+    return net;
+}
+
+/// The mask of `env`'s state: all open, then the study's restrictions.
+inline void mask_of(const maskrl::envs::Harvest& env, std::vector<unsigned char>& mask) {
+    const auto n = static_cast<std::size_t>(env.action_space().size());
+    const auto allowed = std::make_unique<bool[]>(n);
+    std::fill_n(allowed.get(), n, true);
+    env.action_mask({allowed.get(), n});
+    mask.assign(allowed.get(), allowed.get() + n);
+}
+
+/// States of `episodes` random-play episodes on `map` (uniform over the allowed choices of
+/// each component), each observation with its mask.
+struct States {
+    std::vector<std::vector<float>> observations;
+    std::vector<std::vector<unsigned char>> masks;
+};
+
+inline States random_play(int map, int episodes, std::uint64_t seed) {
+    maskrl::envs::Harvest env({.map_size = map});
+    const maskrl::ActionSpace space = env.action_space();
+    maskrl::Rng rng(seed);
+    States out;
+    std::vector<float> obs(static_cast<std::size_t>(env.observation_size()));
+    std::vector<unsigned char> mask;
+    std::vector<int> action(space.nvec.size());
+    for (int e = 0; e < episodes; ++e) {
+        env.reset(0, obs);
+        for (bool done = false; !done;) {
+            mask_of(env, mask);
+            out.observations.push_back(obs);
+            out.masks.push_back(mask);
+            int first = 0;
+            for (std::size_t c = 0; c < space.nvec.size(); ++c) {
+                const int n = space.nvec[c];
+                std::vector<int> allowed;
+                for (int a = 0; a < n; ++a)
+                    if (mask[static_cast<std::size_t>(first + a)]) allowed.push_back(a);
+                action[c] = allowed[rng.below(allowed.size())];
+                first += n;
+            }
+            const auto r = env.step(action, obs);
+            done = r.terminated || r.truncated;
+        }
+    }
+    return out;
+}
+
+/// The policy for `map` (10 or 24) and its statistics from 5 random-play episodes.
+inline GridPolicy make(int map) {
+    maskrl::envs::Harvest env({.map_size = map});
+    GridPolicy g{maskrl::ActorCritic(env, network(map)),
+                 maskrl::ObservationNormalizer(env.observation_size(), 10.0f)};
+    maskrl::Rng rng(20261224 + static_cast<std::uint64_t>(map));
+    g.policy.init(rng);
+    const States states = random_play(map, 5, 7 + static_cast<std::uint64_t>(map));
+    maskrl::Matrix batch(env.observation_size(), static_cast<Eigen::Index>(states.observations.size()));
+    for (std::size_t j = 0; j < states.observations.size(); ++j)
+        for (int i = 0; i < env.observation_size(); ++i)
+            batch(i, static_cast<Eigen::Index>(j)) = states.observations[j][static_cast<std::size_t>(i)];
+    g.normalizer.update(batch);
+    return g;
+}
+
+}  // namespace grid_export
