@@ -200,10 +200,11 @@ if(MASKRL_BUILD_EXAMPLES)
         MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     doctest_discover_tests(maskrl-nav-tests TEST_PREFIX "example/")
-    # maskrl-harvest: short runs write result.json and curve.svg; bad flags are named
+    # maskrl-harvest: short runs write result.json, curve.svg and agent.mrl, export writes C99;
+    # bad flags and files are named (a nav agent stands for a checkpoint of another program)
     add_test(NAME maskrl-harvest-cli
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/harvest-cli.sh $<TARGET_FILE:maskrl-harvest>
-                ${CMAKE_CURRENT_BINARY_DIR}/harvest-cli)
+                ${CMAKE_CURRENT_BINARY_DIR}/harvest-cli ${PROJECT_SOURCE_DIR}/models/nav-small64.mrl)
     add_test(NAME maskrl-nav-cli
         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nav-cli.sh $<TARGET_FILE:maskrl-nav>
                 ${CMAKE_CURRENT_BINARY_DIR}/nav-cli)
@@ -265,12 +266,15 @@ if(MASKRL_BUILD_EXAMPLES)
         DEPENDS maskrl-export-cue
         COMMENT "a GRU policy of the cue corridor, exported to C")
     # conv policies (the harvest study's 10x10 and 24x24 networks, random weights, normalised
-    # observations), exported by the library directly
+    # observations) and three small ones (a pool of an odd grid last, one dense layer, a GRU;
+    # normalised observations), exported by the library directly
     add_executable(maskrl-export-grid export/grid_gen.cpp)
     target_link_libraries(maskrl-export-grid PRIVATE maskrl_programs_core)
     set(MASKRL_GRID_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-grid)
     set(MASKRL_GRID_C ${MASKRL_GRID_DIR}/grid10.c ${MASKRL_GRID_DIR}/grid10_q8.c
-        ${MASKRL_GRID_DIR}/grid24.c ${MASKRL_GRID_DIR}/grid24_q8.c)
+        ${MASKRL_GRID_DIR}/grid24.c ${MASKRL_GRID_DIR}/grid24_q8.c ${MASKRL_GRID_DIR}/odd_pool.c
+        ${MASKRL_GRID_DIR}/odd_pool_q8.c ${MASKRL_GRID_DIR}/single_layer.c
+        ${MASKRL_GRID_DIR}/gru_normalized.c)
     add_custom_command(OUTPUT ${MASKRL_GRID_C}
         COMMAND maskrl-export-grid ${MASKRL_GRID_DIR}
         DEPENDS maskrl-export-grid

@@ -2,10 +2,12 @@
 # maskrl-harvest in seconds: two short runs write result.json with the fields the comparison
 # reads, curve.svg and agent.mrl; export turns the agent into C that compiles as C99 (with a C
 # compiler at hand); bad flags and files exit non-zero naming the flag or the file.
-# Usage: harvest-cli.sh <maskrl-harvest> <scratch dir>
+# Usage: harvest-cli.sh <maskrl-harvest> <scratch dir> <a maskrl checkpoint that is not a
+#        harvest agent (the export must refuse it)>
 set -uo pipefail
 harvest=$1
 work=$2
+other_agent=$3
 rm -rf "$work"
 mkdir -p "$work"
 failures=0
@@ -136,10 +138,9 @@ for weights in float32 int8; do
             fail "export --weights $weights: $(cat "$work/export-$weights.log")"
         grep -q "27 x 4 x 4 -> conv16k2 -> 16 x 3 x 3" "$work/c/h_$weights.h" ||
             fail "export --weights $weights: the header does not name the trunk"
-        if command -v cc >/dev/null; then
-            cc -std=c99 -Wall -Wextra -Werror -pedantic -c "$work/c/h_$weights.c" \
-                -o "$work/c/h_$weights.o" || fail "h_$weights.c does not compile as C99"
-        fi
+        # the build has a C compiler (the export tests need one); CC names another
+        "${CC:-cc}" -std=c99 -Wall -Wextra -Werror -pedantic -c "$work/c/h_$weights.c" \
+            -o "$work/c/h_$weights.o" || fail "h_$weights.c does not compile as C99"
     else
         fail "export --weights $weights exited non-zero: $(cat "$work/export-$weights.log")"
     fi
@@ -150,6 +151,8 @@ expect_error "h_float32.h exists (--force replaces it)" \
     fail "export --force did not replace the files"
 expect_error "$work/masking/result.json: not a maskrl checkpoint" \
     export --agent "$work/masking/result.json" --out "$work/c"
+expect_error "no 'harvest' section (the map it was trained on): not an agent written by" \
+    export --agent "$other_agent" --out "$work/c"
 head -c 200 "$agent" >"$work/cut.mrl"
 expect_error "$work/cut.mrl" export --agent "$work/cut.mrl" --out "$work/c"
 expect_error "--prefix: '9x' is not a C identifier" \

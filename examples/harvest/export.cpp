@@ -5,12 +5,17 @@
 #include "export.hpp"
 
 #include <CLI/CLI.hpp>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <unistd.h>
+#include <utility>
+#include <vector>
 
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/harvest.hpp>
@@ -30,7 +35,12 @@ struct ExportFlags {
 
 /// The map an agent file was trained on (its "harvest" section), checked.
 int agent_map(const maskrl::CheckpointSections& sections, const std::string& origin) {
-    const std::string& text = maskrl::require_section(sections, "harvest", origin);
+    const auto it = sections.find("harvest");
+    if (it == sections.end())
+        throw maskrl::CheckpointError(origin + ": no 'harvest' section (the map it was trained "
+                                               "on): not an agent written by maskrl-harvest "
+                                               "train");
+    const std::string& text = it->second;
     const nlohmann::json meta = nlohmann::json::parse(text, nullptr, false);
     if (meta.is_discarded() || !meta.is_object() || !meta.contains("map") ||
         !meta["map"].is_number_integer())
@@ -69,8 +79,30 @@ void run_export(const ExportFlags& f) {
         if (!f.force && fs::exists(fs::symlink_status(p)))
             throw maskrl::FileError("--out: " + p.string() +
                                     " exists (--force replaces it)");
-    maskrl::write_file_atomically(header, c.header);
-    maskrl::write_file_atomically(source, c.source);
+    // both or neither: each staged in a temporary file beside it, then both renamed
+    std::vector<std::pair<fs::path, fs::path>> staged;  // (file, its temporary)
+    try {
+        for (const auto& [path, text] : {std::pair{header, &c.header}, std::pair{source, &c.source}}) {
+            const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
+            if (!kind.empty())
+                throw maskrl::FileError(path.string() + ": is " + kind +
+                                        "; only a regular file or a new path is written");
+            staged.emplace_back(path, maskrl::write_temporary_beside(path, *text));
+        }
+        for (std::size_t i = 0; i < staged.size(); ++i)
+            if (::rename(staged[i].second.c_str(), staged[i].first.c_str()) != 0) {
+                const int error = errno;
+                staged.erase(staged.begin(), staged.begin() + static_cast<long>(i));
+                throw maskrl::FileError(staged.front().first.string() +
+                                        ": renaming its temporary file failed (" +
+                                        std::strerror(error) + ")");
+            }
+        staged.clear();
+    } catch (...) {
+        for (const auto& [path, tmp] : staged) ::unlink(tmp.c_str());
+        throw;
+    }
+    maskrl::sync_folder_of(header);
     std::printf("wrote %s and %s: %dx%d map, %s weights%s, %lld parameters, %lld bytes of "
                 "constants, %lld bytes of static scratch, %lld multiply-adds per decision\n",
                 header.c_str(), source.c_str(), map, map, f.weights.c_str(),

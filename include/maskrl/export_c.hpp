@@ -52,7 +52,8 @@ struct ExportedC {
     std::string header, source;   ///< <prefix>.h and <prefix>.c
     long long weight_bytes = 0;   ///< constant data: weights, biases, scales (flash)
     long long scratch_bytes = 0;  ///< static buffers (RAM)
-    long long macs = 0;           ///< multiply-accumulates per decision
+    long long macs = 0;           ///< multiply-accumulates of the layers per decision (not
+                                  ///< counting the normalisation or the pools' comparisons)
     long long parameters = 0;     ///< the actor's parameters
 };
 
@@ -476,6 +477,20 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
                                     std::to_string(normalizer->size()) +
                                     "-value observations, the actor reads " +
                                     std::to_string(inputs));
+    if (normalizer) {
+        const auto finite = [](double x) { return std::isfinite(static_cast<float>(x)); };
+        if (!finite(normalizer->clip()))
+            throw std::invalid_argument("export_c: the observation statistics' clip is not a "
+                                        "finite float");
+        for (int i = 0; i < inputs; ++i)
+            if (!finite(normalizer->mean()(i)) ||
+                !finite(1.0 / std::sqrt(normalizer->variance()(i) + 1e-8)))
+                throw std::invalid_argument(
+                    "export_c: the observation statistics of value " + std::to_string(i) +
+                    " (mean " + std::to_string(normalizer->mean()(i)) + ", variance " +
+                    std::to_string(normalizer->variance()(i)) +
+                    ") give a non-finite float mean or scale");
+    }
     ExportedC out;
     out.parameters = static_cast<long long>(head.parameters().size()) +
                      (gru ? static_cast<long long>(gru->parameters().size()) : 0);
@@ -667,8 +682,9 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
 /// `mask` holds P_MASK_SIZE entries (nonzero: allowed); `action` receives one choice per
 /// component; `u` holds one uniform draw in [0, 1) per component (the caller's generator). Both
 /// return 0, or -1 when a component has no allowed choice (the action is then untouched; with
-/// memory, the state has still advanced). Throws std::invalid_argument for a bad prefix or a
-/// non-finite parameter.
+/// memory, the state has still advanced). Throws std::invalid_argument for a bad prefix, a
+/// non-finite parameter, or observation statistics (ExportCOptions::observation_normalizer) of
+/// another size than the actor's input or with a non-finite float mean, scale or clip.
 inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& options = {}) {
     return detail::export_policy_c(policy.actor(), nullptr, policy.action_space(), options);
 }

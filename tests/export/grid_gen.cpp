@@ -1,7 +1,9 @@
 // Exports the conv policies of grid_policies.hpp (the harvest study's 10x10 and 24x24 networks,
 // with their observation statistics) to C: OUT/grid10.{h,c}, OUT/grid10_q8.{h,c}, OUT/grid24.{h,c}
-// and OUT/grid24_q8.{h,c}. The build runs it so that tests/export/unit-export-c.cpp can check
-// the exported conv layers, pools and normalisation against the library.
+// and OUT/grid24_q8.{h,c}; and the small ones: OUT/odd_pool.{h,c}, OUT/odd_pool_q8.{h,c},
+// OUT/single_layer.{h,c} and OUT/gru_normalized.{h,c}. The build runs it so that
+// tests/export/unit-export-c.cpp can check the exported conv layers, pools and normalisation
+// against the library.
 //
 //     maskrl-export-grid OUT
 #include <cstdio>
@@ -21,6 +23,25 @@ int main(int argc, char** argv) try {
     }
     const std::filesystem::path out(argv[1]);
     std::filesystem::create_directories(out);
+    const auto write = [&](const std::string& prefix, const maskrl::ExportedC& c) {
+        std::ofstream(out / (prefix + ".h")) << c.header;
+        std::ofstream(out / (prefix + ".c")) << c.source;
+    };
+    const grid_export::GridPolicy pool = grid_export::make_odd_pool();
+    write("odd_pool", maskrl::export_c(pool.policy, {.prefix = "odd_pool",
+                                                     .observation_normalizer = &pool.normalizer}));
+    write("odd_pool_q8",
+          maskrl::export_c(pool.policy, {.prefix = "odd_pool_q8",
+                                         .weights = maskrl::CWeights::int8,
+                                         .observation_normalizer = &pool.normalizer}));
+    const grid_export::GridPolicy single = grid_export::make_single_layer();
+    write("single_layer",
+          maskrl::export_c(single.policy, {.prefix = "single_layer",
+                                            .observation_normalizer = &single.normalizer}));
+    const grid_export::RecurrentPolicy gru = grid_export::make_recurrent();
+    write("gru_normalized",
+          maskrl::export_c(gru.policy, {.prefix = "gru_normalized",
+                                        .observation_normalizer = &gru.normalizer}));
     for (const int map : {10, 24}) {
         const grid_export::GridPolicy g = grid_export::make(map);
         for (const bool int8 : {false, true}) {
@@ -29,8 +50,7 @@ int main(int argc, char** argv) try {
                 g.policy, {.prefix = prefix,
                            .weights = int8 ? maskrl::CWeights::int8 : maskrl::CWeights::float32,
                            .observation_normalizer = &g.normalizer});
-            std::ofstream(out / (prefix + ".h")) << c.header;
-            std::ofstream(out / (prefix + ".c")) << c.source;
+            write(prefix, c);
         }
     }
     return 0;

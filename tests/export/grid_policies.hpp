@@ -3,7 +3,9 @@
 // maps (conv16k3-conv32k3 and conv16k3-maxpool2-conv32k2-maxpool2, then dense 128 ReLU), with
 // fixed random weights and observation statistics taken from random play. maskrl-export-grid
 // (grid_gen.cpp) exports them at build time; unit-export-c.cpp rebuilds the same ones here and
-// compares the C files with the library. No training: what is checked is that the C forward
+// compares the C files with the library. Beside them, three small policies for the other paths
+// of the export: a trunk that ends in a pool of an odd grid, a single dense layer, and a GRU
+// actor, each with observation statistics. No training: what is checked is that the C forward
 // pass computes the library's, which random weights exercise as well as trained ones.
 #include <algorithm>
 #include <cstdint>
@@ -15,6 +17,7 @@
 #include <maskrl/observation_normalizer.hpp>
 #include <maskrl/policy.hpp>
 #include <maskrl/random.hpp>
+#include <maskrl/recurrent_policy.hpp>
 
 namespace grid_export {
 
@@ -99,6 +102,75 @@ inline GridPolicy make(int map) {
             batch(i, static_cast<Eigen::Index>(j)) = states.observations[j][static_cast<std::size_t>(i)];
     g.normalizer.update(batch);
     return g;
+}
+
+/// Statistics of `n`-value observations, clipped at 3, from 64 draws whose means and spreads
+/// differ per value.
+inline maskrl::ObservationNormalizer random_statistics(int n, std::uint64_t seed) {
+    maskrl::ObservationNormalizer statistics(n, 3.0f);
+    maskrl::Rng rng(seed);
+    maskrl::Matrix batch(n, 64);
+    for (Eigen::Index j = 0; j < batch.cols(); ++j)
+        for (int i = 0; i < n; ++i)
+            batch(i, j) = static_cast<float>(0.5 * (i % 7) - 1.0 + (0.5 + 0.1 * (i % 5)) * rng.normal());
+    statistics.update(batch);
+    return statistics;
+}
+
+/// `count` observations of `n` values spread four times as widely as random_statistics' draws,
+/// so that many normalised values pass the clip.
+inline std::vector<std::vector<float>> random_observations(int n, int count, std::uint64_t seed) {
+    maskrl::Rng rng(seed);
+    std::vector<std::vector<float>> out(static_cast<std::size_t>(count),
+                                        std::vector<float>(static_cast<std::size_t>(n)));
+    for (auto& obs : out)
+        for (int i = 0; i < n; ++i)
+            obs[static_cast<std::size_t>(i)] =
+                static_cast<float>(0.5 * (i % 7) - 1.0 + 4.0 * (0.5 + 0.1 * (i % 5)) * rng.normal());
+    return out;
+}
+
+/// A trunk that ends in a pool of an odd grid: 3 x 7 x 7 -> conv4k2 -> conv4k2 -> maxpool2
+/// (5 x 5 -> 2 x 2: the last row and column dropped), dense 8 tanh, MultiDiscrete([3, 4]).
+inline GridPolicy make_odd_pool() {
+    maskrl::NetworkConfig net{{8}, {8}, maskrl::Activation::tanh};
+    net.conv = {maskrl::ConvLayer::conv(4, 2), maskrl::ConvLayer::conv(4, 2),
+                maskrl::ConvLayer::maxpool2()};
+    net.policy_head_gain = 1.0;
+    GridPolicy g{maskrl::ActorCritic(3 * 7 * 7, maskrl::ActionSpace::multi_discrete({3, 4}), net,
+                                     maskrl::GridShape{3, 7, 7}),
+                 random_statistics(3 * 7 * 7, 31)};
+    maskrl::Rng rng(32);
+    g.policy.init(rng);
+    return g;
+}
+
+/// A single dense layer (no hidden one): 5 inputs, 4 actions.
+inline GridPolicy make_single_layer() {
+    maskrl::NetworkConfig net{{}, {8}, maskrl::Activation::relu};
+    net.policy_head_gain = 1.0;
+    GridPolicy g{maskrl::ActorCritic(5, maskrl::ActionSpace::discrete(4), net),
+                 random_statistics(5, 41)};
+    maskrl::Rng rng(42);
+    g.policy.init(rng);
+    return g;
+}
+
+/// A GRU actor (8 units, then dense 8 tanh) on 6 inputs, 3 actions, with statistics.
+struct RecurrentPolicy {
+    maskrl::RecurrentActorCritic policy;
+    maskrl::ObservationNormalizer normalizer;
+};
+
+inline RecurrentPolicy make_recurrent() {
+    maskrl::NetworkConfig net{{8}, {8}, maskrl::Activation::tanh};
+    net.policy_head_gain = 1.0;
+    RecurrentPolicy r{maskrl::RecurrentActorCritic(6, maskrl::ActionSpace::discrete(3), net,
+                                                   {.hidden = 8}),
+                      random_statistics(6, 51)};
+    maskrl::Rng rng(52);
+    r.policy.init(rng);
+    return r;
 }
 
 }  // namespace grid_export

@@ -9,6 +9,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <vector>
 
 #include <maskrl/checkpoint.hpp>
@@ -31,6 +32,10 @@ extern "C" {
 #include "grid10_q8.h"
 #include "grid24.h"
 #include "grid24_q8.h"
+#include "gru_normalized.h"
+#include "odd_pool.h"
+#include "odd_pool_q8.h"
+#include "single_layer.h"
 #include "nav_policy.h"
 #include "nav_policy_q8.h"
 #include "nav_robot.h"
@@ -412,7 +417,7 @@ TEST_CASE("export c: conv policies (grids, pools, normalised observations) act a
     // grid10 and grid24 (grid_policies.hpp; exported by maskrl-export-grid at build time): the
     // harvest study's networks with random weights, after observation statistics from random
     // play, on states of random-play episodes with other seeds. float32: the same logits up to
-    // rounding (the normalisation in float instead of double, sums of up to 4 608 products in
+    // rounding (the normalisation in float instead of double, sums of up to 1 152 products in
     // another order: measured 2e-5 to 5e-5 on logits of 0.5 to 1.6, bounded here at 5e-4 of
     // the logits' range) and every greedy choice the same. int8: each layer's input rounded to
     // 8 bits moves the logits by about a hundredth of their range (measured 0.009 and 0.045),
@@ -457,10 +462,102 @@ TEST_CASE("export c: a conv policy's files say what they hold and cost") {
     CHECK(c.source.find("g_maxpool2(") != std::string::npos);
     // weights (4 bytes each, the biases included) and the statistics (8 bytes per input)
     CHECK(c.weight_bytes == 4 * c.parameters + 8LL * 27 * 24 * 24);
+    // statistics whose mean is out of float's range (a crafted file) are refused, by value
+    std::string bytes = g.normalizer.encode();
+    const double huge = 1e300;
+    std::memcpy(bytes.data() + 8 * (3 + 5), &huge, 8);  // the mean of value 5
+    const maskrl::ObservationNormalizer out_of_range =
+        maskrl::ObservationNormalizer::decode(bytes, g.normalizer.size(), "crafted");
+    CHECK_THROWS_WITH_AS(maskrl::export_c(g.policy, {.observation_normalizer = &out_of_range}),
+                         doctest::Contains("statistics of value 5 (mean 1000000"),
+                         std::invalid_argument);
     // statistics of another size are refused
     const maskrl::ObservationNormalizer wrong(10, 10.0f);
     CHECK_THROWS_WITH_AS(maskrl::export_c(g.policy, {.observation_normalizer = &wrong}),
                          doctest::Contains("statistics are of 10-value observations, the actor "
                                            "reads 15552"),
                          std::invalid_argument);
+}
+
+TEST_CASE("export c: a pool of an odd grid last, one dense layer, a GRU: normalised in C") {
+    // odd_pool, single_layer and gru_normalized (grid_policies.hpp), exported with observation
+    // statistics clipped at 3, on observations spread four times as widely as the statistics'
+    // draws (so the clip is reached): the C logits against the library's forward pass on the
+    // normalised observation, float32 to rounding (each logit a sum of at most 147 products),
+    // int8 to a tenth of the logits' range; the GRU's state carried in both over 40 steps.
+    const auto largest_difference = [](const float* c, const maskrl::Matrix& lib, double& scale) {
+        double largest = 0;
+        for (Eigen::Index a = 0; a < lib.rows(); ++a) {
+            largest = std::max(largest, std::abs(static_cast<double>(c[a]) - lib(a, 0)));
+            scale = std::max(scale, std::abs(static_cast<double>(lib(a, 0))));
+        }
+        return largest;
+    };
+    maskrl::MlpWorkspace ws;
+    maskrl::Matrix raw, normalized;
+    const auto normalize = [&](const maskrl::ObservationNormalizer& n, const std::vector<float>& obs) {
+        raw.resize(static_cast<Eigen::Index>(obs.size()), 1);
+        for (std::size_t i = 0; i < obs.size(); ++i) raw(static_cast<Eigen::Index>(i), 0) = obs[i];
+        n.normalize(raw, normalized);
+        return (normalized.array().abs() == n.clip()).count();  // values at the clip
+    };
+    {
+        const grid_export::GridPolicy g = grid_export::make_odd_pool();
+        const auto observations = grid_export::random_observations(147, 300, 61);
+        double f = 0, q = 0, scale = 0;
+        long long clipped = 0;
+        float logits[odd_pool_MASK_SIZE];
+        for (const auto& obs : observations) {
+            clipped += normalize(g.normalizer, obs);
+            const maskrl::Matrix& lib = g.policy.actor().forward(normalized, ws);
+            odd_pool_logits(obs.data(), logits);
+            f = std::max(f, largest_difference(logits, lib, scale));
+            odd_pool_q8_logits(obs.data(), logits);
+            q = std::max(q, largest_difference(logits, lib, scale));
+        }
+        MESSAGE("odd pool (", g.policy.actor().trunk().describe(), "): largest logit difference "
+                "float32 ", f, ", int8 ", q, " (logits up to ", scale, "); ", clipped,
+                " normalised values at the clip");
+        CHECK(clipped > 0);
+        CHECK(f < 1e-5 * std::max(1.0, scale));
+        CHECK(q < 0.1 * scale);
+    }
+    {
+        const grid_export::GridPolicy g = grid_export::make_single_layer();
+        REQUIRE(g.policy.actor().layer_count() == 1);
+        const auto observations = grid_export::random_observations(5, 300, 62);
+        double f = 0, scale = 0;
+        long long clipped = 0;
+        float logits[single_layer_MASK_SIZE];
+        for (const auto& obs : observations) {
+            clipped += normalize(g.normalizer, obs);
+            const maskrl::Matrix& lib = g.policy.actor().forward(normalized, ws);
+            single_layer_logits(obs.data(), logits);
+            f = std::max(f, largest_difference(logits, lib, scale));
+        }
+        MESSAGE("single dense layer: largest logit difference ", f, " (logits up to ", scale,
+                "); ", clipped, " normalised values at the clip");
+        CHECK(clipped > 0);
+        CHECK(f < 1e-5 * std::max(1.0, scale));
+    }
+    {
+        const grid_export::RecurrentPolicy r = grid_export::make_recurrent();
+        const auto observations = grid_export::random_observations(6, 40, 63);
+        maskrl::RecurrentWorkspace rws;
+        maskrl::Matrix state = maskrl::Matrix::Zero(r.policy.actor().state_size(), 1);
+        const std::uint8_t no_start = 0;
+        double f = 0, scale = 0;
+        float logits[gru_normalized_MASK_SIZE];
+        gru_normalized_reset();
+        for (const auto& obs : observations) {
+            normalize(r.normalizer, obs);
+            const maskrl::Matrix lib = r.policy.actor().forward(normalized, {&no_start, 1}, state, rws);
+            state = r.policy.actor().states(rws);
+            gru_normalized_logits(obs.data(), logits);
+            f = std::max(f, largest_difference(logits, lib, scale));
+        }
+        MESSAGE("GRU with normalised observations, 40 steps: largest logit difference ", f,
+                " (logits up to ", scale, ")");
+        CHECK(f < 1e-5 * std::max(1.0, scale));
+    }
 }
