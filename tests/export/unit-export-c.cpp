@@ -501,44 +501,47 @@ TEST_CASE("export c: a pool of an odd grid last, one dense layer, a GRU: normali
         n.normalize(raw, normalized);
         return (normalized.array().abs() == n.clip()).count();  // values at the clip
     };
+    // a feed-forward policy's C logits (float32, then optionally int8) on `count` observations:
+    // the largest difference of each, the logits' range and the values normalised to the clip
+    struct Differences {
+        double float32 = 0, int8 = 0, scale = 0;
+        long long clipped = 0;
+    };
+    using Logits = void (*)(const float*, float*);
+    const auto compare = [&](const grid_export::GridPolicy& g, int count, std::uint64_t seed,
+                             Logits float32, Logits int8) {
+        Differences d;
+        std::vector<float> logits(static_cast<std::size_t>(g.policy.action_space().size()));
+        for (const auto& obs :
+             grid_export::random_observations(g.policy.actor().input_size(), count, seed)) {
+            d.clipped += normalize(g.normalizer, obs);
+            const maskrl::Matrix& lib = g.policy.actor().forward(normalized, ws);
+            float32(obs.data(), logits.data());
+            d.float32 = std::max(d.float32, largest_difference(logits.data(), lib, d.scale));
+            if (!int8) continue;
+            int8(obs.data(), logits.data());
+            d.int8 = std::max(d.int8, largest_difference(logits.data(), lib, d.scale));
+        }
+        return d;
+    };
     {
         const grid_export::GridPolicy g = grid_export::make_odd_pool();
-        const auto observations = grid_export::random_observations(147, 300, 61);
-        double f = 0, q = 0, scale = 0;
-        long long clipped = 0;
-        float logits[odd_pool_MASK_SIZE];
-        for (const auto& obs : observations) {
-            clipped += normalize(g.normalizer, obs);
-            const maskrl::Matrix& lib = g.policy.actor().forward(normalized, ws);
-            odd_pool_logits(obs.data(), logits);
-            f = std::max(f, largest_difference(logits, lib, scale));
-            odd_pool_q8_logits(obs.data(), logits);
-            q = std::max(q, largest_difference(logits, lib, scale));
-        }
+        const Differences d = compare(g, 300, 61, odd_pool_logits, odd_pool_q8_logits);
         MESSAGE("odd pool (", g.policy.actor().trunk().describe(), "): largest logit difference "
-                "float32 ", f, ", int8 ", q, " (logits up to ", scale, "); ", clipped,
-                " normalised values at the clip");
-        CHECK(clipped > 0);
-        CHECK(f < 1e-5 * std::max(1.0, scale));
-        CHECK(q < 0.1 * scale);
+                "float32 ", d.float32, ", int8 ", d.int8, " (logits up to ", d.scale, "); ",
+                d.clipped, " normalised values at the clip");
+        CHECK(d.clipped > 0);
+        CHECK(d.float32 < 1e-5 * std::max(1.0, d.scale));
+        CHECK(d.int8 < 0.1 * d.scale);
     }
     {
         const grid_export::GridPolicy g = grid_export::make_single_layer();
         REQUIRE(g.policy.actor().layer_count() == 1);
-        const auto observations = grid_export::random_observations(5, 300, 62);
-        double f = 0, scale = 0;
-        long long clipped = 0;
-        float logits[single_layer_MASK_SIZE];
-        for (const auto& obs : observations) {
-            clipped += normalize(g.normalizer, obs);
-            const maskrl::Matrix& lib = g.policy.actor().forward(normalized, ws);
-            single_layer_logits(obs.data(), logits);
-            f = std::max(f, largest_difference(logits, lib, scale));
-        }
-        MESSAGE("single dense layer: largest logit difference ", f, " (logits up to ", scale,
-                "); ", clipped, " normalised values at the clip");
-        CHECK(clipped > 0);
-        CHECK(f < 1e-5 * std::max(1.0, scale));
+        const Differences d = compare(g, 300, 62, single_layer_logits, nullptr);
+        MESSAGE("single dense layer: largest logit difference ", d.float32, " (logits up to ",
+                d.scale, "); ", d.clipped, " normalised values at the clip");
+        CHECK(d.clipped > 0);
+        CHECK(d.float32 < 1e-5 * std::max(1.0, d.scale));
     }
     {
         const grid_export::RecurrentPolicy r = grid_export::make_recurrent();
