@@ -236,20 +236,27 @@ static void @P@_dense(const float *in, int n_in, float *out, int n_out,
 
 inline constexpr std::string_view dense_q8_template = R"C(static signed char @P@_q[@quantised@];
 
-/* The int8 layer: the input quantised with one scale (its largest magnitude / 127),
- * int32 sums of int8 products, then each row's weight scale, the bias and act. */
+/* in[0 .. n) into @P@_q as int8 with one scale (its largest magnitude / 127); returns it */
+static float @P@_quantise(const float *in, long n) {
+    long i;
+    float largest = 0.0f, scale;
+    for (i = 0; i < n; ++i)
+        if (fabsf(in[i]) > largest) largest = fabsf(in[i]);
+    scale = largest > 0.0f ? largest / 127.0f : 1.0f;
+    for (i = 0; i < n; ++i) {
+        float v = roundf(in[i] / scale);
+        @P@_q[i] = (signed char)(v > 127.0f ? 127.0f : v < -127.0f ? -127.0f : v);
+    }
+    return scale;
+}
+
+/* The int8 layer: the input quantised (@P@_quantise), int32 sums of int8 products, then
+ * each row's weight scale, the bias and act. */
 static void @P@_dense_q8(const float *in, int n_in, float *out, int n_out,
                             const signed char *w, const float *ws, const float *b,
                             int act) {
     int r, c;
-    float largest = 0.0f, scale;
-    for (c = 0; c < n_in; ++c)
-        if (fabsf(in[c]) > largest) largest = fabsf(in[c]);
-    scale = largest > 0.0f ? largest / 127.0f : 1.0f;
-    for (c = 0; c < n_in; ++c) {
-        float v = roundf(in[c] / scale);
-        @P@_q[c] = (signed char)(v > 127.0f ? 127.0f : v < -127.0f ? -127.0f : v);
-    }
+    const float scale = @P@_quantise(in, n_in);
     for (r = 0; r < n_out; ++r) {
         const signed char *row = w + (long)r * n_in;
         long sum = 0;
@@ -288,23 +295,14 @@ static void @P@_conv(const float *in, int C, int H, int W, int k, float *out, in
 )C";
 
 inline constexpr std::string_view conv_q8_template = R"C(
-/* The int8 convolution: the input grid quantised with one scale (its largest magnitude
- * / 127), int32 sums of int8 products, then each output plane's weight scale, the bias and
- * a ReLU (layout as in a float convolution). */
+/* The int8 convolution: the input grid quantised (@P@_quantise), int32 sums of int8
+ * products, then each output plane's weight scale, the bias and a ReLU (layout as in a
+ * float convolution). */
 static void @P@_conv_q8(const float *in, int C, int H, int W, int k, float *out, int O,
                            const signed char *w, const float *ws, const float *b) {
     const int Ho = H - k + 1, Wo = W - k + 1;
-    const long n = (long)C * H * W;
+    const float scale = @P@_quantise(in, (long)C * H * W);
     int o, c, dy, dx, y, x;
-    long i;
-    float largest = 0.0f, scale;
-    for (i = 0; i < n; ++i)
-        if (fabsf(in[i]) > largest) largest = fabsf(in[i]);
-    scale = largest > 0.0f ? largest / 127.0f : 1.0f;
-    for (i = 0; i < n; ++i) {
-        float v = roundf(in[i] / scale);
-        @P@_q[i] = (signed char)(v > 127.0f ? 127.0f : v < -127.0f ? -127.0f : v);
-    }
     for (o = 0; o < O; ++o)
         for (y = 0; y < Ho; ++y)
             for (x = 0; x < Wo; ++x) {
