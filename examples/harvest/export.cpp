@@ -5,17 +5,12 @@
 #include "export.hpp"
 
 #include <CLI/CLI.hpp>
-#include <cerrno>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-#include <unistd.h>
-#include <utility>
-#include <vector>
 
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/envs/harvest.hpp>
@@ -79,30 +74,10 @@ void run_export(const ExportFlags& f) {
         if (!f.force && fs::exists(fs::symlink_status(p)))
             throw maskrl::FileError("--out: " + p.string() +
                                     " exists (--force replaces it)");
-    // both or neither: each staged in a temporary file beside it, then both renamed
-    std::vector<std::pair<fs::path, fs::path>> staged;  // (file, its temporary)
-    try {
-        for (const auto& [path, text] : {std::pair{header, &c.header}, std::pair{source, &c.source}}) {
-            const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
-            if (!kind.empty())
-                throw maskrl::FileError(path.string() + ": is " + kind +
-                                        "; only a regular file or a new path is written");
-            staged.emplace_back(path, maskrl::write_temporary_beside(path, *text));
-        }
-        for (std::size_t i = 0; i < staged.size(); ++i)
-            if (::rename(staged[i].second.c_str(), staged[i].first.c_str()) != 0) {
-                const int error = errno;
-                staged.erase(staged.begin(), staged.begin() + static_cast<long>(i));
-                throw maskrl::FileError(staged.front().first.string() +
-                                        ": renaming its temporary file failed (" +
-                                        std::strerror(error) + ")");
-            }
-        staged.clear();
-    } catch (...) {
-        for (const auto& [path, tmp] : staged) ::unlink(tmp.c_str());
-        throw;
-    }
-    maskrl::sync_folder_of(header);
+    maskrl::StagedFiles staged;  // both or neither
+    staged.add(header, c.header);
+    staged.add(source, c.source);
+    staged.commit();
     std::printf("wrote %s and %s: %dx%d map, %s weights%s, %lld parameters, %lld bytes of "
                 "constants, %lld bytes of static scratch, %lld multiply-adds per decision\n",
                 header.c_str(), source.c_str(), map, map, f.weights.c_str(),

@@ -122,48 +122,16 @@ inline void write_text_file(const fs::path& path, const std::string& text) {
     maskrl::write_file_atomically(path, text);
 }
 
-/// Files written all or nothing: each staged in a temporary file beside its name as it is
-/// added, and all renamed into place by commit(). Until then no name is touched; a failure
-/// (or the object's end without a commit) removes every temporary file.
+/// maskrl::StagedFiles that also holds back a stop by SIGINT or SIGTERM while its temporary
+/// files exist (WritingOutputs).
 class StagedFiles {
   public:
-    StagedFiles() = default;
-    StagedFiles(const StagedFiles&) = delete;
-    StagedFiles& operator=(const StagedFiles&) = delete;
-    ~StagedFiles() {
-        for (const auto& [path, tmp] : staged_) ::unlink(tmp.c_str());
-    }
-
-    /// Stages `bytes` for `path` (absent or a regular file; anything else is refused by name).
-    void add(const fs::path& path, std::string_view bytes) {
-        std::error_code ec;
-        const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
-        if (!kind.empty())
-            throw maskrl::FileError(path.string() + ": is " + kind +
-                                    "; only a regular file or a new path is written");
-        staged_.emplace_back(path, maskrl::write_temporary_beside(path, bytes));
-    }
-
-    /// Renames every staged file into place. Renames do not fail in a folder where the
-    /// temporary files could be created, short of the disk failing; if one does, the ones
-    /// not yet renamed are removed and the error names the file.
-    void commit() {
-        for (std::size_t i = 0; i < staged_.size(); ++i) {
-            const auto& [path, tmp] = staged_[i];
-            if (::rename(tmp.c_str(), path.c_str()) != 0) {
-                const int error = errno;
-                staged_.erase(staged_.begin(), staged_.begin() + static_cast<long>(i));
-                throw maskrl::FileError(path.string() + ": renaming its temporary file failed (" +
-                                        std::strerror(error) + ")");
-            }
-        }
-        for (const auto& [path, tmp] : staged_) maskrl::sync_folder_of(path);
-        staged_.clear();
-    }
+    void add(const fs::path& path, std::string_view bytes) { files_.add(path, bytes); }
+    void commit() { files_.commit(); }
 
   private:
-    const WritingOutputs writing_;  // a stop waits until the temporary files are gone
-    std::vector<std::pair<fs::path, fs::path>> staged_;  // (name, its temporary file)
+    const WritingOutputs writing_;  // declared first: destroyed after the files' cleanup
+    maskrl::StagedFiles files_;
 };
 
 /// Refuses an empty output path up front (`flag` names the option), instead of failing after

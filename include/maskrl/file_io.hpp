@@ -13,6 +13,9 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <system_error>
+#include <utility>
+#include <vector>
 
 #if __has_include(<unistd.h>) && __has_include(<fcntl.h>)
 #include <fcntl.h>
@@ -97,6 +100,50 @@ inline void sync_folder_of(const std::filesystem::path& path) {
         ::close(dir);
     }
 }
+
+/// Files written all or nothing: each staged in a temporary file beside its name as it is
+/// added (write_temporary_beside), and all renamed into place by commit(). Until then no name
+/// is touched; a failure, or the object's end without a commit, removes every temporary file.
+class StagedFiles {
+public:
+    StagedFiles() = default;
+    StagedFiles(const StagedFiles&) = delete;
+    StagedFiles& operator=(const StagedFiles&) = delete;
+    ~StagedFiles() {
+        for (const auto& [path, tmp] : staged_) ::unlink(tmp.c_str());
+    }
+
+    /// Stages `bytes` for `path` (absent or a regular file; anything else is refused by name).
+    void add(const std::filesystem::path& path, std::string_view bytes) {
+        std::error_code ec;
+        const std::string kind = special_file_kind(std::filesystem::symlink_status(path, ec));
+        if (!kind.empty())
+            throw FileError(path.string() + ": is " + kind +
+                            "; only a regular file or a new path is written");
+        staged_.emplace_back(path, write_temporary_beside(path, bytes));
+    }
+
+    /// Renames every staged file into place. Renames do not fail in a folder where the
+    /// temporary files could be created, short of the disk failing; if one does, the ones
+    /// not yet renamed are removed and the error names the file.
+    void commit() {
+        for (std::size_t i = 0; i < staged_.size(); ++i) {
+            const auto& [path, tmp] = staged_[i];
+            if (::rename(tmp.c_str(), path.c_str()) != 0) {
+                const int error = errno;
+                const std::string name = path.string();
+                staged_.erase(staged_.begin(), staged_.begin() + static_cast<long>(i));  // renamed
+                throw FileError(name + ": renaming its temporary file failed (" +
+                                std::strerror(error) + ")");
+            }
+        }
+        for (const auto& [path, tmp] : staged_) sync_folder_of(path);
+        staged_.clear();
+    }
+
+private:
+    std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // (name, temporary)
+};
 #endif
 
 /// Writes `bytes` to `path` atomically. `path` must be absent or a regular file (a directory,
