@@ -187,6 +187,16 @@ set_tests_properties(check-setup-names-missing-package PROPERTIES SKIP_RETURN_CO
 add_test(NAME docs/header-table
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docs/header-table.sh ${PROJECT_SOURCE_DIR})
 
+# Every relative link between the Markdown files names a file that exists and, with #anchor, a
+# heading of that file (a Python script; without a Python 3 interpreter the test is left out).
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+    add_test(NAME docs/links
+        COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/docs/links.py ${PROJECT_SOURCE_DIR})
+else()
+    message(STATUS "maskrl: no Python 3 interpreter: the docs/links test is left out")
+endif()
+
 # The maskrl-nav example: its parts and its command line.
 if(MASKRL_BUILD_EXAMPLES)
     file(GLOB MASKRL_EXAMPLE_TESTS CONFIGURE_DEPENDS
@@ -222,6 +232,12 @@ if(MASKRL_BUILD_EXAMPLES)
                 --out ${CMAKE_CURRENT_BINARY_DIR}/physics-unknown.svg)
     set_tests_properties(maskrl-nav-physics-unknown PROPERTIES
         PASS_REGULAR_EXPRESSION "--physics: 'bullet' is not kinematic or ode")
+    # The docs quote the programs' command lines: each subcommand and --option must exist.
+    if(Python3_Interpreter_FOUND)
+        add_test(NAME docs/commands
+            COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/docs/commands.py
+                    ${PROJECT_SOURCE_DIR} $<TARGET_FILE:maskrl-nav> $<TARGET_FILE:maskrl-harvest>)
+    endif()
     if(MASKRL_HAVE_ODE)
         add_test(NAME maskrl-nav-physics-ode
             COMMAND maskrl-nav render --set 1 --index 0 --seed 20261212 --physics ode --force
