@@ -115,15 +115,24 @@ expect_error "--map: 5 not in {4,10,16,24}" train --map 5 --regime masking --see
 expect_error "--regime: clever not in" train --map 4 --regime clever --seed 1 --out "$work/x"
 expect_error "--penalty: applies to --regime penalty only, not naive" \
     train --map 4 --regime naive --penalty -1 --seed 1 --out "$work/x"
-expect_error "--penalty: Value 0.5 not in range" \
+expect_error "--penalty: '0.5' is not a finite number in [-1e+06, 0]" \
     train --map 4 --regime penalty --penalty 0.5 --seed 1 --out "$work/x"
 expect_error "--seed is required" train --map 4 --regime masking --out "$work/x"
-expect_error "--ent-coef: Value 2 not in range" \
+expect_error "--ent-coef: '2' is not a finite number in [-1, 1]" \
     train --map 4 --regime masking --ent-coef 2 --seed 1 --out "$work/x"
-expect_error "--policy-head-gain: Value 0 not in range" \
+expect_error "--policy-head-gain: '0' is not a finite number in [1e-06, 10]" \
     train --map 4 --regime masking --policy-head-gain 0 --seed 1 --out "$work/x"
-expect_error "--policy-head-gain: Value 11 not in range" \
+expect_error "--policy-head-gain: '11' is not a finite number in [1e-06, 10]" \
     train --map 4 --regime masking --policy-head-gain 11 --seed 1 --out "$work/x"
+# NaN passes CLI::Range (every comparison with it is false); these checks refuse it by name
+expect_error "--progress: --progress 'nan' is not a number of seconds" \
+    train --map 4 --regime masking --seed 1 --progress nan --out "$work/x"
+expect_error "--ent-coef: 'nan' is not a finite number" \
+    train --map 4 --regime masking --ent-coef nan --seed 1 --out "$work/x"
+expect_error "--penalty: 'inf' is not a finite number" \
+    train --map 4 --regime penalty --penalty inf --seed 1 --out "$work/x"
+expect_error "seed '-1' is not a whole number" \
+    train --map 4 --regime masking --seed -1 --out "$work/x"
 touch "$work/file"
 expect_error "--out $work/file: cannot create the folder" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"

@@ -22,6 +22,7 @@
 #include <maskrl/file_io.hpp>
 #include <maskrl/ppo.hpp>
 
+#include "../common/cli_values.hpp"
 #include "../nav/draw/curves_svg.hpp"
 #include "study.hpp"
 
@@ -288,9 +289,11 @@ void setup_train(CLI::App& app) {
         cmd->add_option("--penalty", flags->settings.penalty,
                         "reward per invalid action, <= 0 (the study: 0, -0.01, -0.1, -1); "
                         "--regime penalty only")
-            ->check(CLI::Range(-1e6f, 0.0f))
+            ->check(example_cli::finite_in(-1e6, 0))
             ->capture_default_str();
-    cmd->add_option("--seed", flags->settings.seed, "training seed")->required();
+    cmd->add_option("--seed", flags->settings.seed, "training seed")
+        ->required()
+        ->check(example_cli::seed_value);
     cmd->add_option("--steps", flags->settings.steps,
                     "environment steps (whole 2048-step rollouts: rounded up)")
         ->check(CLI::Range(1LL, 1LL << 40))
@@ -303,13 +306,13 @@ void setup_train(CLI::App& app) {
     cmd->add_option("--ent-coef", flags->settings.ent_coef,
                     "entropy bonus weight (the study's setting 0.01); negative values penalise "
                     "entropy, as the sign of the study's code does (-0.01 imitates it)")
-        ->check(CLI::Range(-1.0f, 1.0f))
+        ->check(example_cli::finite_in(-1, 1))
         ->capture_default_str();
     cmd->add_option("--policy-head-gain", flags->settings.policy_head_gain,
                     "orthogonal gain of the policy head's initial weights, in (0, 10] (the "
                     "library's 0.01; PyTorch's default initialisation, which the study's code "
                     "keeps, has the scale of a gain of 0.6 to 0.8 here)")
-        ->check(CLI::Range(1e-6f, 10.0f))
+        ->check(example_cli::finite_in(1e-6, 10))
         ->capture_default_str();
     cmd->add_flag("--per-component-ratio", flags->settings.per_component_ratio,
                   "clip each action component's probability ratio on its own and average the "
@@ -319,7 +322,7 @@ void setup_train(CLI::App& app) {
                   "feed the raw observation planes (the study normalises them by a running "
                   "mean and variance, clipped at +-10)");
     cmd->add_option("--progress", flags->progress, "seconds between progress lines")
-        ->check(CLI::Range(0.0, 1e6))
+        ->check(example_cli::progress_seconds_value)
         ->capture_default_str();
     cmd->callback([flags, penalty] {
         RunSettings s = flags->settings;

@@ -308,9 +308,12 @@ inline Mlp decode_mlp(std::string_view data, const std::string& what,
     const std::uint32_t layers = r.u32();
     if (layers < 2 || layers > 64) r.fail("implausible layer count " + std::to_string(layers));
     std::vector<int> sizes(layers);
-    for (auto& s : sizes) {
-        s = r.i32();
-        if (s <= 0 || s > 65536) r.fail("implausible layer size " + std::to_string(s));
+    for (std::size_t l = 0; l < sizes.size(); ++l) {  // the limits of Mlp's constructor
+        sizes[l] = r.i32();
+        const int most = l == 0 ? Mlp::max_input_size : Mlp::max_layer_size;
+        if (sizes[l] <= 0 || sizes[l] > most)
+            r.fail("implausible size " + std::to_string(sizes[l]) + " of layer " +
+                   std::to_string(l) + " (expected 1 to " + std::to_string(most) + ")");
     }
     // Check the claimed shape against the bytes present before allocating anything, so a
     // hostile file cannot make us reserve gigabytes.

@@ -115,15 +115,24 @@ public:
     /// least one sample.
     static constexpr Eigen::Index group_budget = Eigen::Index{1} << 22;
 
+    /// Values of any grid of the trunk per sample, at most (its input's and each layer's
+    /// output: 2^24, an observation's largest size).
+    static constexpr long long max_grid_values = 1LL << 24;
+
     BasicConvStack() = default;
 
     /// A trunk of `layers` (input first) on grids of `input`; throws std::invalid_argument
-    /// naming the layer that does not fit (conv_output_shape), or an empty list.
+    /// naming the layer that does not fit (conv_output_shape) or writes more than
+    /// max_grid_values, or an empty list.
     BasicConvStack(GridShape input, std::vector<ConvLayer> layers)
         : layers_(std::move(layers)) {
         if (!input.valid())
             throw std::invalid_argument("conv trunk: the grid " + input.describe() +
                                         " has an extent below 1");
+        if (input.size() > max_grid_values)
+            throw std::invalid_argument("conv trunk: the grid " + input.describe() + " has " +
+                                        std::to_string(input.size()) + " values, at most " +
+                                        std::to_string(max_grid_values));
         if (layers_.empty())
             throw std::invalid_argument("conv trunk: no layers (a network without a trunk "
                                         "has an empty NetworkConfig.conv)");
@@ -137,6 +146,10 @@ public:
                 throw std::invalid_argument("conv trunk layer " + std::to_string(l) + ": " +
                                             e.what());
             }
+            if (out.size() > max_grid_values)
+                throw std::invalid_argument("conv trunk layer " + std::to_string(l) + " writes " +
+                                            out.describe() + ", " + std::to_string(out.size()) +
+                                            " values, at most " + std::to_string(max_grid_values));
             shapes_.push_back(out);
             const Eigen::Index weights =
                 is_conv(l) ? Eigen::Index{out.channels} * (patch(l) + 1) : 0;

@@ -70,8 +70,18 @@ struct DataParallel {
     int first_shard() const { return rank() * shards; }
 
     /// Throws std::invalid_argument for settings that cannot work with `n_envs` copies per
-    /// process.
-    void validate(int n_envs) const {
+    /// process, or with observation normalisation (PpoConfig::normalize_observations) over
+    /// several ranks.
+    void validate(int n_envs, bool normalize_observations = false) const {
+        // Each rank would update its statistics from its own copies alone (and a checkpoint
+        // hold only the writing rank's), so K ranks would no longer compute what one process
+        // of K shards does.
+        if (ranks() > 1 && normalize_observations)
+            throw std::invalid_argument(
+                "PpoConfig.normalize_observations with " + std::to_string(ranks()) +
+                " ranks: the running statistics are not combined across ranks; normalise "
+                "in the environment, or train in one process (shards keep one set of "
+                "statistics)");
         if (shards < 1 || shards > 1024)
             throw std::invalid_argument("DataParallel.shards = " + std::to_string(shards) +
                                         ", expected 1 to 1024");

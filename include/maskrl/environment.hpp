@@ -438,19 +438,36 @@ std::optional<GridShape> grid_shape_of(const E& env) {
     return shape;
 }
 
-/// The action space of `env` (Discrete(action_count) for a compile-time environment).
+/// Whether `E` takes its action as one int (`step(int, obs)`), not one choice per component.
+template <class E>
+concept StepsWithOneChoice = requires(E& env, int action, std::span<float> obs) {
+    { env.step(action, obs) } -> std::same_as<StepResult>;
+};
+
+/// The action space of `env` (Discrete(action_count) for a compile-time environment). An
+/// environment that steps with one int but declares a space of several components (whose
+/// other choices it would never see) throws std::invalid_argument.
 template <Environment E>
 ActionSpace action_space_of(const E& env) {
-    if constexpr (StaticEnvironment<E>)
+    if constexpr (StaticEnvironment<E>) {
         return ActionSpace::discrete(E::action_count);
-    else
-        return env.action_space();
+    } else {
+        ActionSpace space = env.action_space();
+        if constexpr (StepsWithOneChoice<E>)
+            if (space.components() != 1)
+                throw std::invalid_argument(
+                    "environment: its action space is " + space.describe() + ", " +
+                    std::to_string(space.components()) +
+                    " choices a step, but its step(int, obs) takes one; take a "
+                    "std::span<const int> (one choice per component)");
+        return space;
+    }
 }
 
 /// Applies `action` (one choice per component) to `env`.
 template <Environment E>
 StepResult step_of(E& env, std::span<const int> action, std::span<float> obs) {
-    if constexpr (requires(int a) { env.step(a, obs); })
+    if constexpr (StepsWithOneChoice<E>)
         return env.step(action[0], obs);
     else
         return env.step(action, obs);

@@ -104,20 +104,31 @@ public:
     using Vector = VectorOf<T>;                ///< flat parameters, gradients
     using Workspace = BasicMlpWorkspace<T>;    ///< buffers of forward() and backward()
 
+    /// The most inputs a network takes (an observation's largest size, 2^24 values).
+    static constexpr int max_input_size = 1 << 24;
+    /// The most units of any other layer (an action space's largest head, 2^22 logits); a
+    /// checkpoint holds any network within both limits.
+    static constexpr int max_layer_size = 1 << 22;
+
     BasicMlp() = default;
 
     /// Builds a network with the given layer sizes (at least input and output) and zeros;
     /// with a `trunk`, the dense layers read its output (sizes.front() must be its
-    /// output_size()).
+    /// output_size()). Sizes outside 1 to max_input_size (the input) or max_layer_size (the
+    /// others) throw std::invalid_argument.
     BasicMlp(std::vector<int> sizes, Activation hidden_activation,
              BasicConvStack<T> trunk = {})
         : sizes_(std::move(sizes)), activation_(hidden_activation), trunk_(std::move(trunk)) {
         if (sizes_.size() < 2)
             throw std::invalid_argument("Mlp needs at least an input and an output size");
-        for (int s : sizes_)
-            if (s <= 0)
-                throw std::invalid_argument("Mlp layer size must be positive, got " +
-                                            std::to_string(s));
+        for (std::size_t l = 0; l < sizes_.size(); ++l) {
+            const int most = l == 0 ? max_input_size : max_layer_size;
+            if (sizes_[l] <= 0 || sizes_[l] > most)
+                throw std::invalid_argument(
+                    "Mlp layer " + std::to_string(l) + (l == 0 ? " (the input)" : "") +
+                    " has " + std::to_string(sizes_[l]) + " units, expected 1 to " +
+                    std::to_string(most));
+        }
         if (!trunk_.empty() && sizes_.front() != trunk_.output_size())
             throw std::invalid_argument("Mlp: the first dense layer takes " +
                                         std::to_string(sizes_.front()) + " inputs, its conv "

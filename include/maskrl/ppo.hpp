@@ -113,10 +113,11 @@ private:
 template <Environment E>
 Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParallel parallel)
     : Base(prototype,
-           (config.validate(), parallel.validate(config.n_envs),
+           (config.validate(), parallel.validate(config.n_envs, config.normalize_observations),
             check_training_memory(
                 estimate_training_memory(observation_size_of(prototype),
-                                         action_space_of(prototype), config, sizeof(E)),
+                                         action_space_of(prototype), config, sizeof(E),
+                                         grid_shape_of(prototype)),
                 config),
             std::move(config)),
            seed),

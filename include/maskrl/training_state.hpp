@@ -187,9 +187,19 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
         c.precision = *p;
         ++known;
     }
-    if (lines.size() != known)
+    if (lines.size() != known) {  // a field no reader took: name it
+        std::vector<std::string> names = {"network.actor_hidden", "network.critic_hidden",
+                                          "network.activation", "network.conv",
+                                          "network.policy_head_gain", "precision"};
+        PpoConfig::for_each_field(c, [&](const PpoField& f, auto&) { names.emplace_back(f.name); });
+        for (const auto& [key, value] : lines)
+            if (std::find(names.begin(), names.end(), key) == names.end())
+                throw CheckpointError(what + ": unknown field '" + key.substr(0, 80) + "' (" +
+                                      std::to_string(lines.size()) + " fields, expected " +
+                                      std::to_string(known) + ")");
         throw CheckpointError(what + ": " + std::to_string(lines.size()) + " fields, expected " +
                               std::to_string(known));
+    }
     const auto layers = [&](std::string_view name) {
         std::vector<int> sizes;
         const std::string& list = value_of(name);
@@ -249,7 +259,9 @@ inline std::pair<long long, long long> decode_progress(const CheckpointSections&
     const std::uint64_t total_steps = progress.u64(), iterations = progress.u64();
     if (progress.remaining() != 0) progress.fail("trailing bytes after the counters");
     const auto per = static_cast<std::uint64_t>(per_iteration);
-    if (total_steps > (std::uint64_t{1} << 53) || total_steps != iterations * per)
+    // by division: a product of a crafted count could wrap around to the total
+    if (per == 0 || total_steps > (std::uint64_t{1} << 53) || total_steps % per != 0 ||
+        iterations != total_steps / per)
         progress.fail("field 'total_steps' = " + std::to_string(total_steps) +
                       " does not match " + std::to_string(iterations) + " iterations of " +
                       std::to_string(per) + " steps (at most 2^53 in all)");

@@ -165,6 +165,37 @@ TEST_CASE("checkpoint: a network claiming huge layers is refused before anything
                          CheckpointError);
 }
 
+TEST_CASE("checkpoint: every network that can be built can be saved and read back") {
+    // Regression: the reader refused layers above 65 536 units, inputs included, so a policy
+    // on a 70 000-value observation trained, saved and could not be loaded.
+    Rng rng(4);
+    ActorCritic p(70000, ActionSpace::multi_discrete({40000, 30000}), {{8}, {8}, Activation::tanh});
+    p.init(rng);
+    CheckpointSections s;
+    store_policy(s, p);
+    const ActorCritic q = load_policy(decode_checkpoint(encode_checkpoint(s), "wide.mrl"), "wide.mrl");
+    CHECK(q.observation_size() == 70000);
+    CHECK(q.actor().output_size() == 70000);
+    CHECK(q.actor().parameters() == p.actor().parameters());
+    // what cannot be built is refused by the constructor and by the reader, by layer
+    CHECK_THROWS_WITH_AS(Mlp({Mlp::max_input_size + 1, 2}, Activation::tanh),
+                         doctest::Contains("Mlp layer 0 (the input) has 16777217 units, "
+                                           "expected 1 to 16777216"),
+                         std::invalid_argument);
+    CHECK_THROWS_WITH_AS(Mlp({4, Mlp::max_layer_size + 1, 2}, Activation::tanh),
+                         doctest::Contains("Mlp layer 1 has 4194305 units, expected 1 to 4194304"),
+                         std::invalid_argument);
+    detail::ByteWriter w;
+    w.u32(0);
+    w.u32(3);
+    for (int size : {4, Mlp::max_layer_size + 1, 2}) w.i32(size);
+    w.u64(0);
+    CHECK_THROWS_WITH_AS(decode_mlp(w.str(), "f.mrl (actor)"),
+                         doctest::Contains("f.mrl (actor): implausible size 4194305 of layer 1 "
+                                           "(expected 1 to 4194304)"),
+                         CheckpointError);
+}
+
 TEST_CASE("checkpoint: a policy file describes itself; its space must fit its networks") {
     const ActorCritic p = small_policy(3);
     CheckpointSections s;
@@ -243,6 +274,10 @@ TEST_CASE("checkpoint: PpoConfig is saved field by field and read back exactly")
     bad.replace(bad.find("n_envs 3"), 8, "n_envs 0");
     CHECK_THROWS_WITH_AS(decode_ppo_config(bad, "x.mrl (ppo)"),
                          doctest::Contains("PpoConfig.n_envs = 0 is out of range"),
+                         CheckpointError);
+    // a field no version wrote is named, not only counted
+    CHECK_THROWS_WITH_AS(decode_ppo_config(text + "learning_rat 0.1\n", "x.mrl (ppo)"),
+                         doctest::Contains("x.mrl (ppo): unknown field 'learning_rat'"),
                          CheckpointError);
 }
 
@@ -334,6 +369,12 @@ TEST_CASE("checkpoint: every field of the training state is checked against what
     far.u64(1);
     CHECK(refused("progress", far.str()).find("field 'total_steps'") != std::string::npos);
     CHECK(refused("progress", good.at("progress") + "x").find("trailing bytes") !=
+          std::string::npos);
+    // 2^63 iterations of 64 steps wrap around to a total of 0 in 64 bits: refused
+    detail::ByteWriter wrapped;
+    wrapped.u64(0);
+    wrapped.u64(std::uint64_t{1} << 63);
+    CHECK(refused("progress", wrapped.str()).find("does not match 9223372036854775808 iterations") !=
           std::string::npos);
     // Adam moments: NaN, negative second moments, an absurd step count
     AdamState adam = trainer.critic_optimizer();

@@ -128,6 +128,34 @@ TEST_CASE("conv: shapes, and layers that do not fit their grid are refused by na
                          doctest::Contains("ConvLayer.out_channels = 0"), std::invalid_argument);
 }
 
+TEST_CASE("conv: a trunk whose grids exceed 2^24 values is refused, built or read from a file") {
+    CHECK_THROWS_WITH_AS(ConvStack({257, 4096, 4096}, {ConvLayer::maxpool2()}),
+                         doctest::Contains("the grid 257 x 4096 x 4096 has 4311744512 values, "
+                                           "at most 16777216"),
+                         std::invalid_argument);
+    CHECK_THROWS_WITH_AS(ConvStack({1, 64, 64}, {ConvLayer::conv(4097, 1)}),
+                         doctest::Contains("out_channels"), std::invalid_argument);
+    CHECK_THROWS_WITH_AS(ConvStack({1, 65, 64}, {ConvLayer::conv(4096, 1), ConvLayer::maxpool2()}),
+                         doctest::Contains("conv trunk layer 0 writes 4096 x 65 x 64, 17039360 "
+                                           "values, at most 16777216"),
+                         std::invalid_argument);
+    CHECK_NOTHROW(ConvStack({1, 64, 64}, {ConvLayer::conv(4096, 1)}));  // 2^24 exactly
+    // a crafted "actor.conv": the grid's size used to be narrowed to int (2^24 here) and the
+    // trunk accepted, then read far outside its input
+    detail::ByteWriter w;
+    for (std::uint32_t extent : {257u, 4096u, 4096u}) w.u32(extent);
+    w.u32(12);
+    for (int l = 0; l < 12; ++l) {
+        w.u32(1);
+        w.u32(0);
+        w.u32(0);
+    }
+    CHECK_THROWS_WITH_AS(decode_conv(w.str(), "crafted.mrl (actor.conv)"),
+                         doctest::Contains("crafted.mrl (actor.conv): conv trunk: the grid 257 x "
+                                           "4096 x 4096 has 4311744512 values"),
+                         CheckpointError);
+}
+
 TEST_CASE("conv: forward matches naive loops (conv + ReLU, max pool with odd sizes)") {
     Rng rng(5);
     for (const TrunkCase& c : trunk_cases()) {

@@ -149,4 +149,14 @@ TEST_CASE("data parallel: settings that cannot work are refused") {
                          "DataParallel.shards = 0, expected 1 to 1024", std::invalid_argument);
     CHECK_THROWS_WITH_AS(Ppo<InvalidActionEnv>(env, rank_config(2), 1, {.check_every = -1}),
                          "DataParallel.check_every = -1, expected >= 0", std::invalid_argument);
+    // observation statistics are one process's: refused over ranks (before any collective
+    // call, so one rank alone can be built here), kept with shards in one process
+    PpoConfig normalized = rank_config(2);
+    normalized.normalize_observations = true;
+    testing::ThreadGroup group(2);
+    testing::ThreadReducer reducer(group, 0);
+    CHECK_THROWS_WITH_AS(Ppo<InvalidActionEnv>(env, normalized, 1, {.reducer = &reducer}),
+                         doctest::Contains("PpoConfig.normalize_observations with 2 ranks"),
+                         std::invalid_argument);
+    CHECK_NOTHROW(Ppo<InvalidActionEnv>(env, normalized, 1, {.shards = 2}));
 }

@@ -22,6 +22,18 @@
 using namespace maskrl;
 
 namespace {
+// A one-step task on an 8 x 32 x 32 grid of noise: big enough that conv trunks dominate what a
+// trainer holds.
+struct NoiseGrid {
+    static constexpr GridShape observation_shape{8, 32, 32};
+    static constexpr int observation_size = 8 * 32 * 32;
+    static constexpr int action_count = 4;
+    void reset(std::uint64_t seed, std::span<float> obs) {
+        Rng rng(seed);
+        for (float& v : obs) v = static_cast<float>(rng.uniform());
+    }
+    StepResult step(int action, std::span<float>) { return {action == 0 ? 1.0f : 0.0f, true}; }
+};
 // A two-action task whose copies fail on cue: `fail_at` counts step() calls over all copies
 // (shared), and the call with that number returns a NaN observation or throws.
 struct Faults {
@@ -135,6 +147,34 @@ TEST_CASE("training memory: a recurrent trainer's GRUs are counted") {
                          std::invalid_argument);
 }
 
+TEST_CASE("training memory: conv trunks are counted from the environment's grid") {
+    PpoConfig c = small_config();
+    c.network = {{64}, {64}, Activation::relu, {ConvLayer::conv(16, 3)}};
+    const ActionSpace space = ActionSpace::discrete(4);
+    const GridShape grid{8, 32, 32};
+    const TrainingMemory flat = estimate_training_memory(8192, space, c, 0);
+    const TrainingMemory conv = estimate_training_memory(8192, space, c, 0, grid);
+    // each trunk conv16k3 has 16 x (8 x 9 + 1) = 1 168 parameters, and its dense layers read
+    // its 16 x 30 x 30 = 14 400 values instead of the 8 192 of the grid
+    const double dense = (14400.0 - 8192.0) * 64;
+    CHECK(conv.networks == doctest::Approx(flat.networks + 16.0 * 2 * (1168 + dense)));
+    CHECK(conv.workspaces > flat.workspaces);
+    CHECK(conv.rollout == flat.rollout);
+    // 1 x 64 x 64 through conv4095k1: 16.8 M values into 64 units, 1.07 G weights a network,
+    // which was estimated as a few megabytes (the observation's 4 096 values into 64 units)
+    PpoConfig wide = c;
+    wide.network.conv = {ConvLayer::conv(4095, 1)};
+    const TrainingMemory big =
+        estimate_training_memory(4096, space, wide, 0, GridShape{1, 64, 64});
+    CHECK(big.networks > 3.4e10);
+    CHECK_THROWS_WITH_AS(check_training_memory(big, wide, 1e10), doctest::Contains("networks 3"),
+                         std::invalid_argument);
+    // a trunk that does not fit its grid counts nothing here: the network's constructor names it
+    PpoConfig unfit = c;
+    unfit.network.conv = {ConvLayer::conv(16, 40)};
+    CHECK(estimate_training_memory(8192, space, unfit, 0, grid).networks == flat.networks);
+}
+
 TEST_CASE("training memory: an impossible configuration is refused by name before allocating") {
     PpoConfig c;
     c.n_envs = 4096;
@@ -188,6 +228,38 @@ TEST_CASE("training memory: the estimate covers what a trainer holds") {
             INFO("paper networks " << paper_networks << ": estimate " << m.total() << " held "
                                    << held);
             // measured: 1.13 times what is held for both (3.0 MB and 80 MB estimated)
+            CHECK(m.total() >= 0.95 * held);
+            CHECK(m.total() <= 1.5 * held);
+        }
+    }
+}
+
+TEST_CASE("training memory: the estimate covers what a conv trainer holds") {
+    for (const bool two_layers : {false, true}) {
+        PpoConfig c;
+        c.n_envs = 4;
+        c.n_steps = 128;
+        c.n_epochs = 1;
+        c.batch_size = 64;
+        c.network = {{64}, {64}, Activation::relu, {ConvLayer::conv(16, 3)}};
+        if (two_layers)
+            c.network.conv = {ConvLayer::conv(32, 3), ConvLayer::maxpool2(), ConvLayer::conv(32, 3)};
+        const TrainingMemory m = estimate_training_memory(
+            NoiseGrid::observation_size, ActionSpace::discrete(4), c, sizeof(NoiseGrid),
+            NoiseGrid::observation_shape);
+        const auto in_use = [] {
+            const struct mallinfo2 info = mallinfo2();
+            return static_cast<double>(info.uordblks + info.hblkhd);
+        };
+        const double before = in_use();
+        {
+            Ppo<NoiseGrid> trainer(NoiseGrid{}, c, 1);
+            trainer.iterate();
+            const double held = in_use() - before;
+            INFO("two layers " << two_layers << ": estimate " << m.total() << " held " << held);
+            // measured: 1.21 and 1.05 times what is held (212 MB and 309 MB estimated); the
+            // estimate without the trunks was 1.69 times for one layer (the dense layers'
+            // input counted three times), and for a wide trunk far too low
             CHECK(m.total() >= 0.95 * held);
             CHECK(m.total() <= 1.5 * held);
         }

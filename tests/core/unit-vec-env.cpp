@@ -36,7 +36,32 @@ struct NanEnv : BrokenMaskEnv {
     }
     Mask<2> action_mask() const { return Mask<2>::all(); }
 };
+// Declares two components but steps with one int: its second choice would be sampled and
+// trained on, and never reach it.
+struct OneIntStep {
+    ActionSpace space = ActionSpace::multi_discrete({3, 4});
+    int observation_size() const { return 1; }
+    ActionSpace action_space() const { return space; }
+    void reset(std::uint64_t, std::span<float> obs) { obs[0] = 0; }
+    StepResult step(int, std::span<float> obs) {
+        obs[0] = 1;
+        return {.terminated = true};
+    }
+};
 }  // namespace
+
+TEST_CASE("vec env: a step(int) environment with a space of several components is refused") {
+    static_assert(DynamicEnvironment<OneIntStep> && StepsWithOneChoice<OneIntStep>);
+    CHECK_THROWS_WITH_AS(VecEnv<OneIntStep>(std::vector<OneIntStep>(2), 1),
+                         doctest::Contains("its action space is MultiDiscrete([3, 4]), 2 choices "
+                                           "a step, but its step(int, obs) takes one"),
+                         std::invalid_argument);
+    CHECK_THROWS_AS(Ppo<OneIntStep>(OneIntStep{}, {.n_envs = 2, .n_steps = 8, .batch_size = 8}, 1),
+                    std::invalid_argument);
+    OneIntStep one;  // one component: as before
+    one.space = ActionSpace::discrete(3);
+    CHECK_NOTHROW(VecEnv<OneIntStep>(std::vector<OneIntStep>(2, one), 1));
+}
 
 TEST_CASE("vec env: an all-masked state names the environment and the step") {
     VecEnv<BrokenMaskEnv> envs(std::vector<BrokenMaskEnv>(3), 1);

@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 
+#include "../../common/cli_values.hpp"
 #include "agent.hpp"
 #include "evaluate.hpp"
 #include "files.hpp"
@@ -17,31 +18,9 @@
 
 namespace nav_example {
 
-/// Seeds are whole numbers in 0 .. 2^64 - 1. (CLI11 alone would wrap "-1" round to 2^64 - 1.)
-inline const CLI::Validator seed_value(
-    [](std::string& text) -> std::string {
-        std::uint64_t value = 0;
-        const char* end = text.data() + text.size();
-        const auto [ptr, ec] = std::from_chars(text.data(), end, value);
-        if (text.empty() || text[0] == '-' || text[0] == '+' || ec != std::errc() || ptr != end)
-            return "seed '" + text + "' is not a whole number in 0..18446744073709551615";
-        return {};
-    },
-    "SEED");
-
-/// Seconds between progress lines: a finite number in [0, 10^6]. (CLI::Range alone lets NaN
-/// through, since every comparison with it is false, and NaN then meant "never".)
-inline const CLI::Validator progress_seconds_value(
-    [](std::string& text) -> std::string {
-        double value = 0;
-        const char* end = text.data() + text.size();
-        const auto [ptr, ec] = std::from_chars(text.data(), end, value);
-        if (text.empty() || ec != std::errc() || ptr != end || !std::isfinite(value) ||
-            value < 0 || value > 1e6)
-            return "--progress '" + text + "' is not a number of seconds in [0, 1000000]";
-        return {};
-    },
-    "SECONDS");
+// seeds and progress periods: the checks shared with the other example programs
+using example_cli::progress_seconds_value;
+using example_cli::seed_value;
 
 /// The mask named by `--mask`.
 inline maskrl::envs::nav::MaskKind parse_mask_option(const std::string& name) {
