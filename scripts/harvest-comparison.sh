@@ -26,6 +26,10 @@ maps=${MAPS:-4 10 16 24}
 regimes=${REGIMES:-masking naive penalty:0 penalty:-0.01 penalty:-0.1 penalty:-1}
 seeds=${SEEDS:-1 2 3 4}
 jobs=${MASKRL_HARVEST_JOBS:-1}
+if ! [[ $jobs =~ ^[1-9][0-9]*$ ]]; then
+    echo "harvest-comparison.sh: MASKRL_HARVEST_JOBS='$jobs' is not a whole number of runs at once" >&2
+    exit 2
+fi
 
 one() {  # map regime[:penalty] seed [flags...]
     local map=$1 spec=$2 seed=$3
@@ -43,8 +47,10 @@ one() {  # map regime[:penalty] seed [flags...]
     [ -f "$dir/result.json" ] && return 0
     local extra=()
     [ "$regime" != "$spec" ] && extra=(--penalty "${spec#*:}")
+    # --force: a folder without result.json holds no finished run (train writes its outputs
+    # all at once, result.json among them)
     "$harvest" train --map "$map" --regime "$regime" "${extra[@]}" --seed "$seed" \
-        --out "$dir" --progress 60 "$@" >"$dir/train.log" 2>&1 ||
+        --out "$dir" --force --progress 60 "$@" >"$dir/train.log" 2>&1 ||
         { echo "failed: map $map $name seed $seed (see $dir/train.log)" >&2; return 1; }
     echo "done: map $map $name seed $seed"
 }

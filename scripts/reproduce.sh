@@ -11,60 +11,89 @@
 #   MASKRL_TRAIN_FLAGS="--preset tuned" MASKRL_SEEDS="101 102 103" MASKRL_EVAL_SEED2=777 \
 #   ABLATION_SEED=101 scripts/reproduce.sh runs/tuned   (its advanced-101/agent.mrl)
 set -euo pipefail
+usage="usage: scripts/reproduce.sh [results dir] [ablations-only | table1-only]"
+mode=${2:-all}
+case $mode in
+    all | ablations-only | table1-only) ;;
+    *) echo "reproduce.sh: unknown mode '$mode'; $usage" >&2; exit 2 ;;
+esac
+# paths the caller gives are the caller's: resolved before moving to the repository
+out=$(realpath -m -- "${1:-runs/repro}")
+nav=${MASKRL_NAV:+$(realpath -m -- "$MASKRL_NAV")}
 cd "$(dirname "$0")/.."
-nav=${MASKRL_NAV:-build/examples/maskrl-nav}
-out=${1:-runs/repro}
+nav=${nav:-$PWD/build/examples/maskrl-nav}
+[ -x "$nav" ] || { echo "reproduce.sh: no program at $nav (build it, or set MASKRL_NAV)" >&2; exit 2; }
 eval_seed=20261212
 mkdir -p "$out"
 export OMP_NUM_THREADS=1
 
-train_and_eval() {  # mask seed
-    local dir="$out/$1-$2"
+train_and_eval() {  # mask seed; writes DIR.time (training seconds), fails naming the log
+    local dir="$out/$1-$2" start
+    rm -rf "$dir/eval" "$dir"/eval-*  # evaluations of an earlier agent must not outlive it
+    start=$(date +%s.%N)
     # shellcheck disable=SC2086  # the extra flags are words
-    /usr/bin/time -f "%e" -o "$dir.time" "$nav" train --mask "$1" --seed "$2" --out "$dir" \
-        --force --progress 60 ${MASKRL_TRAIN_FLAGS:-} >"$dir.log" 2>&1
+    "$nav" train --mask "$1" --seed "$2" --out "$dir" --force --progress 60 \
+        ${MASKRL_TRAIN_FLAGS:-} >"$dir.log" 2>&1 ||
+        { echo "failed: training $1 seed $2 (see $dir.log)" >&2; return 1; }
+    awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN { printf "%.2f\n", b - a }' >"$dir.time"
     "$nav" eval --agent "$dir/agent.mrl" --seed "$eval_seed" --out "$dir/eval" --progress 0 \
-        >"$dir/eval.txt" 2>&1
+        >"$dir/eval.txt" 2>&1 ||
+        { echo "failed: evaluating $1 seed $2 (see $dir/eval.txt)" >&2; return 1; }
     if [ -n "${MASKRL_EVAL_SEED2:-}" ]; then
         "$nav" eval --agent "$dir/agent.mrl" --seed "$MASKRL_EVAL_SEED2" \
-            --out "$dir/eval-$MASKRL_EVAL_SEED2" --progress 0 >"$dir/eval-$MASKRL_EVAL_SEED2.txt" 2>&1
+            --out "$dir/eval-$MASKRL_EVAL_SEED2" --progress 0 >"$dir/eval-$MASKRL_EVAL_SEED2.txt" 2>&1 ||
+            { echo "failed: evaluating $1 seed $2 on seed $MASKRL_EVAL_SEED2" >&2; return 1; }
     fi
+}
+
+status=0
+# Runs "$@" in the background, two at a time; finish waits for every one and records failures
+# (each job prints its own).
+declare -a pids=()
+start_job() {
+    "$@" &
+    pids+=($!)
+    if [ ${#pids[@]} -ge 2 ]; then
+        local finished=""
+        wait -n -p finished "${pids[@]}" || status=1
+        local left=()
+        for pid in "${pids[@]}"; do [ "$pid" = "$finished" ] || left+=("$pid"); done
+        pids=("${left[@]}")
+    fi
+}
+finish() {
+    for pid in "${pids[@]}"; do wait "$pid" || status=1; done
+    pids=()
 }
 
 seeds=${MASKRL_SEEDS:-1 2 3}
 ablation_seed=${ABLATION_SEED:-${seeds##* }}
-jobs=()
-[ "${2:-}" = "ablations-only" ] || {
-for seed in $seeds; do
-    for mask in advanced simple none; do
-        jobs+=("$mask $seed")
+if [ "$mode" != ablations-only ]; then
+    for seed in $seeds; do
+        for mask in advanced simple none; do start_job train_and_eval "$mask" "$seed"; done
     done
-done
-running=0
-for job in "${jobs[@]}"; do
-    train_and_eval $job &
-    running=$((running + 1))
-    if [ "$running" -ge 2 ]; then
-        wait -n
-        running=$((running - 1))
-    fi
-done
-wait
-}
-[ "${2:-}" = "table1-only" ] && { echo "done: $out (Table 1 runs only)"; exit 0; }
+    finish
+fi
+if [ "$mode" = table1-only ]; then
+    [ $status -eq 0 ] || { echo "reproduce.sh: some runs failed (above)" >&2; exit 1; }
+    echo "done: $out (Table 1 runs only)"
+    exit 0
+fi
 
 agent="$out/advanced-$ablation_seed/agent.mrl"
+[ -f "$agent" ] || { echo "reproduce.sh: no agent $agent for the ablations" >&2; exit 1; }
 ablate() {  # name, extra flags
     local name=$1
     shift
     "$nav" eval --seed "$eval_seed" --out "$out/ablation-$name" --progress 0 "$@" \
-        >"$out/ablation-$name.txt" 2>&1
+        >"$out/ablation-$name.txt" 2>&1 ||
+        { echo "failed: ablation $name (see $out/ablation-$name.txt)" >&2; return 1; }
 }
-ablate no-distance --agent "$agent" --deny-ds all &
-ablate half --agent "$agent" --deny-ds half
-wait
-ablate no-touch --agent "$agent" --no-touch &
-ablate mask-only --policy random --mask advanced
-wait
-ablate full --agent "$agent"
+start_job ablate no-distance --agent "$agent" --deny-ds all
+start_job ablate half --agent "$agent" --deny-ds half
+start_job ablate no-touch --agent "$agent" --no-touch
+start_job ablate mask-only --policy random --mask advanced
+start_job ablate full --agent "$agent"
+finish
+[ $status -eq 0 ] || { echo "reproduce.sh: some runs failed (above)" >&2; exit 1; }
 echo "done: $out"

@@ -10,10 +10,24 @@ from pathlib import Path
 
 root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/repro")
 eval_dir = sys.argv[2] if len(sys.argv) > 2 else "eval"
+if not root.is_dir():
+    sys.exit(f"summarise.py: {root} is not a folder of runs (scripts/reproduce.sh writes one)")
 
 
 def load(path):
     return json.loads(path.read_text())["overall"]
+
+
+def own_evaluation(path):
+    """Whether RUN/EVAL/eval.json evaluates RUN's own agent (an evaluation left from another
+    run's agent is not tabled as this run's)."""
+    agent = json.loads(path.read_text()).get("config", {}).get("agent", "")
+    run = path.parent.parent
+    if Path(agent).name == "agent.mrl" and Path(agent).parent.name == run.name:
+        return True
+    print(f"summarise.py: {path} evaluates {agent or 'no agent'}, not {run.name}/agent.mrl; "
+          "left out", file=sys.stderr)
+    return False
 
 
 def fmt(values, scale, digits=1):
@@ -24,7 +38,10 @@ def fmt(values, scale, digits=1):
 
 
 masks = ["none", "simple", "advanced"]
-rows = {m: sorted(root.glob(f"{m}-*/{eval_dir}/eval.json")) for m in masks}
+rows = {m: [p for p in sorted(root.glob(f"{m}-*/{eval_dir}/eval.json")) if own_evaluation(p)]
+        for m in masks}
+if not any(rows.values()) and not list(root.glob("ablation-*/eval.json")):
+    sys.exit(f"summarise.py: no evaluations under {root} (MASK-SEED/{eval_dir}/eval.json)")
 print("| | " + " | ".join(f"{m} mask ({len(rows[m])} seeds)" for m in masks) + " |")
 print("|---|" + "---|" * len(masks))
 for label, key, scale in [("success %", "success_rate", 100), ("reward (x100)", "reward_mean", 0.01),

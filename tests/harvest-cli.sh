@@ -133,6 +133,13 @@ expect_error "--penalty: 'inf' is not a finite number" \
     train --map 4 --regime penalty --penalty inf --seed 1 --out "$work/x"
 expect_error "seed '-1' is not a whole number" \
     train --map 4 --regime masking --seed -1 --out "$work/x"
+# a finished run's folder is not trained over without --force (refused before training), and
+# an output name that is a folder is refused before training too
+expect_error "--out $work/masking: holds agent.mrl of an earlier run; pass --force" \
+    train --map 4 --regime masking --seed 1 --steps 2048 --out "$work/masking"
+mkdir -p "$work/planted/result.json"
+expect_error "$work/planted/result.json is a directory" \
+    train --map 4 --regime masking --seed 1 --steps 2048 --force --out "$work/planted"
 touch "$work/file"
 expect_error "--out $work/file: cannot create the folder" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"

@@ -199,6 +199,28 @@ cp "$good" "$odd"
     { echo "FAIL: eval of an agent whose name is not UTF-8"; failures=$((failures + 1)); }
 grep -q '"agent": ".*odd-' "$work/odd/eval.json" ||
     { echo "FAIL: eval.json of a non-UTF-8 agent name"; failures=$((failures + 1)); }
+# An evaluation does not replace another one's results without --force (another agent, seed
+# or setting); the same evaluation again replaces them, and --force replaces any.
+ev="$work/ev"
+"$nav" eval --agent "$good" --seed 3 --episodes-per-set 1 --out "$ev" --progress 0 >/dev/null ||
+    { echo "FAIL: eval into a new folder"; failures=$((failures + 1)); }
+expect_error "--out $ev: holds the eval.json of another configuration (agent \"$good\", seed 3)" \
+    eval --agent "$good" --seed 4 --episodes-per-set 1 --out "$ev" --progress 0
+expect_error "pass --force to replace it" \
+    eval --agent "$odd" --seed 3 --episodes-per-set 1 --out "$ev" --progress 0
+grep -q '"seed": 3' "$ev/eval.json" || { echo "FAIL: a refused eval touched eval.json"; failures=$((failures + 1)); }
+"$nav" eval --agent "$good" --seed 3 --episodes-per-set 1 --out "$ev" --progress 0 >/dev/null ||
+    { echo "FAIL: the same evaluation again was refused"; failures=$((failures + 1)); }
+"$nav" eval --agent "$good" --seed 4 --episodes-per-set 1 --out "$ev" --progress 0 --force \
+    >/dev/null || { echo "FAIL: eval --force was refused"; failures=$((failures + 1)); }
+grep -q '"seed": 4' "$ev/eval.json" || { echo "FAIL: eval --force did not replace eval.json"; failures=$((failures + 1)); }
+echo '{"config": ' > "$ev/eval.json"
+expect_error "holds the eval.json of an earlier run that cannot be read" \
+    eval --agent "$good" --seed 3 --episodes-per-set 1 --out "$ev" --progress 0
+"$nav" search --agent "$good" --maps 1 --seed 1 --out "$work/search" --progress 0 >/dev/null ||
+    { echo "FAIL: search of one map"; failures=$((failures + 1)); }
+expect_error "--out $work/search: holds the search.json of another configuration" \
+    search --agent "$good" --maps 1 --seed 2 --out "$work/search" --progress 0
 # A file-size limit (with SIGXFSZ ignored, as Python and many launchers run programs) stops
 # training with the file's name, and the log keeps whole rows only.
 rm -rf "$work/limited"
@@ -285,7 +307,7 @@ done
 # ... and a later search into the same folder leaves none of an earlier one's pictures
 touch "$work/s1/map-01.svg" "$work/s1/notes.svg"
 "$nav" search --maps 2 --seed 8 --out "$work/s1" --progress 0 --pictures 0 --baseline random \
-    >/dev/null || { echo "FAIL: search --pictures 0"; failures=$((failures + 1)); }
+    --force >/dev/null || { echo "FAIL: search --pictures 0"; failures=$((failures + 1)); }
 [ ! -e "$work/s1/map-0.svg" ] && [ -e "$work/s1/map-01.svg" ] && [ -e "$work/s1/notes.svg" ] ||
     { echo "FAIL: a search kept an earlier search's map-0.svg, or removed a file not its own"
       failures=$((failures + 1)); }

@@ -93,10 +93,10 @@ links() {  # dir names...: a hard link to the victim at each name
 }
 links "$work/l-eval" episodes.csv eval.json
 "$nav" eval --agent "$good" --seed 1 --episodes-per-set 1 --progress 0 --out "$work/l-eval" \
-    >/dev/null 2>&1 || fail "eval beside hard links"
+    --force >/dev/null 2>&1 || fail "eval beside hard links"
 links "$work/l-search" search.json map-0.svg
 "$nav" search --agent "$good" --seed 1 --maps 1 --progress 0 --out "$work/l-search" \
-    >/dev/null 2>&1 || fail "search beside hard links"
+    --force >/dev/null 2>&1 || fail "search beside hard links"
 links "$work/l-render" map.svg
 "$nav" render --set 0 --seed 1 --out "$work/l-render/map.svg" --force >/dev/null 2>&1 ||
     fail "render over a hard link"

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -16,6 +17,8 @@
 #include <string>
 #include <type_traits>
 #include <vector>
+
+#include <unistd.h>
 
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/evaluate.hpp>
@@ -121,13 +124,40 @@ std::string episodes_csv(const std::vector<Episode>& episodes) {
     return text;
 }
 
-/// Trains, evaluates and writes `out`/result.json, curve.svg, episodes.csv and agent.mrl.
-void run_train(const RunSettings& s, const fs::path& out, double progress_seconds) {
+/// What train writes in its folder, all at the end, all or none.
+constexpr const char* train_outputs[] = {"agent.mrl", "curve.svg", "episodes.csv", "result.json"};
+
+/// Refuses, before any training, an `out` the end could not write: one that cannot be created
+/// or written in, an output name there that is not a regular file, or (without `force`) the
+/// outputs of an earlier run, which would be replaced.
+void check_out_folder(const fs::path& out, bool force) {
     std::error_code ec;
     fs::create_directories(out, ec);
     if (!fs::is_directory(out))
         throw maskrl::FileError("--out " + out.string() + ": cannot create the folder" +
                                 (ec ? " (" + ec.message() + ")" : ""));
+    std::string probe = (out / ".maskrl-write-test-XXXXXX").string();
+    const int fd = ::mkstemp(probe.data());
+    if (fd < 0)
+        throw maskrl::FileError("--out " + out.string() + ": the folder is not writable (" +
+                                std::strerror(errno) + ")");
+    ::close(fd);
+    ::unlink(probe.c_str());
+    for (const char* name : train_outputs) {
+        const fs::path path = out / name;
+        const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
+        if (!kind.empty())
+            throw maskrl::FileError("--out " + out.string() + ": " + path.string() + " is " +
+                                    kind + "; only a regular file or a new path is written there");
+        if (!force && fs::exists(fs::symlink_status(path, ec)))
+            throw maskrl::FileError("--out " + out.string() + ": holds " + name +
+                                    " of an earlier run; pass --force to replace its outputs");
+    }
+}
+
+/// Trains, evaluates and writes `out`/result.json, curve.svg, episodes.csv and agent.mrl.
+void run_train(const RunSettings& s, const fs::path& out, double progress_seconds, bool force) {
+    check_out_folder(out, force);
     const maskrl::PpoConfig config = study_config(s);
     maskrl::Ppo<maskrl::envs::Harvest> trainer(training_env(s), config, s.seed);
     std::printf("maskrl-harvest: %dx%d, regime %s, seed %llu, %lld steps; %s\n", s.map_size,
@@ -249,10 +279,12 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
                             {"seed", s.seed},
                             {"steps", trainer.total_steps()}}
                            .dump();
-    maskrl::write_file_atomically(out / "agent.mrl", maskrl::encode_checkpoint(agent));
-    maskrl::write_file_atomically(out / "curve.svg", curve_svg(episodes, s));
-    maskrl::write_file_atomically(out / "episodes.csv", episodes_csv(episodes));
-    maskrl::write_file_atomically(out / "result.json", result.dump(2) + "\n");
+    maskrl::StagedFiles files;  // all four or none; result.json marks a finished run
+    files.add(out / "agent.mrl", maskrl::encode_checkpoint(agent));
+    files.add(out / "curve.svg", curve_svg(episodes, s));
+    files.add(out / "episodes.csv", episodes_csv(episodes));
+    files.add(out / "result.json", result.dump(2) + "\n");
+    files.commit();
     std::printf("final_return %.2f, first_step_return_40 %s, approx_kl %.4f, invalid per "
                 "episode %.2f; %s in %s\n",
                 result["final_return"].get<double>(), or_null(first_40).dump().c_str(),
@@ -268,6 +300,7 @@ void setup_train(CLI::App& app) {
         std::string regime;
         std::string out;
         double progress = 10;
+        bool force = false;
     };
     auto flags = std::make_shared<Flags>();
     CLI::App* cmd = app.add_subcommand(
@@ -299,6 +332,9 @@ void setup_train(CLI::App& app) {
         ->check(CLI::Range(1LL, 1LL << 40))
         ->capture_default_str();
     cmd->add_option("--out", flags->out, "output folder (created if absent)")->required();
+    cmd->add_flag("--force", flags->force,
+                  "replace the outputs of an earlier run in --out (without it they are refused "
+                  "before training)");
     cmd->add_option("--eval-episodes", flags->settings.eval_episodes,
                     "episodes of the final evaluation")
         ->check(CLI::Range(1, 100000))
@@ -331,7 +367,7 @@ void setup_train(CLI::App& app) {
         if (penalty->count() > 0 && s.regime != Regime::penalty)
             throw CLI::ValidationError("--penalty", "applies to --regime penalty only, not " +
                                                         flags->regime);
-        run_train(s, flags->out, flags->progress);
+        run_train(s, flags->out, flags->progress, flags->force);
     });
 }
 

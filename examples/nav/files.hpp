@@ -476,4 +476,32 @@ inline json read_json_file(const fs::path& path) {
     return parse_json_limited(text, what);
 }
 
+/// Refuses to replace the report `name` (eval.json, search.json) in `dir` (given as `flag`)
+/// that another configuration wrote, unless `force`: the results of another agent, seed or
+/// setting would be lost. A report of the same `config` is replaced (the same configuration
+/// gives the same results), and so is none; one that cannot be read is refused as well.
+inline void require_same_report(const fs::path& dir, const char* name, const json& config,
+                                bool force, const std::string& flag) {
+    const fs::path path = dir / name;
+    std::error_code ec;
+    if (force || !fs::is_regular_file(fs::symlink_status(path, ec))) return;
+    const std::string where = flag + " " + dir.string() + ": holds the " + name + " of ";
+    json earlier;
+    try {
+        earlier = parse_json_limited(maskrl::read_regular_file(path, max_json_bytes, path.string()),
+                                     path.string());
+    } catch (const std::exception& e) {
+        throw UsageError(where + "an earlier run that cannot be read (" + e.what() +
+                         "); pass --force to replace it");
+    }
+    const auto it = earlier.is_object() ? earlier.find("config") : earlier.end();
+    if (it != earlier.end() && *it == config) return;
+    const auto named = [&](const char* key) {
+        return it != earlier.end() && it->is_object() && it->contains(key) ? (*it)[key].dump()
+                                                                          : std::string("?");
+    };
+    throw UsageError(where + "another configuration (agent " + named("agent") + ", seed " +
+                     named("seed") + "); pass --force to replace it, or choose another --out");
+}
+
 }  // namespace nav_example

@@ -21,7 +21,7 @@ struct EvalCommandOptions {
     std::string agent, policy, mask, deny_ds, out, stall_escape, contact, physics;
     std::uint64_t seed = 0;
     int per_set = 100, threads = 2;
-    bool no_touch = false, deterministic = false;
+    bool no_touch = false, deterministic = false, force = false;
     double progress = 5;
 };
 
@@ -76,25 +76,28 @@ void run_eval(const EvalCommandOptions& c) {
     const fs::path out(c.out);
     require_writable_dir(out);
     const FolderLock lock(out, "maskrl-nav eval, started " + utc_now());
-    // what the end would refuse, refused before the evaluation
-    require_replaceable_outputs(out, {"episodes.csv", "eval.json"}, "--out");
-    const NavEvaluationResult results = evaluate(policy, o);
-    json report = eval_report(results);
-    report["config"] = {{"agent", c.agent.empty() ? "random" : c.agent},
-                        {"policy", policy ? policy->kind() : "random"},
-                        {"mask", std::string(maskrl::envs::nav::to_string(o.mask))},
-                        {"seed", c.seed},
-                        {"episodes_per_set", c.per_set},
-                        {"deny_ds", c.deny_ds.empty() ? "none" : c.deny_ds},
-                        {"no_touch", c.no_touch},
-                        {"deterministic", c.deterministic},
-                        {"decision_steps", o.decision_steps},
-                        {"stall_escape", o.stall_escape}};
+    json config = {{"agent", c.agent.empty() ? "random" : c.agent},
+                   {"policy", policy ? policy->kind() : "random"},
+                   {"mask", std::string(maskrl::envs::nav::to_string(o.mask))},
+                   {"seed", c.seed},
+                   {"episodes_per_set", c.per_set},
+                   {"deny_ds", c.deny_ds.empty() ? "none" : c.deny_ds},
+                   {"no_touch", c.no_touch},
+                   {"deterministic", c.deterministic},
+                   {"decision_steps", o.decision_steps},
+                   {"stall_escape", o.stall_escape}};
     // Named only when it is not the default, so a kinematic report stays as it was.
     if (o.physics != PhysicsModel::kinematic)
-        report["config"]["physics"] = std::string(physics_name(o.physics));
+        config["physics"] = std::string(physics_name(o.physics));
     else if (o.contact != maskrl::envs::nav::ContactModel::axes)
-        report["config"]["contact"] = std::string(maskrl::envs::nav::contact_model_name(o.contact));
+        config["contact"] = std::string(maskrl::envs::nav::contact_model_name(o.contact));
+    // what the end would refuse, refused before the evaluation: special files, and the
+    // results of another evaluation without --force
+    require_replaceable_outputs(out, {"episodes.csv", "eval.json"}, "--out");
+    require_same_report(out, "eval.json", config, c.force, "--out");
+    const NavEvaluationResult results = evaluate(policy, o);
+    json report = eval_report(results);
+    report["config"] = std::move(config);
     StagedFiles files;  // both or neither
     files.add(out / "episodes.csv", episodes_csv(results));
     files.add(out / "eval.json", json_file_text(report));
@@ -132,6 +135,9 @@ void setup_eval(CLI::App& app) {
         ->check(CLI::Range(1, 64))
         ->capture_default_str();
     cmd->add_option("--out", o->out, "output directory")->required();
+    cmd->add_flag("--force", o->force,
+                  "replace the eval.json and episodes.csv of another evaluation in --out (of "
+                  "another agent, seed or setting; the same evaluation is always replaced)");
     cmd->add_option("--progress", o->progress, "seconds between progress lines (0: none)")
         ->check(progress_seconds_value)
         ->capture_default_str();

@@ -25,6 +25,7 @@ struct SearchCommandOptions {
     std::string agent = default_agent_path(), out, baseline = "none", stall_escape, contact,
         physics;
     SearchOptions search;
+    bool force = false;
 };
 
 /// The index i of a picture name map-<i>.svg: `digits` is i written the way the search writes
@@ -63,20 +64,22 @@ void run_search_command(SearchCommandOptions c) {
     for (int i = 0; i < std::min(so.pictures, so.maps); ++i)
         outputs.push_back("map-" + std::to_string(i) + ".svg");
     require_replaceable_outputs(out, outputs, "--out");
-    const auto runs = run_searches(a.policy, so);
-    json report = search_report(runs);
-    report["config"] = {{"agent", c.agent},
-                        {"seed", so.seed},
-                        {"maps", so.maps},
-                        {"baseline", c.baseline},
-                        {"deterministic", so.deterministic},
-                        {"decision_steps", so.decision_steps},
-                        {"stall_escape", so.stall_escape}};
+    json config = {{"agent", c.agent},
+                   {"seed", so.seed},
+                   {"maps", so.maps},
+                   {"baseline", c.baseline},
+                   {"deterministic", so.deterministic},
+                   {"decision_steps", so.decision_steps},
+                   {"stall_escape", so.stall_escape}};
     // Named only when it is not the first model, so such a report stays as it was.
     if (so.physics != PhysicsModel::kinematic)
-        report["config"]["physics"] = std::string(physics_name(so.physics));
+        config["physics"] = std::string(physics_name(so.physics));
     else if (so.contact != maskrl::envs::nav::ContactModel::axes)
-        report["config"]["contact"] = std::string(maskrl::envs::nav::contact_model_name(so.contact));
+        config["contact"] = std::string(maskrl::envs::nav::contact_model_name(so.contact));
+    require_same_report(out, "search.json", config, c.force, "--out");  // another search's
+    const auto runs = run_searches(a.policy, so);
+    json report = search_report(runs);
+    report["config"] = std::move(config);
     const char* targets = c.baseline == "random" ? "random" : "frontier";
     const auto tasks = search_tasks(so.seed, so.maps);
     StagedFiles files;  // the pictures and search.json, all or none
@@ -132,6 +135,9 @@ void setup_search(CLI::App& app) {
         ->required()
         ->check(seed_value);
     cmd->add_option("--out", o->out, "output directory")->required();
+    cmd->add_flag("--force", o->force,
+                  "replace the search.json and pictures of another search in --out (of another "
+                  "agent, seed or setting; the same search is always replaced)");
     cmd->add_option("--baseline", o->baseline,
                     "none: frontier targets from the occupancy map; random: uniform random "
                     "targets, no map (the baseline)")
