@@ -141,7 +141,7 @@ mkdir -p "$work/planted/result.json"
 expect_error "$work/planted/result.json is a directory" \
     train --map 4 --regime masking --seed 1 --steps 2048 --force --out "$work/planted"
 touch "$work/file"
-expect_error "--out $work/file: cannot create the folder" \
+expect_error "--out $work/file: cannot create the directory" \
     train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"
 
 # export: the masking run's agent as C (float32 and int8), strict C99

@@ -133,7 +133,7 @@ expect_error "o-search/map-1.svg is a symbolic link" \
     search --agent "$good" --seed 1 --maps 4 --progress 0 --out "$work/o-search"
 [ ! -e "$work/o-search/search.json" ] || fail "search wrote before refusing map-1.svg"
 mkdir -p "$work/o-c" && ln -s "$work/victim" "$work/o-c/nav_robot.c"
-expect_error "o-c/nav_robot.c: is a symbolic link" \
+expect_error "o-c/nav_robot.c is a symbolic link" \
     export --agent "$good" --format c --out "$work/o-c" --force
 [ -z "$(ls "$work/o-c" | grep -v nav_robot.c)" ] || fail "export --format c wrote some of its files"
 expect_error "--out: an empty path" render --set 0 --seed 1 --out ""

@@ -30,16 +30,21 @@ inline std::string number_text(double x) {
     return buf;
 }
 
+/// Whether `text` is all of one finite number in [lowest, highest].
+inline bool is_finite_in(const std::string& text, double lowest, double highest) {
+    double value = 0;
+    const char* end = text.data() + text.size();
+    const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+    return !text.empty() && ec == std::errc() && ptr == end && std::isfinite(value) &&
+           value >= lowest && value <= highest;
+}
+
 /// A finite number in [lowest, highest] (CLI11 names the option before the message).
 inline CLI::Validator finite_in(double lowest, double highest) {
     const std::string range = "[" + number_text(lowest) + ", " + number_text(highest) + "]";
     return CLI::Validator(
         [=](std::string& text) -> std::string {
-            double value = 0;
-            const char* end = text.data() + text.size();
-            const auto [ptr, ec] = std::from_chars(text.data(), end, value);
-            if (text.empty() || ec != std::errc() || ptr != end || !std::isfinite(value) ||
-                value < lowest || value > highest)
+            if (!is_finite_in(text, lowest, highest))
                 return "'" + text + "' is not a finite number in " + range;
             return {};
         },
@@ -49,11 +54,7 @@ inline CLI::Validator finite_in(double lowest, double highest) {
 /// Seconds between progress lines: a finite number in [0, 10^6].
 inline const CLI::Validator progress_seconds_value(
     [](std::string& text) -> std::string {
-        double value = 0;
-        const char* end = text.data() + text.size();
-        const auto [ptr, ec] = std::from_chars(text.data(), end, value);
-        if (text.empty() || ec != std::errc() || ptr != end || !std::isfinite(value) ||
-            value < 0 || value > 1e6)
+        if (!is_finite_in(text, 0, 1e6))
             return "--progress '" + text + "' is not a number of seconds in [0, 1000000]";
         return {};
     },

@@ -17,6 +17,8 @@
 #include <maskrl/export_c.hpp>
 #include <maskrl/file_io.hpp>
 
+#include "../common/out_folder.hpp"
+
 namespace harvest_example {
 
 namespace {
@@ -64,11 +66,8 @@ void run_export(const ExportFlags& f) {
                                                 : maskrl::CWeights::float32,
                  .observation_normalizer = normalizer ? &*normalizer : nullptr});
     const fs::path dir(f.out);
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (!fs::is_directory(dir))
-        throw maskrl::FileError("--out " + dir.string() + ": cannot create the folder" +
-                                (ec ? " (" + ec.message() + ")" : ""));
+    if (const std::string problem = example_files::unwritable_dir_problem(dir); !problem.empty())
+        throw maskrl::FileError("--out " + dir.string() + ": " + problem);
     const fs::path header = dir / (f.prefix + ".h"), source = dir / (f.prefix + ".c");
     for (const fs::path& p : {header, source})
         if (!f.force && fs::exists(fs::symlink_status(p)))

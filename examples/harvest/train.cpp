@@ -9,7 +9,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -18,14 +17,13 @@
 #include <type_traits>
 #include <vector>
 
-#include <unistd.h>
-
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/evaluate.hpp>
 #include <maskrl/file_io.hpp>
 #include <maskrl/ppo.hpp>
 
 #include "../common/cli_values.hpp"
+#include "../common/out_folder.hpp"
 #include "../nav/draw/curves_svg.hpp"
 #include "study.hpp"
 
@@ -131,24 +129,14 @@ constexpr const char* train_outputs[] = {"agent.mrl", "curve.svg", "episodes.csv
 /// or written in, an output name there that is not a regular file, or (without `force`) the
 /// outputs of an earlier run, which would be replaced.
 void check_out_folder(const fs::path& out, bool force) {
-    std::error_code ec;
-    fs::create_directories(out, ec);
-    if (!fs::is_directory(out))
-        throw maskrl::FileError("--out " + out.string() + ": cannot create the folder" +
-                                (ec ? " (" + ec.message() + ")" : ""));
-    std::string probe = (out / ".maskrl-write-test-XXXXXX").string();
-    const int fd = ::mkstemp(probe.data());
-    if (fd < 0)
-        throw maskrl::FileError("--out " + out.string() + ": the folder is not writable (" +
-                                std::strerror(errno) + ")");
-    ::close(fd);
-    ::unlink(probe.c_str());
+    if (const std::string problem = example_files::unwritable_dir_problem(out); !problem.empty())
+        throw maskrl::FileError("--out " + out.string() + ": " + problem);
     for (const char* name : train_outputs) {
         const fs::path path = out / name;
-        const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
-        if (!kind.empty())
-            throw maskrl::FileError("--out " + out.string() + ": " + path.string() + " is " +
-                                    kind + "; only a regular file or a new path is written there");
+        if (const std::string problem = example_files::unreplaceable_output_problem(path);
+            !problem.empty())
+            throw maskrl::FileError("--out " + out.string() + ": " + problem);
+        std::error_code ec;
         if (!force && fs::exists(fs::symlink_status(path, ec)))
             throw maskrl::FileError("--out " + out.string() + ": holds " + name +
                                     " of an earlier run; pass --force to replace its outputs");

@@ -25,6 +25,8 @@
 #include <string_view>
 #include <system_error>
 
+#include "../common/out_folder.hpp"
+
 namespace nav_example {
 
 namespace fs = std::filesystem;
@@ -143,19 +145,8 @@ inline void require_output_path(const std::string& path, const std::string& flag
 /// Creates `dir` if needed and checks that files can be written in it (`flag` names the
 /// option in errors).
 inline void require_writable_dir(const fs::path& dir, const std::string& flag = "--out") {
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec || !fs::is_directory(dir))
-        throw UsageError(flag + " " + dir.string() + ": cannot create the directory" +
-                         (ec ? " (" + ec.message() + ")" : ""));
-    // a probe file of a new, unique name (never a planted file or a symlink's target)
-    std::string probe = (dir / ".maskrl-write-test-XXXXXX").string();
-    const int fd = ::mkstemp(probe.data());
-    if (fd < 0)
-        throw UsageError(flag + " " + dir.string() + ": directory is not writable (" +
-                         std::strerror(errno) + ")");
-    ::close(fd);
-    ::unlink(probe.c_str());
+    if (const std::string problem = example_files::unwritable_dir_problem(dir); !problem.empty())
+        throw UsageError(flag + " " + dir.string() + ": " + problem);
 }
 
 /// Why a file of several names is never written through: its contents are another name's too.
@@ -323,23 +314,17 @@ inline void require_new_output(const fs::path& out, bool force, const std::strin
 template <class Names = std::initializer_list<const char*>>
 void require_replaceable_outputs(const fs::path& dir, const Names& names,
                                  const std::string& flag) {
-    for (const auto& name : names) {
-        const fs::path path = dir / name;
-        std::error_code ec;
-        const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
-        if (!kind.empty())
-            throw UsageError(flag + " " + dir.string() + ": " + path.string() + " is " + kind +
-                             "; only a regular file or a new path is written there");
-    }
+    for (const auto& name : names)
+        if (const std::string problem = example_files::unreplaceable_output_problem(dir / name);
+            !problem.empty())
+            throw UsageError(flag + " " + dir.string() + ": " + problem);
 }
 
 /// require_replaceable_outputs for the one output file `path` (given as `flag`).
 inline void require_replaceable_output(const fs::path& path, const std::string& flag) {
-    std::error_code ec;
-    const std::string kind = maskrl::special_file_kind(fs::symlink_status(path, ec));
-    if (!kind.empty())
-        throw UsageError(flag + " " + path.string() + ": is " + kind +
-                         "; only a regular file or a new path is written there");
+    if (const std::string problem = example_files::unreplaceable_output_problem(path);
+        !problem.empty())
+        throw UsageError(flag + " " + problem);
 }
 
 /// Largest JSON text maskrl-nav reads (config files, checkpoint metadata), and deepest nesting
