@@ -35,6 +35,8 @@ file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/uni
 add_executable(maskrl-env-tests main.cpp ${MASKRL_NAV_TESTS})
 maskrl_test_program(maskrl-env-tests)
 maskrl_unity(maskrl-env-tests 9)
+# counts malloc calls for the allocation test (nav/unit-step-allocations.cpp)
+target_link_options(maskrl-env-tests PRIVATE -Wl,--wrap=malloc)
 target_compile_definitions(maskrl-env-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
 doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# maskrl-harvest in seconds: two short runs write result.json with the fields the comparison
-# reads, curve.svg and agent.mrl; export turns the agent into C that compiles as C99 (with a C
-# compiler at hand); bad flags and files exit non-zero naming the flag or the file.
+# maskrl-harvest in seconds: short runs of every regime and of the study-code switches write
+# result.json with the fields the comparison reads, curve.svg and agent.mrl; export turns the
+# agent into C that compiles as C99 (with a C compiler at hand); bad flags and files exit
+# non-zero naming the flag or the file.
 # Usage: harvest-cli.sh <maskrl-harvest> <scratch dir> <a maskrl checkpoint that is not a
 #        harvest agent (the export must refuse it)>
 set -uo pipefail

@@ -1,5 +1,5 @@
 #pragma once
-// maskrl-harvest's one subcommand.
+// maskrl-harvest train: the subcommand that trains one run (export.cpp is the other).
 
 #include <CLI/CLI.hpp>
 
