@@ -24,7 +24,7 @@ file(GLOB MASKRL_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/u
 add_executable(maskrl-core-tests main.cpp ${MASKRL_CORE_TESTS})
 maskrl_test_program(maskrl-core-tests)
 maskrl_unity(maskrl-core-tests 6)
-# counts malloc calls for the allocation test (core/unit-inference-allocations.cpp)
+# counts malloc calls for the allocation test (tests/count_allocations.hpp)
 target_link_options(maskrl-core-tests PRIVATE -Wl,--wrap=malloc)
 # a case that cannot run on this CPU (bf16 without AVX-512 BF16 or AMX) says "skipped: <why>"
 # and counts as skipped
@@ -35,7 +35,7 @@ file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/uni
 add_executable(maskrl-env-tests main.cpp ${MASKRL_NAV_TESTS})
 maskrl_test_program(maskrl-env-tests)
 maskrl_unity(maskrl-env-tests 9)
-# counts malloc calls for the allocation test (nav/unit-step-allocations.cpp)
+# counts malloc calls for the allocation test (tests/count_allocations.hpp)
 target_link_options(maskrl-env-tests PRIVATE -Wl,--wrap=malloc)
 target_compile_definitions(maskrl-env-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
@@ -47,6 +47,8 @@ doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
 file(GLOB MASKRL_HARVEST_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/harvest/unit-*.cpp)
 add_executable(maskrl-harvest-tests main.cpp ${MASKRL_HARVEST_TESTS})
 maskrl_test_program(maskrl-harvest-tests)
+# counts malloc calls for the allocation test (tests/count_allocations.hpp)
+target_link_options(maskrl-harvest-tests PRIVATE -Wl,--wrap=malloc)
 doctest_discover_tests(maskrl-harvest-tests TEST_PREFIX "harvest/")
 
 # Compile-fail tests: a mask declared almost right must stop compilation with a message that

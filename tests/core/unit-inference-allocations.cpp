@@ -1,36 +1,16 @@
-// ActorCritic::act_greedy / act_sampled allocate nothing after a thread's first call. Counted
-// in this test program by replacing the global operator new (the standard library) and by
-// wrapping malloc (`-Wl,--wrap=malloc` in tests/CMakeLists.txt: Eigen's own allocations).
+// ActorCritic::act_greedy / act_sampled allocate nothing after a thread's first call, counted
+// by tests/count_allocations.hpp (operator new and malloc).
 #include <doctest/doctest.h>
 
 #include <array>
-#include <atomic>
-#include <cstdlib>
-#include <new>
 #include <vector>
 
+#include "../count_allocations.hpp"
 #include "maskrl/policy.hpp"
 
 namespace {
-std::atomic<long long> allocations{0};
+auto& allocations = test_allocations::count;
 }  // namespace
-
-extern "C" void* __real_malloc(std::size_t size);
-extern "C" void* __wrap_malloc(std::size_t size) {
-    ++allocations;
-    return __real_malloc(size);
-}
-
-// A replaced operator new and delete pair on malloc and free (g++ 12 mistakes the pair for
-// a mismatch).
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-    ++allocations;
-    if (void* p = __real_malloc(size == 0 ? 1 : size)) return p;  // counted once, here
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 TEST_CASE("inference: act_greedy and act_sampled allocate nothing after the first call") {
     using namespace maskrl;

@@ -5,18 +5,16 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
-#include <cstdlib>
 #include <cstring>
-#include <new>
 #include <vector>
 
+#include "../count_allocations.hpp"
 #include "maskrl/envs/harvest.hpp"
 #include "maskrl/random.hpp"
 
 namespace {
 
-std::atomic<long long> allocations{0};
+auto& allocations = test_allocations::count;
 
 using maskrl::envs::Harvest;
 using maskrl::envs::HarvestAction;
@@ -66,16 +64,6 @@ void check_unit(const Harvest& env, int x, int y, HarvestUnitType type, int owne
 }
 
 }  // namespace
-
-// Counts every allocation through operator new (std::vector, std::string) in this program.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-    ++allocations;
-    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 TEST_CASE("harvest: the four maps as the study lays them out") {
     using T = HarvestUnitType;

@@ -2,40 +2,20 @@
 // curriculum stage's maps (25 obstacles), episodes cut at 500 steps so that many maps and
 // starts are seen, driven mostly forward: unmasked, the robot runs into obstacles; masked, the
 // mask rules actions out.
-// Counted in this test program by replacing the global operator new (the standard library)
-// and by wrapping malloc (`-Wl,--wrap=malloc` in tests/CMakeLists.txt: Eigen's and C's own).
+// Counted by tests/count_allocations.hpp (operator new and malloc).
 // Resets are left out of the count: drawing a map may allocate.
 #include <doctest/doctest.h>
 
 #include <array>
-#include <atomic>
-#include <cstdlib>
-#include <new>
 #include <vector>
 
+#include "../count_allocations.hpp"
 #include "maskrl/envs/nav/nav_env.hpp"
 #include "maskrl/random.hpp"
 
 namespace {
-std::atomic<long long> allocations{0};
+auto& allocations = test_allocations::count;
 }  // namespace
-
-extern "C" void* __real_malloc(std::size_t size);
-extern "C" void* __wrap_malloc(std::size_t size) {
-    ++allocations;
-    return __real_malloc(size);
-}
-
-// A replaced operator new and delete pair on malloc and free (g++ 12 mistakes the pair for
-// a mismatch).
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-    ++allocations;
-    if (void* p = __real_malloc(size == 0 ? 1 : size)) return p;  // counted once, here
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 TEST_CASE("nav env: a step allocates nothing, with every mask and both contact models") {
     using namespace maskrl::envs::nav;
