@@ -261,11 +261,13 @@ inline ConvStack decode_conv(std::string_view data, const std::string& what) {
     GridShape grid;
     for (int* extent : {&grid.channels, &grid.height, &grid.width}) {
         const std::uint32_t x = r.u32();
-        if (x < 1 || x > 4096) r.fail("implausible grid extent " + std::to_string(x));
+        if (x < 1 || x > static_cast<std::uint32_t>(ConvStack::max_extent))
+            r.fail("implausible grid extent " + std::to_string(x));
         *extent = static_cast<int>(x);
     }
     const std::uint32_t count = r.u32();
-    if (count < 1 || count > 64) r.fail("implausible conv layer count " + std::to_string(count));
+    if (count < 1 || count > static_cast<std::uint32_t>(ConvStack::max_layers))
+        r.fail("implausible conv layer count " + std::to_string(count));
     r.need(12 * static_cast<std::size_t>(count));
     std::vector<ConvLayer> layers(count);
     for (ConvLayer& layer : layers) {
@@ -566,7 +568,9 @@ inline ActorCritic load_policy(const CheckpointSections& sections, const std::st
 /// Reads the policy from `sections` for an environment of `observation_size` values acting in
 /// `space`: a policy recorded for another space (its kind or any component's size) is refused
 /// by name, as CheckpointError. A file without a "space" section (written before it existed)
-/// is read as a policy for `space` when its head has space.size() outputs.
+/// is read as a policy for `space` when its head has space.size() outputs. A conv policy's grid
+/// is checked only for its size here (observation_size): the overload for an environment, or
+/// ActorCritic::require_grid_of, checks its shape too.
 inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
                                int observation_size, const ActionSpace& space) {
     ActorCritic loaded = load_policy(sections, origin, observation_size, 0);

@@ -43,6 +43,13 @@ namespace maskrl {
 /// too small for it (a kernel wider than the grid, a pool of a grid under 2 x 2).
 inline GridShape conv_output_shape(const GridShape& in, const ConvLayer& layer) {
     if (layer.kind == ConvLayer::Kind::maxpool2) {
+        // a pool has no planes or kernel of its own: a value there is a mistake, and a file
+        // could not keep it (checkpoints write a pool as ConvLayer::maxpool2())
+        if (layer.out_channels != 0 || layer.kernel != 0)
+            throw std::invalid_argument("maxpool2 with out_channels = " +
+                                        std::to_string(layer.out_channels) + ", kernel = " +
+                                        std::to_string(layer.kernel) +
+                                        ": expected 0 and 0 (ConvLayer::maxpool2())");
         if (in.height < 2 || in.width < 2)
             throw std::invalid_argument("maxpool2 on a grid of " + in.describe() +
                                         ": a 2 x 2 pool needs at least 2 rows and 2 columns");
@@ -66,9 +73,13 @@ namespace detail {
 
 /// Blocks of `extent` items (columns of a product, samples) for a ThreadTeam: as many as
 /// chunk_count() allows for `work` multiply-adds, each a multiple of `align` items but the
-/// last; they depend on the arguments alone.
+/// last; they depend on the arguments alone. No items (an empty batch): no blocks.
 struct ConvBlocks {
     ConvBlocks(Eigen::Index extent, double work, Eigen::Index align = 16) : extent(extent) {
+        if (extent <= 0) {
+            count = 0;
+            return;
+        }
         const Eigen::Index most =
             std::max<Eigen::Index>(1, extent / std::max<Eigen::Index>(align, 1));
         count = static_cast<int>(std::min<Eigen::Index>(chunk_count(work), most));
@@ -119,6 +130,11 @@ public:
     /// output: 2^24, an observation's largest size).
     static constexpr long long max_grid_values = 1LL << 24;
 
+    /// Largest extent (planes, rows or columns) of the input grid.
+    static constexpr int max_extent = 4096;
+    /// Layers, at most.
+    static constexpr int max_layers = 64;
+
     BasicConvStack() = default;
 
     /// A trunk of `layers` (input first) on grids of `input`; throws std::invalid_argument
@@ -129,6 +145,9 @@ public:
         if (!input.valid())
             throw std::invalid_argument("conv trunk: the grid " + input.describe() +
                                         " has an extent below 1");
+        if (std::max({input.channels, input.height, input.width}) > max_extent)
+            throw std::invalid_argument("conv trunk: the grid " + input.describe() +
+                                        " has an extent above " + std::to_string(max_extent));
         if (input.size() > max_grid_values)
             throw std::invalid_argument("conv trunk: the grid " + input.describe() + " has " +
                                         std::to_string(input.size()) + " values, at most " +
@@ -136,6 +155,9 @@ public:
         if (layers_.empty())
             throw std::invalid_argument("conv trunk: no layers (a network without a trunk "
                                         "has an empty NetworkConfig.conv)");
+        if (layers_.size() > static_cast<std::size_t>(max_layers))
+            throw std::invalid_argument("conv trunk: " + std::to_string(layers_.size()) +
+                                        " layers, at most " + std::to_string(max_layers));
         shapes_.push_back(input);
         offsets_.push_back(0);
         for (std::size_t l = 0; l < layers_.size(); ++l) {

@@ -198,7 +198,9 @@ class BasicActorCritic {
     /// Inference for one observation: the most probable action its mask allows (`mask`: one
     /// entry per action, true = allowed), for a Discrete space. No Eigen types and no
     /// generator; const and safe to call from several threads; after the first call on a
-    /// thread (for a policy of this size) it allocates nothing. The checks are training's: a
+    /// thread (for a policy of this size) maskrl allocates nothing (on Eigen's own kernels, a
+    /// product too large for Eigen's stack buffers still takes its packing buffers from the
+    /// heap each call; docs/CONCEPTS.md, "Allocations"). The checks are training's: a
     /// NaN or infinite observation raises NonFiniteError, a mask that allows nothing (in any
     /// component) AllMaskedError, a size that does not fit std::invalid_argument.
     int act_greedy(std::span<const float> observation, std::span<const bool> mask) const {

@@ -260,7 +260,13 @@ struct PpoConfig {
         for (std::size_t l = 0; l < network.conv.size(); ++l) {
             const ConvLayer& layer = network.conv[l];
             const std::string name = "network.conv[" + std::to_string(l) + "]";
-            if (layer.kind == ConvLayer::Kind::maxpool2) continue;
+            if (layer.kind == ConvLayer::Kind::maxpool2) {
+                if (layer.out_channels != 0)
+                    fail(name + ".out_channels", number(layer.out_channels), "0 for maxpool2");
+                if (layer.kernel != 0)
+                    fail(name + ".kernel", number(layer.kernel), "0 for maxpool2");
+                continue;
+            }
             if (layer.kind != ConvLayer::Kind::conv)
                 fail(name + ".kind", number(static_cast<int>(layer.kind)), "conv or maxpool2");
             if (layer.out_channels < 1 || layer.out_channels > 4096)

@@ -156,6 +156,43 @@ TEST_CASE("conv: a trunk whose grids exceed 2^24 values is refused, built or rea
                          CheckpointError);
 }
 
+TEST_CASE("conv: an empty batch passes through; what a checkpoint could not keep is refused "
+          "when built") {
+    // a batch of no samples (a pool used to divide by zero splitting it into blocks)
+    const BasicConvStack<double> trunk({2, 5, 5}, {ConvLayer::conv(4, 3), ConvLayer::maxpool2()});
+    Rng rng(4);
+    const VectorD p = random_parameters(trunk, rng);
+    BasicConvWorkspace<double> ws;
+    MatrixD out, d_input;
+    trunk.forward(p.data(), MatrixD(trunk.input_shape().size(), 0), out, ws);
+    CHECK(out.rows() == trunk.output_size());
+    CHECK(out.cols() == 0);
+    VectorD gradients = VectorD::Constant(p.size(), 7.0);
+    trunk.backward(p.data(), gradients.data(), out, MatrixD(trunk.output_size(), 0), ws, true,
+                   &d_input);
+    CHECK(gradients.cwiseAbs().maxCoeff() == 0.0);  // overwritten with the sum over no samples
+    CHECK(d_input.cols() == 0);
+    // the limits decode_conv reads a file with hold when a trunk is built, so a trunk that
+    // trains can be saved and read back
+    CHECK_THROWS_WITH_AS(ConvStack({1, 2, 5000}, {ConvLayer::conv(8, 2)}),
+                         doctest::Contains("the grid 1 x 2 x 5000 has an extent above 4096"),
+                         std::invalid_argument);
+    CHECK_THROWS_WITH_AS(ConvStack({1, 4, 4}, std::vector<ConvLayer>(65, ConvLayer::conv(1, 1))),
+                         doctest::Contains("conv trunk: 65 layers, at most 64"),
+                         std::invalid_argument);
+    CHECK_NOTHROW(ConvStack({1, 4, 4}, std::vector<ConvLayer>(64, ConvLayer::conv(1, 1))));
+    // a pool has no planes or kernel (a file keeps it as maxpool2() only)
+    const ConvLayer stray{.kind = ConvLayer::Kind::maxpool2, .kernel = 2};
+    CHECK_THROWS_WITH_AS(ConvStack({1, 4, 4}, {stray}),
+                         doctest::Contains("conv trunk layer 0: maxpool2 with out_channels = 0, "
+                                           "kernel = 2: expected 0 and 0"),
+                         std::invalid_argument);
+    PpoConfig c;
+    c.network.conv = {ConvLayer::conv(4, 2), stray};
+    CHECK_THROWS_WITH_AS(c.validate(), doctest::Contains("network.conv[1].kernel"),
+                         std::invalid_argument);
+}
+
 TEST_CASE("conv: forward matches naive loops (conv + ReLU, max pool with odd sizes)") {
     Rng rng(5);
     for (const TrunkCase& c : trunk_cases()) {

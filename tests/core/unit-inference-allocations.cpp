@@ -72,3 +72,42 @@ TEST_CASE("inference: a conv policy acts, and a conv network trains, allocating 
     CHECK(sum >= 0);
     CHECK(actor.gradient_squared_norm(ws) > 0);
 }
+
+TEST_CASE("inference: a conv policy of harvest 24x24's size allocates nothing on OpenBLAS") {
+#if defined(MASKRL_WITH_BLAS)
+    using namespace maskrl;
+    // products far above Eigen's stack buffers (128 KiB), whose own kernels would take their
+    // packing buffers from the heap on every call (docs/CONCEPTS.md, "Allocations")
+    const GridShape grid{27, 24, 24};
+    const NetworkConfig net{.actor_hidden = {128}, .critic_hidden = {128},
+                            .activation = Activation::relu,
+                            .conv = {ConvLayer::conv(16, 3), ConvLayer::maxpool2(),
+                                     ConvLayer::conv(32, 2), ConvLayer::maxpool2()}};
+    ActorCritic policy(static_cast<int>(grid.size()), ActionSpace::discrete(5), net, grid);
+    Rng rng(6);
+    policy.init(rng);
+    std::vector<float> observation(static_cast<std::size_t>(grid.size()));
+    for (float& v : observation) v = static_cast<float>(rng.normal());
+    const Mask<5> mask = Mask<5>::only({0, 3});
+    int sum = policy.act_greedy(observation, mask);
+    Mlp& actor = policy.actor();
+    Matrix batch(grid.size(), 256), d_logits(5, 256);
+    for (Eigen::Index i = 0; i < batch.size(); ++i) batch(i) = static_cast<float>(rng.normal());
+    d_logits.setConstant(0.1f);
+    MlpWorkspace ws;
+    actor.forward(batch, ws);
+    actor.backward(d_logits, ws, GradientMode::overwrite);
+    const long long before = allocations.load();
+    for (int k = 0; k < 5; ++k) {
+        observation[static_cast<std::size_t>(k)] += 0.01f;
+        sum += policy.act_greedy(observation, mask);
+        actor.forward(batch, ws);
+        actor.backward(d_logits, ws, GradientMode::overwrite);
+    }
+    CHECK(allocations.load() == before);
+    CHECK(sum >= 0);
+#else
+    MESSAGE("skipped: built without OpenBLAS (maskrl::blas), whose absence leaves the large "
+            "products to Eigen's kernels, which allocate inside them");
+#endif
+}
