@@ -46,8 +46,8 @@ namespace maskrl {
 
 /// Buffers of one forward/backward pass; reused between calls so that maskrl allocates only
 /// when the batch size changes (Eigen's own kernels may still allocate inside a large product;
-/// docs/CONCEPTS.md, "Allocations"). `team`, when set, splits the larger products over its threads
-/// (results are the same bits with or without it).
+/// docs/CONCEPTS.md, "Allocations"). `team`, when set, splits the larger products over its
+/// threads (results are the same bits with or without it).
 template <class T>
 struct BasicMlpWorkspace {
     std::vector<MatrixOf<T>> activations;  ///< [0] = input, [l] = layer l output
