@@ -45,7 +45,7 @@ grep -qE '"invalid_per_episode": [1-9]' "$work/removed/result.json" ||
     fail "removed: no invalid actions counted in the unmasked evaluation"
 expect_field "$work/penalty/result.json" penalty '-0\.1'
 # a negative entropy weight (the sign of the study's code) is taken and recorded
-if "$harvest" train --map 4 --regime masking --ent-coef -0.01 --seed 3 --steps 2048 \
+if "$harvest" train --map 4 --regime masking --ent-coef -0.01 --seed 3 --steps 4096 \
     --eval-episodes 1 --progress 0 --out "$work/entropy-penalty" >"$work/entropy.log" 2>&1; then
     grep -qE '^    "ent_coef": -0\.01,?$' "$work/entropy-penalty/result.json" ||
         fail "--ent-coef -0.01: not recorded as the run's ent_coef"
@@ -53,8 +53,8 @@ else
     fail "train --ent-coef -0.01 exited non-zero"
     cat "$work/entropy.log"
 fi
-# a policy head drawn with another gain is recorded and changes the updates (two iterations:
-# the linear schedule reaches lr 0 at the budget's end, so a one-iteration run never moves)
+# a policy head drawn with another gain is recorded and changes the updates (two iterations,
+# the fewest --steps allows: the linear schedule reaches lr 0 at the budget's end)
 kl_of() { grep -E '^  "approx_kl": ' "$1" | head -1; }
 if "$harvest" train --map 4 --regime masking --policy-head-gain 1 --seed 3 --steps 4096 \
     --eval-episodes 1 --progress 0 --out "$work/head-gain" >"$work/head-gain.log" 2>&1 &&
@@ -112,7 +112,19 @@ expect_error() {  # message substring, args...
     [ $rc -ne 0 ] || fail "exit 0: maskrl-harvest $*"
     grep -qF -- "$want" <<<"$msg" || fail "maskrl-harvest $*: wanted '$want', got '$msg'"
 }
-expect_error "--map: 5 not in {4,10,16,24}" train --map 5 --regime masking --seed 1 --out "$work/x"
+expect_error "--map: '5' is not one of 4, 10, 16 or 24" \
+    train --map 5 --regime masking --seed 1 --out "$work/x"
+expect_error "--map: '4.0' is not one of 4, 10, 16 or 24" \
+    train --map 4.0 --regime masking --seed 1 --out "$work/x"
+# one rollout would train nothing (its update has learning rate 0): refused before training
+expect_error "--steps: '2048' is outside [2049, 1099511627776]: one rollout trains nothing" \
+    train --map 4 --regime masking --seed 1 --steps 2048 --out "$work/x"
+expect_error "--steps: '1e3' is not a whole number in [2049, 1099511627776]" \
+    train --map 4 --regime masking --seed 1 --steps 1e3 --out "$work/x"
+# a penalty float rounds to 0 would be no penalty at all
+expect_error "--penalty: '-1e-50' rounds to 0 as a float" \
+    train --map 4 --regime penalty --penalty -1e-50 --seed 1 --out "$work/x"
+expect_error "unknown command 'eval'; expected one of train, export" eval --map 4
 expect_error "--regime: clever not in" train --map 4 --regime clever --seed 1 --out "$work/x"
 expect_error "--penalty: applies to --regime penalty only, not naive" \
     train --map 4 --regime naive --penalty -1 --seed 1 --out "$work/x"
@@ -121,9 +133,9 @@ expect_error "--penalty: '0.5' is not a finite number in [-1e+06, 0]" \
 expect_error "--seed is required" train --map 4 --regime masking --out "$work/x"
 expect_error "--ent-coef: '2' is not a finite number in [-1, 1]" \
     train --map 4 --regime masking --ent-coef 2 --seed 1 --out "$work/x"
-expect_error "--policy-head-gain: '0' is not a finite number in [1e-06, 10]" \
+expect_error "--policy-head-gain: '0' is not a finite number in (0, 10]" \
     train --map 4 --regime masking --policy-head-gain 0 --seed 1 --out "$work/x"
-expect_error "--policy-head-gain: '11' is not a finite number in [1e-06, 10]" \
+expect_error "--policy-head-gain: '11' is not a finite number in (0, 10]" \
     train --map 4 --regime masking --policy-head-gain 11 --seed 1 --out "$work/x"
 # NaN passes CLI::Range (every comparison with it is false); these checks refuse it by name
 expect_error "--progress: --progress 'nan' is not a number of seconds" \
@@ -137,13 +149,13 @@ expect_error "seed '-1' is not a whole number" \
 # a finished run's folder is not trained over without --force (refused before training), and
 # an output name that is a folder is refused before training too
 expect_error "--out $work/masking: holds agent.mrl of an earlier run; pass --force" \
-    train --map 4 --regime masking --seed 1 --steps 2048 --out "$work/masking"
+    train --map 4 --regime masking --seed 1 --steps 4096 --out "$work/masking"
 mkdir -p "$work/planted/result.json"
 expect_error "$work/planted/result.json is a directory" \
-    train --map 4 --regime masking --seed 1 --steps 2048 --force --out "$work/planted"
+    train --map 4 --regime masking --seed 1 --steps 4096 --force --out "$work/planted"
 touch "$work/file"
 expect_error "--out $work/file: cannot create the directory" \
-    train --map 4 --regime masking --seed 1 --steps 1 --out "$work/file"
+    train --map 4 --regime masking --seed 1 --steps 4096 --out "$work/file"
 
 # export: the masking run's agent as C (float32 and int8), strict C99
 agent="$work/masking/agent.mrl"

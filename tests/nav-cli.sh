@@ -38,6 +38,8 @@ cp "$good" "$work/good.copy"
 expect_error "--mask: 'clever' is not none, simple or advanced" \
     train --mask clever --out "$work/x"
 expect_error "--preset: 'slow' is not quick, paper or tuned" train --preset slow --out "$work/x"
+expect_error "unknown command 'evaluate'; expected one of train, eval, render, export, search" \
+    evaluate --checkpoint "$work/x"
 expect_error "--steps" train --steps 0 --out "$work/x"
 expect_error "--steps" train --steps -5 --out "$work/x"
 expect_error "seed '-1' is not a whole number" train --seed -1 --out "$work/x"

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <exception>
 
+#include "../common/cli_values.hpp"
 #include "export.hpp"
 #include "train.hpp"
 
@@ -17,6 +18,7 @@ int main(int argc, char** argv) {
     harvest_example::setup_train(app);
     harvest_example::setup_export(app);
     try {
+        example_cli::check_command(app, argc, argv);
         app.parse(argc, argv);  // the subcommand runs in its callback
     } catch (const CLI::ParseError& e) {
         return app.exit(e);

@@ -81,6 +81,9 @@ inline std::string network_description(int map_size) {
            std::to_string(map_size) + " grid (actor and critic each)";
 }
 
+/// Steps of one rollout (the study's 2048, one environment).
+inline constexpr long long rollout_steps = 2048;
+
 /// The study's PPO settings: one environment, 2048-step rollouts, 10 epochs of 8 minibatches,
 /// gamma 0.99, lambda 0.97, clip 0.2, entropy 0.01, learning rate 3e-4 decayed linearly to 0
 /// over the run, each network's gradient norm clipped at 0.5, values clipped at 0.2 around
@@ -90,8 +93,8 @@ inline maskrl::PpoConfig study_config(const RunSettings& s) {
     maskrl::NetworkConfig network = harvest_network(s.map_size);
     network.policy_head_gain = s.policy_head_gain;
     return {.n_envs = 1,
-            .n_steps = 2048,
-            .batch_size = 2048 / 8,
+            .n_steps = static_cast<int>(rollout_steps),
+            .batch_size = static_cast<int>(rollout_steps / 8),
             .n_epochs = 10,
             .gamma = 0.99f,
             .gae_lambda = 0.97f,

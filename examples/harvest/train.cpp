@@ -154,15 +154,16 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
                 network_description(s.map_size).c_str());
     std::vector<Episode> episodes;
     std::optional<long long> first_40;
-    double kl_sum = 0, last_kl = 0;
+    double kl_sum = 0;
     long long iterations = 0, step_count = 0;
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
+    // whole rollouts: what the run will take (the progress line's total)
+    const long long planned = (s.steps + rollout_steps - 1) / rollout_steps * rollout_steps;
     while (trainer.total_steps() < s.steps) {
         const maskrl::IterationStats stats = trainer.iterate();
         ++iterations;
         kl_sum += stats.approx_kl;
-        last_kl = stats.approx_kl;
         // one environment: episodes follow each other, so each ends at the running sum
         for (const maskrl::EpisodeRecord& e : stats.episodes) {
             step_count += e.length;
@@ -179,11 +180,11 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
             const double rate = static_cast<double>(trainer.total_steps()) / elapsed;
             std::printf("steps %lld / %lld (%.0f %%), %.0f steps/s, ETA %s; return (last 10) "
                         "%.2f, invalid per episode %.1f, approx_kl %.4f\n",
-                        trainer.total_steps(), s.steps,
+                        trainer.total_steps(), planned,
                         100.0 * static_cast<double>(trainer.total_steps()) /
-                            static_cast<double>(s.steps),
+                            static_cast<double>(planned),
                         rate,
-                        duration(static_cast<double>(s.steps - trainer.total_steps()) / rate)
+                        duration(static_cast<double>(planned - trainer.total_steps()) / rate)
                             .c_str(),
                         mean_of_last(episodes, window, &Episode::episode_return),
                         mean_of_last(episodes, window, &Episode::invalid), stats.approx_kl);
@@ -228,7 +229,6 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
          first_40 ? json(static_cast<double>(*first_40) / static_cast<double>(s.steps))
                   : json(nullptr)},
         {"approx_kl", iterations ? kl_sum / static_cast<double>(iterations) : 0.0},
-        {"approx_kl_last", last_kl},
         {"invalid_per_episode", removed ? eval.reported_invalid_per_episode() : train_invalid},
         {"invalid_per_episode_of",
          removed ? "the evaluation without the mask" : "training: the last 10 episodes"},
@@ -299,7 +299,7 @@ void setup_train(CLI::App& app) {
                      "; 24x24: " + network_layers(24) + ")");
     cmd->add_option("--map", flags->settings.map_size, "map size: 4, 10, 16 or 24")
         ->required()
-        ->check(CLI::IsMember({4, 10, 16, 24}));
+        ->check(example_cli::one_of({4, 10, 16, 24}));
     cmd->add_option("--regime", flags->regime,
                     "masking: trained and evaluated with the mask; naive: sampled with the "
                     "mask, log-probabilities without it; penalty: no mask, --penalty per "
@@ -310,14 +310,18 @@ void setup_train(CLI::App& app) {
         cmd->add_option("--penalty", flags->settings.penalty,
                         "reward per invalid action, <= 0 (the study: 0, -0.01, -0.1, -1); "
                         "--regime penalty only")
-            ->check(example_cli::finite_in(-1e6, 0))
+            ->check(example_cli::finite_float_in(-1e6, 0))
             ->capture_default_str();
     cmd->add_option("--seed", flags->settings.seed, "training seed")
         ->required()
         ->check(example_cli::seed_value);
     cmd->add_option("--steps", flags->settings.steps,
-                    "environment steps (whole 2048-step rollouts: rounded up)")
-        ->check(CLI::Range(1LL, 1LL << 40))
+                    "environment steps, more than one 2048-step rollout (whole rollouts: "
+                    "rounded up); the learning rate decays to 0 at the budget's end, so the "
+                    "last rollout's update has rate 0")
+        ->check(example_cli::whole_in(rollout_steps + 1, 1LL << 40,
+                                      "one rollout trains nothing (its update has learning "
+                                      "rate 0); give at least two"))
         ->capture_default_str();
     cmd->add_option("--out", flags->out, "output folder (created if absent)")->required();
     cmd->add_flag("--force", flags->force,
@@ -330,13 +334,13 @@ void setup_train(CLI::App& app) {
     cmd->add_option("--ent-coef", flags->settings.ent_coef,
                     "entropy bonus weight (the study's setting 0.01); negative values penalise "
                     "entropy, as the sign of the study's code does (-0.01 imitates it)")
-        ->check(example_cli::finite_in(-1, 1))
+        ->check(example_cli::finite_float_in(-1, 1))
         ->capture_default_str();
     cmd->add_option("--policy-head-gain", flags->settings.policy_head_gain,
                     "orthogonal gain of the policy head's initial weights, in (0, 10] (the "
                     "library's 0.01; PyTorch's default initialisation, which the study's code "
                     "keeps, has the scale of a gain of 0.6 to 0.8 here)")
-        ->check(example_cli::finite_in(1e-6, 10))
+        ->check(example_cli::positive_up_to(10))
         ->capture_default_str();
     cmd->add_flag("--per-component-ratio", flags->settings.per_component_ratio,
                   "clip each action component's probability ratio on its own and average the "
@@ -355,6 +359,7 @@ void setup_train(CLI::App& app) {
         if (penalty->count() > 0 && s.regime != Regime::penalty)
             throw CLI::ValidationError("--penalty", "applies to --regime penalty only, not " +
                                                         flags->regime);
+        if (s.penalty == 0) s.penalty = 0;  // "-0" is the penalty 0, and is written as such
         run_train(s, flags->out, flags->progress, flags->force);
     });
 }

@@ -8,6 +8,7 @@
 #include <exception>
 #include <optional>
 
+#include "../common/cli_values.hpp"
 #include "commands/commands.hpp"
 #include "files.hpp"
 #include "parallel.hpp"
@@ -43,6 +44,7 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     nav_example::setup_commands(app);
     try {
+        example_cli::check_command(app, argc, argv);
         app.parse(argc, argv);  // the chosen subcommand runs in its callback
     } catch (const CLI::ParseError& e) {
         return app.exit(e);  // every rank parses the same line: all of them end here

@@ -273,7 +273,8 @@ inline ConvStack decode_conv(std::string_view data, const std::string& what) {
     for (ConvLayer& layer : layers) {
         const std::uint32_t kind = r.u32(), out = r.u32(), kernel = r.u32();
         if (kind > 1) r.fail("unknown conv layer kind " + std::to_string(kind));
-        if (out > 4096 || kernel > 4096)
+        if (out > static_cast<std::uint32_t>(ConvLayer::max_out_channels) ||
+            kernel > static_cast<std::uint32_t>(ConvLayer::max_kernel))
             r.fail("implausible conv layer (" + std::to_string(out) + " planes, kernel " +
                    std::to_string(kernel) + ")");
         layer = kind == 1 ? ConvLayer::maxpool2()

@@ -59,10 +59,14 @@ inline GridShape conv_output_shape(const GridShape& in, const ConvLayer& layer) 
         throw std::invalid_argument("ConvLayer.kind = " +
                                     std::to_string(static_cast<int>(layer.kind)) +
                                     ", expected conv or maxpool2");
-    if (layer.out_channels < 1 || layer.out_channels > 4096)
+    if (layer.out_channels < 1 || layer.out_channels > ConvLayer::max_out_channels)
         throw std::invalid_argument("ConvLayer.out_channels = " +
-                                    std::to_string(layer.out_channels) + ", expected 1 to 4096");
-    if (layer.kernel < 1 || layer.kernel > in.height || layer.kernel > in.width)
+                                    std::to_string(layer.out_channels) + ", expected 1 to " +
+                                    std::to_string(ConvLayer::max_out_channels));
+    if (layer.kernel < 1 || layer.kernel > ConvLayer::max_kernel)
+        throw std::invalid_argument("ConvLayer.kernel = " + std::to_string(layer.kernel) +
+                                    ", expected 1 to " + std::to_string(ConvLayer::max_kernel));
+    if (layer.kernel > in.height || layer.kernel > in.width)
         throw std::invalid_argument(layer.describe() + " on a grid of " + in.describe() +
                                     ": the kernel must be 1 to min(H, W) = " +
                                     std::to_string(std::min(in.height, in.width)));

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "maskrl/matrix.hpp"
+#include "maskrl/detail/memory.hpp"
 #include "maskrl/detail/orthogonal.hpp"
 #include "maskrl/random.hpp"
 
@@ -54,6 +55,10 @@ class BasicGru {
             throw std::invalid_argument("Gru: " + std::to_string(inputs) + " inputs and " +
                                         std::to_string(hidden) + " hidden units, expected >= 1");
         const Eigen::Index g = 3 * static_cast<Eigen::Index>(hidden);
+        detail::check_network_memory("Gru of " + std::to_string(inputs) + " inputs and " +
+                                         std::to_string(hidden) + " units",
+                                     static_cast<double>(g * inputs + g * hidden + 2 * g),
+                                     sizeof(T));
         parameters_.setZero(g * inputs + g * hidden + 2 * g);
         gradients_.setZero(parameters_.size());
     }

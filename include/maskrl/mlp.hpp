@@ -33,6 +33,7 @@
 #include "maskrl/conv.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/network_config.hpp"
+#include "maskrl/detail/memory.hpp"
 #include "maskrl/detail/orthogonal.hpp"
 #include "maskrl/precision.hpp"
 #include "maskrl/random.hpp"
@@ -116,7 +117,8 @@ public:
     /// Builds a network with the given layer sizes (at least input and output) and zeros;
     /// with a `trunk`, the dense layers read its output (sizes.front() must be its
     /// output_size()). Sizes outside 1 to max_input_size (the input) or max_layer_size (the
-    /// others) throw std::invalid_argument.
+    /// others) throw std::invalid_argument, as do more parameters (with their gradients) than
+    /// this process may hold (usable_memory_bytes).
     BasicMlp(std::vector<int> sizes, Activation hidden_activation,
              BasicConvStack<T> trunk = {})
         : sizes_(std::move(sizes)), activation_(hidden_activation), trunk_(std::move(trunk)) {
@@ -139,6 +141,9 @@ public:
         for (int l = 0; l + 1 < static_cast<int>(sizes_.size()); ++l)
             offsets_.push_back(offsets_.back() +
                                static_cast<Eigen::Index>(sizes_[l + 1]) * (sizes_[l] + 1));
+        detail::check_network_memory("Mlp (" + describe_shape() + ")",
+                                     static_cast<double>(offsets_.back()),
+                                     sizeof(T));
         parameters_.setZero(offsets_.back());
         gradients_.setZero(offsets_.back());
     }

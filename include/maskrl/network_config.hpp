@@ -22,6 +22,11 @@ struct ConvLayer {
     int out_channels = 0;    ///< conv: output planes (maxpool2: 0, it keeps the planes)
     int kernel = 0;          ///< conv: the kernel's side (maxpool2: 0)
 
+    /// A convolution's planes, at most (the trunk, PpoConfig::validate and checkpoints hold it).
+    static constexpr int max_out_channels = 4096;
+    /// A convolution's kernel side, at most.
+    static constexpr int max_kernel = 64;
+
     /// A convolution to `out_channels` planes with a `kernel` x `kernel` kernel, then a ReLU.
     static constexpr ConvLayer conv(int out_channels, int kernel) {
         return {Kind::conv, out_channels, kernel};

@@ -269,10 +269,12 @@ struct PpoConfig {
             }
             if (layer.kind != ConvLayer::Kind::conv)
                 fail(name + ".kind", number(static_cast<int>(layer.kind)), "conv or maxpool2");
-            if (layer.out_channels < 1 || layer.out_channels > 4096)
-                fail(name + ".out_channels", number(layer.out_channels), "1 to 4096");
-            if (layer.kernel < 1 || layer.kernel > 64)
-                fail(name + ".kernel", number(layer.kernel), "1 to 64");
+            if (layer.out_channels < 1 || layer.out_channels > ConvLayer::max_out_channels)
+                fail(name + ".out_channels", number(layer.out_channels),
+                     "1 to " + std::to_string(ConvLayer::max_out_channels));
+            if (layer.kernel < 1 || layer.kernel > ConvLayer::max_kernel)
+                fail(name + ".kernel", number(layer.kernel),
+                     "1 to " + std::to_string(ConvLayer::max_kernel));
         }
     }
 

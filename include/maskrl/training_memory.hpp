@@ -17,14 +17,9 @@
 
 #include "maskrl/action_space.hpp"
 #include "maskrl/conv.hpp"
+#include "maskrl/detail/memory.hpp"
 #include "maskrl/grid_shape.hpp"
 #include "maskrl/ppo_config.hpp"
-
-#if __has_include(<unistd.h>) && __has_include(<sys/resource.h>)
-#include <sys/resource.h>
-#include <unistd.h>
-#define MASKRL_HAS_POSIX_MEMORY_QUERY 1
-#endif
 
 namespace maskrl {
 
@@ -108,12 +103,6 @@ inline TrunkShape trunk_shape(const std::optional<GridShape>& grid,
     }
     t.output = static_cast<double>(in.size());
     return t;
-}
-
-inline std::string gigabytes(double bytes) {
-    char buf[48];
-    std::snprintf(buf, sizeof buf, "%.3g GB", bytes / 1e9);
-    return buf;
 }
 
 }  // namespace detail
@@ -205,20 +194,6 @@ inline TrainingMemory estimate_recurrent_training_memory(int observation_size,
     m.workspaces += gru.networks * 8 * f * h * (batch + 2 * copies);
     m.rollout += gru.networks * f * h * (sequences + copies);
     return m;
-}
-
-/// The memory this process may use: the machine's physical memory, or the address-space limit
-/// (`ulimit -v`) where that is lower; the largest double where neither can be read.
-inline double usable_memory_bytes() {
-    double limit = std::numeric_limits<double>::max();
-#ifdef MASKRL_HAS_POSIX_MEMORY_QUERY
-    const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
-    if (pages > 0 && page > 0) limit = static_cast<double>(pages) * static_cast<double>(page);
-    rlimit address_space{};
-    if (getrlimit(RLIMIT_AS, &address_space) == 0 && address_space.rlim_cur != RLIM_INFINITY)
-        limit = std::min(limit, static_cast<double>(address_space.rlim_cur));
-#endif
-    return limit;
 }
 
 /// Throws std::invalid_argument naming the settings when `m` exceeds `available` bytes.

@@ -126,6 +126,30 @@ TEST_CASE("conv: shapes, and layers that do not fit their grid are refused by na
                          std::invalid_argument);
     CHECK_THROWS_WITH_AS(ConvStack({2, 3, 3}, {ConvLayer::conv(0, 1)}),
                          doctest::Contains("ConvLayer.out_channels = 0"), std::invalid_argument);
+    // the kernel's own limit, which PpoConfig::validate and checkpoints hold too
+    CHECK_THROWS_WITH_AS(ConvStack({1, 100, 100}, {ConvLayer::conv(8, 65)}),
+                         doctest::Contains("ConvLayer.kernel = 65, expected 1 to 64"),
+                         std::invalid_argument);
+    CHECK_NOTHROW(ConvStack({1, 100, 100}, {ConvLayer::conv(8, 64)}));
+}
+
+TEST_CASE("conv: a network whose trunk is larger than this process may hold is refused by name") {
+    // 4096 planes of 64 x 64 kernels on 4096 planes: 6.9e10 weights, about 550 GB with their
+    // gradients; the trunk alone is within every per-layer limit
+    const ConvStack trunk({4096, 64, 64}, {ConvLayer::conv(4096, 64)});
+    CHECK(trunk.parameter_count() == 4096LL * (4096LL * 64 * 64 + 1));
+    CHECK_THROWS_WITH_AS(Mlp({4096, 5}, Activation::relu, trunk),
+                         doctest::Contains("Mlp (conv trunk "), std::invalid_argument);
+    CHECK_THROWS_WITH_AS(Mlp({4096, 5}, Activation::relu, trunk),
+                         doctest::Contains("6.872e+10 parameters need 550 GB with their "
+                                           "gradients"),
+                         std::invalid_argument);
+    // built as users build it, from a NetworkConfig and the environment's grid
+    NetworkConfig net;
+    net.conv = {ConvLayer::conv(4096, 64)};
+    CHECK_THROWS_WITH_AS(ActorCritic(4096 * 64 * 64, ActionSpace::discrete(5), net,
+                                     GridShape{4096, 64, 64}),
+                         doctest::Contains("parameters need 550 GB"), std::invalid_argument);
 }
 
 TEST_CASE("conv: a trunk whose grids exceed 2^24 values is refused, built or read from a file") {

@@ -1,5 +1,6 @@
 #include <doctest/doctest.h>
 
+#include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/thread_team.hpp"
 #include "random_data.hpp"
@@ -124,4 +125,25 @@ TEST_CASE("mlp: backward refuses an output gradient of the wrong shape") {
     CHECK_THROWS_AS(net.backward(Matrix::Zero(3, 5), ws), std::invalid_argument);
     MlpWorkspace fresh;
     CHECK_THROWS_AS(net.backward(Matrix::Zero(2, 5), fresh), std::invalid_argument);
+}
+
+TEST_CASE("mlp and gru: a network larger than this process may hold is refused by name") {
+    // 2^22 x (2^24 + 1) weights: about 562 TB with their gradients, on any machine
+    CHECK_THROWS_WITH_AS(Mlp({1 << 24, 1 << 22}, Activation::relu),
+                         doctest::Contains("Mlp (dense 16777216 x 4194304 (relu)): 7.037e+13 "
+                                           "parameters need 5.63e+05 GB with their gradients, "
+                                           "more than the"),
+                         std::invalid_argument);
+    CHECK_THROWS_WITH_AS(Gru(1 << 24, 4096),
+                         doctest::Contains("Gru of 16777216 inputs and 4096 units: 2.062e+11 "
+                                           "parameters need"),
+                         std::invalid_argument);
+    // the bound itself: parameters and gradients, against the bytes given
+    CHECK_NOTHROW(detail::check_network_memory("net", 1000, 4, 8000));
+    CHECK_THROWS_WITH_AS(detail::check_network_memory("net", 1001, 4, 8000),
+                         doctest::Contains("net: 1001 parameters need 8.01e-06 GB with their "
+                                           "gradients, more than the 8e-06 GB this process "
+                                           "may use"),
+                         std::invalid_argument);
+    CHECK(usable_memory_bytes() > 1e8);  // whatever the machine, more than 100 MB
 }

@@ -62,8 +62,8 @@ def words_after(command, name):
     except ValueError:
         words = command.split()
     for i, w in enumerate(words):
-        if pathlib.PurePath(w).name != name:
-            continue
+        if "=" in w or pathlib.PurePath(w).name != name:
+            continue  # `nav=build/examples/maskrl-nav` names it, does not run it
         rest = []
         for v in words[i + 1:]:
             if v in ("|", ";", "&&", "||", "&") or v.startswith((">", "<", "2>")):
@@ -87,6 +87,8 @@ def main():
                     where = f"{f.relative_to(root)}:{number}"
                     if not words or words[0].startswith("-"):
                         continue
+                    if "/" in words[0] or "=" in words[0]:
+                        continue  # a path or an assignment: the program is another's argument
                     sub = words[0]
                     if "$" in sub:
                         continue

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cstring>
+#include <string>
 #include <vector>
 
 #include "../count_allocations.hpp"
@@ -308,6 +309,28 @@ TEST_CASE("harvest: without a mask, a source cell with no idle unit of ours is c
     CHECK(g.env.invalid_actions() == 5);
     g.env.reset(1, g.obs);
     CHECK(g.env.invalid_actions() == 0);
+}
+
+TEST_CASE("harvest: an action the game cannot hold is refused by name, and changes nothing") {
+    Game g(10, false);
+    const auto refused = [&](std::vector<int> a, const std::string& message) {
+        CAPTURE(message);
+        CHECK_THROWS_WITH_AS(g.env.step(a, g.obs), doctest::Contains(message.c_str()),
+                             std::invalid_argument);
+    };
+    const int worker = 1 * 10 + 1;
+    refused({worker, 1, 0, 0, 0, 0, 3}, "an action of 7 components, expected 8");
+    refused({worker, 1, 0, 0, 0, 0, 3, 0, 0}, "an action of 9 components, expected 8");
+    refused({100, 1, 0, 0, 0, 0, 3, 0}, "component 0 (source) = 100, expected 0 to 99");
+    refused({-1, 1, 0, 0, 0, 0, 3, 0}, "component 0 (source) = -1, expected 0 to 99");
+    refused({worker, 6, 0, 0, 0, 0, 3, 0}, "component 1 (action type) = 6, expected 0 to 5");
+    refused({worker, 1, 4, 0, 0, 0, 3, 0}, "component 2 (move direction) = 4, expected 0 to 3");
+    refused({worker, 4, 0, 0, 0, -2, 3, 0}, "component 5 (produce direction) = -2");
+    refused({worker, 4, 0, 0, 0, 0, 7, 0}, "component 6 (produce type) = 7, expected 0 to 6");
+    refused({worker, 5, 0, 0, 0, 0, 3, 100}, "component 7 (attack target) = 100, expected 0 to 99");
+    CHECK(g.env.steps() == 0);
+    CHECK(g.env.invalid_actions() == 0);
+    CHECK(g.env.cell(1, 1).type == HarvestUnitType::worker);
 }
 
 TEST_CASE("harvest: episodes are truncated after 200 steps, whatever is ordered") {

@@ -157,8 +157,12 @@ public:
         write_observation(obs);
     }
 
-    /// Issues `action` (one choice per component) and advances the game by one step.
+    /// Issues `action` (one choice per component) and advances the game by one step. An
+    /// action of another length, or a component outside its range, throws
+    /// std::invalid_argument naming it (an order the game cannot hold, unlike an invalid
+    /// order, which is counted).
     StepResult step(std::span<const int> action, std::span<float> obs) {
+        check_action(action);
         float reward = 0.0f;
         int invalid = 0;
         const int from = action[source];
@@ -209,6 +213,26 @@ public:
     }
 
 private:
+    // Throws std::invalid_argument unless `action` has one choice per component, each in the
+    // range action_space() gives it.
+    void check_action(std::span<const int> action) const {
+        static constexpr std::array<const char*, 8> names = {
+            "source", "action type", "move direction", "harvest direction",
+            "return direction", "produce direction", "produce type", "attack target"};
+        if (action.size() != names.size())
+            throw std::invalid_argument("Harvest::step: an action of " +
+                                        std::to_string(action.size()) +
+                                        " components, expected 8");
+        const int hw = size_ * size_;
+        const std::array<int, 8> choices = {hw, 6, 4, 4, 4, 4, 7, hw};
+        for (std::size_t c = 0; c < choices.size(); ++c)
+            if (action[c] < 0 || action[c] >= choices[c])
+                throw std::invalid_argument(
+                    "Harvest::step: action component " + std::to_string(c) + " (" + names[c] +
+                    ") = " + std::to_string(action[c]) + ", expected 0 to " +
+                    std::to_string(choices[c] - 1));
+    }
+
     struct Point {
         int x, y;
     };
