@@ -2,7 +2,9 @@
 # harvest-comparison.sh ROOT [TRAIN FLAGS...]: Huang and Ontanon's comparison, every regime x
 # map x seed, each run in ROOT/map<M>/<regime>/seed<S> (result.json, curve.svg, train.log),
 # then the table by scripts/harvest-summary.py ROOT (ROOT/summary.md). Runs that already have
-# result.json are skipped, so an interrupted comparison is continued by starting it again, and
+# result.json are skipped and an unfinished run with a checkpoint is resumed from it (train
+# saves one every 51 200 steps), so an interrupted comparison is continued by starting it
+# again, and
 # a run that another copy of this script is training (it holds the flock on DIR/.lock) is
 # skipped too, so two copies with overlapping choices share the work on two cores.
 # The choice is narrowed by variables (space-separated lists; the defaults are the study's):
@@ -47,10 +49,12 @@ one() {  # map regime[:penalty] seed [flags...]
     [ -f "$dir/result.json" ] && return 0
     local extra=()
     [ "$regime" != "$spec" ] && extra=(--penalty "${spec#*:}")
-    # --force: a folder without result.json holds no finished run (train writes its outputs
-    # all at once, result.json among them)
+    # a folder without result.json holds no finished run (train writes its outputs all at
+    # once, result.json among them): one with a checkpoint is resumed, any other started over
+    local start=--force
+    if [ -f "$dir/checkpoint.mrl" ]; then start=--resume; else : >"$dir/train.log"; fi
     "$harvest" train --map "$map" --regime "$regime" "${extra[@]}" --seed "$seed" \
-        --out "$dir" --force --progress 60 "$@" >"$dir/train.log" 2>&1 ||
+        --out "$dir" "$start" --progress 60 "$@" >>"$dir/train.log" 2>&1 ||
         { echo "failed: map $map $name seed $seed (see $dir/train.log)" >&2; return 1; }
     echo "done: map $map $name seed $seed"
 }

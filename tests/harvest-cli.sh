@@ -157,6 +157,50 @@ touch "$work/file"
 expect_error "--out $work/file: cannot create the directory" \
     train --map 4 --regime masking --seed 1 --steps 4096 --out "$work/file"
 
+# a run stopped at its checkpoint and resumed gives the bits of one never stopped (4x4:
+# 200-step episodes meet the 2048-step rollouts every 51 200 steps, where the save is made)
+resume_run() {  # out, extra flags...
+    local out=$1
+    shift
+    "$harvest" train --map 4 --regime penalty --penalty -0.01 --seed 5 --steps 53248 \
+        --eval-episodes 2 --progress 0 --out "$out" "$@" >>"$work/resume.log" 2>&1
+}
+if resume_run "$work/whole" && resume_run "$work/stopped" --stop-after 51200 &&
+    [ -f "$work/stopped/checkpoint.mrl" ] && [ ! -e "$work/stopped/result.json" ]; then
+    grep -q "stopped at 51200 steps (--stop-after 51200)" "$work/resume.log" ||
+        fail "--stop-after: no line saying where the run stopped"
+    expect_error "seed = 5, this command 6 (resume with the run's settings)" \
+        train --map 4 --regime penalty --penalty -0.01 --seed 6 --steps 53248 \
+        --out "$work/stopped" --resume
+    expect_error "regime = \"penalty\", this command \"masking\"" \
+        train --map 4 --regime masking --seed 5 --steps 53248 --out "$work/stopped" --resume
+    expect_error "holds checkpoint.mrl of an unfinished run; pass --resume to continue it" \
+        train --map 4 --regime penalty --penalty -0.01 --seed 5 --steps 53248 \
+        --out "$work/stopped"
+    expect_error "--resume: cannot be combined with --force" \
+        train --map 4 --regime masking --seed 5 --out "$work/stopped" --resume --force
+    if resume_run "$work/stopped" --resume; then
+        for f in agent.mrl episodes.csv; do
+            cmp -s "$work/whole/$f" "$work/stopped/$f" ||
+                fail "resumed run: $f differs from the run never stopped"
+        done
+        [ ! -e "$work/stopped/checkpoint.mrl" ] || fail "a finished run kept its checkpoint.mrl"
+        expect_error "holds agent.mrl: the run there has finished; nothing to resume" \
+            train --map 4 --regime penalty --penalty -0.01 --seed 5 --steps 53248 \
+            --out "$work/stopped" --resume
+    else
+        fail "train --resume exited non-zero"
+        cat "$work/resume.log"
+    fi
+else
+    fail "the runs for --resume failed, or --stop-after left no checkpoint.mrl"
+    cat "$work/resume.log"
+fi
+expect_error "--resume: $work/none/checkpoint.mrl does not exist" \
+    train --map 4 --regime masking --seed 1 --out "$work/none" --resume
+expect_error "--stop-after: needs checkpoints" \
+    train --map 4 --regime masking --seed 1 --out "$work/x" --checkpoint-every 0 --stop-after 9
+
 # export: the masking run's agent as C (float32 and int8), strict C99
 agent="$work/masking/agent.mrl"
 [ -f "$agent" ] || fail "train wrote no agent.mrl"

@@ -21,6 +21,7 @@
 #include <maskrl/evaluate.hpp>
 #include <maskrl/file_io.hpp>
 #include <maskrl/ppo.hpp>
+#include <maskrl/training_state.hpp>
 
 #include "../common/cli_values.hpp"
 #include "../common/out_folder.hpp"
@@ -122,44 +123,183 @@ std::string episodes_csv(const std::vector<Episode>& episodes) {
     return text;
 }
 
+/// Where and when train saves its state to be resumed.
+struct Checkpointing {
+    long long every = 51'200;  ///< steps between checkpoints (0: none)
+    std::optional<long long> stop_after;  ///< stop at the first checkpoint at or past this
+    bool resume = false;                  ///< continue from OUT/checkpoint.mrl
+};
+
+/// The file of an unfinished run's state, removed once the run's outputs are written.
+constexpr const char* checkpoint_name = "checkpoint.mrl";
+
+/// The settings that make a run (all but the final evaluation's size): a resumed run must
+/// have them all.
+json run_identity(const RunSettings& s) {
+    return {{"map", s.map_size},
+            {"regime", std::string(to_string(s.regime))},
+            {"penalty", s.regime == Regime::penalty ? decimal(s.penalty) : json(nullptr)},
+            {"seed", s.seed},
+            {"steps", s.steps},
+            {"normalize_observations", s.normalize_observations},
+            {"ent_coef", decimal(s.ent_coef)},
+            {"policy_head_gain", decimal(s.policy_head_gain)},
+            {"per_component_ratio", s.per_component_ratio}};
+}
+
+/// What a run has gathered besides the trainer's state: its episodes and running figures.
+struct RunProgress {
+    std::vector<Episode> episodes;
+    std::optional<long long> first_40;
+    double kl_sum = 0;
+    long long iterations = 0, step_count = 0;
+    double train_seconds = 0;  ///< of the earlier sessions, for a resumed run
+};
+
+json progress_json(const RunProgress& p) {
+    json episodes = json::array();
+    for (const Episode& e : p.episodes) episodes.push_back({e.end_step, e.episode_return, e.invalid});
+    return {{"episodes", std::move(episodes)},
+            {"first_step_return_40", p.first_40 ? json(*p.first_40) : json(nullptr)},
+            {"kl_sum", p.kl_sum},
+            {"iterations", p.iterations},
+            {"step_count", p.step_count},
+            {"train_seconds", p.train_seconds}};
+}
+
+/// Reads progress_json's text; throws maskrl::CheckpointError naming `origin` and the field.
+RunProgress parse_progress(const std::string& text, const std::string& origin) {
+    const auto fail = [&](const std::string& why) -> void {
+        throw maskrl::CheckpointError(origin + " (harvest.progress): " + why);
+    };
+    RunProgress p;
+    try {
+        const json j = json::parse(text);
+        for (const json& e : j.at("episodes")) {
+            if (!e.is_array() || e.size() != 3) fail("an episode is not [end, return, invalid]");
+            p.episodes.push_back(
+                {e[0].get<long long>(), e[1].get<double>(), e[2].get<long long>()});
+        }
+        if (!j.at("first_step_return_40").is_null())
+            p.first_40 = j.at("first_step_return_40").get<long long>();
+        p.kl_sum = j.at("kl_sum").get<double>();
+        p.iterations = j.at("iterations").get<long long>();
+        p.step_count = j.at("step_count").get<long long>();
+        p.train_seconds = j.at("train_seconds").get<double>();
+    } catch (const json::exception& e) {
+        fail(e.what());
+    }
+    if (p.iterations < 0 || p.step_count < 0 || !std::isfinite(p.kl_sum) ||
+        !std::isfinite(p.train_seconds) || p.train_seconds < 0)
+        fail("a negative or non-finite count");
+    long long previous = 0;
+    for (const Episode& e : p.episodes) {
+        if (e.end_step <= previous || e.invalid < 0 || !std::isfinite(e.episode_return))
+            fail("episodes not in order, or a negative or non-finite figure");
+        previous = e.end_step;
+    }
+    if (previous != p.step_count) fail("the episodes do not end at the step count");
+    return p;
+}
+
 /// What train writes in its folder, all at the end, all or none.
 constexpr const char* train_outputs[] = {"agent.mrl", "curve.svg", "episodes.csv", "result.json"};
 
 /// Refuses, before any training, an `out` the end could not write: one that cannot be created
 /// or written in, an output name there that is not a regular file, or (without `force`) the
 /// outputs of an earlier run, which would be replaced.
-void check_out_folder(const fs::path& out, bool force) {
+void check_out_folder(const fs::path& out, bool force, bool resume) {
     if (const std::string problem = example_files::unwritable_dir_problem(out); !problem.empty())
         throw maskrl::FileError("--out " + out.string() + ": " + problem);
+    std::error_code ec;
     for (const char* name : train_outputs) {
         const fs::path path = out / name;
         if (const std::string problem = example_files::unreplaceable_output_problem(path);
             !problem.empty())
             throw maskrl::FileError("--out " + out.string() + ": " + problem);
-        std::error_code ec;
+        if (resume && fs::exists(fs::symlink_status(path, ec)))
+            throw maskrl::FileError("--out " + out.string() + ": holds " + name +
+                                    ": the run there has finished; nothing to resume");
         if (!force && fs::exists(fs::symlink_status(path, ec)))
             throw maskrl::FileError("--out " + out.string() + ": holds " + name +
                                     " of an earlier run; pass --force to replace its outputs");
     }
+    const fs::path checkpoint = out / checkpoint_name;
+    if (const std::string problem = example_files::unreplaceable_output_problem(checkpoint);
+        !problem.empty())
+        throw maskrl::FileError("--out " + out.string() + ": " + problem);
+    const bool unfinished = fs::exists(fs::symlink_status(checkpoint, ec));
+    if (resume && !unfinished)
+        throw maskrl::FileError("--resume: " + checkpoint.string() +
+                                " does not exist (a run saves it every --checkpoint-every steps)");
+    if (!resume && !force && unfinished)
+        throw maskrl::FileError("--out " + out.string() + ": holds " + checkpoint_name +
+                                " of an unfinished run; pass --resume to continue it or --force "
+                                "to start again");
 }
 
-/// Trains, evaluates and writes `out`/result.json, curve.svg, episodes.csv and agent.mrl.
-void run_train(const RunSettings& s, const fs::path& out, double progress_seconds, bool force) {
-    check_out_folder(out, force);
+/// Restores trainer and progress from `path`, refusing a file of another run by name.
+RunProgress resume_from(const fs::path& path, const RunSettings& s,
+                        maskrl::Ppo<maskrl::envs::Harvest>& trainer) {
+    const std::string origin = path.string();
+    const maskrl::CheckpointSections sections = maskrl::read_checkpoint_file(path);
+    json saved;
+    try {
+        saved = json::parse(maskrl::require_section(sections, "harvest.run", origin));
+    } catch (const json::exception& e) {
+        throw maskrl::CheckpointError(origin + " (harvest.run): " + e.what());
+    }
+    const json now = run_identity(s);
+    // in the order a command line gives them (a json object's own order is by name)
+    for (const char* key : {"map", "regime", "penalty", "seed", "steps", "ent_coef",
+                            "policy_head_gain", "per_component_ratio", "normalize_observations"}) {
+        const json& value = now.at(key);
+        if (!saved.contains(key) || saved[key] != value)
+            throw maskrl::CheckpointError(
+                origin + ": its run has " + key + " = " +
+                (saved.contains(key) ? saved[key].dump() : std::string("nothing")) +
+                ", this command " + value.dump() + " (resume with the run's settings)");
+    }
+    RunProgress progress = parse_progress(
+        maskrl::require_section(sections, "harvest.progress", origin), origin);
+    maskrl::restore_training(sections, origin, trainer);
+    if (progress.step_count != trainer.total_steps() ||
+        progress.iterations != trainer.iterations())
+        throw maskrl::CheckpointError(origin + ": its episodes end at step " +
+                                      std::to_string(progress.step_count) + ", its trainer at " +
+                                      std::to_string(trainer.total_steps()));
+    return progress;
+}
+
+/// Trains, evaluates and writes `out`/result.json, curve.svg, episodes.csv and agent.mrl;
+/// saves checkpoint.mrl on the way as `cp` says, and resumes from it.
+void run_train(const RunSettings& s, const fs::path& out, double progress_seconds, bool force,
+               const Checkpointing& cp) {
+    check_out_folder(out, force, cp.resume);
     const maskrl::PpoConfig config = study_config(s);
     maskrl::Ppo<maskrl::envs::Harvest> trainer(training_env(s), config, s.seed);
+    RunProgress run;
+    if (cp.resume) run = resume_from(out / checkpoint_name, s, trainer);
     std::printf("maskrl-harvest: %dx%d, regime %s, seed %llu, %lld steps; %s\n", s.map_size,
                 s.map_size, std::string(to_string(s.regime)).c_str(),
                 static_cast<unsigned long long>(s.seed), s.steps,
                 network_description(s.map_size).c_str());
-    std::vector<Episode> episodes;
-    std::optional<long long> first_40;
-    double kl_sum = 0;
-    long long iterations = 0, step_count = 0;
-    const auto start = std::chrono::steady_clock::now();
-    auto last_print = start;
+    if (cp.resume)
+        std::printf("resumed at %lld steps (%zu episodes) from %s\n", trainer.total_steps(),
+                    run.episodes.size(), (out / checkpoint_name).string().c_str());
+    std::vector<Episode>& episodes = run.episodes;
+    std::optional<long long>& first_40 = run.first_40;
+    double& kl_sum = run.kl_sum;
+    long long& iterations = run.iterations;
+    long long& step_count = run.step_count;
     // whole rollouts: what the run will take (the progress line's total)
     const long long planned = (s.steps + rollout_steps - 1) / rollout_steps * rollout_steps;
+    // the next checkpoint is due at this step count (kept pending until a rollout ends an
+    // episode: then the game is in its reset state, which the file need not hold)
+    long long due = cp.every > 0 ? (trainer.total_steps() / cp.every + 1) * cp.every : -1;
+    const auto start = std::chrono::steady_clock::now();
+    const long long first_step = trainer.total_steps();  // of this session
+    auto last_print = start;
     while (trainer.total_steps() < s.steps) {
         const maskrl::IterationStats stats = trainer.iterate();
         ++iterations;
@@ -177,7 +317,7 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         if (std::chrono::duration<double>(now - last_print).count() >= progress_seconds ||
             trainer.total_steps() >= s.steps) {
             last_print = now;
-            const double rate = static_cast<double>(trainer.total_steps()) / elapsed;
+            const double rate = static_cast<double>(trainer.total_steps() - first_step) / elapsed;
             std::printf("steps %lld / %lld (%.0f %%), %.0f steps/s, ETA %s; return (last 10) "
                         "%.2f, invalid per episode %.1f, approx_kl %.4f\n",
                         trainer.total_steps(), planned,
@@ -190,8 +330,27 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
                         mean_of_last(episodes, window, &Episode::invalid), stats.approx_kl);
             std::fflush(stdout);
         }
+        if (due > 0 && trainer.total_steps() >= due && trainer.total_steps() < s.steps &&
+            step_count == trainer.total_steps()) {
+            RunProgress saved = run;
+            saved.train_seconds += elapsed;
+            maskrl::CheckpointSections sections;
+            maskrl::store_training(sections, trainer);
+            sections["harvest.run"] = run_identity(s).dump();
+            sections["harvest.progress"] = progress_json(saved).dump();
+            maskrl::write_checkpoint_file(out / checkpoint_name, sections);
+            due = (trainer.total_steps() / cp.every + 1) * cp.every;
+            if (cp.stop_after && trainer.total_steps() >= *cp.stop_after) {
+                std::printf("stopped at %lld steps (--stop-after %lld); %s holds the run: "
+                            "continue it with --resume\n",
+                            trainer.total_steps(), *cp.stop_after,
+                            (out / checkpoint_name).string().c_str());
+                return;
+            }
+        }
     }
     const double train_seconds =
+        run.train_seconds +
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     // the final evaluation: sampled, as training acts; the mask removed for `removed`
     const auto evaluate = [&](bool use_mask) {
@@ -273,6 +432,8 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     files.add(out / "episodes.csv", episodes_csv(episodes));
     files.add(out / "result.json", result.dump(2) + "\n");
     files.commit();
+    std::error_code ec;  // the run is finished: its state is no longer needed
+    fs::remove(out / checkpoint_name, ec);
     std::printf("final_return %.2f, first_step_return_40 %s, approx_kl %.4f, invalid per "
                 "episode %.2f; %s in %s\n",
                 result["final_return"].get<double>(), or_null(first_40).dump().c_str(),
@@ -289,6 +450,7 @@ void setup_train(CLI::App& app) {
         std::string out;
         double progress = 10;
         bool force = false;
+        Checkpointing checkpoints;
     };
     auto flags = std::make_shared<Flags>();
     CLI::App* cmd = app.add_subcommand(
@@ -352,7 +514,27 @@ void setup_train(CLI::App& app) {
     cmd->add_option("--progress", flags->progress, "seconds between progress lines")
         ->check(example_cli::progress_seconds_value)
         ->capture_default_str();
-    cmd->callback([flags, penalty] {
+    cmd->add_option("--checkpoint-every", flags->checkpoints.every,
+                    "steps between saves of the run's state to OUT/checkpoint.mrl, 0 for none "
+                    "(a save waits for a rollout that ends an episode: with 200-step episodes "
+                    "and 2048-step rollouts, every 51200 steps); removed once the run is done")
+        ->check(example_cli::whole_in(0, 1LL << 40))
+        ->capture_default_str();
+    cmd->add_flag("--resume", flags->checkpoints.resume,
+                  "continue the unfinished run in --out from its checkpoint.mrl, with the "
+                  "same settings (a different one is refused by name); the same bits as a run "
+                  "never stopped");
+    CLI::Option* stop_after =
+        cmd->add_option("--stop-after", flags->checkpoints.stop_after,
+                        "stop, leaving the run to --resume, at the first checkpoint at or past "
+                        "this many steps")
+            ->check(example_cli::whole_in(1, 1LL << 40));
+    cmd->callback([flags, penalty, stop_after] {
+        if (stop_after->count() > 0 && flags->checkpoints.every == 0)
+            throw CLI::ValidationError("--stop-after", "needs checkpoints (--checkpoint-every "
+                                                       "0 saves none)");
+        if (flags->checkpoints.resume && flags->force)
+            throw CLI::ValidationError("--resume", "cannot be combined with --force");
         RunSettings s = flags->settings;
         for (const Regime r : {Regime::masking, Regime::naive, Regime::penalty, Regime::removed})
             if (to_string(r) == flags->regime) s.regime = r;
@@ -360,7 +542,7 @@ void setup_train(CLI::App& app) {
             throw CLI::ValidationError("--penalty", "applies to --regime penalty only, not " +
                                                         flags->regime);
         if (s.penalty == 0) s.penalty = 0;  // "-0" is the penalty 0, and is written as such
-        run_train(s, flags->out, flags->progress, flags->force);
+        run_train(s, flags->out, flags->progress, flags->force, flags->checkpoints);
     });
 }
 
