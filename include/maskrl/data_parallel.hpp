@@ -70,9 +70,11 @@ struct DataParallel {
     int first_shard() const { return rank() * shards; }
 
     /// Throws std::invalid_argument for settings that cannot work with `n_envs` copies per
-    /// process, or with observation normalisation (PpoConfig::normalize_observations) over
-    /// several ranks.
-    void validate(int n_envs, bool normalize_observations = false) const {
+    /// process, with observation normalisation (PpoConfig::normalize_observations) over
+    /// several ranks, or with minibatches of `batch_size` larger than a shard's part of an
+    /// `n_steps` rollout.
+    void validate(int n_envs, bool normalize_observations = false, int n_steps = 1,
+                  int batch_size = 1) const {
         // Each rank would update its statistics from its own copies alone (and a checkpoint
         // hold only the writing rank's), so K ranks would no longer compute what one process
         // of K shards does.
@@ -95,6 +97,16 @@ struct DataParallel {
         if (check_every < 0)
             throw std::invalid_argument("DataParallel.check_every = " +
                                         std::to_string(check_every) + ", expected >= 0");
+        // a shard's minibatch is batch_size samples of its own block of the rollout (as a
+        // rank's is of its rollout), so a larger one would be cut to the block unsaid
+        const long long block = static_cast<long long>(n_steps) * (n_envs / shards);
+        if (shards > 1 && batch_size > block)
+            throw std::invalid_argument(
+                "PpoConfig.batch_size = " + std::to_string(batch_size) + " with " +
+                std::to_string(shards) + " shards: each shard's minibatch is batch_size "
+                "samples of its own n_steps x n_envs / shards = " + std::to_string(block) +
+                " (as each rank's is of its own rollout); expected at most " +
+                std::to_string(block));
     }
 };
 

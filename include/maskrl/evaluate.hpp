@@ -96,6 +96,9 @@ namespace detail {
 template <Environment E>
 void check_evaluation(int n_obs, const ActionSpace& space, const E& env,
                       const EvaluateOptions& options) {
+    if (space.nvec.empty())
+        throw std::logic_error("maskrl::evaluate: a default-constructed policy (it has no "
+                               "networks)");
     if (n_obs != observation_size_of(env) || space != action_space_of(env))
         throw std::invalid_argument("maskrl::evaluate: the policy takes " +
                                     std::to_string(n_obs) + " observation values and acts in " +

@@ -2,7 +2,7 @@
 /// \file
 /// Exports a trained actor as dependency-free C99 for a microcontroller: the weights as constant
 /// arrays, the forward pass, and the most probable or a sampled action under a mask. No heap, no
-/// Eigen, nothing from the C library but <math.h> (tanhf, expf, roundf, fabsf).
+/// Eigen, nothing from the C library but <math.h> (tanhf, expf, roundf, fabsf, isfinite).
 ///
 /// An actor is dense layers, optionally behind a GRU or behind a conv trunk (Conv2d + ReLU and
 /// MaxPool2d(2) on a channel-major grid, as conv.hpp computes them), optionally after the
@@ -189,8 +189,9 @@ void @P@_reset(void);
 void @P@_logits(const float *observation, float *logits);
 
 /* The most probable allowed choice of each component into action[@P@_COMPONENTS];
- * mask: @P@_MASK_SIZE entries, nonzero = allowed. Returns 0, or -1 when a component
- * has no allowed choice (action untouched). */
+ * mask: @P@_MASK_SIZE entries, nonzero = allowed. Returns 0; -1 when a component
+ * has no allowed choice, -2 when an observation value is NaN or infinite (the action
+ * untouched either way; with memory, the state is not advanced for -2). */
 int @P@_act_greedy(const float *observation, const unsigned char *mask, int *action);
 
 /* As @P@_act_greedy, drawing each component's choice from the masked softmax with
@@ -366,6 +367,8 @@ inline constexpr std::string_view choose_template = R"C(
 static int @P@_choose(const float *observation, const unsigned char *mask,
                          const float *u, int *action) {
     int c, a, first = 0;
+    for (a = 0; a < @P@_OBSERVATIONS; ++a)
+        if (!isfinite(observation[a])) return -2;
     @P@_logits(observation, @P@_out);
     for (c = 0; c < @P@_COMPONENTS; ++c) {
         const int n = @P@_choices[c];
@@ -679,8 +682,10 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
 ///
 /// `mask` holds P_MASK_SIZE entries (nonzero: allowed); `action` receives one choice per
 /// component; `u` holds one uniform draw in [0, 1) per component (the caller's generator). Both
-/// return 0, or -1 when a component has no allowed choice (the action is then untouched; with
-/// memory, the state has still advanced). Throws std::invalid_argument for a bad prefix, a
+/// return 0; -1 when a component has no allowed choice (the action is then untouched; with
+/// memory, the state has still advanced); -2 when an observation value is NaN or infinite (the
+/// action untouched and the state not advanced: the library refuses such an observation too,
+/// and int8 weights would convert it with undefined behaviour). Throws std::invalid_argument for a bad prefix, a
 /// non-finite parameter, or observation statistics (ExportCOptions::observation_normalizer) of
 /// another size than the actor's input or with a non-finite float mean, scale or clip.
 inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& options = {}) {

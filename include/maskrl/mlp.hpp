@@ -167,11 +167,13 @@ public:
     /// Dense layer sizes, input first (after a conv trunk: its output size first).
     const std::vector<int>& sizes() const { return sizes_; }
     /// Values the network reads per sample (the trunk's grid, when it has one).
-    int input_size() const { return trunk_.empty() ? sizes_.front() : trunk_.input_size(); }
+    int input_size() const {
+        return !trunk_.empty() ? trunk_.input_size() : sizes_.empty() ? 0 : sizes_.front();
+    }
     /// The conv trunk before the dense layers (empty() when there is none).
     const BasicConvStack<T>& trunk() const { return trunk_; }
-    /// Output size.
-    int output_size() const { return sizes_.back(); }
+    /// Output size (0 for a default-constructed network, as input_size()).
+    int output_size() const { return sizes_.empty() ? 0 : sizes_.back(); }
     /// Hidden nonlinearity.
     Activation activation() const { return activation_; }
 

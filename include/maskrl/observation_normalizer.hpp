@@ -15,6 +15,7 @@
 #include <string>
 #include <string_view>
 
+#include "maskrl/errors.hpp"
 #include "maskrl/matrix.hpp"
 
 namespace maskrl {
@@ -41,7 +42,8 @@ public:
     const Eigen::VectorXd& mean() const { return mean_; }
     const Eigen::VectorXd& variance() const { return var_; }
 
-    /// Adds the columns of `batch` (size() x n) to the statistics.
+    /// Adds the columns of `batch` (size() x n) to the statistics; a NaN or infinite value
+    /// throws NonFiniteError and leaves them as they were (it would poison them for good).
     void update(const Eigen::Ref<const Matrix>& batch) {
         const auto n = static_cast<double>(batch.cols());
         if (batch.rows() != mean_.size() || batch.cols() == 0)
@@ -49,6 +51,9 @@ public:
                                         std::to_string(batch.rows()) + " x " +
                                         std::to_string(batch.cols()) + ", expected " +
                                         std::to_string(mean_.size()) + " rows and >= 1 column");
+        if (!batch.allFinite())
+            throw NonFiniteError("ObservationNormalizer::update: a NaN or infinite observation "
+                                 "value");
         const double total = count_ + n;
         for (Eigen::Index i = 0; i < mean_.size(); ++i) {
             double batch_mean = 0;
@@ -69,12 +74,16 @@ public:
         count_ = total;
     }
 
-    /// Writes the normalised `in` (size() x n) into `out` (the same shape, resized if not).
+    /// Writes the normalised `in` (size() x n) into `out` (the same shape, resized if not); a
+    /// NaN or infinite value throws NonFiniteError (clipping would hide it).
     void normalize(const Eigen::Ref<const Matrix>& in, Matrix& out) const {
         if (in.rows() != mean_.size())
             throw std::invalid_argument("ObservationNormalizer::normalize: observations of " +
                                         std::to_string(in.rows()) + " values, expected " +
                                         std::to_string(mean_.size()));
+        if (!in.allFinite())
+            throw NonFiniteError("ObservationNormalizer::normalize: a NaN or infinite "
+                                 "observation value");
         out.resize(in.rows(), in.cols());
         for (Eigen::Index j = 0; j < in.cols(); ++j)
             for (Eigen::Index i = 0; i < in.rows(); ++i) {

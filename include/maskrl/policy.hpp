@@ -342,6 +342,7 @@ private:
 
     void act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
                  std::span<int> action, const char* caller) const {
+        require_networks();
         const auto actions = static_cast<std::size_t>(action_count());
         if (mask.size() != actions)
             throw std::invalid_argument(std::string(caller) + ": got a mask of " +
@@ -371,6 +372,7 @@ private:
     void act_in(std::span<const float> observation, const E& env, Rng* rng,
                 std::span<int> action, const char* caller) const {
         static_assert(mask_declared_correctly<E>());
+        require_networks();
         require_grid_of(env, caller);
         if (observation_size_of(env) != observation_size() || action_space_of(env) != space_)
             throw std::invalid_argument(std::string(caller) + ": the policy takes " +
@@ -397,6 +399,7 @@ private:
     // The batch calls' checks: finite observations, a choice allowed in every component.
     void check_batch(const Eigen::Ref<const Matrix>& observations,
                      const Eigen::Ref<const MaskMatrix>& masks) const {
+        require_networks();
         if (!observations.allFinite())
             throw NonFiniteError("ActorCritic::act: a NaN or infinite observation value");
         if (masks.rows() == action_count() && masks.cols() == observations.cols())

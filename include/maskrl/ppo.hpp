@@ -113,7 +113,9 @@ private:
 template <Environment E>
 Ppo<E>::Ppo(const E& prototype, PpoConfig config, std::uint64_t seed, DataParallel parallel)
     : Base(prototype,
-           (config.validate(), parallel.validate(config.n_envs, config.normalize_observations),
+           (config.validate(),
+            parallel.validate(config.n_envs, config.normalize_observations, config.n_steps,
+                              config.batch_size),
             check_training_memory(
                 estimate_training_memory(observation_size_of(prototype),
                                          action_space_of(prototype), config, sizeof(E),

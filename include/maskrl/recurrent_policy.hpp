@@ -20,6 +20,7 @@
 #include "maskrl/action_space.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
+#include "maskrl/errors.hpp"
 #include "maskrl/evaluate.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mask.hpp"
@@ -267,6 +268,9 @@ class BasicRecurrentActorCritic {
     void act(const Eigen::Ref<const Matrix>& observations, const Eigen::Ref<const MaskMatrix>& masks,
              State& state, Rng* rng, bool deterministic, std::span<int> actions,
              Workspace& ws) const {
+        if (space_.nvec.empty())
+            throw std::logic_error("RecurrentActorCritic::act: a default-constructed policy (it "
+                                   "has no networks)");
         const auto copies = static_cast<std::size_t>(state.copies());
         const auto k = static_cast<std::size_t>(components());
         if (observations.cols() != state.copies() || masks.cols() != state.copies() ||
@@ -276,10 +280,23 @@ class BasicRecurrentActorCritic {
                 " observations, " + std::to_string(masks.cols()) + " masks, a state of " +
                 std::to_string(copies) + " copies and " + std::to_string(actions.size()) +
                 " action slots do not fit");
+        if (!observations.allFinite())
+            throw NonFiniteError("RecurrentActorCritic::act: a NaN or infinite observation value");
+        // every refusal comes before the state moves on, so a refused step leaves the memory
+        // as it was
+        if (masks.rows() != space_.size())
+            throw std::invalid_argument("RecurrentActorCritic::act: masks of " +
+                                        std::to_string(masks.rows()) + " entries, the policy has " +
+                                        std::to_string(space_.size()) + " (" + space_.describe() +
+                                        ")");
+        for (Eigen::Index b = 0; b < masks.cols(); ++b)
+            for (int c = 0, first = 0; c < components(); first += space_.nvec[c++])
+                if (!masks.col(b).segment(first, space_.nvec[c]).any())
+                    throw AllMaskedError("RecurrentActorCritic::act", components() > 1 ? c : -1);
         ws.no_starts.assign(copies, 0);
         const Matrix& logits = actor_.forward(observations, ws.no_starts, state.actor, ws.network);
-        if (actor_.recurrent()) state.actor = actor_.states(ws.network);
         ws.distribution.compute(logits, masks, space_.nvec);
+        if (actor_.recurrent()) state.actor = actor_.states(ws.network);
         for (std::size_t b = 0; b < copies; ++b) {
             const std::span<int> choices = actions.subspan(b * k, k);
             if (deterministic)

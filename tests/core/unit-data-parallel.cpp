@@ -149,6 +149,18 @@ TEST_CASE("data parallel: settings that cannot work are refused") {
                          "DataParallel.shards = 0, expected 1 to 1024", std::invalid_argument);
     CHECK_THROWS_WITH_AS(Ppo<InvalidActionEnv>(env, rank_config(2), 1, {.check_every = -1}),
                          "DataParallel.check_every = -1, expected >= 0", std::invalid_argument);
+    // a shard's minibatch comes from its own block (32 steps x 2 copies here), as a rank's
+    // from its rollout: a larger batch_size, which one process of 4 copies would take, is
+    // refused rather than cut to the block
+    PpoConfig large = rank_config(4);
+    large.batch_size = 96;
+    CHECK_THROWS_WITH_AS(Ppo<InvalidActionEnv>(env, large, 1, {.shards = 2}),
+                         doctest::Contains("PpoConfig.batch_size = 96 with 2 shards: each "
+                                           "shard's minibatch is batch_size samples of its own "
+                                           "n_steps x n_envs / shards = 64"),
+                         std::invalid_argument);
+    large.batch_size = 64;
+    CHECK_NOTHROW(Ppo<InvalidActionEnv>(env, large, 1, {.shards = 2}));
     // observation statistics are one process's: refused over ranks (before any collective
     // call, so one rank alone can be built here), kept with shards in one process
     PpoConfig normalized = rank_config(2);

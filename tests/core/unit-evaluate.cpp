@@ -102,3 +102,20 @@ TEST_CASE("inference: a batch of MultiDiscrete actions, one choice per component
     std::vector<int> too_few(2);
     CHECK_THROWS_AS(policy.act(obs, masks, rngs, false, too_few, ws), std::invalid_argument);
 }
+
+TEST_CASE("a default-constructed policy is refused by name, not read past its empty networks") {
+    const ActorCritic none;
+    CHECK(none.observation_size() == 0);
+    const std::vector<float> obs(static_cast<std::size_t>(LavaGrid::observation_size), 0.0f);
+    const std::array<bool, 4> mask = {true, true, true, true};
+    CHECK_THROWS_WITH_AS((void)none.act_greedy(obs, mask),
+                         doctest::Contains("default-constructed policy"), std::logic_error);
+    CHECK_THROWS_WITH_AS((void)evaluate(none, LavaGrid(true), {.episodes = 1}),
+                         doctest::Contains("default-constructed policy"), std::logic_error);
+    ActorCritic batch;
+    Rng rng(1);
+    std::vector<int> actions;
+    CHECK_THROWS_WITH_AS(batch.act(Matrix::Zero(2, 3), MaskMatrix::Constant(4, 3, true), rng,
+                                   true, actions),
+                         doctest::Contains("default-constructed policy"), std::logic_error);
+}

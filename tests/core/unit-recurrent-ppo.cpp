@@ -347,3 +347,27 @@ TEST_CASE("recurrent act: a batch stepped with a RecurrentState acts as each cop
     CHECK_THROWS_AS(policy.act(columns, masks, state, nullptr, false, actions, ws),
                     std::invalid_argument);  // sampling needs a generator
 }
+
+TEST_CASE("recurrent act: a NaN observation or an all-masked row is refused, the memory kept") {
+    RecurrentPpo<CueCorridor> trainer(CueCorridor(8), cue_config(), {.hidden = 16}, 4);
+    const RecurrentActorCritic& policy = trainer.policy();
+    RecurrentState state = policy.initial_state(1);
+    RecurrentActWorkspace ws;
+    std::array<int, 1> action{};
+    Matrix obs = Matrix::Constant(4, 1, 0.5f);
+    MaskMatrix open = MaskMatrix::Constant(3, 1, true);
+    policy.act(obs, open, state, nullptr, true, action, ws);  // a state that is not all zeros
+    const Matrix before = state.actor;
+    obs(2, 0) = std::nanf("");
+    CHECK_THROWS_WITH_AS(policy.act(obs, open, state, nullptr, true, action, ws),
+                         doctest::Contains("a NaN or infinite observation"), NonFiniteError);
+    CHECK(state.actor == before);
+    obs(2, 0) = 0.5f;
+    CHECK_THROWS_AS(policy.act(obs, MaskMatrix::Constant(3, 1, false), state, nullptr, true,
+                               action, ws),
+                    AllMaskedError);
+    CHECK(state.actor == before);
+    const RecurrentActorCritic none;
+    CHECK_THROWS_WITH_AS(none.act(obs, open, state, nullptr, true, action, ws),
+                         doctest::Contains("default-constructed policy"), std::logic_error);
+}

@@ -273,6 +273,20 @@ TEST_CASE("export c: a fully masked component is refused, the action left as it 
     CHECK(action == NAV_TURN_RIGHT);
 }
 
+TEST_CASE("export c: a NaN or infinite observation is refused, the action left as it was") {
+    const unsigned char all[nav_policy_MASK_SIZE] = {1, 1, 1, 1, 1};
+    for (const float bad : {std::nanf(""), INFINITY, -INFINITY}) {
+        float observation[NAV_OBSERVATIONS] = {0};
+        observation[NAV_OBSERVATIONS - 1] = bad;
+        int action = 42;
+        CHECK(nav_policy_act_greedy(observation, all, &action) == -2);
+        CHECK(nav_policy_q8_act_greedy(observation, all, &action) == -2);
+        const float u = 0.5f;
+        CHECK(nav_policy_act_sample(observation, all, &u, &action) == -2);
+        CHECK(action == 42);
+    }
+}
+
 TEST_CASE("export_c: bad prefixes and non-finite weights are refused") {
     maskrl::Rng rng(1);
     maskrl::ActorCritic policy(4, maskrl::ActionSpace::multi_discrete({2, 3}),

@@ -98,6 +98,23 @@ TEST_CASE("observation normalizer: (x - mean) / sqrt(var + 1e-8), clipped") {
     CHECK_THROWS_AS(ObservationNormalizer(2, 0.0f), std::invalid_argument);
 }
 
+TEST_CASE("observation normalizer: a NaN or infinite value is refused, the statistics kept") {
+    Rng rng(5);
+    ObservationNormalizer n(3, 10.0f);
+    n.update(random_batch(rng, 3, 4));
+    const std::string before = n.encode();
+    for (const float bad : {std::nanf(""), INFINITY, -INFINITY}) {
+        Matrix batch = random_batch(rng, 3, 2);
+        batch(1, 1) = bad;
+        CHECK_THROWS_WITH_AS(n.update(batch), doctest::Contains("a NaN or infinite observation"),
+                             NonFiniteError);
+        CHECK(n.encode() == before);
+        Matrix out;
+        CHECK_THROWS_WITH_AS(n.normalize(batch, out),
+                             doctest::Contains("a NaN or infinite observation"), NonFiniteError);
+    }
+}
+
 TEST_CASE("observation normalizer: bytes read back exactly; wrong bytes are refused by name") {
     Rng rng(4);
     ObservationNormalizer n(3, 10.0f);
