@@ -169,6 +169,8 @@ if resume_run "$work/whole" && resume_run "$work/stopped" --stop-after 51200 &&
     [ -f "$work/stopped/checkpoint.mrl" ] && [ ! -e "$work/stopped/result.json" ]; then
     grep -q "stopped at 51200 steps (--stop-after 51200)" "$work/resume.log" ||
         fail "--stop-after: no line saying where the run stopped"
+    grep -q "^checkpoint at 51200 steps: $work/stopped/checkpoint.mrl" "$work/resume.log" ||
+        fail "no line saying where the checkpoint was saved"
     expect_error "seed = 5, this command 6 (resume with the run's settings)" \
         train --map 4 --regime penalty --penalty -0.01 --seed 6 --steps 53248 \
         --out "$work/stopped" --resume

@@ -339,6 +339,9 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
             sections["harvest.run"] = run_identity(s).dump();
             sections["harvest.progress"] = progress_json(saved).dump();
             maskrl::write_checkpoint_file(out / checkpoint_name, sections);
+            std::printf("checkpoint at %lld steps: %s\n", trainer.total_steps(),
+                        (out / checkpoint_name).string().c_str());
+            std::fflush(stdout);
             due = (trainer.total_steps() / cp.every + 1) * cp.every;
             if (cp.stop_after && trainer.total_steps() >= *cp.stop_after) {
                 std::printf("stopped at %lld steps (--stop-after %lld); %s holds the run: "
