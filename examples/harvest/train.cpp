@@ -133,9 +133,9 @@ struct Checkpointing {
 /// The file of an unfinished run's state, removed once the run's outputs are written.
 constexpr const char* checkpoint_name = "checkpoint.mrl";
 
-/// The settings that make a run (all but the final evaluation's size): a resumed run must
-/// have them all.
-json run_identity(const RunSettings& s) {
+/// The settings that make a run (all but the final evaluation's size), in a command line's
+/// order: a resumed run must have them all.
+nlohmann::ordered_json run_identity(const RunSettings& s) {
     return {{"map", s.map_size},
             {"regime", std::string(to_string(s.regime))},
             {"penalty", s.regime == Regime::penalty ? decimal(s.penalty) : json(nullptr)},
@@ -243,17 +243,15 @@ RunProgress resume_from(const fs::path& path, const RunSettings& s,
                         maskrl::Ppo<maskrl::envs::Harvest>& trainer) {
     const std::string origin = path.string();
     const maskrl::CheckpointSections sections = maskrl::read_checkpoint_file(path);
-    json saved;
+    nlohmann::ordered_json saved;
     try {
-        saved = json::parse(maskrl::require_section(sections, "harvest.run", origin));
+        saved = nlohmann::ordered_json::parse(
+            maskrl::require_section(sections, "harvest.run", origin));
     } catch (const json::exception& e) {
         throw maskrl::CheckpointError(origin + " (harvest.run): " + e.what());
     }
-    const json now = run_identity(s);
-    // in the order a command line gives them (a json object's own order is by name)
-    for (const char* key : {"map", "regime", "penalty", "seed", "steps", "ent_coef",
-                            "policy_head_gain", "per_component_ratio", "normalize_observations"}) {
-        const json& value = now.at(key);
+    const nlohmann::ordered_json now = run_identity(s);  // kept: items() only refers to it
+    for (const auto& [key, value] : now.items()) {
         if (!saved.contains(key) || saved[key] != value)
             throw maskrl::CheckpointError(
                 origin + ": its run has " + key + " = " +

@@ -132,8 +132,8 @@ public:
     GridShape observation_shape() const { return {planes, size_, size_}; }
     /// MultiDiscrete([hw, 6, 4, 4, 4, 4, 7, hw]), hw = size * size.
     ActionSpace action_space() const {
-        const int hw = size_ * size_;
-        return ActionSpace::multi_discrete({hw, 6, 4, 4, 4, 4, 7, hw});
+        const std::array<int, 8> n = choices();
+        return ActionSpace::multi_discrete(std::vector<int>(n.begin(), n.end()));
     }
     /// Cells per side.
     int size() const { return size_; }
@@ -223,14 +223,20 @@ private:
             throw std::invalid_argument("Harvest::step: an action of " +
                                         std::to_string(action.size()) +
                                         " components, expected 8");
-        const int hw = size_ * size_;
-        const std::array<int, 8> choices = {hw, 6, 4, 4, 4, 4, 7, hw};
-        for (std::size_t c = 0; c < choices.size(); ++c)
-            if (action[c] < 0 || action[c] >= choices[c])
+        const std::array<int, 8> n = choices();
+        for (std::size_t c = 0; c < n.size(); ++c)
+            if (action[c] < 0 || action[c] >= n[c])
                 throw std::invalid_argument(
                     "Harvest::step: action component " + std::to_string(c) + " (" + names[c] +
                     ") = " + std::to_string(action[c]) + ", expected 0 to " +
-                    std::to_string(choices[c] - 1));
+                    std::to_string(n[c] - 1));
+    }
+
+    // Choices per component: the action space's, without building an ActionSpace (step()
+    // checks against them and allocates nothing).
+    std::array<int, 8> choices() const {
+        const int hw = size_ * size_;
+        return {hw, 6, 4, 4, 4, 4, 7, hw};
     }
 
     struct Point {
