@@ -8,6 +8,13 @@ function(maskrl_test_program target)
     target_link_libraries(${target} PRIVATE maskrl_programs_core doctest::doctest)
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
         -Wno-missing-field-initializers $<$<CONFIG:Release>:-O2>)
+    # g++ 12.2 (Debian 12's) flags its own AVX-512 intrinsics (the self-initialised `__Y` of
+    # _mm512_undefined_*, GCC bug 105593) wherever Eigen inlines them: some 300 warnings under
+    # -march=native on an AVX-512 CPU. Later releases fixed it, so only g++ before 13 loses
+    # these two warnings in the tests.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+        target_compile_options(${target} PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
+    endif()
     if(MASKRL_SANITIZE)
         target_compile_options(${target} PRIVATE -fsanitize=address,undefined
             -fno-omit-frame-pointer -fno-sanitize-recover=all)

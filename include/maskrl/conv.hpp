@@ -137,7 +137,7 @@ public:
     /// Largest extent (planes, rows or columns) of the input grid.
     static constexpr int max_extent = 4096;
     /// Layers, at most.
-    static constexpr int max_layers = 64;
+    static constexpr int max_layers = ConvLayer::max_layers;
 
     BasicConvStack() = default;
 

@@ -161,13 +161,16 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
                 choose_conditional(dist, logits, space, allowed_span, mask_column,
                                    options.use_mask, options.deterministic ? nullptr : &sampler,
                                    std::span<int>(action), mask_of,
-                                   [&](int c) { throw AllMaskedError(0, length, c); });
+                                   [&](int c) {
+                                       throw AllMaskedError::in_evaluation(k, length, c);
+                                   });
             } else {
                 write_mask_of(env, allowed_span);
                 for (int c = 0; c < space.components(); ++c) {
                     const auto first = allowed_span.begin() + space.offset(c);
                     if (std::none_of(first, first + space.nvec[c], [](bool b) { return b; }))
-                        throw AllMaskedError(0, length, space.components() > 1 ? c : -1);
+                        throw AllMaskedError::in_evaluation(k, length,
+                                                            space.components() > 1 ? c : -1);
                 }
                 for (std::size_t a = 0; a < mask_size; ++a)
                     mask_column(static_cast<Eigen::Index>(a), 0) =
@@ -187,6 +190,11 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
             ++length;
             check_observation_guard(buffer.back(), n_obs, "step()", length, name);
             check_finite_step(observation, r.reward, length, name);
+            if (r.invalid_actions < 0)
+                throw std::invalid_argument(name() + " reported " +
+                                            std::to_string(r.invalid_actions) +
+                                            " invalid actions at episode step " +
+                                            std::to_string(length) + ", expected >= 0");
             episode_return += r.reward;
             reported_invalid += r.invalid_actions;
             ended = r.terminated || r.truncated;

@@ -197,6 +197,14 @@ public:
           env_index_(-1),
           step_(-1),
           component_(component) {}
+    /// An evaluation's episode `episode` (counted from 0) whose step `step` allowed nothing;
+    /// env_index() is 0, evaluation's one environment.
+    static AllMaskedError in_evaluation(int episode, long long step, int component = -1) {
+        return AllMaskedError(what_is_masked(component) + " is masked in evaluation episode " +
+                                  std::to_string(episode) + " at step " + std::to_string(step) +
+                                  ": a mask must leave at least one action allowed",
+                              0, step, component);
+    }
     /// Index of the environment copy that produced the empty mask (-1: an inference call).
     int env_index() const { return env_index_; }
     /// Step (counted from the start of the episode) at which it happened (-1: inference).
@@ -205,6 +213,12 @@ public:
     int component() const { return component_; }
 
 private:
+    AllMaskedError(const std::string& message, int env_index, long long step, int component)
+        : std::runtime_error(message),
+          env_index_(env_index),
+          step_(step),
+          component_(component) {}
+
     static std::string what_is_masked(int component) {
         return "every " + (component >= 0 ? "choice of component " + std::to_string(component)
                                           : std::string("action"));

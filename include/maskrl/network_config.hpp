@@ -26,6 +26,8 @@ struct ConvLayer {
     static constexpr int max_out_channels = 4096;
     /// A convolution's kernel side, at most.
     static constexpr int max_kernel = 64;
+    /// Layers of a trunk (convolutions and pools), at most.
+    static constexpr int max_layers = 64;
 
     /// A convolution to `out_channels` planes with a `kernel` x `kernel` kernel, then a ReLU.
     static constexpr ConvLayer conv(int out_channels, int kernel) {

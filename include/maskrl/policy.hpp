@@ -33,6 +33,22 @@ namespace maskrl {
 
 namespace detail {
 
+/// Throws AllMaskedError unless every column of `masks` (one flat mask of `space` per column)
+/// allows a choice in each component; `caller` names the call, and the sample where there are
+/// several columns. Acting and the recurrent policy's step share it, so both refuse alike.
+inline void require_choice_in_every_component(const ActionSpace& space,
+                                              const Eigen::Ref<const MaskMatrix>& masks,
+                                              const char* caller) {
+    const int components = space.components();
+    for (Eigen::Index b = 0; b < masks.cols(); ++b)
+        for (int c = 0, first = 0; c < components; first += space.nvec[c++])
+            if (!masks.col(b).segment(first, space.nvec[c]).any())
+                throw AllMaskedError(masks.cols() > 1 ? std::string(caller) + " (sample " +
+                                                            std::to_string(b) + ")"
+                                                      : std::string(caller),
+                                     components > 1 ? c : -1);
+}
+
 /// Chooses the action of column 0 of `logits` one component at a time, as a conditional mask
 /// asks: `mask_of(chosen, c, part)` fills component c's entries of `allowed` (all true on
 /// entry) given the choices before it, `on_empty(c)` throws when they allow nothing, and the
@@ -412,15 +428,8 @@ private:
                                    "has no networks)");
     }
 
-    // Every column of `masks` must allow a choice in each component.
     void require_allowed(const Eigen::Ref<const MaskMatrix>& masks, const char* caller) const {
-        for (Eigen::Index b = 0; b < masks.cols(); ++b)
-            for (int c = 0; c < components(); ++c)
-                if (!masks.col(b).segment(space_.offset(c), space_.nvec[c]).any())
-                    throw AllMaskedError(masks.cols() > 1 ? std::string(caller) + " (sample " +
-                                                                std::to_string(b) + ")"
-                                                          : std::string(caller),
-                                         components() > 1 ? c : -1);
+        detail::require_choice_in_every_component(space_, masks, caller);
     }
 
     template <class RngOf>

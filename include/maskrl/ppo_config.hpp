@@ -257,6 +257,9 @@ struct PpoConfig {
             fail("network.policy_head_gain", number(network.policy_head_gain),
                  policy_head_gain_range.describe());
         // the kernel against the grid is checked where the grid is known (the networks)
+        if (network.conv.size() > static_cast<std::size_t>(ConvLayer::max_layers))
+            fail("network.conv", std::to_string(network.conv.size()) + " layers",
+                 "at most " + std::to_string(ConvLayer::max_layers));
         for (std::size_t l = 0; l < network.conv.size(); ++l) {
             const ConvLayer& layer = network.conv[l];
             const std::string name = "network.conv[" + std::to_string(l) + "]";

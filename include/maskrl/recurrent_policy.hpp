@@ -289,10 +289,7 @@ class BasicRecurrentActorCritic {
                                         std::to_string(masks.rows()) + " entries, the policy has " +
                                         std::to_string(space_.size()) + " (" + space_.describe() +
                                         ")");
-        for (Eigen::Index b = 0; b < masks.cols(); ++b)
-            for (int c = 0, first = 0; c < components(); first += space_.nvec[c++])
-                if (!masks.col(b).segment(first, space_.nvec[c]).any())
-                    throw AllMaskedError("RecurrentActorCritic::act", components() > 1 ? c : -1);
+        detail::require_choice_in_every_component(space_, masks, "RecurrentActorCritic::act");
         ws.no_starts.assign(copies, 0);
         const Matrix& logits = actor_.forward(observations, ws.no_starts, state.actor, ws.network);
         ws.distribution.compute(logits, masks, space_.nvec);

@@ -215,6 +215,14 @@ TEST_CASE("conv: an empty batch passes through; what a checkpoint could not keep
     c.network.conv = {ConvLayer::conv(4, 2), stray};
     CHECK_THROWS_WITH_AS(c.validate(), doctest::Contains("network.conv[1].kernel"),
                          std::invalid_argument);
+    // the config refuses the trunk's layer count too, before any network is built
+    c.network.conv.assign(65, ConvLayer::conv(1, 1));
+    CHECK_THROWS_WITH_AS(
+        c.validate(),
+        doctest::Contains("network.conv = 65 layers is out of range: expected at most 64"),
+        std::invalid_argument);
+    c.network.conv.assign(64, ConvLayer::conv(1, 1));
+    CHECK_NOTHROW(c.validate());
 }
 
 TEST_CASE("conv: forward matches naive loops (conv + ReLU, max pool with odd sizes)") {

@@ -30,7 +30,8 @@ enum class Fault {
     infinite_observation,
     nan_observation_at_reset,
     write_past_end,
-    all_masked
+    all_masked,
+    negative_invalid_count
 };
 
 // Discrete(3), observations of 2 values; one fault.
@@ -58,7 +59,9 @@ struct FaultyEnv {
         if (now && fault == Fault::nan_reward) reward = std::nanf("");
         if (now && fault == Fault::infinite_reward)
             reward = -std::numeric_limits<float>::infinity();
-        return {.reward = reward, .truncated = t >= 5};
+        return {.reward = reward,
+                .truncated = t >= 5,
+                .invalid_actions = now && fault == Fault::negative_invalid_count ? -1 : 0};
     }
     void action_mask(std::span<bool> mask) const {
         if (fault == Fault::all_masked && t == 1)
@@ -118,10 +121,26 @@ TEST_CASE("strictness: evaluate raises what training raises, for each fault of a
     CHECK(message_of<std::out_of_range>([&] {
               train_with(Fault::write_past_end);
           }).find("environment 0 " + past) != std::string::npos);
-    CHECK_THROWS_WITH_AS(evaluate_with(Fault::all_masked),
-                         doctest::Contains("every action is masked in environment 0 at step 1"),
-                         AllMaskedError);
+    // evaluation names the episode (its one environment is copy 0 for env_index())
+    try {
+        evaluate_with(Fault::all_masked);
+        FAIL("evaluate acted under a mask that allows nothing");
+    } catch (const AllMaskedError& e) {
+        CHECK(std::string(e.what()).find("every action is masked in evaluation episode 0 at "
+                                         "step 1") != std::string::npos);
+        CHECK(e.env_index() == 0);
+        CHECK(e.step() == 1);
+    }
     CHECK_THROWS_AS(train_with(Fault::all_masked), AllMaskedError);
+    // before, evaluate summed a negative count of invalid actions that training refuses
+    const std::string negative = "reported -1 invalid actions at episode step 2, expected >= 0";
+    CHECK(message_of<std::invalid_argument>([&] {
+              evaluate_with(Fault::negative_invalid_count);
+          }).find("maskrl::evaluate: the environment (episode 0) " + negative) !=
+          std::string::npos);
+    CHECK(message_of<std::invalid_argument>([&] {
+              train_with(Fault::negative_invalid_count);
+          }).find("environment 0 " + negative) != std::string::npos);
     CHECK(evaluate(policy, FaultyEnv{}, {.episodes = 2}).mean_return() == 5.0);
 }
 

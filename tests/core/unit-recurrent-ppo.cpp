@@ -363,10 +363,20 @@ TEST_CASE("recurrent act: a NaN observation or an all-masked row is refused, the
                          doctest::Contains("a NaN or infinite observation"), NonFiniteError);
     CHECK(state.actor == before);
     obs(2, 0) = 0.5f;
-    CHECK_THROWS_AS(policy.act(obs, MaskMatrix::Constant(3, 1, false), state, nullptr, true,
-                               action, ws),
-                    AllMaskedError);
+    CHECK_THROWS_WITH_AS(policy.act(obs, MaskMatrix::Constant(3, 1, false), state, nullptr,
+                                    true, action, ws),
+                         doctest::Contains("masked in the mask given to RecurrentActorCritic::act"),
+                         AllMaskedError);
     CHECK(state.actor == before);
+    // with two copies, the refusal names the one whose mask allows nothing
+    RecurrentState two = policy.initial_state(2);
+    MaskMatrix second_closed = MaskMatrix::Constant(3, 2, true);
+    second_closed.col(1).setConstant(false);
+    std::array<int, 2> actions{};
+    CHECK_THROWS_WITH_AS(policy.act(Matrix::Constant(4, 2, 0.5f), second_closed, two, nullptr,
+                                    true, actions, ws),
+                         doctest::Contains("RecurrentActorCritic::act (sample 1)"),
+                         AllMaskedError);
     const RecurrentActorCritic none;
     CHECK_THROWS_WITH_AS(none.act(obs, open, state, nullptr, true, action, ws),
                          doctest::Contains("default-constructed policy"), std::logic_error);
