@@ -204,8 +204,14 @@ find_package(Python3 COMPONENTS Interpreter QUIET)
 if(Python3_Interpreter_FOUND)
     add_test(NAME docs/links
         COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/docs/links.py ${PROJECT_SOURCE_DIR})
+    # scripts/harvest-summary.py, the harvest comparison's table and charts, on stored runs and
+    # on damaged copies of them
+    add_test(NAME harvest/summary
+        COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/harvest/summary.py
+                ${PROJECT_SOURCE_DIR})
 else()
-    message(STATUS "maskrl: no Python 3 interpreter: the docs/links test is left out")
+    message(STATUS "maskrl: no Python 3 interpreter: the docs/links and harvest/summary tests "
+                   "are left out")
 endif()
 
 # The maskrl-nav example: its parts and its command line.
