@@ -37,7 +37,7 @@ macro(maskrl_find_openblas result)
     maskrl_probe(${result} NAME OpenBLAS PACKAGE libopenblas-dev
         PART "the OpenBLAS products (maskrl::blas)" PRELUDE "set(BLA_VENDOR OpenBLAS)"
         FIND BLAS LINK BLAS::BLAS
-        SOURCE "extern \"C\" void openblas_set_num_threads(int);\nextern \"C\" char* openblas_get_config(void);\nextern \"C\" void sgemm_(const char*, const char*, const int*, const int*, const int*, const float*, const float*, const int*, const float*, const int*, const float*, float*, const int*);\nint main() { openblas_set_num_threads(1); float a = 2, b = 3, c = 0, one = 1, zero = 0; int n = 1; sgemm_(\"N\", \"N\", &n, &n, &n, &one, &a, &n, &b, &n, &zero, &c, &n); return c == 6 && openblas_get_config() ? 0 : 1; }")
+        SOURCE "extern \"C\" void openblas_set_num_threads(int);\nextern \"C\" char* openblas_get_config(void);\nextern \"C\" char* openblas_get_corename(void);\nextern \"C\" void sgemm_(const char*, const char*, const int*, const int*, const int*, const float*, const float*, const int*, const float*, const int*, const float*, float*, const int*);\nint main() { openblas_set_num_threads(1); float a = 2, b = 3, c = 0, one = 1, zero = 0; int n = 1; sgemm_(\"N\", \"N\", &n, &n, &n, &one, &a, &n, &b, &n, &zero, &c, &n); return c == 6 && openblas_get_config() && openblas_get_corename() ? 0 : 1; }")
     if(${result})
         set(BLA_VENDOR OpenBLAS)
         find_package(BLAS QUIET)

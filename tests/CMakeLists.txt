@@ -33,10 +33,15 @@ maskrl_test_program(maskrl-core-tests)
 maskrl_unity(maskrl-core-tests 6)
 # counts malloc calls for the allocation test (tests/count_allocations.hpp)
 target_link_options(maskrl-core-tests PRIVATE -Wl,--wrap=malloc)
-# a case that cannot run on this CPU (bf16 without AVX-512 BF16 or AMX) says "skipped: <why>"
-# and counts as skipped
+# Every doctest program's cases, one ctest each. A case that cannot run here (bf16 without
+# AVX-512 BF16 or AMX, or its refusal where bf16 is there) says "skipped: <why>" and counts as
+# skipped. A ctest entry that ran no case, or a case that asserted nothing, fails: doctest exits
+# 0 when its --test-case filter matches nothing, so a case whose name CMake's list splits (a
+# ';' in it) would otherwise pass without running, as 14 once did.
+set(MASKRL_DOCTEST_PROPERTIES SKIP_REGULAR_EXPRESSION "MESSAGE: skipped: "
+    FAIL_REGULAR_EXPRESSION "(test cases|assertions): +0 [|]")
 doctest_discover_tests(maskrl-core-tests TEST_PREFIX "core/"
-    PROPERTIES SKIP_REGULAR_EXPRESSION "MESSAGE: skipped: ")
+    PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
 
 file(GLOB MASKRL_NAV_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nav/unit-*.cpp)
 add_executable(maskrl-env-tests main.cpp ${MASKRL_NAV_TESTS})
@@ -46,7 +51,8 @@ maskrl_unity(maskrl-env-tests 9)
 target_link_options(maskrl-env-tests PRIVATE -Wl,--wrap=malloc)
 target_compile_definitions(maskrl-env-tests PRIVATE
     MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
-doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/")
+doctest_discover_tests(maskrl-env-tests TEST_PREFIX "nav/"
+    PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
 
 # The harvest task (include/maskrl/envs/harvest.hpp) and the masking regimes of Huang and
 # Ontanon's study, in a program of their own (harvest/): one small file to build beside the
@@ -56,7 +62,8 @@ add_executable(maskrl-harvest-tests main.cpp ${MASKRL_HARVEST_TESTS})
 maskrl_test_program(maskrl-harvest-tests)
 # counts malloc calls for the allocation test (tests/count_allocations.hpp)
 target_link_options(maskrl-harvest-tests PRIVATE -Wl,--wrap=malloc)
-doctest_discover_tests(maskrl-harvest-tests TEST_PREFIX "harvest/")
+doctest_discover_tests(maskrl-harvest-tests TEST_PREFIX "harvest/"
+    PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
 
 # Compile-fail tests: a mask declared almost right must stop compilation with a message that
 # names the mistake and the accepted forms for the environment's kind
@@ -183,7 +190,8 @@ if(MASKRL_HAVE_ODE)
     add_executable(maskrl-ode-tests main.cpp nav-ode/unit-ode.cpp)
     maskrl_test_program(maskrl-ode-tests)
     target_link_libraries(maskrl-ode-tests PRIVATE maskrl_ode)
-    doctest_discover_tests(maskrl-ode-tests TEST_PREFIX "nav-ode/")
+    doctest_discover_tests(maskrl-ode-tests TEST_PREFIX "nav-ode/"
+        PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
     add_executable(maskrl-contact-table nav-ode/contact_table.cpp)
     target_link_libraries(maskrl-contact-table PRIVATE maskrl_ode maskrl_program_flags)
 endif()
@@ -226,7 +234,8 @@ if(MASKRL_BUILD_EXAMPLES)
     target_compile_definitions(maskrl-nav-tests PRIVATE
         MASKRL_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    doctest_discover_tests(maskrl-nav-tests TEST_PREFIX "example/")
+    doctest_discover_tests(maskrl-nav-tests TEST_PREFIX "example/"
+        PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
     # maskrl-harvest: short runs write result.json, curve.svg and agent.mrl, export writes C99;
     # bad flags and files are named (a nav agent stands for a checkpoint of another program)
     add_test(NAME maskrl-harvest-cli
@@ -307,7 +316,7 @@ if(MASKRL_BUILD_EXAMPLES)
     set(MASKRL_GRID_C ${MASKRL_GRID_DIR}/grid10.c ${MASKRL_GRID_DIR}/grid10_q8.c
         ${MASKRL_GRID_DIR}/grid24.c ${MASKRL_GRID_DIR}/grid24_q8.c ${MASKRL_GRID_DIR}/odd_pool.c
         ${MASKRL_GRID_DIR}/odd_pool_q8.c ${MASKRL_GRID_DIR}/single_layer.c
-        ${MASKRL_GRID_DIR}/gru_normalized.c)
+        ${MASKRL_GRID_DIR}/single_raw.c ${MASKRL_GRID_DIR}/gru_normalized.c)
     add_custom_command(OUTPUT ${MASKRL_GRID_C}
         COMMAND maskrl-export-grid ${MASKRL_GRID_DIR}
         DEPENDS maskrl-export-grid
@@ -333,7 +342,8 @@ if(MASKRL_BUILD_EXAMPLES)
     target_compile_definitions(maskrl-export-tests PRIVATE
         MASKRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
         MASKRL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/nav/data")
-    doctest_discover_tests(maskrl-export-tests TEST_PREFIX "export/")
+    doctest_discover_tests(maskrl-export-tests TEST_PREFIX "export/"
+        PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
     # the 600-map protocol driven by the exported C policies (a measurement, not a test; a
     # smoke run of 2 maps per set is)
     add_executable(maskrl-export-protocol export/protocol.cpp)

@@ -37,6 +37,7 @@ for regime in masking removed penalty; do
     expect_field "$json" invalid_per_episode "$number"
     expect_field "$json" regime "\"$regime\""
     expect_field "$json" steps 4096
+    expect_field "$json" products '"(Eigen|OpenBLAS [^"]*, [^"]+ kernels)"'
     head -c 4 "$out/curve.svg" | grep -q '<svg' || fail "$out/curve.svg is not an SVG"
 done
 # with the mask no invalid action is possible; without it an untrained policy makes many

@@ -112,22 +112,35 @@ expect_error "cannot open" train --resume "$work/nowhere"
 expect_error "is a file; --resume takes the run's folder" train --resume "$good"
 
 # Killing training at any moment leaves a readable checkpoint (or none yet): saves are atomic.
+# 20 stages of 20 000 steps rewrite agent.mrl about every 0.1 to 0.25 s (the whole run takes 2 to
+# 5 s on the 2-core machine), so each kill lands while the process runs and mostly after a save;
+# a round counts only if the process was still running when killed and left an agent.
+stages=$(printf '{"map": "corridor", "obstacles": 2, "target_min": 2, "target_max": 2, "steps": 128},%.0s' $(seq 20))
+checked_kills=0
 for delay in 0.2 0.5 0.9 1.3 1.7; do
     rm -rf "$work/killed"
-    "$nav" train --steps 40000 --out "$work/killed" --progress 0 --config <(echo '{"ppo":
+    "$nav" train --steps 400000 --out "$work/killed" --progress 0 --config <(echo '{"ppo":
         {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}, "network": {"actor": [8],
-        "critic": [8]}, "curriculum": [{"map": "corridor", "obstacles": 2, "target_min": 2,
-        "target_max": 2, "steps": 128}]}') >/dev/null 2>&1 &
+        "critic": [8]}, "curriculum": ['"${stages%,}"']}') >/dev/null 2>&1 &
     pid=$!
     sleep "$delay"
+    alive=0
+    kill -0 "$pid" 2>/dev/null && alive=1
     kill -9 "$pid" 2>/dev/null
     wait "$pid" 2>/dev/null
     if [ -f "$work/killed/agent.mrl" ]; then
-        "$nav" eval --agent "$work/killed/agent.mrl" --seed 1 --episodes-per-set 1 \
-            --out "$work/killed/e" --progress 0 >/dev/null 2>&1 ||
-            { echo "FAIL: checkpoint unreadable after kill -9 at ${delay}s"; failures=$((failures + 1)); }
+        if "$nav" eval --agent "$work/killed/agent.mrl" --seed 1 --episodes-per-set 1 \
+            --out "$work/killed/e" --progress 0 >/dev/null 2>&1; then
+            [ "$alive" = 1 ] && checked_kills=$((checked_kills + 1))
+        else
+            echo "FAIL: checkpoint unreadable after kill -9 at ${delay}s"; failures=$((failures + 1))
+        fi
     fi
 done
+if [ "$checked_kills" -lt 1 ]; then
+    echo "FAIL: no kill -9 landed while training ran with an agent on disk (0 of 5 rounds)"
+    failures=$((failures + 1))
+fi
 
 # Settings from --config apply unless a flag overrides them.
 echo '{"seed": 7, "mask": "none", "ppo": {"n_envs": 2, "n_steps": 256, "batch_size": 128,

@@ -56,10 +56,8 @@ void run_export(const ExportFlags& f) {
     const int map = agent_map(sections, origin);
     const maskrl::envs::Harvest env({.map_size = map});
     const maskrl::ActorCritic policy = maskrl::load_policy(sections, origin, env);
-    std::optional<maskrl::ObservationNormalizer> normalizer;
-    if (const auto it = sections.find("observation_normalizer"); it != sections.end())
-        normalizer = maskrl::ObservationNormalizer::decode(
-            it->second, env.observation_size(), origin + " (observation_normalizer)");
+    const std::optional<maskrl::ObservationNormalizer> normalizer =
+        maskrl::load_observation_normalizer(sections, origin, env.observation_size());
     const maskrl::ExportedC c = maskrl::export_c(
         policy, {.prefix = f.prefix,
                  .weights = f.weights == "int8" ? maskrl::CWeights::int8

@@ -17,6 +17,7 @@
 #include <type_traits>
 #include <vector>
 
+#include <maskrl/blas.hpp>
 #include <maskrl/checkpoint.hpp>
 #include <maskrl/evaluate.hpp>
 #include <maskrl/file_io.hpp>
@@ -278,10 +279,10 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     maskrl::Ppo<maskrl::envs::Harvest> trainer(training_env(s), config, s.seed);
     RunProgress run;
     if (cp.resume) run = resume_from(out / checkpoint_name, s, trainer);
-    std::printf("maskrl-harvest: %dx%d, regime %s, seed %llu, %lld steps; %s\n", s.map_size,
-                s.map_size, std::string(to_string(s.regime)).c_str(),
+    std::printf("maskrl-harvest: %dx%d, regime %s, seed %llu, %lld steps; %s; products: %s\n",
+                s.map_size, s.map_size, std::string(to_string(s.regime)).c_str(),
                 static_cast<unsigned long long>(s.seed), s.steps,
-                network_description(s.map_size).c_str());
+                network_description(s.map_size).c_str(), maskrl::products_backend().c_str());
     if (cp.resume)
         std::printf("resumed at %lld steps (%zu episodes) from %s\n", trainer.total_steps(),
                     run.episodes.size(), (out / checkpoint_name).string().c_str());
@@ -402,6 +403,8 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         {"iterations", iterations},
         {"train_seconds", train_seconds},
         {"steps_per_second", static_cast<double>(trainer.total_steps()) / train_seconds},
+        // the same seed gives the same bits with the same build on the same kernels
+        {"products", maskrl::products_backend()},
         {"ppo", ppo_json(config)},
     };
     if (s.regime == Regime::masking) {

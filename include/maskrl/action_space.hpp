@@ -70,6 +70,11 @@ struct ActionSpace {
 
     /// Throws std::invalid_argument when the space is empty or too large.
     void validate() const { checked(*this); }
+    /// `*this` once validate() passed: for constructors that size something from a space.
+    const ActionSpace& validated() const {
+        validate();
+        return *this;
+    }
 
 private:
     static ActionSpace checked(ActionSpace s) {

@@ -26,6 +26,7 @@
 extern "C" {
 void openblas_set_num_threads(int threads);
 char* openblas_get_config(void);
+char* openblas_get_corename(void);
 }
 #endif
 
@@ -42,12 +43,17 @@ inline const bool openblas_single_threaded = [] {
 }  // namespace detail
 #endif
 
-/// Which kernels compute the products in this program: "OpenBLAS <its configuration>" or
-/// "Eigen".
+/// Which kernels compute the products in this program: "OpenBLAS <its configuration>, <core>
+/// kernels" or "Eigen". A DYNAMIC_ARCH OpenBLAS (Debian's) names its build target in its
+/// configuration ("... Haswell ...") but picks its kernels for the CPU it runs on when it loads
+/// (OPENBLAS_CORETYPE overrides the choice); the core is the one it picked, and a different core
+/// rounds differently, so it belongs with a run's record as much as the version does.
 inline std::string products_backend() {
 #if defined(MASKRL_WITH_BLAS)
     const std::string config = openblas_get_config();  // "OpenBLAS 0.3.21 DYNAMIC_ARCH ..."
-    return config.rfind("OpenBLAS", 0) == 0 ? config : "OpenBLAS " + config;
+    const char* core = openblas_get_corename();          // "Cooperlake", "Zen", "Haswell", ...
+    return (config.rfind("OpenBLAS", 0) == 0 ? config : "OpenBLAS " + config) + ", " +
+           (core != nullptr && *core != '\0' ? core : "unnamed") + " kernels";
 #else
     return "Eigen";
 #endif

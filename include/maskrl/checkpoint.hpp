@@ -30,6 +30,7 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -45,6 +46,7 @@
 #include "maskrl/file_io.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
+#include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/recurrent_policy.hpp"
@@ -498,8 +500,16 @@ namespace detail {
 /// or its GRU's).
 inline ActionSpace checked_space(const CheckpointSections& sections, const std::string& origin,
                                  int inputs, int outputs, int observation_size, int action_count) {
-    ActionSpace space = ActionSpace::discrete(outputs);
-    if (const auto it = sections.find("space"); it != sections.end()) {
+    ActionSpace space;
+    if (const auto it = sections.find("space"); it == sections.end()) {
+        // an older file: one Discrete component, which must fit one
+        if (outputs < 1 || outputs > ActionSpace::max_choices)
+            throw CheckpointError(origin + ": no \"space\" section, and its actor's " +
+                                  std::to_string(outputs) +
+                                  " outputs are not one Discrete component (1 to " +
+                                  std::to_string(ActionSpace::max_choices) + " choices)");
+        space = ActionSpace::discrete(outputs);
+    } else {
         const PolicySpaces spaces = decode_spaces(it->second, origin + " (space)");
         if (spaces.observation_size != inputs || spaces.actions.size() != outputs)
             throw CheckpointError(origin + ": its space (" +
@@ -544,6 +554,8 @@ inline ActionSpace expected_space(const CheckpointSections& sections, const std:
 /// `observation_size` and `action_count` (pass 0 to skip a check). Files written before the
 /// "space" section existed are read from the networks' shapes alone. Sizes alone cannot tell
 /// MultiDiscrete([4, 3, 5]) from MultiDiscrete([6, 6]): prefer the overload with the space.
+/// The networks alone: a policy trained on normalised observations needs the statistics
+/// load_observation_normalizer reads as well.
 inline ActorCritic load_policy(const CheckpointSections& sections, const std::string& origin,
                                int observation_size = 0, int action_count = 0) {
     if (sections.count("actor.gru") || sections.count("critic.gru"))
@@ -592,6 +604,35 @@ ActorCritic load_policy(const CheckpointSections& sections, const std::string& o
         throw CheckpointError(e.what());
     }
     return policy;
+}
+
+/// The observation statistics stored beside a policy ("observation_normalizer": store_training
+/// writes them under PpoConfig::normalize_observations, and a program may store them with its
+/// agent), or none when `sections` holds none. load_policy reads the networks alone, and a
+/// policy trained on normalised observations acts through these statistics: pass them to
+/// evaluate (EvaluateOptions::observation_normalizer), to act_greedy's callers and to export_c.
+/// A training checkpoint whose "ppo" section says normalize_observations but which lacks them,
+/// and statistics of another size than `observation_size` (required: 0 is no size) or not
+/// finite, are CheckpointError.
+inline std::optional<ObservationNormalizer> load_observation_normalizer(
+    const CheckpointSections& sections, const std::string& origin, int observation_size) {
+    const auto it = sections.find("observation_normalizer");
+    if (it == sections.end()) {
+        // the "ppo" section's lines are "name value" (encode_ppo_config)
+        const auto ppo = sections.find("ppo");
+        const std::string line = "normalize_observations 1\n";
+        if (ppo != sections.end() &&
+            (ppo->second.rfind(line, 0) == 0 || ppo->second.find("\n" + line) != std::string::npos))
+            throw CheckpointError(origin + ": its \"ppo\" section says normalize_observations "
+                                           "1, and it has no \"observation_normalizer\" section");
+        return std::nullopt;
+    }
+    try {
+        return ObservationNormalizer::decode(it->second, observation_size,
+                                             origin + " (observation_normalizer)");
+    } catch (const std::invalid_argument& e) {
+        throw CheckpointError(e.what());
+    }
 }
 
 /// Serialises a GRU layer: inputs, units, parameters.

@@ -166,8 +166,8 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
                                    });
             } else {
                 write_mask_of(env, allowed_span);
-                for (int c = 0; c < space.components(); ++c) {
-                    const auto first = allowed_span.begin() + space.offset(c);
+                for (int c = 0, offset = 0; c < space.components(); offset += space.nvec[c++]) {
+                    const auto first = allowed_span.begin() + offset;
                     if (std::none_of(first, first + space.nvec[c], [](bool b) { return b; }))
                         throw AllMaskedError::in_evaluation(k, length,
                                                             space.components() > 1 ? c : -1);
@@ -181,8 +181,8 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
                 else
                     dist.sample(0, sampler, action);
             }
-            for (int c = 0; c < space.components(); ++c)
-                if (!allowed_span[static_cast<std::size_t>(space.offset(c) + action[c])]) {
+            for (int c = 0, offset = 0; c < space.components(); offset += space.nvec[c++])
+                if (!allowed_span[static_cast<std::size_t>(offset + action[c])]) {
                     ++result.invalid_actions;
                     break;
                 }

@@ -190,8 +190,10 @@ void @P@_logits(const float *observation, float *logits);
 
 /* The most probable allowed choice of each component into action[@P@_COMPONENTS];
  * mask: @P@_MASK_SIZE entries, nonzero = allowed. Returns 0; -1 when a component
- * has no allowed choice, -2 when an observation value is NaN or infinite (the action
- * untouched either way; with memory, the state is not advanced for -2). */
+ * has no allowed choice, -2 when an observation value is NaN or infinite, -3 when
+ * the logit of an allowed choice is NaN or infinite (an observation too large for
+ * the weights); the action untouched in each case; with memory, the state is not
+ * advanced for -2 and has advanced for -1 and -3. */
 int @P@_act_greedy(const float *observation, const unsigned char *mask, int *action);
 
 /* As @P@_act_greedy, drawing each component's choice from the masked softmax with
@@ -373,7 +375,11 @@ static int @P@_choose(const float *observation, const unsigned char *mask,
     for (c = 0; c < @P@_COMPONENTS; ++c) {
         const int n = @P@_choices[c];
         int any = 0;
-        for (a = 0; a < n; ++a) any = any || mask[first + a];
+        for (a = 0; a < n; ++a) {
+            if (!mask[first + a]) continue;
+            if (!isfinite(@P@_out[first + a])) return -3;
+            any = 1;
+        }
         if (!any) return -1;
         first += n;
     }
@@ -685,7 +691,9 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
 /// return 0; -1 when a component has no allowed choice (the action is then untouched; with
 /// memory, the state has still advanced); -2 when an observation value is NaN or infinite (the
 /// action untouched and the state not advanced: the library refuses such an observation too,
-/// and int8 weights would convert it with undefined behaviour). Throws std::invalid_argument for a bad prefix, a
+/// and int8 weights would convert it with undefined behaviour); -3 when the logit of an allowed
+/// choice is NaN or infinite, as a finite observation far out of the weights' range can give
+/// (the action untouched, the state advanced: the library raises NonFiniteError there). Throws std::invalid_argument for a bad prefix, a
 /// non-finite parameter, or observation statistics (ExportCOptions::observation_normalizer) of
 /// another size than the actor's input or with a non-finite float mean, scale or clip.
 inline ExportedC export_c(const ActorCritic& policy, const ExportCOptions& options = {}) {

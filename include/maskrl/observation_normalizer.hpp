@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -26,12 +27,9 @@ public:
     ObservationNormalizer() = default;
     /// Statistics of `size`-value observations, normalised values clipped to [-clip, clip].
     ObservationNormalizer(int size, float clip)
-        : mean_(Eigen::VectorXd::Zero(size)), var_(Eigen::VectorXd::Ones(size)), clip_(clip) {
-        if (size < 1 || !(clip > 0))
-            throw std::invalid_argument("ObservationNormalizer: size " + std::to_string(size) +
-                                        " and clip " + std::to_string(clip) +
-                                        ", expected size >= 1 and clip > 0");
-    }
+        : mean_(Eigen::VectorXd::Zero(checked_size(size, clip))),
+          var_(Eigen::VectorXd::Ones(size)),
+          clip_(clip) {}
 
     /// Values per observation.
     int size() const { return static_cast<int>(mean_.size()); }
@@ -114,6 +112,7 @@ public:
         const auto fail = [&](const std::string& why) {
             throw std::invalid_argument(what + ": " + why);
         };
+        if (size < 1) fail("statistics asked for " + std::to_string(size) + " values, expected >= 1");
         if (bytes.size() != 8 * (3 + 2 * static_cast<std::size_t>(size)))
             fail(std::to_string(bytes.size()) + " bytes, expected " +
                  std::to_string(8 * (3 + 2 * static_cast<std::size_t>(size))) + " for " +
@@ -127,9 +126,12 @@ public:
         };
         if (get() != size) fail("statistics of another observation size");
         const double clip = get(), count = get();
-        if (!(clip > 0) || !std::isfinite(clip) || !(count > 0) || !std::isfinite(count))
+        // the clip is kept as a float: it must be one, finite and > 0, once converted
+        const bool clip_ok = clip > 0 && clip <= std::numeric_limits<float>::max() &&
+                             static_cast<float>(clip) > 0;
+        if (!clip_ok || !(count > 0) || !std::isfinite(count))
             fail("clip " + std::to_string(clip) + " and count " + std::to_string(count) +
-                 ", expected both finite and > 0");
+                 ", expected both finite and > 0 (the clip as a float)");
         ObservationNormalizer n(size, static_cast<float>(clip));
         n.count_ = count;
         for (Eigen::Index i = 0; i < size; ++i) n.mean_(i) = get();
@@ -140,6 +142,14 @@ public:
     }
 
 private:
+    static int checked_size(int size, float clip) {
+        if (size < 1 || !(clip > 0) || !std::isfinite(clip))
+            throw std::invalid_argument("ObservationNormalizer: size " + std::to_string(size) +
+                                        " and clip " + std::to_string(clip) +
+                                        ", expected size >= 1 and a finite clip > 0");
+        return size;
+    }
+
     Eigen::VectorXd mean_, var_;
     double count_ = 1e-4;
     float clip_ = 10.0f;

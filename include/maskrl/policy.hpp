@@ -63,8 +63,8 @@ void choose_conditional(BasicMaskedCategorical<T>& dist, const MatrixOf<T>& logi
                         MaskOf& mask_of, OnEmpty&& on_empty) {
     mask_column.setConstant(true);
     dist.prepare(logits, mask_column, space.nvec);
-    for (int c = 0; c < space.components(); ++c) {
-        const auto offset = static_cast<std::size_t>(space.offset(c));
+    std::size_t offset = 0;  // component c's first flat entry, kept as c advances
+    for (int c = 0; c < space.components(); offset += static_cast<std::size_t>(space.nvec[c++])) {
         const std::span<bool> part =
             allowed.subspan(offset, static_cast<std::size_t>(space.nvec[c]));
         std::fill(part.begin(), part.end(), true);
@@ -109,7 +109,8 @@ class BasicActorCritic {
     /// refused (std::invalid_argument), naming both.
     BasicActorCritic(int observation_size, ActionSpace space, const NetworkConfig& net,
                      std::optional<GridShape> grid = std::nullopt)
-        : actor_(network(observation_size, grid, net, net.actor_hidden, space.size())),
+        : actor_(network(observation_size, grid, net, net.actor_hidden,
+                         space.validated().size())),
           critic_(network(observation_size, grid, net, net.critic_hidden, 1)),
           space_(std::move(space)),
           policy_head_gain_(
@@ -126,6 +127,7 @@ class BasicActorCritic {
     /// they do not fit each other or `space`.
     BasicActorCritic(Network actor, Network critic, ActionSpace space)
         : actor_(std::move(actor)), critic_(std::move(critic)), space_(std::move(space)) {
+        space_.validate();
         if (actor_.input_size() != critic_.input_size() || critic_.output_size() != 1 ||
             actor_.output_size() != space_.size() ||
             actor_.trunk().input_shape() != critic_.trunk().input_shape())

@@ -87,8 +87,9 @@ public:
     /// part p as section "adam." + optimizer_names[p]).
     std::span<AdamState> optimizers() { return learner_.optimizers(); }
     static constexpr std::array<std::string_view, 2> optimizer_names = {"actor", "critic"};
-    /// Replaces the policy's parameters by `loaded`'s (the same shapes; store_training and
-    /// restore_training check them), keeping the trainer's precision.
+    /// Replaces the policy's parameters by `loaded`'s, keeping the trainer's precision; throws
+    /// std::invalid_argument unless its networks have the trainer's shapes and it acts in the
+    /// trainer's action space.
     void set_parameters(const ActorCritic& loaded) { learner_.set_parameters(loaded); }
     /// The running observation statistics (size 0 unless config().normalize_observations).
     const ObservationNormalizer& observation_normalizer() const {

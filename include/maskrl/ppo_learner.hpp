@@ -197,6 +197,20 @@ BasicPpoLearner<T>::BasicPpoLearner(ActorCritic policy, int observation_size,
 
 template <class T>
 void BasicPpoLearner<T>::set_parameters(const ActorCritic& loaded) {
+    // the workspaces, the gradients and Adam's moments are sized for the trainer's networks
+    for (const bool actor : {true, false}) {
+        const auto& theirs = actor ? loaded.actor() : loaded.critic();
+        const auto& ours = actor ? policy_.actor() : policy_.critic();
+        if (!theirs.same_shape(ours))
+            throw std::invalid_argument(std::string("Ppo::set_parameters: the given ") +
+                                        (actor ? "actor" : "critic") + " is " +
+                                        theirs.describe_shape() + "; the trainer's is " +
+                                        ours.describe_shape());
+    }
+    if (loaded.action_space() != policy_.action_space())
+        throw std::invalid_argument("Ppo::set_parameters: the given policy acts in " +
+                                    loaded.action_space().describe() + "; the trainer in " +
+                                    policy_.action_space().describe());
     policy_.actor().parameters() = loaded.actor().parameters();
     policy_.critic().parameters() = loaded.critic().parameters();
     policy_.actor().refresh_bf16();
@@ -209,6 +223,11 @@ void BasicPpoLearner<T>::set_observation_normalizer(ObservationNormalizer n) {
         throw std::invalid_argument("Ppo::set_observation_normalizer: statistics of " +
                                     std::to_string(n.size()) + " values, the trainer has " +
                                     std::to_string(normalizer_.size()));
+    if (n.clip() != normalizer_.clip())
+        throw std::invalid_argument("Ppo::set_observation_normalizer: statistics clipped at " +
+                                    std::to_string(n.clip()) + ", the trainer clips at " +
+                                    std::to_string(normalizer_.clip()) +
+                                    " (PpoConfig::observation_clip)");
     normalizer_ = std::move(n);
 }
 

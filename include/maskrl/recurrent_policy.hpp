@@ -212,7 +212,7 @@ class BasicRecurrentActorCritic {
     BasicRecurrentActorCritic(int observation_size, ActionSpace space, const NetworkConfig& net,
                               const RecurrentConfig& rec)
         : actor_(observation_size, rec.actor_recurrent ? rec.hidden : 0, net.actor_hidden,
-                 space.size(), net.activation),
+                 space.validated().size(), net.activation),
           critic_(observation_size, rec.critic_recurrent ? rec.hidden : 0, net.critic_hidden, 1,
                   net.activation),
           space_(std::move(space)),
@@ -229,6 +229,7 @@ class BasicRecurrentActorCritic {
     /// Takes trained networks; throws std::invalid_argument when they do not fit together.
     BasicRecurrentActorCritic(Network actor, Network critic, ActionSpace space)
         : actor_(std::move(actor)), critic_(std::move(critic)), space_(std::move(space)) {
+        space_.validate();
         if (actor_.input_size() != critic_.input_size() || critic_.output_size() != 1 ||
             actor_.output_size() != space_.size())
             throw std::invalid_argument("RecurrentActorCritic: an actor of " +

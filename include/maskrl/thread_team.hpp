@@ -48,6 +48,23 @@
 
 namespace maskrl {
 
+namespace detail {
+/// Calls `f(c)` for every chunk c in [0, chunks) on this thread, each even when an earlier one
+/// raised; returns the first (the lowest chunk's) exception, or none.
+template <class F>
+std::exception_ptr run_each_chunk(int chunks, F& f) {
+    std::exception_ptr error;
+    for (int c = 0; c < chunks; ++c) {
+        try {
+            f(c);
+        } catch (...) {
+            if (!error) error = std::current_exception();
+        }
+    }
+    return error;
+}
+}  // namespace detail
+
 /// Threads that run `parallel_for` jobs together with the calling thread.
 class ThreadTeam {
 public:
@@ -89,12 +106,15 @@ public:
     /// chunks still left in the others', so a job never waits for a worker the system has not
     /// scheduled yet. While the team loses time on this machine, the caller runs the chunks
     /// alone (see detail::TeamGate); results are the same either way. Returns when all calls
-    /// are done and rethrows the first exception one of them raised. One caller at a time: a
-    /// call from a second thread, or from inside `f`, while a job runs throws std::logic_error.
+    /// are done: every chunk runs even when another raised, and the exception rethrown is that
+    /// of the lowest chunk that raised one, so which error a job reports does not depend on the
+    /// team's size or on which thread ran first. One caller at a time: a call from a second
+    /// thread, or from inside `f`, while a job runs throws std::logic_error.
     template <class F>
     void parallel_for(int chunks, F&& f) {
         if (size_ == 1 || chunks <= 1) {
-            for (int c = 0; c < chunks; ++c) f(c);
+            if (const std::exception_ptr error = detail::run_each_chunk(chunks, f))
+                std::rethrow_exception(error);
             return;
         }
         if (busy_.exchange(true, std::memory_order_acquire))
@@ -110,14 +130,7 @@ public:
             // alone, without the tickets: a worker still in the loop of an earlier job finds
             // none to claim, so none can hold this job up
             const double since = seconds_since_mark(true);
-            std::exception_ptr error;
-            for (int c = 0; c < chunks; ++c) {
-                try {
-                    f(c);
-                } catch (...) {
-                    if (!error) error = std::current_exception();
-                }
-            }
+            const std::exception_ptr error = detail::run_each_chunk(chunks, f);
             gate_.record_alone(since + seconds_since_mark(false), chunks);
             if (error) std::rethrow_exception(error);
             return;
@@ -129,6 +142,7 @@ public:
         const double since = seconds_since_mark(true);
         mode_ = float_mode();
         error_ = nullptr;
+        error_chunk_ = chunks;
         chunks_ = chunks;
         done_.store(0, std::memory_order_relaxed);
         // publishing the tickets publishes the job: a chunk is claimed from one before the
@@ -238,7 +252,10 @@ private:
                     invoke_(job_, next);
                 } catch (...) {
                     std::lock_guard lock(error_mutex_);
-                    if (!error_) error_ = std::current_exception();
+                    if (next < error_chunk_) {  // the lowest chunk's, whichever thread ran first
+                        error_ = std::current_exception();
+                        error_chunk_ = next;
+                    }
                 }
                 if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == total) done_.notify_one();
                 ++ran;
@@ -291,18 +308,22 @@ private:
     unsigned mode_ = 0;  // the caller's floating-point mode for this job
     std::mutex error_mutex_;
     std::exception_ptr error_;
+    int error_chunk_ = 0;  ///< the chunk error_ came from (guarded by error_mutex_)
     std::chrono::steady_clock::time_point mark_{};  // the caller's last job start or end
     detail::TeamGate gate_;     // whether the next job wakes the workers; the caller's alone
     long long jobs_alone_ = 0;  // the caller's alone too
 };
 
-/// Runs `f(c)` for every chunk c in [0, chunks): on `team` when there is one, else inline.
+/// Runs `f(c)` for every chunk c in [0, chunks): on `team` when there is one, else inline; as
+/// parallel_for, every chunk runs and the lowest chunk's exception is rethrown.
 template <class F>
 void run_chunks(ThreadTeam* team, int chunks, F&& f) {
-    if (team)
+    if (team) {
         team->parallel_for(chunks, f);
-    else
-        for (int c = 0; c < chunks; ++c) f(c);
+        return;
+    }
+    if (const std::exception_ptr error = detail::run_each_chunk(chunks, f))
+        std::rethrow_exception(error);
 }
 
 /// Chunk count for splitting `work` multiply-adds into pieces of at least `min_chunk_work`,

@@ -161,7 +161,13 @@ inline PpoConfig decode_ppo_config(std::string_view text, const std::string& wha
                     ? std::numeric_limits<long long>::max()
                     : static_cast<long long>(std::numeric_limits<T>::max());
             member = static_cast<T>(integer(f.name, text, lowest, highest));
+        } else if constexpr (std::is_same_v<T, LrSchedule>) {
+            // written as its integer; "0.5" or "nan" is no schedule
+            member = static_cast<T>(integer(f.name, text, static_cast<int>(LrSchedule::constant),
+                                            static_cast<int>(LrSchedule::linear)));
         } else {
+            static_assert(std::is_floating_point_v<T>, "a PpoConfig field of a type this reader "
+                                                       "does not know");
             member = static_cast<T>(number(f.name, text));
         }
     });
@@ -374,13 +380,11 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
         if constexpr (recurrent)
             return load_recurrent_policy(sections, origin, trainer.observation_size(),
                                          trainer.action_space().size());
-        else
+        else  // a file without a "space" section (older than it) is read for the trainer's
             return load_policy(sections, origin, trainer.observation_size(),
-                               trainer.action_space().size());
+                               trainer.action_space());
     }();
-    // an MLP file without a "space" section predates spaces: its sizes were checked above
-    if (policy.action_space() != trainer.action_space() &&
-        (recurrent || sections.find("space") != sections.end()))
+    if (policy.action_space() != trainer.action_space())
         throw CheckpointError(origin + ": its policy acts in " + policy.action_space().describe() +
                               ", the trainer's environment in " +
                               trainer.action_space().describe());
@@ -456,6 +460,12 @@ void restore_training(const CheckpointSections& sections, const std::string& ori
             } catch (const std::invalid_argument& e) {
                 throw CheckpointError(e.what());
             }
+            // checked here, before anything changes (a file without a "ppo" section has no
+            // observation_clip for resume_mismatch to compare)
+            if (normalizer->clip() != trainer.observation_normalizer().clip())
+                throw CheckpointError(origin + " (observation_normalizer): statistics clipped at " +
+                                      std::to_string(normalizer->clip()) + ", the trainer clips at " +
+                                      std::to_string(trainer.observation_normalizer().clip()));
         }
     }
     const auto [total_steps, iterations] =

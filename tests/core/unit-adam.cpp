@@ -10,7 +10,7 @@ using namespace maskrl;
 using testing::random_matrix;
 using testing::random_vector;
 
-TEST_CASE("adam: the gradient scale equals scaling the gradient; a team changes no bit") {
+TEST_CASE("adam: the gradient scale equals scaling the gradient, a team changes no bit") {
     Rng rng(12);
     const Eigen::Index n = 3 * optimiser_chunk + 123;  // several chunks and a ragged end
     const Vector p0 = random_vector(n, rng), g = random_vector(n, rng, 0.1f);

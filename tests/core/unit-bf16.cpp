@@ -72,7 +72,7 @@ TEST_CASE("bf16: dispatch keeps float32 for one column and for small products") 
 
 TEST_CASE("bf16: asked for where it is not available, the error says what is missing") {
     if (bf16_here()) {
-        MESSAGE("bf16 is available here; the refusal is not reachable");
+        MESSAGE("skipped: bf16 is available here, so the refusal is not reachable");
         return;
     }
     const std::string why = bf16_unavailable_reason();

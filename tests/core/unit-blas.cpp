@@ -13,12 +13,17 @@
 
 #if defined(MASKRL_WITH_BLAS)
 extern "C" int openblas_get_num_threads(void);
+extern "C" char* openblas_get_corename(void);
 #endif
 
 TEST_CASE("blas: the program names its products' backend, and OpenBLAS runs on one thread") {
     const std::string backend = maskrl::products_backend();
 #if defined(MASKRL_WITH_BLAS)
     CHECK(backend.rfind("OpenBLAS ", 0) == 0);
+    // the kernels OpenBLAS chose for this CPU, not only the build target its configuration names
+    const std::string kernels = std::string(", ") + openblas_get_corename() + " kernels";
+    CHECK(backend.size() > kernels.size());
+    CHECK(backend.compare(backend.size() - kernels.size(), kernels.size(), kernels) == 0);
     // set by blas.hpp before main, so that the ThreadTeam keeps the cores
     CHECK(openblas_get_num_threads() == 1);
 #else

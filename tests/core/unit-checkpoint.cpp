@@ -1,8 +1,11 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <sys/resource.h>
+#include <unistd.h>
 #if __has_include(<sys/stat.h>)
 #include <sys/stat.h>
 #endif
@@ -126,12 +129,52 @@ TEST_CASE("checkpoint: a failed save leaves the previous file intact") {
     store_policy(s, small_policy(4));
     write_checkpoint_file(path, s);
     const std::string before = read_bytes(path);
-    CHECK_THROWS_AS(write_checkpoint_file(temp_path("no-such-dir") / "x" / "y.mrl", s),
-                    CheckpointError);
+    // a save of the same path that fails half-way: a larger file under a file-size limit it
+    // exceeds (write() fails with EFBIG once SIGXFSZ is ignored), as a full disk would
+    CheckpointSections larger;
+    store_policy(larger, ActorCritic(4, 2, {{256, 256}, {16}, Activation::relu}));
+    const std::size_t size = encode_checkpoint(larger).size();
+    REQUIRE(size > before.size() + 4096);
+    std::string message;
+    {
+        // the limit and the ignored signal last for this block only, whatever it throws
+        struct FileSizeLimit {
+            rlimit saved{};
+            void (*handler)(int) = SIG_DFL;
+            explicit FileSizeLimit(std::size_t bytes) {
+                REQUIRE(::getrlimit(RLIMIT_FSIZE, &saved) == 0);
+                handler = std::signal(SIGXFSZ, SIG_IGN);
+                rlimit lowered = saved;
+                lowered.rlim_cur = static_cast<rlim_t>(bytes);
+                REQUIRE(::setrlimit(RLIMIT_FSIZE, &lowered) == 0);
+            }
+            ~FileSizeLimit() {
+                ::setrlimit(RLIMIT_FSIZE, &saved);
+                std::signal(SIGXFSZ, handler);
+            }
+        } limit(before.size() + 1024);
+        try {
+            write_checkpoint_file(path, larger);
+        } catch (const CheckpointError& e) {
+            message = e.what();
+        }
+    }
+    CHECK(message.find(path.string() + ": ") == 0);
+    CHECK(message.find("the previous file is unchanged") != std::string::npos);
+    CHECK(read_bytes(path) == before);
+    // and its temporary file (named for this process) is gone
+    const std::string ours = ".keep.mrl.tmp-" + std::to_string(::getpid()) + "-";
+    for (const auto& entry : fs::directory_iterator(path.parent_path()))
+        CHECK(entry.path().filename().string().rfind(ours, 0) == std::string::npos);
     // a stale temporary file from a killed save does not affect reading the real one
-    write_bytes(path.string() + ".tmp", before.substr(0, 10));
+    const fs::path stale = path.parent_path() / ".keep.mrl.tmp-1-0";
+    write_bytes(stale, before.substr(0, 10));
     CHECK(read_bytes(path) == before);
     CHECK_NOTHROW(load_policy(read_checkpoint_file(path), path.string(), 4, 2));
+    fs::remove(stale);
+    // a save into a folder that does not exist fails by name as well
+    CHECK_THROWS_AS(write_checkpoint_file(temp_path("no-such-dir") / "x" / "y.mrl", s),
+                    CheckpointError);
 }
 
 TEST_CASE("checkpoint: training state round trip continues bit-identically") {
@@ -196,7 +239,7 @@ TEST_CASE("checkpoint: every network that can be built can be saved and read bac
                          CheckpointError);
 }
 
-TEST_CASE("checkpoint: a policy file describes itself; its space must fit its networks") {
+TEST_CASE("checkpoint: a policy file describes itself, its space must fit its networks") {
     const ActorCritic p = small_policy(3);
     CheckpointSections s;
     store_policy(s, p);
@@ -275,6 +318,19 @@ TEST_CASE("checkpoint: PpoConfig is saved field by field and read back exactly")
     CHECK_THROWS_WITH_AS(decode_ppo_config(bad, "x.mrl (ppo)"),
                          doctest::Contains("PpoConfig.n_envs = 0 is out of range"),
                          CheckpointError);
+    // the schedule is written as its integer: a fraction, NaN or another integer is no schedule
+    // (it was read as a double and cast, so 0.5 became `constant`)
+    for (const char* schedule : {"0.5", "nan", "2", "-1", "1e300"}) {
+        CAPTURE(schedule);
+        std::string wrong = text;
+        const std::size_t at = wrong.find("lr_schedule ");
+        REQUIRE(at != std::string::npos);
+        wrong.replace(at, wrong.find('\n', at) - at, std::string("lr_schedule ") + schedule);
+        const std::string expected =
+            std::string("field 'lr_schedule' = '") + schedule + "', expected an integer in [0, 1]";
+        CHECK_THROWS_WITH_AS(decode_ppo_config(wrong, "x.mrl (ppo)"),
+                             doctest::Contains(expected.c_str()), CheckpointError);
+    }
     // a field no version wrote is named, not only counted
     CHECK_THROWS_WITH_AS(decode_ppo_config(text + "learning_rat 0.1\n", "x.mrl (ppo)"),
                          doctest::Contains("x.mrl (ppo): unknown field 'learning_rat'"),

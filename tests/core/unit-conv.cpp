@@ -180,7 +180,7 @@ TEST_CASE("conv: a trunk whose grids exceed 2^24 values is refused, built or rea
                          CheckpointError);
 }
 
-TEST_CASE("conv: an empty batch passes through; what a checkpoint could not keep is refused "
+TEST_CASE("conv: an empty batch passes through, what a checkpoint could not keep is refused "
           "when built") {
     // a batch of no samples (a pool used to divide by zero splitting it into blocks)
     const BasicConvStack<double> trunk({2, 5, 5}, {ConvLayer::conv(4, 3), ConvLayer::maxpool2()});

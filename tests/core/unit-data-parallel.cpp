@@ -74,7 +74,7 @@ TEST_CASE("data parallel: 2 ranks equal 1 process of 2 shards, bit for bit") {
     CHECK(one_episodes == 4 * (4 * 32 / 20));  // 4 copies, 6 episodes of 20 steps each
 }
 
-TEST_CASE("data parallel: 3 ranks equal 1 process of 3 shards; shards change the run") {
+TEST_CASE("data parallel: 3 ranks equal 1 process of 3 shards, shards change the run") {
     const auto ranks = threaded_run(3, 1, 3);
     Ppo<InvalidActionEnv> three(env, rank_config(3), 11, {.shards = 3});
     for (int i = 0; i < 3; ++i) three.iterate();

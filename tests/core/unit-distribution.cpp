@@ -61,7 +61,7 @@ TEST_CASE("masked categorical never samples a masked action and matches its prob
     }
 }
 
-TEST_CASE("masked categorical: every column must allow something; shapes must agree") {
+TEST_CASE("masked categorical: every column must allow something, shapes must agree") {
     MaskedCategorical d;
     CHECK_THROWS_AS(d.compute(Matrix::Zero(3, 2), MaskMatrix::Constant(3, 2, false)),
                     std::invalid_argument);

@@ -26,7 +26,7 @@ ActorCritic untrained_policy(std::uint64_t seed) {
 
 }  // namespace
 
-TEST_CASE("evaluate: under the mask no forbidden action is taken; without it they are counted") {
+TEST_CASE("evaluate: under the mask no forbidden action is taken, without it they are counted") {
     const ActorCritic policy = untrained_policy(3);
     EvaluateOptions o{.episodes = 20, .seed = 9, .deterministic = false};
     const EvaluationResult masked = evaluate(policy, LavaGrid(true), o);
@@ -46,7 +46,7 @@ TEST_CASE("evaluate: under the mask no forbidden action is taken; without it the
     CHECK(unmasked.steps == steps);
 }
 
-TEST_CASE("evaluate: the same seed gives the same episodes; a policy of another shape is refused") {
+TEST_CASE("evaluate: the same seed gives the same episodes, a policy of another shape is refused") {
     const ActorCritic policy = untrained_policy(4);
     const EvaluateOptions o{.episodes = 5, .seed = 1, .deterministic = false};
     const EvaluationResult a = evaluate(policy, LavaGrid(true), o);

@@ -33,31 +33,40 @@ TEST_CASE("othello: opening moves, turned discs, and the mask of 65 actions") {
     CHECK(std::popcount(game.agent_discs()) + std::popcount(game.opponent_discs()) == 6);
 }
 
-TEST_CASE("othello: a player without a move passes; a full game ends with the disc count") {
+TEST_CASE("othello: a player without a move passes, a full game ends with the disc count") {
+    // random games against the greedy opponent until one has a pass (passes are rare: the
+    // bound is far above the games it takes), each checked to its end
     Othello game(OthelloOpponent::greedy);
     std::array<float, Othello::observation_size> obs{};
-    game.reset(3, obs);
     Rng rng(4);
-    StepResult r;
-    int steps = 0, passes = 0;
-    while (!r.terminated) {
-        const Mask<65> m = game.action_mask();
-        REQUIRE(m.any());
-        if (m.allowed(Othello::pass)) {
-            CHECK(m.count() == 1);  // pass only when nothing else is legal
-            ++passes;
+    int passes = 0, games = 0;
+    while (passes == 0) {
+        REQUIRE(games < 500);
+        game.reset(static_cast<std::uint64_t>(3 + games), obs);
+        ++games;
+        StepResult r;
+        int steps = 0;
+        while (!r.terminated) {
+            const Mask<65> m = game.action_mask();
+            REQUIRE(m.any());
+            if (m.allowed(Othello::pass)) {
+                CHECK(m.count() == 1);  // pass only when nothing else is legal
+                ++passes;
+            }
+            int pick = static_cast<int>(rng.below(static_cast<std::uint64_t>(m.count())));
+            int action = 0;
+            for (int a = 0; a < 65; ++a)
+                if (m.allowed(a) && pick-- == 0) action = a;
+            r = game.step(action, obs);
+            ++steps;
+            REQUIRE(steps < 100);
         }
-        int pick = static_cast<int>(rng.below(static_cast<std::uint64_t>(m.count())));
-        int action = 0;
-        for (int a = 0; a < 65; ++a)
-            if (m.allowed(a) && pick-- == 0) action = a;
-        r = game.step(action, obs);
-        ++steps;
-        REQUIRE(steps < 100);
+        const int diff = std::popcount(game.agent_discs()) - std::popcount(game.opponent_discs());
+        CHECK(r.reward == (diff > 0 ? 1.0f : diff < 0 ? -1.0f : 0.0f));
+        CHECK(game.success() == (diff > 0));
     }
-    const int diff = std::popcount(game.agent_discs()) - std::popcount(game.opponent_discs());
-    CHECK(r.reward == (diff > 0 ? 1.0f : diff < 0 ? -1.0f : 0.0f));
-    CHECK(game.success() == (diff > 0));
+    MESSAGE("the first pass came in game ", games);
+    CHECK(passes > 0);
 }
 
 TEST_CASE("othello: 20 000 steps of masked PPO beat the random opponent, no illegal move") {

@@ -97,7 +97,11 @@ TEST_CASE("sb3-contrib: test_supports_discrete_action_space, all but the correct
     const InvalidActionEnv env(ActionSpace::discrete(20), 10);
     Ppo<InvalidActionEnv> model(env, {.n_steps = 64}, 8);
     learn(model, 100);
-    CHECK(evaluate(model.policy(), env).returns.size() == 10);
+    // sb3-contrib's evaluate_policy runs 10 episodes; under the mask none takes a forbidden
+    // action
+    const EvaluationResult trained = evaluate(model.policy(), env);
+    CHECK(trained.returns.size() == 10);
+    CHECK(trained.invalid_actions == 0);
     const InvalidActionEnv only_good(ActionSpace::discrete(20), 19);
     CHECK(evaluate(untrained(only_good, 8), only_good).mean_return() > 99);
 }

@@ -66,6 +66,27 @@ TEST_CASE("thread team: an exception in a chunk reaches the caller and the team 
     std::atomic<int> sum = 0;
     team.parallel_for(8, [&](int c) { sum += c; });
     CHECK(sum.load() == 28);
+    // two chunks raise, one in each thread's share: every chunk still runs, and the error is
+    // the lowest chunk's on the team, alone and on a team of one, whichever ran first (the
+    // second thread's chunk 6 sleeps less, so it usually raises first)
+    ThreadTeam one(1);
+    for (ThreadTeam* t : {&team, &one}) {
+        for (int round = 0; round < 20; ++round) {
+            std::vector<std::atomic<int>> ran(8);
+            CHECK_THROWS_WITH_AS(
+                t->parallel_for(8,
+                                [&](int c) {
+                                    ran[static_cast<std::size_t>(c)] = 1;
+                                    if (c == 2) {
+                                        std::this_thread::sleep_for(std::chrono::microseconds(200));
+                                        throw std::runtime_error("chunk 2");
+                                    }
+                                    if (c == 6) throw std::runtime_error("chunk 6");
+                                }),
+                "chunk 2", std::runtime_error);
+            for (const auto& r : ran) CHECK(r.load() == 1);
+        }
+    }
     CHECK_THROWS_AS(ThreadTeam(0), std::invalid_argument);
     CHECK_THROWS_AS(ThreadTeam(257), std::invalid_argument);
 }
@@ -92,12 +113,15 @@ TEST_CASE("thread team: any thread runs the chunks left, so none waits for a fix
     // Chunk 0 waits until every other chunk has run. With a fixed share per thread (chunks
     // [0, 4) for the caller, [4, 8) for the worker) chunks 1 to 3 would wait behind chunk 0
     // on the same thread; with chunks claimed one at a time the other thread runs them all.
-    // The first window (alone) sets the caller's pace at 1 ms a chunk, which the 20 team jobs
+    // The first window (alone) sets the caller's pace at 10 ms a chunk, which the 20 team jobs
     // beat by far, and they are fewer than a window: the gate runs none of them alone (where
-    // chunk 0 would wait out its 2 s).
+    // chunk 0 would wait out its 2 s). At 1 ms a chunk a worker woken 9 ms late (4 runnable
+    // threads on 2 busy cores under ctest --parallel 2) put a job more than the gate's 1 ms
+    // behind the caller's pace, and the next job went to the caller alone; at 10 ms it would
+    // take 80 ms late (the first window takes 0.64 s).
     static_assert(detail::TeamGate::window > 20);
     ThreadTeam team(2);
-    run_first_window(team, std::chrono::milliseconds(1));
+    run_first_window(team, std::chrono::milliseconds(10));
     const long long alone = team.jobs_alone();
     CHECK(alone == detail::TeamGate::window);
     for (int round = 0; round < 20; ++round) {

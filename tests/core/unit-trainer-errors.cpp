@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <utility>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -87,8 +88,13 @@ TEST_CASE("ppo: after a NaN observation the trainer resets its copies and trains
     CHECK(st.total_steps == 16);
     CHECK(trainer.iterations() == 2);
     CHECK(std::isfinite(st.policy_loss));
-    // the episodes of the discarded rollout are not reported
-    for (const EpisodeRecord& e : st.episodes) CHECK(e.length <= 5);
+    // the episodes of the discarded rollout are not reported: the copies started afresh, 4
+    // steps each, so none of their 5-step episodes has ended yet
+    CHECK(st.episodes.empty());
+    // and they end in the next rollout, both at 5 steps (the counts did not carry over)
+    const IterationStats next = trainer.iterate();
+    REQUIRE(next.episodes.size() == 2);
+    for (const EpisodeRecord& e : next.episodes) CHECK(e.length == 5);
 }
 
 TEST_CASE("ppo: an exception from step() leaves the counters as before the call") {
@@ -295,3 +301,90 @@ TEST_CASE("training memory: the recurrent estimate covers what a recurrent train
     }
 }
 #endif
+
+TEST_CASE("ppo: a non-finite loss stops the update by name, and the next iteration trains on") {
+    // the critic's output bias at 3e38: the values are finite, and the value loss, their
+    // squared error, overflows
+    Faults faults;
+    Ppo<FaultyEnv> trainer(FaultyEnv{&faults}, small_config(), 3);
+    Vector& critic = trainer.policy().critic().parameters();
+    critic(critic.size() - 1) = 3e38f;
+    CHECK_THROWS_WITH_AS(trainer.iterate(), doctest::Contains("non-finite loss"),
+                         NonFiniteLossError);
+    // the rollout was collected and counted, the iteration was not
+    CHECK(trainer.total_steps() == 8);
+    CHECK(trainer.iterations() == 0);
+    trainer.policy().critic().parameters()(critic.size() - 1) = 0.0f;
+    const IterationStats st = trainer.iterate();
+    CHECK(trainer.iterations() == 1);
+    CHECK(std::isfinite(st.value_loss));
+}
+
+TEST_CASE("ppo update: the gradient clip, together or per network, and a non-finite norm") {
+    PpoConfig c;
+    c.max_grad_norm = 0.5f;
+    // together: one factor from the norm of both, 0.5 / (5 + 1e-6) for norms 3 and 4
+    c.clip_grad_per_network = false;
+    detail::ClipScales s = detail::clip_scales(c, 9.0, 16.0, "PPO update 1");
+    CHECK(s.actor == doctest::Approx(0.5 / (5.0 + 1e-6)).epsilon(1e-6));
+    CHECK(s.critic == s.actor);
+    // apart: each its own, and a norm under the bound is left alone
+    c.clip_grad_per_network = true;
+    s = detail::clip_scales(c, 9.0, 0.04, "PPO update 1");
+    CHECK(s.actor == doctest::Approx(0.5 / (3.0 + 1e-6)).epsilon(1e-6));
+    CHECK(s.critic == 1.0f);
+    CHECK_THROWS_WITH_AS(detail::clip_scales(c, INFINITY, 1.0, "PPO update 7"),
+                         "PPO update 7: non-finite gradient (actor)", NonFiniteLossError);
+    CHECK_THROWS_WITH_AS(detail::clip_scales(c, 1.0, std::nan(""), "PPO update 7"),
+                         "PPO update 7: non-finite gradient (critic)", NonFiniteLossError);
+}
+
+TEST_CASE("ppo update: target_kl ends the update before the step that would exceed it") {
+    // 3 epochs of 4 minibatches; approx_kl as the fake gradient pass reports it
+    PpoConfig c;
+    c.n_epochs = 3;
+    const auto run = [&](std::vector<float> kls) {
+        int steps = 0;
+        std::size_t call = 0;
+        IterationStats stats;
+        detail::run_update(
+            c, 8, 2, [] {},
+            [&](Eigen::Index, Eigen::Index count) {
+                detail::MinibatchOutcome r;
+                r.approx_kl = call < kls.size() ? kls[call] : 0.0f;
+                r.samples = count;
+                ++call;
+                return r;
+            },
+            [&] { ++steps; }, stats);
+        return std::pair{steps, stats.epochs_run};
+    };
+    // no target: every minibatch steps, every epoch completes
+    CHECK(run({0.5f, 0.5f}) == std::pair{12, 3});
+    // 1.5 x 0.01 is the bound: 0.014 passes, 0.0151 stops epoch 2 before its second step
+    c.target_kl = 0.01f;
+    CHECK(run({0, 0, 0, 0.014f, 0, 0.0151f}) == std::pair{5, 1});
+    // stopped in the first epoch: one step taken, no epoch completed
+    CHECK(run({0, 0.02f}) == std::pair{1, 0});
+}
+
+TEST_CASE("ppo: with a tiny target_kl the first update stops after its first step") {
+    // the first minibatch sees the collecting policy (approx_kl 0 up to float rounding, some
+    // 1e-8 at most) and steps; the second sees the policy moved by a step of 0.01, whose
+    // approx_kl exceeds 1.5e-6
+    PpoConfig c = small_config();
+    c.n_steps = 16;
+    c.batch_size = 8;
+    c.n_epochs = 4;
+    c.learning_rate = 0.01f;
+    c.target_kl = 1e-6f;
+    Faults faults;
+    Ppo<FaultyEnv> trainer(FaultyEnv{&faults}, c, 3);
+    const Vector before = trainer.policy().actor().parameters();
+    const IterationStats st = trainer.iterate();
+    CHECK(st.epochs_run == 0);
+    CHECK(trainer.policy().actor().parameters() != before);
+    c.target_kl.reset();
+    Ppo<FaultyEnv> free(FaultyEnv{&faults}, c, 3);
+    CHECK(free.iterate().epochs_run == 4);
+}

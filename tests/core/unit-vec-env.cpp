@@ -89,7 +89,7 @@ TEST_CASE("vec env: a NaN observation is refused with the environment and step")
                          NonFiniteError);
 }
 
-TEST_CASE("vec env: environments without a mask allow everything; auto reset keeps the end") {
+TEST_CASE("vec env: environments without a mask allow everything, auto reset keeps the end") {
     VecEnv<testing::CartPole> envs(std::vector<testing::CartPole>(4), 9, 2);
     envs.reset();
     CHECK(envs.masks().all());
@@ -139,7 +139,8 @@ TEST_CASE("ppo: a NaN observation stops training naming the update, environment 
 }
 
 namespace {
-// Writes one value past its observation at step 2 (into the next copy's, without the guard).
+// Writes one value past its observation at step 2 (-7, into the next copy's without the guard);
+// every copy does, so which error a step reports says which copy's is rethrown.
 struct OverrunEnv {
     static constexpr int observation_size = 3;
     static constexpr int action_count = 2;
@@ -151,7 +152,8 @@ struct OverrunEnv {
     StepResult step(int, std::span<float> obs) {
         ++t;
         float* p = obs.data();
-        for (int k = 0; k < (t == 2 ? 4 : 3); ++k) p[k] = static_cast<float>(t);
+        for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(t);
+        if (t == 2) p[3] = -7.0f;
         return {};
     }
 };
@@ -162,11 +164,14 @@ TEST_CASE("vec env: an observation written past its end is refused with the envi
     envs.reset();
     const std::vector<int> actions(3, 0);
     envs.step(actions);
+    // all three overran; every copy stepped, and the error is the lowest copy's
     CHECK_THROWS_WITH_AS(envs.step(actions),
                          "environment 0 wrote past its 3-value observation in step() at episode "
                          "step 2",
                          std::out_of_range);
-    CHECK(envs.observations()(0, 1) == 1.0f);  // the next copy's observation was not touched
+    // the next copies hold their own step's values: no overrun reached them
+    for (int copy = 1; copy < 3; ++copy)
+        for (int k = 0; k < 3; ++k) CHECK(envs.observations()(k, copy) == 2.0f);
 }
 
 namespace {

@@ -102,6 +102,11 @@ def main():
                             flag = w.split("=", 1)[0]
                             if re.fullmatch(r"--[a-z][a-z0-9-]*", flag) and flag not in known:
                                 problems.append(f"{where}: {name} {alternative} has no option {flag}")
+    # the docs quote about a hundred such lines (102 on 2026-12-25): far fewer means the
+    # scan stopped finding them (a moved folder, a changed fence), and then it checks nothing
+    if checked < 50:
+        problems.append(f"only {checked} command lines of {', '.join(programs)} found in the "
+                        "docs (expected 50 or more): the scan no longer finds them")
     for p in problems:
         print(p, file=sys.stderr)
     print(f"commands: {checked} quoted command lines of {', '.join(programs)}, "

@@ -38,6 +38,8 @@ int main(int argc, char** argv) try {
     write("single_layer",
           maskrl::export_c(single.policy, {.prefix = "single_layer",
                                             .observation_normalizer = &single.normalizer}));
+    // the same without its statistics: a finite but huge observation overflows its logits
+    write("single_raw", maskrl::export_c(single.policy, {.prefix = "single_raw"}));
     const grid_export::RecurrentPolicy gru = grid_export::make_recurrent();
     write("gru_normalized",
           maskrl::export_c(gru.policy, {.prefix = "gru_normalized",

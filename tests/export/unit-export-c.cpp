@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cfloat>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include <maskrl/checkpoint.hpp>
+#include <maskrl/distribution.hpp>
 #include <maskrl/envs/cue_corridor.hpp>
 #include <maskrl/envs/nav/map.hpp>
 #include <maskrl/envs/nav/nav_env.hpp>
@@ -36,6 +38,7 @@ extern "C" {
 #include "odd_pool.h"
 #include "odd_pool_q8.h"
 #include "single_layer.h"
+#include "single_raw.h"
 #include "nav_policy.h"
 #include "nav_policy_q8.h"
 #include "nav_robot.h"
@@ -284,6 +287,41 @@ TEST_CASE("export c: a NaN or infinite observation is refused, the action left a
         const float u = 0.5f;
         CHECK(nav_policy_act_sample(observation, all, &u, &action) == -2);
         CHECK(action == 42);
+    }
+}
+
+TEST_CASE("export c: a non-finite logit of an allowed choice is refused, as the library does") {
+    // single_raw: one dense layer (5 inputs, 4 actions), no statistics. The observation
+    // FLT_MAX * sign(w_0i) is finite, and logit 0 is FLT_MAX * sum |w_0i|: infinite, as the
+    // row of an orthogonal head has unit norm and so an absolute sum above 1 unless one-hot
+    const grid_export::GridPolicy g = grid_export::make_single_layer();
+    const auto w = g.policy.actor().weight(0);
+    REQUIRE(w.rows() == 4);
+    REQUIRE(w.cols() == 5);
+    float observation[5];
+    for (int i = 0; i < 5; ++i) observation[i] = w(0, i) < 0 ? -FLT_MAX : FLT_MAX;
+    float logits[4];
+    single_raw_logits(observation, logits);
+    int bad = -1, good = -1;
+    for (int a = 0; a < 4; ++a) (std::isfinite(logits[a]) ? good : bad) = a;
+    REQUIRE(!std::isfinite(logits[0]));
+    unsigned char mask[4] = {1, 1, 1, 1};
+    int action = 42;
+    CHECK(single_raw_act_greedy(observation, mask, &action) == -3);
+    const float u = 0.5f;
+    CHECK(single_raw_act_sample(observation, mask, &u, &action) == -3);
+    CHECK(action == 42);
+    // the library refuses the same logits
+    maskrl::MaskedCategorical dist;
+    maskrl::Matrix column(4, 1);
+    for (int a = 0; a < 4; ++a) column(a, 0) = logits[a];
+    const maskrl::MaskMatrix all = maskrl::MaskMatrix::Constant(4, 1, true);
+    CHECK_THROWS_AS(dist.compute(column, all, std::vector<int>{4}), maskrl::NonFiniteError);
+    // only the allowed choices count: masking the non-finite ones leaves a valid choice
+    if (good >= 0) {
+        for (int a = 0; a < 4; ++a) mask[a] = std::isfinite(logits[a]) ? 1 : 0;
+        CHECK(single_raw_act_greedy(observation, mask, &action) == 0);
+        CHECK(std::isfinite(logits[action]));
     }
 }
 

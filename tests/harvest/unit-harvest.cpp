@@ -226,7 +226,7 @@ TEST_CASE("harvest: production stops when the stock is spent") {
     CHECK(workers == 6);
 }
 
-TEST_CASE("harvest: a worker attacks an adjacent enemy; the game ends with the last one") {
+TEST_CASE("harvest: a worker attacks an adjacent enemy, the game ends with the last one") {
     Game g;  // our worker (1,1); the enemy base (1,2) below it, its worker (2,2) diagonal
     g.order(1, 1, HarvestAction::attack, up, produce_worker, g.cell(2, 2));  // diagonal: no-op
     CHECK(g.env.cell(2, 2).hit_points == 1);

@@ -115,7 +115,7 @@ TEST_CASE("observation normalizer: a NaN or infinite value is refused, the stati
     }
 }
 
-TEST_CASE("observation normalizer: bytes read back exactly; wrong bytes are refused by name") {
+TEST_CASE("observation normalizer: bytes read back exactly, wrong bytes are refused by name") {
     Rng rng(4);
     ObservationNormalizer n(3, 10.0f);
     n.update(random_batch(rng, 3, 11));

@@ -149,7 +149,7 @@ TEST_CASE("regimes: masking removed at evaluation samples the actions the mask f
     CHECK(removed.invalid_actions >= removed.reported_invalid[0] + removed.reported_invalid[1]);
 }
 
-TEST_CASE("regimes: Ppo trains on harvest with and without the mask; invalid actions counted") {
+TEST_CASE("regimes: Ppo trains on harvest with and without the mask, invalid actions counted") {
     for (const bool masked : {true, false}) {
         CAPTURE(masked);
         PpoConfig c = small_config();

@@ -79,7 +79,10 @@ TEST_CASE("nav svg: a map picture holds walls, obstacles, target and robot") {
 
 TEST_CASE("nav svg: documentation pictures (MASKRL_WRITE_DOCS_IMAGES)") {
     const char* flag = std::getenv("MASKRL_WRITE_DOCS_IMAGES");
-    if (flag == nullptr || *flag == '\0') return;
+    if (flag == nullptr || *flag == '\0') {
+        MESSAGE("skipped: MASKRL_WRITE_DOCS_IMAGES is not set (it writes the docs' pictures)");
+        return;
+    }
     const std::string value = flag;
     const std::filesystem::path folder =
         value == "1" ? std::filesystem::path(MASKRL_SOURCE_DIR) / "docs" / "img"

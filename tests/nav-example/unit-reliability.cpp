@@ -83,7 +83,7 @@ TEST_CASE("agent: an action space other than the environment's is refused, namin
     }
 }
 
-TEST_CASE("files: a hard link at the lock file or the log is refused; the file it shares stays") {
+TEST_CASE("files: a hard link at the lock file or the log is refused, the file it shares stays") {
     const fs::path dir = testing::scratch("reliability-links");
     write_all(dir / "victim.txt", "precious\n");
     fs::create_hard_link(dir / "victim.txt", dir / ".maskrl-lock");

@@ -178,7 +178,7 @@ TEST_CASE("exploration: no target once all reachable space is explored") {
     CHECK(choose_frontier_target(g, robot, ExplorationConfig{}));
 }
 
-TEST_CASE("exploration: small specks and abandoned places are skipped; the nearest wins") {
+TEST_CASE("exploration: small specks and abandoned places are skipped, the nearest wins") {
     OccupancyGrid g = filled(CellState::free);
     const Vec2 robot{0.0, 0.0};
     // A 2-cell unknown speck 0.5 m away (its frontier: 6 cells) and a large unknown block

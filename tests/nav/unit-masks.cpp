@@ -198,6 +198,7 @@ TEST_CASE("simple mask: every branch on constructed readings") {
 
 TEST_CASE("nav masks: no action is never masked (random inputs)") {
     maskrl::Rng rng(20240611);
+    int checked = 0;
     for (int trial = 0; trial < 20000; ++trial) {
         MaskInputs in;
         for (float& reading : in.readings) {
@@ -231,7 +232,9 @@ TEST_CASE("nav masks: no action is never masked (random inputs)") {
                                 << describe(simple));
             break;
         }
+        ++checked;
     }
+    CHECK(checked == 20000);  // every trial's masks allowed "no action"
 }
 
 TEST_CASE("nav masks: mask kind names round-trip") {
