@@ -158,6 +158,43 @@ touch "$work/file"
 expect_error "--out $work/file: cannot create the directory" \
     train --map 4 --regime masking --seed 1 --steps 4096 --out "$work/file"
 
+# whole numbers only, as every other count (CLI11's range took 0x10 as 16)
+expect_error "--eval-episodes: '1e3' is not a whole number in [1, 100000]" \
+    train --map 4 --regime masking --seed 1 --eval-episodes 1e3 --out "$work/x"
+# a --stop-after the run ends before would be ignored
+expect_error "--stop-after: 4096 is not below --steps 4096" \
+    train --map 4 --regime masking --seed 1 --steps 4096 --stop-after 4096 --out "$work/x"
+# resuming a folder that does not exist names it and creates nothing
+expect_error "--resume: --out $work/typo/deep is not a folder" \
+    train --map 4 --regime masking --seed 1 --resume --out "$work/typo/deep"
+[ ! -e "$work/typo" ] || fail "--resume into a missing folder created $work/typo"
+# the penalty's environment has no mask: its evaluation used none
+grep -qE '^    "use_mask": false,?$' "$work/penalty/result.json" ||
+    fail "penalty: evaluation.use_mask is not false"
+grep -qE '^    "use_mask": true,?$' "$work/masking/result.json" ||
+    fail "masking: evaluation.use_mask is not true"
+# one run per folder: a second train into a folder in use is refused, naming the first; and
+# --force removes an earlier run's outputs when the new run starts (left beside its checkpoint,
+# they would make one folder of two runs)
+"$harvest" train --map 4 --regime masking --seed 3 --steps 4096 --progress 0 \
+    --out "$work/busy" >"$work/busy.log" 2>&1 || fail "train into $work/busy failed"
+"$harvest" train --map 4 --regime masking --seed 3 --steps 16384 --progress 0 --force \
+    --out "$work/busy" >>"$work/busy.log" 2>&1 &
+busy=$!
+for _ in $(seq 100); do [ ! -e "$work/busy/result.json" ] && break; sleep 0.05; done
+sleep 0.2
+if kill -0 "$busy" 2>/dev/null; then
+    for name in result.json agent.mrl curve.svg episodes.csv; do
+        [ ! -e "$work/busy/$name" ] || fail "--force left the earlier run's $name while training"
+    done
+    expect_error "--out $work/busy: in use by another run (maskrl-harvest train --map 4 --regime masking --seed 3, process $busy)" \
+        train --map 4 --regime masking --seed 4 --steps 4096 --force --out "$work/busy"
+else
+    fail "the 16 384-step run ended before a second one could be started beside it"
+fi
+wait "$busy" || fail "the run holding $work/busy failed"
+[ -f "$work/busy/result.json" ] || fail "the --force run wrote no result.json"
+
 # a run stopped at its checkpoint and resumed gives the bits of one never stopped (4x4:
 # 200-step episodes meet the 2048-step rollouts every 51 200 steps, where the save is made)
 resume_run() {  # out, extra flags...
@@ -199,6 +236,7 @@ else
     fail "the runs for --resume failed, or --stop-after left no checkpoint.mrl"
     cat "$work/resume.log"
 fi
+mkdir -p "$work/none"  # a folder without a checkpoint
 expect_error "--resume: $work/none/checkpoint.mrl does not exist" \
     train --map 4 --regime masking --seed 1 --out "$work/none" --resume
 expect_error "--stop-after: needs checkpoints" \

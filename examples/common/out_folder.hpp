@@ -9,7 +9,10 @@
 #include <string>
 #include <system_error>
 
+#include <fcntl.h>
 #include <stdlib.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <maskrl/file_io.hpp>
@@ -39,5 +42,63 @@ inline std::string unreplaceable_output_problem(const std::filesystem::path& pat
     if (kind.empty()) return {};
     return path.string() + " is " + kind + "; only a regular file or a new path is written there";
 }
+
+/// An exclusive lock on an output folder for as long as the object lives: a second run that
+/// asks for the same folder is refused, told which process holds it. The lock is the kernel's
+/// (flock on `DIR/.maskrl-lock`), so it goes with its process, even one killed with -9; the file
+/// itself stays, holding the last holder's description. `Error` is the program's error type
+/// (constructed from a message).
+template <class Error>
+class FolderLock {
+  public:
+    FolderLock(const std::filesystem::path& dir, const std::string& holder,
+               const std::string& flag = "--out") {
+        const std::filesystem::path path = dir / ".maskrl-lock";
+        fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC | O_NONBLOCK, 0644);
+        if (fd_ < 0)
+            throw Error(flag + " " + dir.string() + ": cannot create its lock file " +
+                             path.string() + " (" + std::strerror(errno) + ")");
+        struct stat st {};
+        if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+            ::close(fd_);
+            throw Error(flag + " " + dir.string() + ": " + path.string() +
+                             " is not a regular file");
+        }
+        // a hard link planted there would get the holder's text written into the file it
+        // shares; and a lock file of several names is no lock file this program made
+        if (st.st_nlink > 1) {
+            ::close(fd_);
+            throw Error(flag + " " + dir.string() + ": " + path.string() + " has " +
+                             std::to_string(st.st_nlink) + " hard links (" + "its contents belong to another name as well" +
+                             "); remove it and run again");
+        }
+        if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+            const int error = errno;
+            char text[256] = {};
+            const ssize_t got = ::pread(fd_, text, sizeof text - 1, 0);
+            ::close(fd_);
+            std::string who = got > 0 ? std::string(text, static_cast<std::size_t>(got)) : "";
+            while (!who.empty() && (who.back() == '\n' || who.back() == '\0')) who.pop_back();
+            if (error == EWOULDBLOCK)
+                throw Error(flag + " " + dir.string() + ": in use by another run (" +
+                                 (who.empty() ? "holder unknown" : who) + ")");
+            throw Error(flag + " " + dir.string() + ": cannot lock " + path.string() + " (" +
+                             std::strerror(error) + ")");
+        }
+        const std::string text = holder + ", process " + std::to_string(::getpid()) + "\n";
+        if (::ftruncate(fd_, 0) != 0 ||
+            ::pwrite(fd_, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size())) {
+            // the lock holds without its description; say nothing more than the lock itself
+        }
+    }
+    ~FolderLock() {
+        if (fd_ >= 0) ::close(fd_);  // closing releases the lock
+    }
+    FolderLock(const FolderLock&) = delete;
+    FolderLock& operator=(const FolderLock&) = delete;
+
+  private:
+    int fd_ = -1;
+};
 
 }  // namespace example_files

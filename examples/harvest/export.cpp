@@ -43,11 +43,12 @@ int agent_map(const maskrl::CheckpointSections& sections, const std::string& ori
         !meta["map"].is_number_integer())
         throw maskrl::CheckpointError(origin + " (harvest): not a JSON object with an integer "
                                                "\"map\"");
-    const int map = meta["map"].get<int>();
-    if (map != 4 && map != 10 && map != 16 && map != 24)
-        throw maskrl::CheckpointError(origin + " (harvest): map " + std::to_string(map) +
-                                      ", expected 4, 10, 16 or 24");
-    return map;
+    // compared as JSON numbers: get<int>() would cut 4294967300 to 4
+    const nlohmann::json& map = meta["map"];
+    for (const int size : {4, 10, 16, 24})
+        if (map == size) return size;
+    throw maskrl::CheckpointError(origin + " (harvest): map " + map.dump() +
+                                  ", expected 4, 10, 16 or 24");
 }
 
 void run_export(const ExportFlags& f) {
@@ -67,10 +68,15 @@ void run_export(const ExportFlags& f) {
     if (const std::string problem = example_files::unwritable_dir_problem(dir); !problem.empty())
         throw maskrl::FileError("--out " + dir.string() + ": " + problem);
     const fs::path header = dir / (f.prefix + ".h"), source = dir / (f.prefix + ".c");
-    for (const fs::path& p : {header, source})
+    for (const fs::path& p : {header, source}) {
+        // a directory or link there is refused with or without --force, so say that first
+        if (const std::string problem = example_files::unreplaceable_output_problem(p);
+            !problem.empty())
+            throw maskrl::FileError("--out: " + problem);
         if (!f.force && fs::exists(fs::symlink_status(p)))
             throw maskrl::FileError("--out: " + p.string() +
                                     " exists (--force replaces it)");
+    }
     maskrl::StagedFiles staged;  // both or neither
     staged.add(header, c.header);
     staged.add(source, c.source);

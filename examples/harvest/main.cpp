@@ -12,6 +12,8 @@
 #include "train.hpp"
 
 int main(int argc, char** argv) {
+    // line by line into a log file too, so a run killed early still shows how it started
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);
     CLI::App app{"maskrl-harvest: invalid-action masking, naive masking, an invalid-action "
                  "penalty and masking removed, on the study's harvest maps"};
     app.require_subcommand(1);

@@ -210,9 +210,13 @@ constexpr const char* train_outputs[] = {"agent.mrl", "curve.svg", "episodes.csv
 /// or written in, an output name there that is not a regular file, or (without `force`) the
 /// outputs of an earlier run, which would be replaced.
 void check_out_folder(const fs::path& out, bool force, bool resume) {
+    std::error_code ec;
+    // a run to resume has a folder: a mistyped one is named, not created
+    if (resume && !fs::is_directory(out, ec))
+        throw maskrl::FileError("--resume: --out " + out.string() +
+                                " is not a folder (a run to resume has its checkpoint.mrl there)");
     if (const std::string problem = example_files::unwritable_dir_problem(out); !problem.empty())
         throw maskrl::FileError("--out " + out.string() + ": " + problem);
-    std::error_code ec;
     for (const char* name : train_outputs) {
         const fs::path path = out / name;
         if (const std::string problem = example_files::unreplaceable_output_problem(path);
@@ -275,6 +279,17 @@ RunProgress resume_from(const fs::path& path, const RunSettings& s,
 void run_train(const RunSettings& s, const fs::path& out, double progress_seconds, bool force,
                const Checkpointing& cp) {
     check_out_folder(out, force, cp.resume);
+    // one run per folder at a time: a second is refused, naming the first (checked outputs
+    // could otherwise be written by two runs at once, one of them lost)
+    const example_files::FolderLock<maskrl::FileError> lock(
+        out, "maskrl-harvest train --map " + std::to_string(s.map_size) + " --regime " +
+                 std::string(to_string(s.regime)) + " --seed " + std::to_string(s.seed));
+    if (force && !cp.resume) {
+        // --force starts the folder afresh: an earlier run's outputs left beside this run's
+        // checkpoint would make one folder of two runs
+        for (const char* name : train_outputs) fs::remove(out / name);
+        fs::remove(out / checkpoint_name);
+    }
     const maskrl::PpoConfig config = study_config(s);
     maskrl::Ppo<maskrl::envs::Harvest> trainer(training_env(s), config, s.seed);
     RunProgress run;
@@ -351,6 +366,10 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
             }
         }
     }
+    if (cp.stop_after)
+        std::printf("--stop-after %lld: no checkpoint fell at or past it before the end, so the "
+                    "run finished\n",
+                    *cp.stop_after);
     const double train_seconds =
         run.train_seconds +
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -395,7 +414,8 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
          removed ? "the evaluation without the mask" : "training: the last 10 episodes"},
         {"evaluation",
          {{"episodes", s.eval_episodes},
-          {"use_mask", !removed},
+          // the penalty's environment has no mask (every action allowed), so none is used
+          {"use_mask", !removed && s.regime != Regime::penalty},
           {"mean_return", eval.mean_return()},
           {"invalid_per_episode", eval.reported_invalid_per_episode()},
           {"mask_forbidden_choices_per_episode", eval.invalid_actions_per_episode()}}},
@@ -495,7 +515,7 @@ void setup_train(CLI::App& app) {
                   "before training)");
     cmd->add_option("--eval-episodes", flags->settings.eval_episodes,
                     "episodes of the final evaluation")
-        ->check(CLI::Range(1, 100000))
+        ->check(example_cli::whole_in(1, 100000))
         ->capture_default_str();
     cmd->add_option("--ent-coef", flags->settings.ent_coef,
                     "entropy bonus weight (the study's setting 0.01); negative values penalise "
@@ -537,6 +557,13 @@ void setup_train(CLI::App& app) {
         if (stop_after->count() > 0 && flags->checkpoints.every == 0)
             throw CLI::ValidationError("--stop-after", "needs checkpoints (--checkpoint-every "
                                                        "0 saves none)");
+        // the run would end first, and the flag be ignored
+        if (stop_after->count() > 0 && *flags->checkpoints.stop_after >= flags->settings.steps)
+            throw CLI::ValidationError(
+                "--stop-after", std::to_string(*flags->checkpoints.stop_after) +
+                                    " is not below --steps " +
+                                    std::to_string(flags->settings.steps) +
+                                    ": the run ends before it could stop there");
         if (flags->checkpoints.resume && flags->force)
             throw CLI::ValidationError("--resume", "cannot be combined with --force");
         RunSettings s = flags->settings;

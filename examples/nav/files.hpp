@@ -152,60 +152,8 @@ inline void require_writable_dir(const fs::path& dir, const std::string& flag = 
 /// Why a file of several names is never written through: its contents are another name's too.
 inline constexpr const char* shared_file_note = "its contents belong to another name as well";
 
-/// An exclusive lock on an output folder for as long as the object lives: a second run that
-/// asks for the same folder is refused, told which process holds it. The lock is the kernel's
-/// (flock on `DIR/.maskrl-lock`), so it goes with its process, even one killed with -9; the file
-/// itself stays, holding the last holder's description.
-class FolderLock {
-  public:
-    FolderLock(const fs::path& dir, const std::string& holder, const std::string& flag = "--out") {
-        const fs::path path = dir / ".maskrl-lock";
-        fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC | O_NONBLOCK, 0644);
-        if (fd_ < 0)
-            throw UsageError(flag + " " + dir.string() + ": cannot create its lock file " +
-                             path.string() + " (" + std::strerror(errno) + ")");
-        struct stat st {};
-        if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
-            ::close(fd_);
-            throw UsageError(flag + " " + dir.string() + ": " + path.string() +
-                             " is not a regular file");
-        }
-        // a hard link planted there would get the holder's text written into the file it
-        // shares; and a lock file of several names is no lock file this program made
-        if (st.st_nlink > 1) {
-            ::close(fd_);
-            throw UsageError(flag + " " + dir.string() + ": " + path.string() + " has " +
-                             std::to_string(st.st_nlink) + " hard links (" + shared_file_note +
-                             "); remove it and run again");
-        }
-        if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-            const int error = errno;
-            char text[256] = {};
-            const ssize_t got = ::pread(fd_, text, sizeof text - 1, 0);
-            ::close(fd_);
-            std::string who = got > 0 ? std::string(text, static_cast<std::size_t>(got)) : "";
-            while (!who.empty() && (who.back() == '\n' || who.back() == '\0')) who.pop_back();
-            if (error == EWOULDBLOCK)
-                throw UsageError(flag + " " + dir.string() + ": in use by another run (" +
-                                 (who.empty() ? "holder unknown" : who) + ")");
-            throw UsageError(flag + " " + dir.string() + ": cannot lock " + path.string() + " (" +
-                             std::strerror(error) + ")");
-        }
-        const std::string text = holder + ", process " + std::to_string(::getpid()) + "\n";
-        if (::ftruncate(fd_, 0) != 0 ||
-            ::pwrite(fd_, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size())) {
-            // the lock holds without its description; say nothing more than the lock itself
-        }
-    }
-    ~FolderLock() {
-        if (fd_ >= 0) ::close(fd_);  // closing releases the lock
-    }
-    FolderLock(const FolderLock&) = delete;
-    FolderLock& operator=(const FolderLock&) = delete;
-
-  private:
-    int fd_ = -1;
-};
+/// The output folder's lock (examples/common/out_folder.hpp), refusing with UsageError.
+using FolderLock = example_files::FolderLock<UsageError>;
 
 /// A log written as it grows (train.csv): every write checked, so a full disk or a file-size
 /// limit stops the run with the file's name instead of leaving a cut row behind.
