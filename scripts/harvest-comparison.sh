@@ -38,7 +38,12 @@ one() {  # map regime[:penalty] seed [flags...]
     shift 3
     local regime=${spec%%:*} name=${spec/:/}
     local dir="$root/map$map/$name/seed$seed"
-    [ -f "$dir/result.json" ] && return 0
+    # a finished run is kept as it is: its settings are not compared with this call's flags
+    # (harvest-summary.py refuses a row of runs trained with different settings)
+    if [ -f "$dir/result.json" ]; then
+        echo "skipped: map $map $name seed $seed (finished earlier: $dir/result.json)"
+        return 0
+    fi
     mkdir -p "$dir"
     local lock
     exec {lock}>"$dir/.lock"

@@ -37,7 +37,8 @@ for regime in masking removed penalty; do
     expect_field "$json" invalid_per_episode "$number"
     expect_field "$json" regime "\"$regime\""
     expect_field "$json" steps 4096
-    expect_field "$json" products '"(Eigen|OpenBLAS [^"]*, [^"]+ kernels)"'
+    grep -A1 '^  "products": \[$' "$json" | grep -qE '^    "(Eigen|OpenBLAS [^"]*, [^"]+ kernels)"$' ||
+        fail "$json: no \"products\" list naming the kernels"
     head -c 4 "$out/curve.svg" | grep -q '<svg' || fail "$out/curve.svg is not an SVG"
 done
 # with the mask no invalid action is possible; without it an untrained policy makes many

@@ -155,6 +155,9 @@ struct RunProgress {
     double kl_sum = 0;
     long long iterations = 0, step_count = 0;
     double train_seconds = 0;  ///< of the earlier sessions, for a resumed run
+    /// The kernels of the network products in each session, in order (products_backend(); a
+    /// new entry only where a resume found other kernels than the session before)
+    std::vector<std::string> products;
 };
 
 json progress_json(const RunProgress& p) {
@@ -165,7 +168,8 @@ json progress_json(const RunProgress& p) {
             {"kl_sum", p.kl_sum},
             {"iterations", p.iterations},
             {"step_count", p.step_count},
-            {"train_seconds", p.train_seconds}};
+            {"train_seconds", p.train_seconds},
+            {"products", p.products}};
 }
 
 /// Reads progress_json's text; throws maskrl::CheckpointError naming `origin` and the field.
@@ -187,6 +191,9 @@ RunProgress parse_progress(const std::string& text, const std::string& origin) {
         p.iterations = j.at("iterations").get<long long>();
         p.step_count = j.at("step_count").get<long long>();
         p.train_seconds = j.at("train_seconds").get<double>();
+        // checkpoints written before the field: the kernels are unknown
+        if (j.contains("products"))
+            for (const json& k : j.at("products")) p.products.push_back(k.get<std::string>());
     } catch (const json::exception& e) {
         fail(e.what());
     }
@@ -301,6 +308,16 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     if (cp.resume)
         std::printf("resumed at %lld steps (%zu episodes) from %s\n", trainer.total_steps(),
                     run.episodes.size(), (out / checkpoint_name).string().c_str());
+    // the same seed gives the same bits on the same build and kernels: a resume on others goes
+    // on, and says so (result.json lists every session's kernels)
+    const std::string products = maskrl::products_backend();
+    if (cp.resume && run.products.empty())
+        run.products.push_back("unknown (a checkpoint written before they were recorded)");
+    if (cp.resume && !run.products.empty() && run.products.back() != products)
+        std::printf("note: the run so far trained with %s products, this session with %s: from "
+                    "here the bits differ from a run never stopped\n",
+                    run.products.back().c_str(), products.c_str());
+    if (run.products.empty() || run.products.back() != products) run.products.push_back(products);
     std::vector<Episode>& episodes = run.episodes;
     std::optional<long long>& first_40 = run.first_40;
     double& kl_sum = run.kl_sum;
@@ -423,8 +440,9 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         {"iterations", iterations},
         {"train_seconds", train_seconds},
         {"steps_per_second", static_cast<double>(trainer.total_steps()) / train_seconds},
-        // the same seed gives the same bits with the same build on the same kernels
-        {"products", maskrl::products_backend()},
+        // the same seed gives the same bits with the same build on the same kernels: those of
+        // each session, in order (one unless a resume found others)
+        {"products", run.products},
         {"ppo", ppo_json(config)},
     };
     if (s.regime == Regime::masking) {
