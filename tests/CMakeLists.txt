@@ -1,13 +1,38 @@
 maskrl_require(doctest doctest-dev)
 include(${doctest_DIR}/doctest.cmake)
 
+# The tests' own files compile at -O1 in a Release build (MASKRL_TEST_OPTIMIZATION): what they
+# spend their time in is compiled at -O3 elsewhere (the networks and PPO's learner in
+# maskrl_instances, the training loop in maskrl-nav-core), so -O1 costs their run little and
+# takes about a quarter off each of their compile steps, the larger half of the test command's
+# build (docs/BENCHMARKS.md, "Build time").
+set(MASKRL_TEST_OPTIMIZATION -O1 CACHE STRING
+    "Optimisation of the test programs' own files in a Release build")
+option(MASKRL_TEST_PCH "Precompile the library's headers once for the test programs" ON)
+function(maskrl_test_optimization target)
+    target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:${MASKRL_TEST_OPTIMIZATION}>)
+endfunction()
+
 # Warnings for every test program; designated initialisers that leave fields at their
 # defaults are the intended way to configure (PpoConfig), and g++ warns about them under
 # -Wextra.
 function(maskrl_test_program target)
     target_link_libraries(${target} PRIVATE maskrl_programs_core doctest::doctest)
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
-        -Wno-missing-field-initializers $<$<CONFIG:Release>:-O2>)
+        -Wno-missing-field-initializers)
+    maskrl_test_optimization(${target})
+    # the library's headers (maskrl.hpp) parsed once for all the test programs, which share
+    # their flags: the first one precompiles them, the others reuse its file (-Winvalid-pch
+    # says so in the build log where a target's flags made it unusable and the headers were
+    # parsed after all)
+    if(MASKRL_TEST_PCH)
+        if(target STREQUAL "maskrl-core-tests")
+            target_precompile_headers(${target} PRIVATE <maskrl/maskrl.hpp>)
+        else()
+            target_precompile_headers(${target} REUSE_FROM maskrl-core-tests)
+        endif()
+        target_compile_options(${target} PRIVATE -Winvalid-pch)
+    endif()
     # g++ 12.2 (Debian 12's) flags its own AVX-512 intrinsics (the self-initialised `__Y` of
     # _mm512_undefined_*, GCC bug 105593) wherever Eigen inlines them: some 300 warnings under
     # -march=native on an AVX-512 CPU. Later releases fixed it, so only g++ before 13 loses
@@ -300,6 +325,7 @@ if(MASKRL_BUILD_EXAMPLES)
         COMMENT "maskrl-nav export --format c (float32 and int8) of the shipped agent")
     # a GRU policy trained on the cue corridor, exported by the library directly
     add_executable(maskrl-export-cue export/cue_gen.cpp)
+    maskrl_test_optimization(maskrl-export-cue)
     target_link_libraries(maskrl-export-cue PRIVATE maskrl_programs_core)
     set(MASKRL_CUE_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-cue)
     set(MASKRL_CUE_C ${MASKRL_CUE_DIR}/cue_gru.c ${MASKRL_CUE_DIR}/cue_gru_q8.c)
@@ -311,6 +337,7 @@ if(MASKRL_BUILD_EXAMPLES)
     # observations) and three small ones (a pool of an odd grid last, one dense layer, a GRU;
     # normalised observations), exported by the library directly
     add_executable(maskrl-export-grid export/grid_gen.cpp)
+    maskrl_test_optimization(maskrl-export-grid)
     target_link_libraries(maskrl-export-grid PRIVATE maskrl_programs_core)
     set(MASKRL_GRID_DIR ${CMAKE_CURRENT_BINARY_DIR}/export-c-grid)
     set(MASKRL_GRID_C ${MASKRL_GRID_DIR}/grid10.c ${MASKRL_GRID_DIR}/grid10_q8.c
@@ -347,6 +374,7 @@ if(MASKRL_BUILD_EXAMPLES)
     # the 600-map protocol driven by the exported C policies (a measurement, not a test; a
     # smoke run of 2 maps per set is)
     add_executable(maskrl-export-protocol export/protocol.cpp)
+    maskrl_test_optimization(maskrl-export-protocol)
     target_include_directories(maskrl-export-protocol PRIVATE ${PROJECT_SOURCE_DIR}/examples/nav)
     target_link_libraries(maskrl-export-protocol PRIVATE maskrl_programs_core maskrl-exported-c
         nlohmann_json::nlohmann_json)

@@ -237,6 +237,38 @@ else
     fail "the runs for --resume failed, or --stop-after left no checkpoint.mrl"
     cat "$work/resume.log"
 fi
+# SIGTERM stops a run after the iteration in progress, with status 143 and a line that says
+# what its checkpoint holds; no temporary file is left behind
+signalled() {  # out, log, the log line to wait for, steps, extra flags...
+    local out=$1 log=$2 line=$3 steps=$4
+    shift 4
+    "$harvest" train --map 4 --regime penalty --penalty -0.01 --seed 7 --steps "$steps" \
+        --eval-episodes 2 --progress 0 --out "$out" "$@" >"$log" 2>&1 &
+    local pid=$!
+    for _ in $(seq 600); do grep -q "$line" "$log" 2>/dev/null && break; sleep 0.05; done
+    kill -TERM "$pid"
+    wait "$pid"
+    local rc=$?
+    [ $rc -eq 143 ] || fail "train stopped by SIGTERM exited $rc, not 143: $(cat "$log")"
+    local left
+    left=$(cd "$out" && ls -A | grep -v -x -e .maskrl-lock -e checkpoint.mrl)
+    [ -z "$left" ] || fail "train stopped by SIGTERM left $left in $out"
+}
+# long before the first checkpoint (51 200 steps): nothing kept
+signalled "$work/sig-early" "$work/sig-early.log" "^steps 4096 " 53248
+grep -qE "^maskrl-harvest: stopped by SIGTERM at [0-9]+ steps, before its first checkpoint \(one every 51200 steps\): nothing was kept; run the same command again to start over$" \
+    "$work/sig-early.log" || fail "SIGTERM before a checkpoint: $(tail -1 "$work/sig-early.log")"
+[ ! -e "$work/sig-early/checkpoint.mrl" ] || fail "SIGTERM before a checkpoint left checkpoint.mrl"
+# just past it (the next is 25 iterations away): the checkpoint is kept; and a resumed run
+# stopped at once still holds it
+kept="maskrl-harvest: stopped by SIGTERM at [0-9]+ steps: $work/sig-kept/checkpoint.mrl holds the run at 51200 steps; continue it with the same command and --resume"
+signalled "$work/sig-kept" "$work/sig-kept.log" "^checkpoint at 51200 steps" 102400
+grep -qE "^$kept" "$work/sig-kept.log" ||
+    fail "SIGTERM after a checkpoint: $(tail -1 "$work/sig-kept.log")"
+signalled "$work/sig-kept" "$work/sig-resumed.log" "^resumed at 51200 steps" 102400 --resume
+grep -qE "^$kept" "$work/sig-resumed.log" ||
+    fail "SIGTERM in a resumed run: $(tail -1 "$work/sig-resumed.log")"
+
 mkdir -p "$work/none"  # a folder without a checkpoint
 expect_error "--resume: $work/none/checkpoint.mrl does not exist" \
     train --map 4 --regime masking --seed 1 --out "$work/none" --resume

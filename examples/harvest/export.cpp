@@ -18,6 +18,7 @@
 #include <maskrl/file_io.hpp>
 
 #include "../common/out_folder.hpp"
+#include "../common/stop_signals.hpp"
 
 namespace harvest_example {
 
@@ -77,6 +78,8 @@ void run_export(const ExportFlags& f) {
             throw maskrl::FileError("--out: " + p.string() +
                                     " exists (--force replaces it)");
     }
+    // a stop by SIGINT or SIGTERM waits until both files are in place
+    const example_signals::WritingOutputs writing;
     maskrl::StagedFiles staged;  // both or neither
     staged.add(header, c.header);
     staged.add(source, c.source);

@@ -5,15 +5,21 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 
 #include "../common/cli_values.hpp"
+#include "../common/stop_signals.hpp"
 #include "export.hpp"
 #include "train.hpp"
 
 int main(int argc, char** argv) {
     // line by line into a log file too, so a run killed early still shows how it started
     std::setvbuf(stdout, nullptr, _IOLBF, 0);
+    // SIGINT and SIGTERM: train stops after the iteration in progress (saying what its
+    // checkpoint holds), export at once or once the files it is writing are in place
+    example_signals::install("maskrl-harvest",
+                             /*poll=*/argc >= 2 && std::strcmp(argv[1], "train") == 0);
     CLI::App app{"maskrl-harvest: invalid-action masking, naive masking, an invalid-action "
                  "penalty and masking removed, on the study's harvest maps"};
     app.require_subcommand(1);
@@ -24,6 +30,9 @@ int main(int argc, char** argv) {
         app.parse(argc, argv);  // the subcommand runs in its callback
     } catch (const CLI::ParseError& e) {
         return app.exit(e);
+    } catch (const example_signals::StoppedBySignal& e) {
+        std::fprintf(stderr, "maskrl-harvest: %s\n", e.what());
+        return 128 + e.signal;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "maskrl-harvest: error: %s\n", e.what());
         return 1;

@@ -26,6 +26,7 @@
 
 #include "../common/cli_values.hpp"
 #include "../common/out_folder.hpp"
+#include "../common/stop_signals.hpp"
 #include "../nav/draw/curves_svg.hpp"
 #include "study.hpp"
 
@@ -281,6 +282,20 @@ RunProgress resume_from(const fs::path& path, const RunSettings& s,
     return progress;
 }
 
+/// What a run stopped by `sig` at `steps` kept: the checkpoint of `saved_at` steps, or nothing.
+std::string stopped_line(int sig, const fs::path& out, long long steps,
+                         const std::optional<long long>& saved_at, long long every) {
+    const std::string at = "stopped by " + example_signals::name(sig) + " at " +
+                           std::to_string(steps) + " steps";
+    if (!saved_at)
+        return at + ", before its first checkpoint" +
+               (every > 0 ? " (one every " + std::to_string(every) + " steps)" : std::string()) +
+               ": nothing was kept; run the same command again to start over";
+    return at + ": " + (out / checkpoint_name).string() + " holds the run at " +
+           std::to_string(*saved_at) + " steps; continue it with the same command and --resume " +
+           "(the steps after the checkpoint are trained again, to the same bits)";
+}
+
 /// Trains, evaluates and writes `out`/result.json, curve.svg, episodes.csv and agent.mrl;
 /// saves checkpoint.mrl on the way as `cp` says, and resumes from it.
 void run_train(const RunSettings& s, const fs::path& out, double progress_seconds, bool force,
@@ -330,6 +345,9 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     long long due = cp.every > 0 ? (trainer.total_steps() / cp.every + 1) * cp.every : -1;
     const auto start = std::chrono::steady_clock::now();
     const long long first_step = trainer.total_steps();  // of this session
+    // the steps that OUT/checkpoint.mrl holds (none before the first save of a new run)
+    std::optional<long long> saved_at;
+    if (cp.resume) saved_at = first_step;
     auto last_print = start;
     while (trainer.total_steps() < s.steps) {
         const maskrl::IterationStats stats = trainer.iterate();
@@ -370,6 +388,7 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
             sections["harvest.run"] = run_identity(s).dump();
             sections["harvest.progress"] = progress_json(saved).dump();
             maskrl::write_checkpoint_file(out / checkpoint_name, sections);
+            saved_at = trainer.total_steps();
             std::printf("checkpoint at %lld steps: %s\n", trainer.total_steps(),
                         (out / checkpoint_name).string().c_str());
             std::fflush(stdout);
@@ -382,6 +401,11 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
                 return;
             }
         }
+        // SIGINT or SIGTERM: stop after this iteration (and the checkpoint it was due), unless
+        // it was the last, when finishing the run costs only its evaluation
+        if (const int sig = example_signals::stop_signal(); sig != 0 && trainer.total_steps() < s.steps)
+            throw example_signals::StoppedBySignal(sig, stopped_line(sig, out, trainer.total_steps(),
+                                                                     saved_at, cp.every));
     }
     if (cp.stop_after)
         std::printf("--stop-after %lld: no checkpoint fell at or past it before the end, so the "

@@ -1,9 +1,7 @@
 #pragma once
 // maskrl-nav's file helpers and its user-error type, in one place for every subcommand.
 
-#include <atomic>
 #include <cerrno>
-#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
@@ -26,6 +24,7 @@
 #include <system_error>
 
 #include "../common/out_folder.hpp"
+#include "../common/stop_signals.hpp"
 
 namespace nav_example {
 
@@ -44,79 +43,13 @@ inline std::string json_file_text(const json& j) {
     return j.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
-/// SIGINT and SIGTERM. maskrl-nav stops at the next safe point: `train` after the iteration
-/// in progress (it polls stop_signal()), every other subcommand at once unless it is writing
-/// its outputs, in which case once they are in place; either way with one line that says what
-/// was kept, and never with a temporary file left behind.
-namespace signals {
-
-/// The signal that asked the program to stop (0: none yet).
-inline std::atomic<int> received{0};
-/// Output writes in progress (WritingOutputs); a stop waits until there are none.
-inline std::atomic<int> writes{0};
-/// Whether the program polls `received` itself (train) instead of stopping at once.
-inline std::atomic<bool> polled{false};
-/// Ends the process after a stop with one line (async-signal-safe: write and _exit only).
-[[noreturn]] inline void exit_stopped(int sig, bool after_writes = false) {
-    const auto say = [](const char* text) {
-        std::size_t n = 0;
-        while (text[n] != '\0') ++n;
-        (void)!::write(STDERR_FILENO, text, n);
-    };
-    say("maskrl-nav: stopped by ");
-    say(sig == SIGINT ? "SIGINT" : "SIGTERM");
-    say(after_writes ? " while it wrote its outputs: stopped once those in progress were whole "
-                       "and in place (none is left half written)\n"
-                     : " before its outputs were written: none was written or changed\n");
-    ::_exit(128 + sig);
-}
-
-inline void on_signal(int sig) {
-    received.store(sig);
-    if (!polled.load() && writes.load() == 0) exit_stopped(sig);
-}
-
-/// Installs the handler for SIGINT and SIGTERM; with `poll`, they only set received().
-inline void install(bool poll) {
-    polled.store(poll);
-    struct sigaction action {};
-    action.sa_handler = on_signal;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = SA_RESTART;
-    ::sigaction(SIGINT, &action, nullptr);
-    ::sigaction(SIGTERM, &action, nullptr);
-}
-
-/// "SIGINT", "SIGTERM" or "signal N".
-inline std::string name(int sig) {
-    return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "signal " + std::to_string(sig);
-}
-
-}  // namespace signals
-
-/// The signal that asked maskrl-nav to stop, or 0.
-inline int stop_signal() { return signals::received.load(); }
-
-/// A run stopped by SIGINT or SIGTERM at a safe point: what() says what was kept and how to go
-/// on; the process ends with status 128 + signal.
-struct StoppedBySignal : std::runtime_error {
-    StoppedBySignal(int sig, const std::string& what) : std::runtime_error(what), signal(sig) {}
-    int signal;
-};
-
-/// Holds back a stop by SIGINT or SIGTERM while outputs are written (their temporary files
-/// exist), and carries it out when the last write is done, unless the program polls for it.
-class WritingOutputs {
-  public:
-    WritingOutputs() { ++signals::writes; }
-    ~WritingOutputs() {
-        if (--signals::writes == 0 && !signals::polled.load())
-            if (const int sig = signals::received.load(); sig != 0)
-                signals::exit_stopped(sig, /*after_writes=*/true);
-    }
-    WritingOutputs(const WritingOutputs&) = delete;
-    WritingOutputs& operator=(const WritingOutputs&) = delete;
-};
+/// SIGINT and SIGTERM (../common/stop_signals.hpp): `train` stops after the iteration in
+/// progress (it polls stop_signal()), every other subcommand at once unless it is writing its
+/// outputs, in which case once they are in place.
+namespace signals = ::example_signals;
+using example_signals::stop_signal;
+using example_signals::StoppedBySignal;
+using example_signals::WritingOutputs;
 
 /// Writes `text` to `path` through a temporary file, so a crash never leaves half a file.
 inline void write_text_file(const fs::path& path, const std::string& text) {

@@ -104,7 +104,10 @@ inline bool flag(const CsvTable& table, std::size_t row, std::size_t col) {
 
 inline std::string case_file(const char* env_var, const char* file_name) {
     if (const char* path = std::getenv(env_var); path != nullptr && *path != '\0') return path;
-    return std::string(MASKRL_TEST_DATA_DIR) + "/" + file_name;
+    std::string path = MASKRL_TEST_DATA_DIR;
+    path += '/';
+    path += file_name;
+    return path;
 }
 
 /// One row of the advanced mask's cases: the inputs, the latch before, and what the authors'

@@ -60,8 +60,12 @@ std::string describe(NavMask mask) {
 }
 
 std::string describe(LatchFlags flags) {
-    return std::string("{left=") + (flags.left ? "1" : "0") +
-           ", right=" + (flags.right ? "1" : "0") + "}";
+    std::string out = "{left=";
+    out += flags.left ? '1' : '0';
+    out += ", right=";
+    out += flags.right ? '1' : '0';
+    out += '}';
+    return out;
 }
 
 constexpr int F = nav::forward, B = nav::backward, L = nav::turn_left, R = nav::turn_right,
