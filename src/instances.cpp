@@ -2,6 +2,7 @@
 // linked (the CMake target maskrl_instances, which defines MASKRL_EXTERN_TEMPLATES), the
 // headers declare these instantiations `extern`, so no other file compiles them again. Built
 // with the same definitions (oneDNN, OpenBLAS) as the programs that link it.
+#include "maskrl/conv.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
@@ -13,6 +14,7 @@
 namespace maskrl {
 
 template MatrixOf<float> random_orthogonal<float>(Eigen::Index, Eigen::Index, Rng&);
+template class BasicConvStack<float>;
 template class BasicMlp<float>;
 template class BasicMaskedCategorical<float>;
 template class BasicGru<float>;

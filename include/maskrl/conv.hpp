@@ -215,16 +215,7 @@ public:
 
     /// Orthogonal weights scaled by `gain` (each kernel bank as an out x C k k matrix, as
     /// PyTorch's orthogonal_ treats a conv weight), zero biases, layer by layer.
-    void init_orthogonal(T* parameters, Rng& rng, T gain) const {
-        for (int l = 0; l < layer_count(); ++l) {
-            if (!is_conv(l)) continue;
-            Eigen::Map<Matrix>(parameters + offsets_[l], out_planes(l), patch(l)) =
-                random_orthogonal<T>(out_planes(l), patch(l), rng) * gain;
-            Eigen::Map<VectorOf<T>>(parameters + offsets_[l] + out_planes(l) * patch(l),
-                                    out_planes(l))
-                .setZero();
-        }
-    }
+    void init_orthogonal(T* parameters, Rng& rng, T gain) const;
 
     /// Multiply-adds of one forward pass for `batch` samples, times 2 (FLOPs).
     double forward_flops(Eigen::Index batch) const {
@@ -240,24 +231,7 @@ public:
     /// Forward pass: `input` (input_size() x batch) into `output` (output_size() x batch,
     /// resized when needed). Keeps what backward() needs in `ws`.
     void forward(const T* parameters, const Eigen::Ref<const Matrix>& input, Matrix& output,
-                 Workspace& ws) const {
-        if (input.rows() != input_size())
-            throw std::invalid_argument("conv trunk: input has " + std::to_string(input.rows()) +
-                                        " rows, the grid " + input_shape().describe() +
-                                        " has " + std::to_string(input_size()));
-        const Eigen::Index batch = input.cols();
-        prepare(ws, batch);
-        resize(output, output_size(), batch);
-        ws.inputs[0] = input;
-        for (int l = 0; l < layer_count(); ++l) {
-            Matrix& out = l + 1 < layer_count() ? ws.inputs[static_cast<std::size_t>(l) + 1]
-                                                : output;
-            if (is_conv(l))
-                conv_forward(parameters, l, ws.inputs[static_cast<std::size_t>(l)], out, ws);
-            else
-                pool_forward(l, ws.inputs[static_cast<std::size_t>(l)], out, ws);
-        }
-    }
+                 Workspace& ws) const;
 
     /// Backward pass after forward() on `ws`: `output` is what that forward wrote and
     /// `d_loss_d_output` (output_size() x batch) the loss's gradient for it. Writes (or, with
@@ -266,31 +240,7 @@ public:
     /// the trunk's input (resized to input_size() x batch).
     void backward(const T* parameters, T* gradients, const Matrix& output,
                   const Eigen::Ref<const Matrix>& d_loss_d_output, Workspace& ws, bool overwrite,
-                  Matrix* d_loss_d_input = nullptr) const {
-        const Eigen::Index batch = d_loss_d_output.cols();
-        if (ws.inputs.size() != layers_.size() || ws.inputs[0].cols() != batch ||
-            d_loss_d_output.rows() != output_size() || output.cols() != batch)
-            throw std::invalid_argument(
-                "conv trunk backward: output gradient is " +
-                std::to_string(d_loss_d_output.rows()) + " x " + std::to_string(batch) +
-                ", expected " + std::to_string(output_size()) +
-                " x the batch of the last forward() on this workspace");
-        if (overwrite)
-            Eigen::Map<VectorOf<T>>(gradients, parameter_count()).setZero();
-        for (int l = layer_count() - 1; l >= 0; --l) {
-            const auto li = static_cast<std::size_t>(l);
-            const Eigen::Ref<const Matrix> d_out =
-                l + 1 == layer_count() ? d_loss_d_output
-                                       : Eigen::Ref<const Matrix>(ws.deltas[li + 1]);
-            const Matrix& out = l + 1 == layer_count() ? output : ws.inputs[li + 1];
-            Matrix* d_in = l > 0 ? &ws.deltas[li] : d_loss_d_input;
-            if (d_in != nullptr) resize(*d_in, shapes_[li].size(), batch);
-            if (is_conv(l))
-                conv_backward(parameters, gradients, l, out, d_out, d_in, ws);
-            else if (d_in != nullptr)  // a pool has no parameters: only the input gradient
-                pool_backward(l, d_out, *d_in, ws);
-        }
-    }
+                  Matrix* d_loss_d_input = nullptr) const;
 
     /// Same layers on the same grid.
     bool operator==(const BasicConvStack& other) const {
@@ -398,131 +348,215 @@ private:
     // z (ws.planes: group cells x out, row s H'W' + p, column o) = columns W^T: each output
     // plane of a sample is a run of H'W' entries of a column, as the output's layout has it.
     void conv_forward(const T* parameters, int l, const Matrix& in, Matrix& out,
-                      Workspace& ws) const {
-        const Eigen::Index batch = in.cols(), n = cells(l), planes = out_planes(l);
-        const Eigen::Index group = group_size(l);
-        const auto w = weight(parameters, l);
-        const auto b = bias(parameters, l);
-        for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
-            const Eigen::Index g = std::min(group, batch - b0);
-            auto columns = view(ws.columns, g * n, patch(l));
-            auto z = view(ws.planes, g * n, planes);
-            const detail::ConvBlocks blocks = sample_blocks(l, g);
-            run_chunks(ws.team, blocks.count, [&](int c) {
-                const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
-                im2col(l, in, b0, s0, s1, columns);
-                // z = W field + b for every cell, out = relu(z)
-                z.middleRows(s0 * n, (s1 - s0) * n).noalias() =
-                    columns.middleRows(s0 * n, (s1 - s0) * n) * w.transpose();
-                for (Eigen::Index s = s0; s < s1; ++s)
-                    for (Eigen::Index o = 0; o < planes; ++o)
-                        out.col(b0 + s).segment(o * n, n) =
-                            (z.col(o).segment(s * n, n).array() + b(o))
-                                .cwiseMax(T(0))
-                                .matrix();
-            });
-        }
-    }
+                      Workspace& ws) const;
 
     void conv_backward(const T* parameters, T* gradients, int l, const Matrix& out,
-                       const Eigen::Ref<const Matrix>& d_out, Matrix* d_in, Workspace& ws) const {
-        const Eigen::Index batch = d_out.cols(), n = cells(l), planes = out_planes(l);
-        const Eigen::Index p = patch(l), group = group_size(l);
-        const auto w = weight(parameters, l);
-        Eigen::Map<Matrix> d_loss_d_weight(gradients + offsets_[l], planes, p);
-        Eigen::Map<VectorOf<T>> d_loss_d_bias(gradients + offsets_[l] + planes * p, planes);
-        const Matrix& in = ws.inputs[static_cast<std::size_t>(l)];
-        for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
-            const Eigen::Index g = std::min(group, batch - b0);
-            auto columns = view(ws.columns, g * n, p);
-            auto d_loss_d_z = view(ws.planes, g * n, planes);
-            const detail::ConvBlocks blocks = sample_blocks(l, g);
-            run_chunks(ws.team, blocks.count, [&](int c) {
-                const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
-                // out = relu(z)  =>  d_loss_d_z = d_loss_d_out where out > 0, else 0 (in the
-                // forward product's layout)
-                for (Eigen::Index s = s0; s < s1; ++s)
-                    for (Eigen::Index o = 0; o < planes; ++o) {
-                        const auto y = out.col(b0 + s).segment(o * n, n).array();
-                        d_loss_d_z.col(o).segment(s * n, n) =
-                            (y > T(0)).select(d_out.col(b0 + s).segment(o * n, n).array(), T(0))
-                                .matrix();
-                    }
-                im2col(l, in, b0, s0, s1, columns);  // the fields again, cheaper than keeping them
-            });
-            // z = W field + b  =>  d_loss_d_b = sum over (sample, cell) of d_loss_d_z, and
-            // d_loss_d_W = d_loss_d_z^T columns, split over W's columns (the fields' values)
-            d_loss_d_bias += d_loss_d_z.colwise().sum().transpose();
-            const detail::ConvBlocks fields(p, static_cast<double>(planes * p) * g * n, 8);
-            run_chunks(ws.team, fields.count, [&](int c) {
-                d_loss_d_weight.middleCols(fields.begin(c), fields.size(c)).noalias() +=
-                    d_loss_d_z.transpose() * columns.middleCols(fields.begin(c), fields.size(c));
-            });
-            if (d_in == nullptr) continue;
-            // d_loss_d_columns = d_loss_d_z W; each entry goes back to the input cell it was
-            // copied from (col2im)
-            auto column_deltas = view(ws.column_deltas, g * n, p);
-            run_chunks(ws.team, blocks.count, [&](int c) {
-                const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
-                column_deltas.middleRows(s0 * n, (s1 - s0) * n).noalias() =
-                    d_loss_d_z.middleRows(s0 * n, (s1 - s0) * n) * w;
-                col2im(l, *d_in, b0, s0, s1, column_deltas);
-            });
-        }
-    }
+                       const Eigen::Ref<const Matrix>& d_out, Matrix* d_in, Workspace& ws) const;
 
-    void pool_forward(int l, const Matrix& in, Matrix& out, Workspace& ws) const {
-        const GridShape& s = in_shape(l);
-        const GridShape o = output_shape(l);
-        auto& argmax = ws.pool_argmax[static_cast<std::size_t>(l)];
-        if (argmax.rows() != out.rows() || argmax.cols() != out.cols())
-            argmax.resize(out.rows(), out.cols());
-        const Eigen::Index batch = in.cols();
-        const detail::ConvBlocks blocks(batch, static_cast<double>(s.size()) * batch, 1);
-        run_chunks(ws.team, blocks.count, [&](int c) {
-            for (Eigen::Index b = blocks.begin(c); b < blocks.begin(c) + blocks.size(c); ++b) {
-                const T* x = in.col(b).data();
-                Eigen::Index i = 0;
-                for (int ch = 0; ch < o.channels; ++ch)
-                    for (int y = 0; y < o.height; ++y)
-                        for (int xo = 0; xo < o.width; ++xo, ++i) {
-                            // the first of equal maxima wins (row-major in the window)
-                            const std::int32_t top = static_cast<std::int32_t>(
-                                (Eigen::Index{ch} * s.height + 2 * y) * s.width + 2 * xo);
-                            std::int32_t best = top;
-                            for (const std::int32_t at :
-                                 {top + 1, top + s.width, top + s.width + 1})
-                                if (x[at] > x[best]) best = at;
-                            out(i, b) = x[best];
-                            argmax(i, b) = best;
-                        }
-            }
-        });
-    }
+    void pool_forward(int l, const Matrix& in, Matrix& out, Workspace& ws) const;
 
     // out = max of a window  =>  d_loss_d_in is d_loss_d_out at the window's maximum, 0 at
     // its other cells (and at a dropped odd row or column)
     void pool_backward(int l, const Eigen::Ref<const Matrix>& d_out, Matrix& d_in,
-                       Workspace& ws) const {
-        const auto& argmax = ws.pool_argmax[static_cast<std::size_t>(l)];
-        const Eigen::Index batch = d_out.cols();
-        const detail::ConvBlocks blocks(batch, static_cast<double>(d_in.rows()) * batch, 1);
-        run_chunks(ws.team, blocks.count, [&](int c) {
-            for (Eigen::Index b = blocks.begin(c); b < blocks.begin(c) + blocks.size(c); ++b) {
-                d_in.col(b).setZero();
-                for (Eigen::Index i = 0; i < d_out.rows(); ++i) d_in(argmax(i, b), b) = d_out(i, b);
-            }
-        });
-    }
+                       Workspace& ws) const;
 
     std::vector<ConvLayer> layers_;
     std::vector<GridShape> shapes_;       // [0] the input, [l + 1] layer l's output
     std::vector<Eigen::Index> offsets_;   // start of each layer's parameters; back() the count
 };
 
+template <class T>
+void BasicConvStack<T>::init_orthogonal(T* parameters, Rng& rng, T gain) const {
+    for (int l = 0; l < layer_count(); ++l) {
+        if (!is_conv(l)) continue;
+        Eigen::Map<Matrix>(parameters + offsets_[l], out_planes(l), patch(l)) =
+            random_orthogonal<T>(out_planes(l), patch(l), rng) * gain;
+        Eigen::Map<VectorOf<T>>(parameters + offsets_[l] + out_planes(l) * patch(l),
+                                out_planes(l))
+            .setZero();
+    }
+}
+
+template <class T>
+void BasicConvStack<T>::forward(const T* parameters, const Eigen::Ref<const Matrix>& input,
+                                Matrix& output, Workspace& ws) const {
+    if (input.rows() != input_size())
+        throw std::invalid_argument("conv trunk: input has " + std::to_string(input.rows()) +
+                                    " rows, the grid " + input_shape().describe() +
+                                    " has " + std::to_string(input_size()));
+    const Eigen::Index batch = input.cols();
+    prepare(ws, batch);
+    resize(output, output_size(), batch);
+    ws.inputs[0] = input;
+    for (int l = 0; l < layer_count(); ++l) {
+        Matrix& out = l + 1 < layer_count() ? ws.inputs[static_cast<std::size_t>(l) + 1]
+                                            : output;
+        if (is_conv(l))
+            conv_forward(parameters, l, ws.inputs[static_cast<std::size_t>(l)], out, ws);
+        else
+            pool_forward(l, ws.inputs[static_cast<std::size_t>(l)], out, ws);
+    }
+}
+
+template <class T>
+void BasicConvStack<T>::backward(const T* parameters, T* gradients, const Matrix& output,
+                                 const Eigen::Ref<const Matrix>& d_loss_d_output, Workspace& ws,
+                                 bool overwrite, Matrix* d_loss_d_input) const {
+    const Eigen::Index batch = d_loss_d_output.cols();
+    if (ws.inputs.size() != layers_.size() || ws.inputs[0].cols() != batch ||
+        d_loss_d_output.rows() != output_size() || output.cols() != batch)
+        throw std::invalid_argument(
+            "conv trunk backward: output gradient is " +
+            std::to_string(d_loss_d_output.rows()) + " x " + std::to_string(batch) +
+            ", expected " + std::to_string(output_size()) +
+            " x the batch of the last forward() on this workspace");
+    if (overwrite)
+        Eigen::Map<VectorOf<T>>(gradients, parameter_count()).setZero();
+    for (int l = layer_count() - 1; l >= 0; --l) {
+        const auto li = static_cast<std::size_t>(l);
+        const Eigen::Ref<const Matrix> d_out =
+            l + 1 == layer_count() ? d_loss_d_output
+                                   : Eigen::Ref<const Matrix>(ws.deltas[li + 1]);
+        const Matrix& out = l + 1 == layer_count() ? output : ws.inputs[li + 1];
+        Matrix* d_in = l > 0 ? &ws.deltas[li] : d_loss_d_input;
+        if (d_in != nullptr) resize(*d_in, shapes_[li].size(), batch);
+        if (is_conv(l))
+            conv_backward(parameters, gradients, l, out, d_out, d_in, ws);
+        else if (d_in != nullptr)  // a pool has no parameters: only the input gradient
+            pool_backward(l, d_out, *d_in, ws);
+    }
+}
+
+template <class T>
+void BasicConvStack<T>::conv_forward(const T* parameters, int l, const Matrix& in, Matrix& out,
+                                     Workspace& ws) const {
+    const Eigen::Index batch = in.cols(), n = cells(l), planes = out_planes(l);
+    const Eigen::Index group = group_size(l);
+    const auto w = weight(parameters, l);
+    const auto b = bias(parameters, l);
+    for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
+        const Eigen::Index g = std::min(group, batch - b0);
+        auto columns = view(ws.columns, g * n, patch(l));
+        auto z = view(ws.planes, g * n, planes);
+        const detail::ConvBlocks blocks = sample_blocks(l, g);
+        run_chunks(ws.team, blocks.count, [&](int c) {
+            const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
+            im2col(l, in, b0, s0, s1, columns);
+            // z = W field + b for every cell, out = relu(z)
+            z.middleRows(s0 * n, (s1 - s0) * n).noalias() =
+                columns.middleRows(s0 * n, (s1 - s0) * n) * w.transpose();
+            for (Eigen::Index s = s0; s < s1; ++s)
+                for (Eigen::Index o = 0; o < planes; ++o)
+                    out.col(b0 + s).segment(o * n, n) =
+                        (z.col(o).segment(s * n, n).array() + b(o))
+                            .cwiseMax(T(0))
+                            .matrix();
+        });
+    }
+}
+
+template <class T>
+void BasicConvStack<T>::conv_backward(const T* parameters, T* gradients, int l, const Matrix& out,
+                                      const Eigen::Ref<const Matrix>& d_out, Matrix* d_in,
+                                      Workspace& ws) const {
+    const Eigen::Index batch = d_out.cols(), n = cells(l), planes = out_planes(l);
+    const Eigen::Index p = patch(l), group = group_size(l);
+    const auto w = weight(parameters, l);
+    Eigen::Map<Matrix> d_loss_d_weight(gradients + offsets_[l], planes, p);
+    Eigen::Map<VectorOf<T>> d_loss_d_bias(gradients + offsets_[l] + planes * p, planes);
+    const Matrix& in = ws.inputs[static_cast<std::size_t>(l)];
+    for (Eigen::Index b0 = 0; b0 < batch; b0 += group) {
+        const Eigen::Index g = std::min(group, batch - b0);
+        auto columns = view(ws.columns, g * n, p);
+        auto d_loss_d_z = view(ws.planes, g * n, planes);
+        const detail::ConvBlocks blocks = sample_blocks(l, g);
+        run_chunks(ws.team, blocks.count, [&](int c) {
+            const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
+            // out = relu(z)  =>  d_loss_d_z = d_loss_d_out where out > 0, else 0 (in the
+            // forward product's layout)
+            for (Eigen::Index s = s0; s < s1; ++s)
+                for (Eigen::Index o = 0; o < planes; ++o) {
+                    const auto y = out.col(b0 + s).segment(o * n, n).array();
+                    d_loss_d_z.col(o).segment(s * n, n) =
+                        (y > T(0)).select(d_out.col(b0 + s).segment(o * n, n).array(), T(0))
+                            .matrix();
+                }
+            im2col(l, in, b0, s0, s1, columns);  // the fields again, cheaper than keeping them
+        });
+        // z = W field + b  =>  d_loss_d_b = sum over (sample, cell) of d_loss_d_z, and
+        // d_loss_d_W = d_loss_d_z^T columns, split over W's columns (the fields' values)
+        d_loss_d_bias += d_loss_d_z.colwise().sum().transpose();
+        const detail::ConvBlocks fields(p, static_cast<double>(planes * p) * g * n, 8);
+        run_chunks(ws.team, fields.count, [&](int c) {
+            d_loss_d_weight.middleCols(fields.begin(c), fields.size(c)).noalias() +=
+                d_loss_d_z.transpose() * columns.middleCols(fields.begin(c), fields.size(c));
+        });
+        if (d_in == nullptr) continue;
+        // d_loss_d_columns = d_loss_d_z W; each entry goes back to the input cell it was
+        // copied from (col2im)
+        auto column_deltas = view(ws.column_deltas, g * n, p);
+        run_chunks(ws.team, blocks.count, [&](int c) {
+            const Eigen::Index s0 = blocks.begin(c), s1 = s0 + blocks.size(c);
+            column_deltas.middleRows(s0 * n, (s1 - s0) * n).noalias() =
+                d_loss_d_z.middleRows(s0 * n, (s1 - s0) * n) * w;
+            col2im(l, *d_in, b0, s0, s1, column_deltas);
+        });
+    }
+}
+
+template <class T>
+void BasicConvStack<T>::pool_forward(int l, const Matrix& in, Matrix& out, Workspace& ws) const {
+    const GridShape& s = in_shape(l);
+    const GridShape o = output_shape(l);
+    auto& argmax = ws.pool_argmax[static_cast<std::size_t>(l)];
+    if (argmax.rows() != out.rows() || argmax.cols() != out.cols())
+        argmax.resize(out.rows(), out.cols());
+    const Eigen::Index batch = in.cols();
+    const detail::ConvBlocks blocks(batch, static_cast<double>(s.size()) * batch, 1);
+    run_chunks(ws.team, blocks.count, [&](int c) {
+        for (Eigen::Index b = blocks.begin(c); b < blocks.begin(c) + blocks.size(c); ++b) {
+            const T* x = in.col(b).data();
+            Eigen::Index i = 0;
+            for (int ch = 0; ch < o.channels; ++ch)
+                for (int y = 0; y < o.height; ++y)
+                    for (int xo = 0; xo < o.width; ++xo, ++i) {
+                        // the first of equal maxima wins (row-major in the window)
+                        const std::int32_t top = static_cast<std::int32_t>(
+                            (Eigen::Index{ch} * s.height + 2 * y) * s.width + 2 * xo);
+                        std::int32_t best = top;
+                        for (const std::int32_t at :
+                             {top + 1, top + s.width, top + s.width + 1})
+                            if (x[at] > x[best]) best = at;
+                        out(i, b) = x[best];
+                        argmax(i, b) = best;
+                    }
+        }
+    });
+}
+
+template <class T>
+void BasicConvStack<T>::pool_backward(int l, const Eigen::Ref<const Matrix>& d_out, Matrix& d_in,
+                                      Workspace& ws) const {
+    const auto& argmax = ws.pool_argmax[static_cast<std::size_t>(l)];
+    const Eigen::Index batch = d_out.cols();
+    const detail::ConvBlocks blocks(batch, static_cast<double>(d_in.rows()) * batch, 1);
+    run_chunks(ws.team, blocks.count, [&](int c) {
+        for (Eigen::Index b = blocks.begin(c); b < blocks.begin(c) + blocks.size(c); ++b) {
+            d_in.col(b).setZero();
+            for (Eigen::Index i = 0; i < d_out.rows(); ++i) d_in(argmax(i, b), b) = d_out(i, b);
+        }
+    });
+}
+
 /// The float trunk PPO trains.
 using ConvStack = BasicConvStack<float>;
 /// Buffers of a ConvStack's passes.
 using ConvWorkspace = BasicConvWorkspace<float>;
+
+// Compiled once in src/instances.cpp for programs that link it (MASKRL_EXTERN_TEMPLATES,
+// maskrl's own build); everywhere else, in each file that uses it.
+#if defined(MASKRL_EXTERN_TEMPLATES)
+extern template class BasicConvStack<float>;
+#endif
 
 }  // namespace maskrl

@@ -95,12 +95,7 @@ public:
     }
 
     /// Entropy of sample b, summed over allowed actions only (and over the components).
-    T entropy(Eigen::Index b) const {
-        T h = 0;
-        for (Eigen::Index a = 0; a < probs_.rows(); ++a)
-            h -= mask_(a, b) ? probs_(a, b) * log_probs_(a, b) : T(0);
-        return h;
-    }
+    T entropy(Eigen::Index b) const;
 
     /// Draws an action for sample b (one component); never returns a masked action.
     int sample(Eigen::Index b, Rng& rng) const { return sample_component(b, 0, rng); }
@@ -142,10 +137,7 @@ public:
 
     /// d log p(action) / d logits for sample b, written into `out` (actions):
     /// log p_k = z_k - logsumexp(z)  =>  d/dz_j = [j = k] - p_j  (0 for masked j).
-    void d_log_prob_d_logits(Eigen::Index b, int action, Eigen::Ref<Vector> out) const {
-        for (Eigen::Index a = 0; a < probs_.rows(); ++a) out(a) = -probs_(a, b);
-        out(action) += T(1);
-    }
+    void d_log_prob_d_logits(Eigen::Index b, int action, Eigen::Ref<Vector> out) const;
     /// The same for an action of one choice per component: each component's rows as above
     /// (the log-probability is a sum, and a logit belongs to one component).
     void d_log_prob_d_logits(Eigen::Index b, std::span<const int> action,
@@ -169,16 +161,7 @@ public:
     /// d entropy / d logits for sample b, written into `out` (actions). With H_c the entropy
     /// of the component holding logit j: H = sum_c H_c, H_c = -sum p log p over c's rows
     ///   =>  dH/dz_j = -p_j (log p_j + H_c)  (0 for masked j, where p_j = 0).
-    void d_entropy_d_logits(Eigen::Index b, Eigen::Ref<Vector> out) const {
-        for (int c = 0; c < components(); ++c) {
-            const Eigen::Index r0 = offsets_[c], r1 = offsets_[c + 1];
-            T h = 0;
-            for (Eigen::Index a = r0; a < r1; ++a)
-                h -= mask_(a, b) ? probs_(a, b) * log_probs_(a, b) : T(0);
-            for (Eigen::Index a = r0; a < r1; ++a)
-                out(a) = mask_(a, b) ? -probs_(a, b) * (log_probs_(a, b) + h) : T(0);
-        }
-    }
+    void d_entropy_d_logits(Eigen::Index b, Eigen::Ref<Vector> out) const;
 
 private:
     void set_components(std::span<const int> nvec, Eigen::Index actions) {
@@ -195,45 +178,7 @@ private:
     }
 
     // Softmax of component c's rows in every column, under the mask.
-    void compute_rows(const Eigen::Ref<const Matrix>& logits, int c) {
-        const Eigen::Index r0 = offsets_[c], r1 = offsets_[c + 1], batch = logits.cols();
-        // Branch-free on the mask (selects, not jumps): a random pattern of masked actions
-        // would otherwise cost a mispredicted branch per logit, and masking would not be free.
-        constexpr T minus_inf = -std::numeric_limits<T>::infinity();
-        for (Eigen::Index b = 0; b < batch; ++b) {
-            T max_logit = minus_inf;
-            bool finite = true;
-            for (Eigen::Index a = r0; a < r1; ++a) {
-                const bool allowed = mask_(a, b);
-                const T z = logits(a, b);
-                max_logit = std::max(max_logit, allowed ? z : minus_inf);
-                finite &= !allowed | std::isfinite(z);
-            }
-            if (!finite)
-                throw NonFiniteError("MaskedCategorical: sample " + std::to_string(b) +
-                                     " has a non-finite logit (NaN or infinite): the network "
-                                     "or its input diverged");
-            if (max_logit == minus_inf)
-                throw std::invalid_argument(
-                    "MaskedCategorical: sample " + std::to_string(b) + " has every action " +
-                    (components() > 1 ? "of component " + std::to_string(c) + " " : "") +
-                    "masked");
-            T sum = 0;
-            for (Eigen::Index a = r0; a < r1; ++a) {
-                // exp(-inf) = 0 exactly for a masked action, whatever its logit
-                const T p = std::exp(mask_(a, b) ? logits(a, b) - max_logit : minus_inf);
-                probs_(a, b) = p;
-                sum += p;
-            }
-            const T log_sum = std::log(sum);
-            const T inv_sum = T(1) / sum;
-            for (Eigen::Index a = r0; a < r1; ++a) {
-                const bool allowed = mask_(a, b);
-                log_probs_(a, b) = allowed ? logits(a, b) - max_logit - log_sum : T(masked_logit);
-                probs_(a, b) *= inv_sum;
-            }
-        }
-    }
+    void compute_rows(const Eigen::Ref<const Matrix>& logits, int c);
 
     template <class M>
     static std::string shape(const M& m) {
@@ -245,6 +190,74 @@ private:
     Matrix log_probs_;
     MaskMatrix mask_;
 };
+
+template <class T>
+void BasicMaskedCategorical<T>::compute_rows(const Eigen::Ref<const Matrix>& logits, int c) {
+    const Eigen::Index r0 = offsets_[c], r1 = offsets_[c + 1], batch = logits.cols();
+    // Branch-free on the mask (selects, not jumps): a random pattern of masked actions
+    // would otherwise cost a mispredicted branch per logit, and masking would not be free.
+    constexpr T minus_inf = -std::numeric_limits<T>::infinity();
+    for (Eigen::Index b = 0; b < batch; ++b) {
+        T max_logit = minus_inf;
+        bool finite = true;
+        for (Eigen::Index a = r0; a < r1; ++a) {
+            const bool allowed = mask_(a, b);
+            const T z = logits(a, b);
+            max_logit = std::max(max_logit, allowed ? z : minus_inf);
+            finite &= !allowed | std::isfinite(z);
+        }
+        if (!finite)
+            throw NonFiniteError("MaskedCategorical: sample " + std::to_string(b) +
+                                 " has a non-finite logit (NaN or infinite): the network "
+                                 "or its input diverged");
+        if (max_logit == minus_inf)
+            throw std::invalid_argument(
+                "MaskedCategorical: sample " + std::to_string(b) + " has every action " +
+                (components() > 1 ? "of component " + std::to_string(c) + " " : "") +
+                "masked");
+        T sum = 0;
+        for (Eigen::Index a = r0; a < r1; ++a) {
+            // exp(-inf) = 0 exactly for a masked action, whatever its logit
+            const T p = std::exp(mask_(a, b) ? logits(a, b) - max_logit : minus_inf);
+            probs_(a, b) = p;
+            sum += p;
+        }
+        const T log_sum = std::log(sum);
+        const T inv_sum = T(1) / sum;
+        for (Eigen::Index a = r0; a < r1; ++a) {
+            const bool allowed = mask_(a, b);
+            log_probs_(a, b) = allowed ? logits(a, b) - max_logit - log_sum : T(masked_logit);
+            probs_(a, b) *= inv_sum;
+        }
+    }
+}
+
+template <class T>
+void BasicMaskedCategorical<T>::d_log_prob_d_logits(Eigen::Index b, int action,
+                                                    Eigen::Ref<Vector> out) const {
+    for (Eigen::Index a = 0; a < probs_.rows(); ++a) out(a) = -probs_(a, b);
+    out(action) += T(1);
+}
+
+template <class T>
+void BasicMaskedCategorical<T>::d_entropy_d_logits(Eigen::Index b, Eigen::Ref<Vector> out) const {
+    for (int c = 0; c < components(); ++c) {
+        const Eigen::Index r0 = offsets_[c], r1 = offsets_[c + 1];
+        T h = 0;
+        for (Eigen::Index a = r0; a < r1; ++a)
+            h -= mask_(a, b) ? probs_(a, b) * log_probs_(a, b) : T(0);
+        for (Eigen::Index a = r0; a < r1; ++a)
+            out(a) = mask_(a, b) ? -probs_(a, b) * (log_probs_(a, b) + h) : T(0);
+    }
+}
+
+template <class T>
+auto BasicMaskedCategorical<T>::entropy(Eigen::Index b) const -> T {
+    T h = 0;
+    for (Eigen::Index a = 0; a < probs_.rows(); ++a)
+        h -= mask_(a, b) ? probs_(a, b) * log_probs_(a, b) : T(0);
+    return h;
+}
 
 /// The float distribution PPO trains with.
 using MaskedCategorical = BasicMaskedCategorical<float>;

@@ -152,15 +152,7 @@ public:
     /// orthogonal matrix scaled by `hidden_gain` (hidden layers) or `output_gain` (last
     /// layer); biases are zero.
     /// A conv trunk's kernels are drawn first, with `hidden_gain`.
-    void init_orthogonal(Rng& rng, T hidden_gain, T output_gain) {
-        if (!trunk_.empty()) trunk_.init_orthogonal(parameters_.data(), rng, hidden_gain);
-        for (int l = 0; l < layer_count(); ++l) {
-            const T gain = l + 1 == layer_count() ? output_gain : hidden_gain;
-            weight(l) = random_orthogonal<T>(rows(l), cols(l), rng) * gain;
-            bias(l).setZero();
-        }
-        refresh_bf16();
-    }
+    void init_orthogonal(Rng& rng, T hidden_gain, T output_gain);
 
     /// Number of weight layers.
     int layer_count() const { return static_cast<int>(sizes_.size()) - 1; }
@@ -246,36 +238,7 @@ public:
     ///
     /// Each layer's product, bias and nonlinearity run in row blocks whose boundaries depend on
     /// the layer's shape only; a workspace team computes the blocks in parallel.
-    const Matrix& forward(const Eigen::Ref<const Matrix>& input, Workspace& ws) const {
-        if (input.rows() != input_size())
-            throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) +
-                                        " rows, network expects " + std::to_string(input_size()));
-        prepare(ws, input.cols());
-        if (trunk_.empty()) {
-            ws.activations[0] = input;
-        } else {
-            ws.conv.team = ws.team;
-            trunk_.forward(parameters_.data(), input, ws.activations[0], ws.conv);
-        }
-        const Eigen::Index batch = input.cols();
-        for (int l = 0; l < layer_count(); ++l) {
-            const Matrix& in = ws.activations[l];
-            Matrix& out = ws.activations[l + 1];
-            const bool hidden = l + 1 < layer_count();
-            const Blocks blocks(rows(l), work(l, batch), batch);
-            const bool bf16 = layer_uses_bf16(l, batch);
-            if (bf16) product_bf16(l, in, out, ws);
-            const auto block = [&](int c) {
-                const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
-                auto z = out.middleRows(r0, n);
-                if (!bf16) z.noalias() = weight(l).middleRows(r0, n) * in;
-                z.colwise() += bias(l).segment(r0, n);
-                if (hidden) apply_activation(z);
-            };
-            run_chunks(ws.team, blocks.count, block);
-        }
-        return ws.activations.back();
-    }
+    const Matrix& forward(const Eigen::Ref<const Matrix>& input, Workspace& ws) const;
 
     /// Backward pass after forward() on the same workspace. `d_loss_d_output`: outputs x batch.
     /// Adds d_loss_d_parameters into gradients() (call zero_gradients() first), or with
@@ -284,69 +247,7 @@ public:
     /// Per layer, the weight gradient (columns) and the input gradient (rows) are split over
     /// the same blocks of the layer's inputs, computed in parallel with a workspace team.
     void backward(const Eigen::Ref<const Matrix>& d_loss_d_output, Workspace& ws,
-                  GradientMode mode = GradientMode::accumulate) {
-        check_output_gradient(d_loss_d_output, ws);
-        const int last = layer_count() - 1;
-        const bool overwrite = mode == GradientMode::overwrite;
-        if (overwrite)
-            ws.gradient_norm_parts.assign(norm_part_count(), 0.0);
-        else
-            ws.gradient_norm_parts.clear();
-        ws.deltas[last] = d_loss_d_output;
-        const Eigen::Index batch = d_loss_d_output.cols();
-        // writes (or adds) one block of a weight gradient; on overwrite also its norm, taken
-        // while the block is still in cache, which saves a pass over memory
-        const auto store = [&](auto g, const auto& product, std::size_t slot) {
-            if (overwrite) {
-                g.noalias() = product;
-                ws.gradient_norm_parts[slot] = g.squaredNorm();
-            } else {
-                g.noalias() += product;
-            }
-        };
-        for (int l = last; l >= 0; --l) {
-            const Matrix& delta = ws.deltas[l];
-            const Matrix& in = ws.activations[l];
-            // z = W a + b  =>  dL/dW = delta a^T, dL/db = sum over the batch of delta
-            if (overwrite) {
-                gradient_bias(l) = delta.rowwise().sum();
-                ws.gradient_norm_parts[part(l, max_blocks)] = gradient_bias(l).squaredNorm();
-            } else {
-                gradient_bias(l) += delta.rowwise().sum();
-            }
-            if (layer_uses_bf16(l, batch)) {
-                backward_bf16(l, delta, in, l > 0 ? &ws.deltas[l - 1] : nullptr, overwrite, ws);
-                if (l == 0) break;
-                continue;
-            }
-            if (l == 0 && !trunk_.empty()) break;  // its weight gradient below, with the trunk's
-            if (l == 0) {
-                // no input gradient: split the weight gradient by rows instead (the first
-                // layer has few inputs and many outputs)
-                const Blocks blocks(rows(l), work(l, batch), batch);
-                const auto block = [&](int c) {
-                    const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
-                    store(gradient_weight(l).middleRows(r0, n),
-                          delta.middleRows(r0, n) * in.transpose(), part(l, c));
-                };
-                run_chunks(ws.team, blocks.count, block);
-                break;
-            }
-            Matrix& prev = ws.deltas[l - 1];
-            const Blocks blocks(cols(l), 2 * work(l, batch), batch);
-            const auto block = [&](int c) {
-                const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
-                store(gradient_weight(l).middleCols(k0, n),
-                      delta * in.middleRows(k0, n).transpose(), part(l, c));
-                // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
-                auto d = prev.middleRows(k0, n);
-                d.noalias() = weight(l).middleCols(k0, n).transpose() * delta;
-                apply_activation_derivative(in.middleRows(k0, n), d);
-            };
-            run_chunks(ws.team, blocks.count, block);
-        }
-        if (!trunk_.empty()) backward_into_trunk(ws, overwrite, store);
-    }
+                  GradientMode mode = GradientMode::accumulate);
 
     /// Squared norm of gradients() as the last backward() in GradientMode::overwrite on `ws`
     /// wrote it, summed from the blocks' norms that pass took while each block was in cache
@@ -364,14 +265,7 @@ public:
     /// After backward() on `ws`: the loss's gradient for the inputs of the last forward()
     /// (inputs x batch) into `d_input` (backward() itself skips it, as PPO's networks read the
     /// observation). For a network behind another layer, such as a GRU.
-    void input_gradient(const Workspace& ws, Matrix& d_input) const {
-        if (!trunk_.empty())
-            throw std::logic_error("Mlp::input_gradient: not for a network with a conv trunk "
-                                   "(its backward() ends at the trunk's input)");
-        if (ws.deltas.empty() || ws.deltas[0].rows() != rows(0))
-            throw std::logic_error("Mlp::input_gradient: no backward() on this workspace");
-        d_input.noalias() = weight(0).transpose() * ws.deltas[0];
-    }
+    void input_gradient(const Workspace& ws, Matrix& d_input) const;
 
     /// Sets the gradient accumulator to zero.
     void zero_gradients() { gradients_.setZero(); }
@@ -604,6 +498,126 @@ private:
     Precision precision_ = Precision::fp32;
     std::vector<std::uint16_t> parameters_bf16_;  // Precision::bf16: the products' weights
 };
+
+template <class T>
+auto BasicMlp<T>::forward(const Eigen::Ref<const Matrix>& input,
+                          Workspace& ws) const -> const Matrix& {
+    if (input.rows() != input_size())
+        throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) +
+                                    " rows, network expects " + std::to_string(input_size()));
+    prepare(ws, input.cols());
+    if (trunk_.empty()) {
+        ws.activations[0] = input;
+    } else {
+        ws.conv.team = ws.team;
+        trunk_.forward(parameters_.data(), input, ws.activations[0], ws.conv);
+    }
+    const Eigen::Index batch = input.cols();
+    for (int l = 0; l < layer_count(); ++l) {
+        const Matrix& in = ws.activations[l];
+        Matrix& out = ws.activations[l + 1];
+        const bool hidden = l + 1 < layer_count();
+        const Blocks blocks(rows(l), work(l, batch), batch);
+        const bool bf16 = layer_uses_bf16(l, batch);
+        if (bf16) product_bf16(l, in, out, ws);
+        const auto block = [&](int c) {
+            const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
+            auto z = out.middleRows(r0, n);
+            if (!bf16) z.noalias() = weight(l).middleRows(r0, n) * in;
+            z.colwise() += bias(l).segment(r0, n);
+            if (hidden) apply_activation(z);
+        };
+        run_chunks(ws.team, blocks.count, block);
+    }
+    return ws.activations.back();
+}
+
+template <class T>
+void BasicMlp<T>::backward(const Eigen::Ref<const Matrix>& d_loss_d_output, Workspace& ws,
+                           GradientMode mode) {
+    check_output_gradient(d_loss_d_output, ws);
+    const int last = layer_count() - 1;
+    const bool overwrite = mode == GradientMode::overwrite;
+    if (overwrite)
+        ws.gradient_norm_parts.assign(norm_part_count(), 0.0);
+    else
+        ws.gradient_norm_parts.clear();
+    ws.deltas[last] = d_loss_d_output;
+    const Eigen::Index batch = d_loss_d_output.cols();
+    // writes (or adds) one block of a weight gradient; on overwrite also its norm, taken
+    // while the block is still in cache, which saves a pass over memory
+    const auto store = [&](auto g, const auto& product, std::size_t slot) {
+        if (overwrite) {
+            g.noalias() = product;
+            ws.gradient_norm_parts[slot] = g.squaredNorm();
+        } else {
+            g.noalias() += product;
+        }
+    };
+    for (int l = last; l >= 0; --l) {
+        const Matrix& delta = ws.deltas[l];
+        const Matrix& in = ws.activations[l];
+        // z = W a + b  =>  dL/dW = delta a^T, dL/db = sum over the batch of delta
+        if (overwrite) {
+            gradient_bias(l) = delta.rowwise().sum();
+            ws.gradient_norm_parts[part(l, max_blocks)] = gradient_bias(l).squaredNorm();
+        } else {
+            gradient_bias(l) += delta.rowwise().sum();
+        }
+        if (layer_uses_bf16(l, batch)) {
+            backward_bf16(l, delta, in, l > 0 ? &ws.deltas[l - 1] : nullptr, overwrite, ws);
+            if (l == 0) break;
+            continue;
+        }
+        if (l == 0 && !trunk_.empty()) break;  // its weight gradient below, with the trunk's
+        if (l == 0) {
+            // no input gradient: split the weight gradient by rows instead (the first
+            // layer has few inputs and many outputs)
+            const Blocks blocks(rows(l), work(l, batch), batch);
+            const auto block = [&](int c) {
+                const Eigen::Index r0 = blocks.begin(c), n = blocks.size(c);
+                store(gradient_weight(l).middleRows(r0, n),
+                      delta.middleRows(r0, n) * in.transpose(), part(l, c));
+            };
+            run_chunks(ws.team, blocks.count, block);
+            break;
+        }
+        Matrix& prev = ws.deltas[l - 1];
+        const Blocks blocks(cols(l), 2 * work(l, batch), batch);
+        const auto block = [&](int c) {
+            const Eigen::Index k0 = blocks.begin(c), n = blocks.size(c);
+            store(gradient_weight(l).middleCols(k0, n),
+                  delta * in.middleRows(k0, n).transpose(), part(l, c));
+            // dL/da_prev = W^T delta; then through the nonlinearity a_prev = f(z_prev)
+            auto d = prev.middleRows(k0, n);
+            d.noalias() = weight(l).middleCols(k0, n).transpose() * delta;
+            apply_activation_derivative(in.middleRows(k0, n), d);
+        };
+        run_chunks(ws.team, blocks.count, block);
+    }
+    if (!trunk_.empty()) backward_into_trunk(ws, overwrite, store);
+}
+
+template <class T>
+void BasicMlp<T>::input_gradient(const Workspace& ws, Matrix& d_input) const {
+    if (!trunk_.empty())
+        throw std::logic_error("Mlp::input_gradient: not for a network with a conv trunk "
+                               "(its backward() ends at the trunk's input)");
+    if (ws.deltas.empty() || ws.deltas[0].rows() != rows(0))
+        throw std::logic_error("Mlp::input_gradient: no backward() on this workspace");
+    d_input.noalias() = weight(0).transpose() * ws.deltas[0];
+}
+
+template <class T>
+void BasicMlp<T>::init_orthogonal(Rng& rng, T hidden_gain, T output_gain) {
+    if (!trunk_.empty()) trunk_.init_orthogonal(parameters_.data(), rng, hidden_gain);
+    for (int l = 0; l < layer_count(); ++l) {
+        const T gain = l + 1 == layer_count() ? output_gain : hidden_gain;
+        weight(l) = random_orthogonal<T>(rows(l), cols(l), rng) * gain;
+        bias(l).setZero();
+    }
+    refresh_bf16();
+}
 
 /// The float network PPO trains.
 using Mlp = BasicMlp<float>;

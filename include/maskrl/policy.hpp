@@ -142,10 +142,7 @@ class BasicActorCritic {
     /// Orthogonal initialisation with the usual PPO gains: sqrt(2) hidden (and conv kernels),
     /// NetworkConfig::policy_head_gain on the policy head (0.01 unless set; 0.01 for a pair
     /// built from trained networks), 1 on the value head.
-    void init(Rng& rng) {
-        actor_.init_orthogonal(rng, std::sqrt(T(2)), policy_head_gain_);
-        critic_.init_orthogonal(rng, std::sqrt(T(2)), T(1));
-    }
+    void init(Rng& rng);
 
     Network& actor() { return actor_; }
     const Network& actor() const { return actor_; }
@@ -188,30 +185,13 @@ class BasicActorCritic {
     /// Const, with the caller's scratch, so threads can share one policy.
     void act(const Eigen::Ref<const Matrix>& observations,
              const Eigen::Ref<const MaskMatrix>& masks, std::span<Rng* const> rngs,
-             bool deterministic, std::span<int> actions, Workspace& ws) const {
-        const auto batch = static_cast<std::size_t>(observations.cols());
-        const auto k = static_cast<std::size_t>(components());
-        if (actions.size() != batch * k || (!deterministic && rngs.size() != batch))
-            throw std::invalid_argument("ActorCritic::act: " + std::to_string(batch) +
-                                        " observations of " + std::to_string(k) +
-                                        " choices each, but " + std::to_string(actions.size()) +
-                                        " action slots and " + std::to_string(rngs.size()) +
-                                        " generators");
-        check_batch(observations, masks);
-        choose(observations, masks, deterministic, actions, ws,
-               [&](std::size_t b) -> Rng& { return *rngs[b]; });
-    }
+             bool deterministic, std::span<int> actions, Workspace& ws) const;
 
     /// As above with one generator drawing for the samples in column order, the scratch kept
     /// in this object.
     void act(const Eigen::Ref<const Matrix>& observations,
              const Eigen::Ref<const MaskMatrix>& masks, Rng& rng, bool deterministic,
-             std::vector<int>& actions) {
-        actions.resize(static_cast<std::size_t>(observations.cols() * components()));
-        check_batch(observations, masks);
-        choose(observations, masks, deterministic, actions, ws_,
-               [&](std::size_t) -> Rng& { return rng; });
-    }
+             std::vector<int>& actions);
 
     /// Inference for one observation: the most probable action its mask allows (`mask`: one
     /// entry per action, true = allowed), for a Discrete space. No Eigen types and no
@@ -325,11 +305,7 @@ private:
     }
 
     int act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
-                const char* caller) const {
-        int action = 0;
-        act_one(observation, mask, rng, single(action), caller);
-        return action;
-    }
+                const char* caller) const;
 
     // Checks the sizes and copies `observation` (refusing a non-finite value) into this
     // thread's buffers, the mask sized and all allowed.
@@ -359,20 +335,7 @@ private:
     }
 
     void act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
-                 std::span<int> action, const char* caller) const {
-        require_networks();
-        const auto actions = static_cast<std::size_t>(action_count());
-        if (mask.size() != actions)
-            throw std::invalid_argument(std::string(caller) + ": got a mask of " +
-                                        std::to_string(mask.size()) + " entries, the policy has " +
-                                        std::to_string(actions) + " (" + space_.describe() + ")");
-        OneShot& one = one_shot(observation, action, caller);
-        for (std::size_t a = 0; a < actions; ++a)
-            one.mask(static_cast<Eigen::Index>(a), 0) = mask[a];
-        require_allowed(one.mask, caller);
-        choose(one.observation, one.mask, rng == nullptr, action, one.ws,
-               [&](std::size_t) -> Rng& { return *rng; });
-    }
+                 std::span<int> action, const char* caller) const;
 
     template <class MaskOf>
     void act_conditional(std::span<const float> observation, MaskOf&& mask_of, Rng* rng,
@@ -488,6 +451,64 @@ private:
     T policy_head_gain_ = T(0.01);  ///< NetworkConfig::policy_head_gain, for init()
     Workspace ws_;
 };
+
+template <class T>
+void BasicActorCritic<T>::init(Rng& rng) {
+    actor_.init_orthogonal(rng, std::sqrt(T(2)), policy_head_gain_);
+    critic_.init_orthogonal(rng, std::sqrt(T(2)), T(1));
+}
+
+template <class T>
+void BasicActorCritic<T>::act(const Eigen::Ref<const Matrix>& observations,
+                              const Eigen::Ref<const MaskMatrix>& masks, std::span<Rng* const> rngs,
+                              bool deterministic, std::span<int> actions, Workspace& ws) const {
+    const auto batch = static_cast<std::size_t>(observations.cols());
+    const auto k = static_cast<std::size_t>(components());
+    if (actions.size() != batch * k || (!deterministic && rngs.size() != batch))
+        throw std::invalid_argument("ActorCritic::act: " + std::to_string(batch) +
+                                    " observations of " + std::to_string(k) +
+                                    " choices each, but " + std::to_string(actions.size()) +
+                                    " action slots and " + std::to_string(rngs.size()) +
+                                    " generators");
+    check_batch(observations, masks);
+    choose(observations, masks, deterministic, actions, ws,
+           [&](std::size_t b) -> Rng& { return *rngs[b]; });
+}
+
+template <class T>
+void BasicActorCritic<T>::act(const Eigen::Ref<const Matrix>& observations,
+                              const Eigen::Ref<const MaskMatrix>& masks, Rng& rng,
+                              bool deterministic, std::vector<int>& actions) {
+    actions.resize(static_cast<std::size_t>(observations.cols() * components()));
+    check_batch(observations, masks);
+    choose(observations, masks, deterministic, actions, ws_,
+           [&](std::size_t) -> Rng& { return rng; });
+}
+
+template <class T>
+int BasicActorCritic<T>::act_one(std::span<const float> observation, std::span<const bool> mask,
+                                 Rng* rng, const char* caller) const {
+    int action = 0;
+    act_one(observation, mask, rng, single(action), caller);
+    return action;
+}
+
+template <class T>
+void BasicActorCritic<T>::act_one(std::span<const float> observation, std::span<const bool> mask,
+                                  Rng* rng, std::span<int> action, const char* caller) const {
+    require_networks();
+    const auto actions = static_cast<std::size_t>(action_count());
+    if (mask.size() != actions)
+        throw std::invalid_argument(std::string(caller) + ": got a mask of " +
+                                    std::to_string(mask.size()) + " entries, the policy has " +
+                                    std::to_string(actions) + " (" + space_.describe() + ")");
+    OneShot& one = one_shot(observation, action, caller);
+    for (std::size_t a = 0; a < actions; ++a)
+        one.mask(static_cast<Eigen::Index>(a), 0) = mask[a];
+    require_allowed(one.mask, caller);
+    choose(one.observation, one.mask, rng == nullptr, action, one.ws,
+           [&](std::size_t) -> Rng& { return *rng; });
+}
 
 /// The float actor-critic PPO trains.
 using ActorCritic = BasicActorCritic<float>;

@@ -106,10 +106,7 @@ class BasicRecurrentNet {
     }
 
     /// Orthogonal GRU, the head's hidden layers at gain sqrt(2), its output at `output_gain`.
-    void init(Rng& rng, T output_gain) {
-        if (recurrent()) gru_.init_orthogonal(rng);
-        head_.init_orthogonal(rng, std::sqrt(T(2)), output_gain);
-    }
+    void init(Rng& rng, T output_gain);
 
     bool recurrent() const { return hidden_ > 0; }
     /// Entries of the state (0 without a GRU).
@@ -131,10 +128,7 @@ class BasicRecurrentNet {
     /// `starts[t * batch + b]` is set, and returns the head's outputs; states() then holds the
     /// state after each step.
     const Matrix& forward(const Eigen::Ref<const Matrix>& input, std::span<const std::uint8_t> starts,
-                          const Eigen::Ref<const Matrix>& initial, Workspace& ws) const {
-        if (!recurrent()) return head_.forward(input, ws.head);
-        return head_.forward(gru_.forward(input, starts, initial, ws.gru), ws.head);
-    }
+                          const Eigen::Ref<const Matrix>& initial, Workspace& ws) const;
 
     /// The states after each step of the last forward() on `ws` (a GRU's outputs).
     const Matrix& states(const Workspace& ws) const { return ws.gru.outputs; }
@@ -142,16 +136,7 @@ class BasicRecurrentNet {
     /// Backward after forward() on `ws`: replaces both gradient vectors with the loss's
     /// gradient for `d_output` (outputs x columns). Returns their squared norm.
     double backward(const Eigen::Ref<const Matrix>& d_output, std::span<const std::uint8_t> starts,
-                    const Eigen::Ref<const Matrix>& input, Workspace& ws) {
-        head_.backward(d_output, ws.head, GradientMode::overwrite);
-        double squared = head_.gradient_squared_norm(ws.head);
-        if (recurrent()) {
-            head_.input_gradient(ws.head, ws.d_hidden);
-            gru_.backward(ws.d_hidden, starts, input, ws.gru, true);
-            squared += static_cast<double>(gru_.gradients().squaredNorm());
-        }
-        return squared;
-    }
+                    const Eigen::Ref<const Matrix>& input, Workspace& ws);
 
     /// Whether two networks have the same shape.
     bool same_shape(const BasicRecurrentNet& other) const {
@@ -171,6 +156,35 @@ class BasicRecurrentNet {
     BasicMlp<T> head_;
     int inputs_ = 0, hidden_ = 0;
 };
+
+template <class T>
+auto BasicRecurrentNet<T>::forward(const Eigen::Ref<const Matrix>& input,
+                                   std::span<const std::uint8_t> starts,
+                                   const Eigen::Ref<const Matrix>& initial,
+                                   Workspace& ws) const -> const Matrix& {
+    if (!recurrent()) return head_.forward(input, ws.head);
+    return head_.forward(gru_.forward(input, starts, initial, ws.gru), ws.head);
+}
+
+template <class T>
+double BasicRecurrentNet<T>::backward(const Eigen::Ref<const Matrix>& d_output,
+                                      std::span<const std::uint8_t> starts,
+                                      const Eigen::Ref<const Matrix>& input, Workspace& ws) {
+    head_.backward(d_output, ws.head, GradientMode::overwrite);
+    double squared = head_.gradient_squared_norm(ws.head);
+    if (recurrent()) {
+        head_.input_gradient(ws.head, ws.d_hidden);
+        gru_.backward(ws.d_hidden, starts, input, ws.gru, true);
+        squared += static_cast<double>(gru_.gradients().squaredNorm());
+    }
+    return squared;
+}
+
+template <class T>
+void BasicRecurrentNet<T>::init(Rng& rng, T output_gain) {
+    if (recurrent()) gru_.init_orthogonal(rng);
+    head_.init_orthogonal(rng, std::sqrt(T(2)), output_gain);
+}
 
 /// The memory of a recurrent policy for a batch of copies (one column each): the actor's and
 /// the critic's GRU states.
@@ -244,10 +258,7 @@ class BasicRecurrentActorCritic {
     /// Orthogonal initialisation with PPO's gains: NetworkConfig::policy_head_gain on the
     /// policy head (0.01 unless set; 0.01 for a pair built from trained networks), 1 on the
     /// value head.
-    void init(Rng& rng) {
-        actor_.init(rng, policy_head_gain_);
-        critic_.init(rng, T(1));
-    }
+    void init(Rng& rng);
 
     Network& actor() { return actor_; }
     const Network& actor() const { return actor_; }
@@ -268,47 +279,59 @@ class BasicRecurrentActorCritic {
     /// components), and advances the actor's state. The critic's state is the trainer's.
     void act(const Eigen::Ref<const Matrix>& observations, const Eigen::Ref<const MaskMatrix>& masks,
              State& state, Rng* rng, bool deterministic, std::span<int> actions,
-             Workspace& ws) const {
-        if (space_.nvec.empty())
-            throw std::logic_error("RecurrentActorCritic::act: a default-constructed policy (it "
-                                   "has no networks)");
-        const auto copies = static_cast<std::size_t>(state.copies());
-        const auto k = static_cast<std::size_t>(components());
-        if (observations.cols() != state.copies() || masks.cols() != state.copies() ||
-            actions.size() != copies * k || (!deterministic && rng == nullptr))
-            throw std::invalid_argument(
-                "RecurrentActorCritic::act: " + std::to_string(observations.cols()) +
-                " observations, " + std::to_string(masks.cols()) + " masks, a state of " +
-                std::to_string(copies) + " copies and " + std::to_string(actions.size()) +
-                " action slots do not fit");
-        if (!observations.allFinite())
-            throw NonFiniteError("RecurrentActorCritic::act: a NaN or infinite observation value");
-        // every refusal comes before the state moves on, so a refused step leaves the memory
-        // as it was
-        if (masks.rows() != space_.size())
-            throw std::invalid_argument("RecurrentActorCritic::act: masks of " +
-                                        std::to_string(masks.rows()) + " entries, the policy has " +
-                                        std::to_string(space_.size()) + " (" + space_.describe() +
-                                        ")");
-        detail::require_choice_in_every_component(space_, masks, "RecurrentActorCritic::act");
-        ws.no_starts.assign(copies, 0);
-        const Matrix& logits = actor_.forward(observations, ws.no_starts, state.actor, ws.network);
-        ws.distribution.compute(logits, masks, space_.nvec);
-        if (actor_.recurrent()) state.actor = actor_.states(ws.network);
-        for (std::size_t b = 0; b < copies; ++b) {
-            const std::span<int> choices = actions.subspan(b * k, k);
-            if (deterministic)
-                ws.distribution.argmax(static_cast<Eigen::Index>(b), choices);
-            else
-                ws.distribution.sample(static_cast<Eigen::Index>(b), *rng, choices);
-        }
-    }
+             Workspace& ws) const;
 
   private:
     Network actor_, critic_;
     ActionSpace space_;
     T policy_head_gain_ = T(0.01);  ///< NetworkConfig::policy_head_gain, for init()
 };
+
+template <class T>
+void BasicRecurrentActorCritic<T>::act(const Eigen::Ref<const Matrix>& observations,
+                                       const Eigen::Ref<const MaskMatrix>& masks, State& state,
+                                       Rng* rng, bool deterministic, std::span<int> actions,
+                                       Workspace& ws) const {
+    if (space_.nvec.empty())
+        throw std::logic_error("RecurrentActorCritic::act: a default-constructed policy (it "
+                               "has no networks)");
+    const auto copies = static_cast<std::size_t>(state.copies());
+    const auto k = static_cast<std::size_t>(components());
+    if (observations.cols() != state.copies() || masks.cols() != state.copies() ||
+        actions.size() != copies * k || (!deterministic && rng == nullptr))
+        throw std::invalid_argument(
+            "RecurrentActorCritic::act: " + std::to_string(observations.cols()) +
+            " observations, " + std::to_string(masks.cols()) + " masks, a state of " +
+            std::to_string(copies) + " copies and " + std::to_string(actions.size()) +
+            " action slots do not fit");
+    if (!observations.allFinite())
+        throw NonFiniteError("RecurrentActorCritic::act: a NaN or infinite observation value");
+    // every refusal comes before the state moves on, so a refused step leaves the memory
+    // as it was
+    if (masks.rows() != space_.size())
+        throw std::invalid_argument("RecurrentActorCritic::act: masks of " +
+                                    std::to_string(masks.rows()) + " entries, the policy has " +
+                                    std::to_string(space_.size()) + " (" + space_.describe() +
+                                    ")");
+    detail::require_choice_in_every_component(space_, masks, "RecurrentActorCritic::act");
+    ws.no_starts.assign(copies, 0);
+    const Matrix& logits = actor_.forward(observations, ws.no_starts, state.actor, ws.network);
+    ws.distribution.compute(logits, masks, space_.nvec);
+    if (actor_.recurrent()) state.actor = actor_.states(ws.network);
+    for (std::size_t b = 0; b < copies; ++b) {
+        const std::span<int> choices = actions.subspan(b * k, k);
+        if (deterministic)
+            ws.distribution.argmax(static_cast<Eigen::Index>(b), choices);
+        else
+            ws.distribution.sample(static_cast<Eigen::Index>(b), *rng, choices);
+    }
+}
+
+template <class T>
+void BasicRecurrentActorCritic<T>::init(Rng& rng) {
+    actor_.init(rng, policy_head_gain_);
+    critic_.init(rng, T(1));
+}
 
 using RecurrentNet = BasicRecurrentNet<float>;
 using RecurrentActorCritic = BasicRecurrentActorCritic<float>;
