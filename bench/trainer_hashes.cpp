@@ -1,8 +1,8 @@
 // Trains small fixed cases with every update path (one shard, learner threads, shards in one
 // process, recurrent) and prints one JSON line per case: a hash of the parameters and Adam's
 // state after training, and the last iteration's statistics as exact hex floats. Two builds
-// whose trainers should compute the same bits print the same lines (scripts/trainer-hashes.sh
-// compares them); the figures themselves depend on the compiler and the CPU.
+// whose trainers should compute the same bits print the same lines (compare the two outputs
+// with diff); the figures themselves depend on the compiler and the CPU.
 #include <cinttypes>
 #include <cstdio>
 #include <span>
