@@ -403,9 +403,10 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
         }
         // SIGINT or SIGTERM: stop after this iteration (and the checkpoint it was due), unless
         // it was the last, when finishing the run costs only its evaluation
-        if (const int sig = example_signals::stop_signal(); sig != 0 && trainer.total_steps() < s.steps)
-            throw example_signals::StoppedBySignal(sig, stopped_line(sig, out, trainer.total_steps(),
-                                                                     saved_at, cp.every));
+        if (const int sig = example_signals::stop_signal();
+            sig != 0 && trainer.total_steps() < s.steps)
+            throw example_signals::StoppedBySignal(
+                sig, stopped_line(sig, out, trainer.total_steps(), saved_at, cp.every));
     }
     if (cp.stop_after)
         std::printf("--stop-after %lld: no checkpoint fell at or past it before the end, so the "

@@ -38,7 +38,8 @@ int main(int argc, char** argv) {
     // once the outputs they are writing are in place (files.hpp); under mpirun, where each
     // rank would stop at a different iteration, they keep their default
     if (!nav_example::parallel_ranks())
-        nav_example::signals::install("maskrl-nav", /*poll=*/argc >= 2 && std::strcmp(argv[1], "train") == 0);
+        nav_example::signals::install("maskrl-nav",
+                                      /*poll=*/argc >= 2 && std::strcmp(argv[1], "train") == 0);
     CLI::App app{"maskrl-nav: Maskable PPO for a differential-drive robot with 13 sonars and a "
                  "bumper (Tsampazis et al.), in maskrl's kinematic simulator"};
     app.require_subcommand(1);
