@@ -189,6 +189,18 @@ else()
     message(STATUS "maskrl: no second C++ compiler found; the portability test is off")
 endif()
 
+# The NaN and infinity guards in a user's program built with -ffast-math: the library's code is
+# compiled in this file, under that flag (so not through maskrl_instances, nor the precompiled
+# headers, which are built without it).
+add_executable(maskrl-fast-math-tests main.cpp portability/fast-math.cpp)
+target_link_libraries(maskrl-fast-math-tests PRIVATE maskrl_programs_eigen maskrl_arch_flags
+    doctest::doctest)
+target_compile_options(maskrl-fast-math-tests PRIVATE -ffast-math -Wall -Wextra -Wpedantic
+    -Wno-missing-field-initializers)
+maskrl_test_optimization(maskrl-fast-math-tests)
+doctest_discover_tests(maskrl-fast-math-tests TEST_PREFIX "portability/"
+    PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
+
 # The packaging itself: an outside project consumes maskrl three ways.
 foreach(via subdirectory fetchcontent package)
     add_test(NAME maskrl-packaging-${via}

@@ -20,8 +20,10 @@
 /// is flushed, synced and renamed over the target, so a crash mid-save leaves the previous
 /// checkpoint intact.
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -29,11 +31,15 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <map>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <type_traits>
+#include <utility>
 #include <vector>
 #if __has_include(<unistd.h>) && __has_include(<fcntl.h>)
 #include <fcntl.h>
@@ -42,12 +48,14 @@
 
 #include "maskrl/adam.hpp"
 #include "maskrl/conv.hpp"
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/detail/fnv1a.hpp"
 #include "maskrl/file_io.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/observation_normalizer.hpp"
 #include "maskrl/policy.hpp"
+#include "maskrl/ppo_config.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/recurrent_policy.hpp"
 
@@ -337,7 +345,7 @@ inline Mlp decode_mlp(std::string_view data, const std::string& what,
     r.floats(net.parameters().data(), static_cast<std::size_t>(count));
     if (r.remaining() != 0) r.fail("trailing bytes after the parameters");
     for (Eigen::Index i = 0; i < net.parameters().size(); ++i)
-        if (!std::isfinite(net.parameters()(i))) r.fail("non-finite parameter at index " +
+        if (!detail::is_finite(net.parameters()(i))) r.fail("non-finite parameter at index " +
                                                         std::to_string(i));
     return net;
 }
@@ -374,11 +382,11 @@ inline AdamState decode_adam(std::string_view data, Eigen::Index expected_size,
     r.floats(s.second_moment.data(), n);
     if (r.remaining() != 0) r.fail("trailing bytes after the optimiser state");
     for (Eigen::Index i = 0; i < expected_size; ++i) {
-        if (!std::isfinite(s.first_moment(i)))
+        if (!detail::is_finite(s.first_moment(i)))
             r.fail("field 'first_moment' has a non-finite value at index " + std::to_string(i));
-        if (!std::isfinite(s.second_moment(i)) || s.second_moment(i) < 0.0f)
+        if (!detail::is_finite(s.second_moment(i)) || s.second_moment(i) < 0.0f)
             r.fail("field 'second_moment' has " +
-                   std::string(std::isfinite(s.second_moment(i)) ? "a negative" : "a non-finite") +
+                   std::string(detail::is_finite(s.second_moment(i)) ? "a negative" : "a non-finite") +
                    " value at index " + std::to_string(i));
     }
     return s;
@@ -416,7 +424,7 @@ inline std::vector<Rng::State> decode_rngs(std::string_view data, const std::str
                    "never reaches");
         if (s.has_spare > 1) r.fail("generator " + std::to_string(k) + ": field 'has_spare' = " +
                                     std::to_string(s.has_spare) + ", expected 0 or 1");
-        if (!std::isfinite(s.spare))
+        if (!detail::is_finite(s.spare))
             r.fail("generator " + std::to_string(k) + ": field 'spare' is not finite");
     }
     if (r.remaining() != 0) r.fail("trailing bytes after the generator states");
@@ -606,6 +614,209 @@ ActorCritic load_policy(const CheckpointSections& sections, const std::string& o
     return policy;
 }
 
+namespace detail {
+
+/// Reads NetworkConfig::conv as encode_ppo_config writes it: "-" (none), or layers joined by
+/// commas, each "conv<planes>k<kernel>" or "maxpool2".
+inline std::vector<ConvLayer> parse_conv_layers(const std::string& text, const std::string& what) {
+    std::vector<ConvLayer> layers;
+    if (text == "-") return layers;
+    std::istringstream items(text);
+    for (std::string item; std::getline(items, item, ',');) {
+        if (item == "maxpool2") {
+            layers.push_back(ConvLayer::maxpool2());
+            continue;
+        }
+        int planes = 0, kernel = 0;
+        const char* end = item.data() + item.size();
+        const auto k = item.find('k');
+        bool ok = item.rfind("conv", 0) == 0 && k != std::string::npos && k > 4;
+        if (ok) {
+            const auto a = std::from_chars(item.data() + 4, item.data() + k, planes);
+            const auto b = std::from_chars(item.data() + k + 1, end, kernel);
+            ok = a.ec == std::errc() && a.ptr == item.data() + k && b.ec == std::errc() &&
+                 b.ptr == end;
+        }
+        if (!ok)
+            throw CheckpointError(what + ": field 'network.conv' has '" + item.substr(0, 40) +
+                                  "', expected conv<planes>k<kernel> or maxpool2");
+        layers.push_back(ConvLayer::conv(planes, kernel));
+    }
+    return layers;
+}
+
+}  // namespace detail
+
+/// PpoConfig as text, one `name value` line per field of its table (floats to 9 significant
+/// digits, so they read back exactly), then the networks: the "ppo" section of a checkpoint.
+inline std::string encode_ppo_config(const PpoConfig& config) {
+    std::string out;
+    PpoConfig::for_each_field(config, [&](const PpoField& f, const auto& member) {
+        using T = std::remove_cvref_t<decltype(member)>;
+        char value[64];
+        if constexpr (std::is_same_v<T, std::optional<float>>) {
+            if (member)
+                std::snprintf(value, sizeof value, "%.9g", static_cast<double>(*member));
+            else
+                std::snprintf(value, sizeof value, "null");
+        } else if constexpr (std::is_floating_point_v<T>) {
+            std::snprintf(value, sizeof value, "%.9g", static_cast<double>(member));
+        } else {
+            std::snprintf(value, sizeof value, "%lld", static_cast<long long>(member));
+        }
+        out += std::string(f.name) + " " + value + "\n";
+    });
+    const auto layers = [](const std::vector<int>& sizes) {
+        std::string list;
+        for (std::size_t i = 0; i < sizes.size(); ++i)
+            list += (i ? "," : "") + std::to_string(sizes[i]);
+        return list.empty() ? std::string("-") : list;
+    };
+    out += "network.actor_hidden " + layers(config.network.actor_hidden) + "\n";
+    out += "network.critic_hidden " + layers(config.network.critic_hidden) + "\n";
+    out += "network.activation " + std::to_string(static_cast<int>(config.network.activation)) +
+           "\n";
+    std::string conv;
+    for (const ConvLayer& layer : config.network.conv)
+        conv += (conv.empty() ? "" : ",") + layer.describe();
+    out += "network.conv " + (conv.empty() ? std::string("-") : conv) + "\n";
+    char gain[32];
+    std::snprintf(gain, sizeof gain, "%.9g", static_cast<double>(config.network.policy_head_gain));
+    out += "network.policy_head_gain " + std::string(gain) + "\n";
+    out += "precision " + std::string(to_string(config.precision)) + "\n";
+    return out;
+}
+
+/// Parses what encode_ppo_config wrote; every field must be present and in range. `what`
+/// names the section in errors.
+inline PpoConfig decode_ppo_config(std::string_view text, const std::string& what) {
+    std::vector<std::pair<std::string, std::string>> lines;
+    std::istringstream in{std::string(text)};
+    for (std::string line; std::getline(in, line);) {
+        const auto space = line.find(' ');
+        if (space == std::string::npos) throw CheckpointError(what + ": malformed line '" +
+                                                              line.substr(0, 80) + "'");
+        std::string key = line.substr(0, space);
+        for (const auto& seen : lines)  // the first would win over a second without a word
+            if (seen.first == key)
+                throw CheckpointError(what + ": field '" + key.substr(0, 80) + "' appears twice");
+        lines.emplace_back(std::move(key), line.substr(space + 1));
+    }
+    const auto value_of = [&](std::string_view name) -> const std::string& {
+        for (const auto& [key, value] : lines)
+            if (key == name) return value;
+        throw CheckpointError(what + ": missing field '" + std::string(name) + "'");
+    };
+    const auto number = [&](std::string_view name, const std::string& text) {
+        double x = 0;
+        const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), x);
+        if (ec != std::errc() || end != text.data() + text.size())
+            throw CheckpointError(what + ": field '" + std::string(name) + "' = '" +
+                                  text.substr(0, 40) + "' is not a number");
+        return x;
+    };
+    // integer fields are read as integers: "4.5", "1e300" or "nan" is no count of anything,
+    // and converting them would truncate or be undefined
+    const auto integer = [&](std::string_view name, const std::string& text, long long lowest,
+                             long long highest) {
+        long long x = 0;
+        const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), x);
+        if (ec != std::errc() || end != text.data() + text.size() || x < lowest || x > highest)
+            throw CheckpointError(what + ": field '" + std::string(name) + "' = '" +
+                                  text.substr(0, 40) + "', expected an integer in [" +
+                                  std::to_string(lowest) + ", " + std::to_string(highest) + "]");
+        return x;
+    };
+    PpoConfig c;
+    std::size_t known = 3;  // the network lines
+    PpoConfig::for_each_field(c, [&](const PpoField& f, auto& member) {
+        using T = std::remove_cvref_t<decltype(member)>;
+        if (f.may_be_absent && std::none_of(lines.begin(), lines.end(), [&](const auto& l) {
+                return l.first == f.name;
+            }))
+            return;  // a file from before the field: its default
+        const std::string& text = value_of(f.name);
+        ++known;
+        if constexpr (std::is_same_v<T, std::optional<float>>) {
+            if (text == "null")
+                member.reset();
+            else
+                member = static_cast<float>(number(f.name, text));
+        } else if constexpr (std::is_same_v<T, bool>) {
+            member = integer(f.name, text, 0, 1) != 0;
+        } else if constexpr (std::is_integral_v<T>) {
+            constexpr long long lowest = std::numeric_limits<T>::min();
+            constexpr long long highest =
+                std::numeric_limits<T>::max() > std::numeric_limits<long long>::max()
+                    ? std::numeric_limits<long long>::max()
+                    : static_cast<long long>(std::numeric_limits<T>::max());
+            member = static_cast<T>(integer(f.name, text, lowest, highest));
+        } else if constexpr (std::is_same_v<T, LrSchedule>) {
+            // written as its integer; "0.5" or "nan" is no schedule
+            member = static_cast<T>(integer(f.name, text, static_cast<int>(LrSchedule::constant),
+                                            static_cast<int>(LrSchedule::linear)));
+        } else {
+            static_assert(std::is_floating_point_v<T>, "a PpoConfig field of a type this reader "
+                                                       "does not know");
+            member = static_cast<T>(number(f.name, text));
+        }
+    });
+    // files written before conv trunks existed had none
+    for (const auto& [key, value] : lines) {
+        if (key != "network.conv") continue;
+        c.network.conv = detail::parse_conv_layers(value, what);
+        ++known;
+    }
+    // files written before the head's gain was a setting initialised it with 0.01
+    for (const auto& [key, value] : lines) {
+        if (key != "network.policy_head_gain") continue;
+        c.network.policy_head_gain = static_cast<float>(number(key, value));
+        ++known;
+    }
+    // files written before the precision was recorded trained in fp32
+    for (const auto& [key, value] : lines) {
+        if (key != "precision") continue;
+        const auto p = parse_precision(value);
+        if (!p)
+            throw CheckpointError(what + ": field 'precision' = '" + value.substr(0, 40) +
+                                  "', expected fp32 or bf16");
+        c.precision = *p;
+        ++known;
+    }
+    if (lines.size() != known) {  // a field no reader took: name it
+        std::vector<std::string> names = {"network.actor_hidden", "network.critic_hidden",
+                                          "network.activation", "network.conv",
+                                          "network.policy_head_gain", "precision"};
+        PpoConfig::for_each_field(c, [&](const PpoField& f, auto&) { names.emplace_back(f.name); });
+        for (const auto& [key, value] : lines)
+            if (std::find(names.begin(), names.end(), key) == names.end())
+                throw CheckpointError(what + ": unknown field '" + key.substr(0, 80) + "' (" +
+                                      std::to_string(lines.size()) + " fields, expected " +
+                                      std::to_string(known) + ")");
+        throw CheckpointError(what + ": " + std::to_string(lines.size()) + " fields, expected " +
+                              std::to_string(known));
+    }
+    const auto layers = [&](std::string_view name) {
+        std::vector<int> sizes;
+        const std::string& list = value_of(name);
+        if (list == "-") return sizes;
+        std::istringstream items(list);
+        for (std::string item; std::getline(items, item, ',');)
+            sizes.push_back(static_cast<int>(integer(name, item, 1, 1 << 20)));
+        return sizes;
+    };
+    c.network.actor_hidden = layers("network.actor_hidden");
+    c.network.critic_hidden = layers("network.critic_hidden");
+    c.network.activation = static_cast<Activation>(
+        integer("network.activation", value_of("network.activation"), 0, 1));
+    try {
+        c.validate();
+    } catch (const std::invalid_argument& e) {
+        throw CheckpointError(what + ": " + e.what());
+    }
+    return c;
+}
+
 /// The observation statistics stored beside a policy ("observation_normalizer": store_training
 /// writes them under PpoConfig::normalize_observations, and a program may store them with its
 /// agent), or none when `sections` holds none. load_policy reads the networks alone, and a
@@ -618,11 +829,11 @@ inline std::optional<ObservationNormalizer> load_observation_normalizer(
     const CheckpointSections& sections, const std::string& origin, int observation_size) {
     const auto it = sections.find("observation_normalizer");
     if (it == sections.end()) {
-        // the "ppo" section's lines are "name value" (encode_ppo_config)
+        // a training checkpoint says in its settings whether there must be statistics (a
+        // corrupt "ppo" section is refused here too: it cannot tell)
         const auto ppo = sections.find("ppo");
-        const std::string line = "normalize_observations 1\n";
         if (ppo != sections.end() &&
-            (ppo->second.rfind(line, 0) == 0 || ppo->second.find("\n" + line) != std::string::npos))
+            decode_ppo_config(ppo->second, origin + " (ppo)").normalize_observations)
             throw CheckpointError(origin + ": its \"ppo\" section says normalize_observations "
                                            "1, and it has no \"observation_normalizer\" section");
         return std::nullopt;
@@ -662,7 +873,7 @@ inline Gru decode_gru(std::string_view data, const std::string& what) {
     r.floats(gru.parameters().data(), static_cast<std::size_t>(count));
     if (r.remaining() != 0) r.fail("trailing bytes after the parameters");
     for (Eigen::Index i = 0; i < gru.parameters().size(); ++i)
-        if (!std::isfinite(gru.parameters()(i)))
+        if (!detail::is_finite(gru.parameters()(i)))
             r.fail("non-finite parameter at index " + std::to_string(i));
     return gru;
 }

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/errors.hpp"
 #include "maskrl/matrix.hpp"
 #include "maskrl/random.hpp"
@@ -196,29 +197,35 @@ void BasicMaskedCategorical<T>::compute_rows(const Eigen::Ref<const Matrix>& log
     const Eigen::Index r0 = offsets_[c], r1 = offsets_[c + 1], batch = logits.cols();
     // Branch-free on the mask (selects, not jumps): a random pattern of masked actions
     // would otherwise cost a mispredicted branch per logit, and masking would not be free.
-    constexpr T minus_inf = -std::numeric_limits<T>::infinity();
+    // No infinity stands in for a masked logit: under -ffast-math the compiler may assume
+    // there is none, and the all-masked test would fold away (detail/finite.hpp).
+    constexpr T lowest = std::numeric_limits<T>::lowest();
     for (Eigen::Index b = 0; b < batch; ++b) {
-        T max_logit = minus_inf;
-        bool finite = true;
+        T max_logit = lowest;
+        bool finite = true, any_allowed = false;
         for (Eigen::Index a = r0; a < r1; ++a) {
             const bool allowed = mask_(a, b);
             const T z = logits(a, b);
-            max_logit = std::max(max_logit, allowed ? z : minus_inf);
-            finite &= !allowed | std::isfinite(z);
+            max_logit = std::max(max_logit, allowed ? z : lowest);
+            finite &= !allowed | detail::is_finite(z);
+            any_allowed |= allowed;
         }
         if (!finite)
             throw NonFiniteError("MaskedCategorical: sample " + std::to_string(b) +
                                  " has a non-finite logit (NaN or infinite): the network "
                                  "or its input diverged");
-        if (max_logit == minus_inf)
+        if (!any_allowed)
             throw std::invalid_argument(
                 "MaskedCategorical: sample " + std::to_string(b) + " has every action " +
                 (components() > 1 ? "of component " + std::to_string(c) + " " : "") +
                 "masked");
         T sum = 0;
         for (Eigen::Index a = r0; a < r1; ++a) {
-            // exp(-inf) = 0 exactly for a masked action, whatever its logit
-            const T p = std::exp(mask_(a, b) ? logits(a, b) - max_logit : minus_inf);
+            // a masked action's probability is 0 exactly, whatever its logit: exp(0) is
+            // computed for it and discarded, so no logit of it can overflow or be NaN here
+            const bool allowed = mask_(a, b);
+            const T shifted = allowed ? logits(a, b) - max_logit : T(0);
+            const T p = allowed ? std::exp(shifted) : T(0);
             probs_(a, b) = p;
             sum += p;
         }

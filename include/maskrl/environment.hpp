@@ -48,6 +48,7 @@
 #include <type_traits>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/errors.hpp"
 #include "maskrl/grid_shape.hpp"
 #include "maskrl/mask.hpp"
@@ -522,22 +523,16 @@ void check_observation_guard(float& guard, int observation_size, const char* cal
                             std::to_string(step));
 }
 
-/// Whether `x` is neither NaN nor infinite, from its bits: it holds under -ffast-math (which
-/// lets std::isfinite answer true), and this header needs no <cmath>.
-inline bool finite_bits(float x) {
-    return (std::bit_cast<std::uint32_t>(x) & 0x7f800000u) != 0x7f800000u;
-}
-
 /// Throws NonFiniteError when `reward` or an entry of `observation` is NaN or infinite;
 /// `name()` names the environment.
 template <class Name>
 void check_finite_step(std::span<const float> observation, float reward, long long step,
                        Name&& name) {
-    if (!finite_bits(reward))
+    if (!is_finite(reward))
         throw NonFiniteError(name() + " returned a non-finite reward at episode step " +
                              std::to_string(step));
     for (std::size_t k = 0; k < observation.size(); ++k)
-        if (!finite_bits(observation[k]))
+        if (!is_finite(observation[k]))
             throw NonFiniteError(name() + " returned a non-finite observation (entry " +
                                  std::to_string(k) + ") at episode step " +
                                  std::to_string(step));

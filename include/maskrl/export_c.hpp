@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/gru.hpp"
 #include "maskrl/mlp.hpp"
 #include "maskrl/observation_normalizer.hpp"
@@ -70,7 +71,7 @@ inline bool valid_c_prefix(const std::string& p) {
 /// A float as a C literal that reads back to the same bits ("%.9g", an 'f' suffix, and
 /// always a decimal point or exponent).
 inline std::string c_literal(float x) {
-    if (!std::isfinite(x)) throw std::invalid_argument("export_c: a non-finite parameter");
+    if (!detail::is_finite(x)) throw std::invalid_argument("export_c: a non-finite parameter");
     char buf[40];
     std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(x));
     std::string s = buf;
@@ -470,11 +471,11 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
         throw std::invalid_argument("export_c: prefix '" + P.substr(0, 60) +
                                     "' is not a C identifier of 1 to 40 characters");
     for (Eigen::Index i = 0; i < head.parameters().size(); ++i)
-        if (!std::isfinite(head.parameters()(i)))
+        if (!detail::is_finite(head.parameters()(i)))
             throw std::invalid_argument("export_c: a non-finite parameter in the actor");
     if (gru)
         for (Eigen::Index i = 0; i < gru->parameters().size(); ++i)
-            if (!std::isfinite(gru->parameters()(i)))
+            if (!detail::is_finite(gru->parameters()(i)))
                 throw std::invalid_argument("export_c: a non-finite parameter in the GRU");
     const bool int8 = options.weights == CWeights::int8;
     const int inputs = gru ? gru->input_size() : head.input_size();
@@ -485,7 +486,7 @@ inline ExportedC export_policy_c(const Mlp& head, const Gru* gru, const ActionSp
                                     "-value observations, the actor reads " +
                                     std::to_string(inputs));
     if (normalizer) {
-        const auto finite = [](double x) { return std::isfinite(static_cast<float>(x)); };
+        const auto finite = [](double x) { return detail::is_finite(static_cast<float>(x)); };
         if (!finite(normalizer->clip()))
             throw std::invalid_argument("export_c: the observation statistics' clip is not a "
                                         "finite float");

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "maskrl/detail/finite.hpp"
+
 namespace maskrl {
 
 /// Hidden-layer nonlinearity. The output layer is always linear.
@@ -50,7 +52,7 @@ inline constexpr float max_policy_head_gain = 10.0f;
 /// `gain` when it is in (0, max_policy_head_gain]; otherwise std::invalid_argument naming
 /// `who` and the value.
 inline float checked_policy_head_gain(float gain, const std::string& who) {
-    if (!(gain > 0.0f && gain <= max_policy_head_gain)) {
+    if (!detail::is_finite(gain) || !(gain > 0.0f && gain <= max_policy_head_gain)) {
         char value[32];
         std::snprintf(value, sizeof value, "%g", static_cast<double>(gain));
         throw std::invalid_argument(who + ": NetworkConfig.policy_head_gain = " + value +

@@ -16,6 +16,7 @@
 #include <string>
 #include <string_view>
 
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/errors.hpp"
 #include "maskrl/matrix.hpp"
 
@@ -49,7 +50,7 @@ public:
                                         std::to_string(batch.rows()) + " x " +
                                         std::to_string(batch.cols()) + ", expected " +
                                         std::to_string(mean_.size()) + " rows and >= 1 column");
-        if (!batch.allFinite())
+        if (!detail::all_finite(batch))
             throw NonFiniteError("ObservationNormalizer::update: a NaN or infinite observation "
                                  "value");
         const double total = count_ + n;
@@ -79,7 +80,7 @@ public:
             throw std::invalid_argument("ObservationNormalizer::normalize: observations of " +
                                         std::to_string(in.rows()) + " values, expected " +
                                         std::to_string(mean_.size()));
-        if (!in.allFinite())
+        if (!detail::all_finite(in))
             throw NonFiniteError("ObservationNormalizer::normalize: a NaN or infinite "
                                  "observation value");
         out.resize(in.rows(), in.cols());
@@ -129,21 +130,21 @@ public:
         // the clip is kept as a float: it must be one, finite and > 0, once converted
         const bool clip_ok = clip > 0 && clip <= std::numeric_limits<float>::max() &&
                              static_cast<float>(clip) > 0;
-        if (!clip_ok || !(count > 0) || !std::isfinite(count))
+        if (!clip_ok || !(count > 0) || !detail::is_finite(count))
             fail("clip " + std::to_string(clip) + " and count " + std::to_string(count) +
                  ", expected both finite and > 0 (the clip as a float)");
         ObservationNormalizer n(size, static_cast<float>(clip));
         n.count_ = count;
         for (Eigen::Index i = 0; i < size; ++i) n.mean_(i) = get();
         for (Eigen::Index i = 0; i < size; ++i) n.var_(i) = get();
-        if (!n.mean_.allFinite() || !n.var_.allFinite() || (n.var_.array() < 0).any())
+        if (!detail::all_finite(n.mean_) || !detail::all_finite(n.var_) || (n.var_.array() < 0).any())
             fail("a non-finite mean or a negative or non-finite variance");
         return n;
     }
 
 private:
     static int checked_size(int size, float clip) {
-        if (size < 1 || !(clip > 0) || !std::isfinite(clip))
+        if (size < 1 || !(clip > 0) || !detail::is_finite(clip))
             throw std::invalid_argument("ObservationNormalizer: size " + std::to_string(size) +
                                         " and clip " + std::to_string(clip) +
                                         ", expected size >= 1 and a finite clip > 0");

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
@@ -326,7 +327,7 @@ private:
         if (one.mask.rows() != action_count()) one.mask.resize(action_count(), 1);
         one.mask.setConstant(true);
         for (std::size_t k = 0; k < inputs; ++k) {
-            if (!std::isfinite(observation[k]))
+            if (!detail::is_finite(observation[k]))
                 throw NonFiniteError(std::string(caller) + ": observation entry " +
                                      std::to_string(k) + " is not finite (NaN or infinite)");
             one.observation(static_cast<Eigen::Index>(k), 0) = static_cast<T>(observation[k]);
@@ -381,7 +382,7 @@ private:
     void check_batch(const Eigen::Ref<const Matrix>& observations,
                      const Eigen::Ref<const MaskMatrix>& masks) const {
         require_networks();
-        if (!observations.allFinite())
+        if (!detail::all_finite(observations))
             throw NonFiniteError("ActorCritic::act: a NaN or infinite observation value");
         if (masks.rows() == action_count() && masks.cols() == observations.cols())
             require_allowed(masks, "ActorCritic::act");

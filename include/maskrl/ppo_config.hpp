@@ -14,6 +14,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/network_config.hpp"
 #include "maskrl/precision.hpp"
 
@@ -40,9 +41,10 @@ struct SettingRange {
         return {lo, hi, lo_open, hi_open, false};
     }
 
-    /// Whether `x` is allowed (NaN never is).
+    /// Whether `x` is allowed (NaN never is, whatever the floating-point flags: every range's
+    /// ends are finite).
     bool contains(double x) const {
-        if (integer && x != std::floor(x)) return false;
+        if (!detail::is_finite(x) || (integer && x != std::floor(x))) return false;
         return (lo_open ? x > lo : x >= lo) && (hi_open ? x < hi : x <= hi);
     }
     /// "an integer in [1, 4096]" or "(0, 1]".

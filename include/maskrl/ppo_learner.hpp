@@ -197,20 +197,7 @@ BasicPpoLearner<T>::BasicPpoLearner(ActorCritic policy, int observation_size,
 
 template <class T>
 void BasicPpoLearner<T>::set_parameters(const ActorCritic& loaded) {
-    // the workspaces, the gradients and Adam's moments are sized for the trainer's networks
-    for (const bool actor : {true, false}) {
-        const auto& theirs = actor ? loaded.actor() : loaded.critic();
-        const auto& ours = actor ? policy_.actor() : policy_.critic();
-        if (!theirs.same_shape(ours))
-            throw std::invalid_argument(std::string("Ppo::set_parameters: the given ") +
-                                        (actor ? "actor" : "critic") + " is " +
-                                        theirs.describe_shape() + "; the trainer's is " +
-                                        ours.describe_shape());
-    }
-    if (loaded.action_space() != policy_.action_space())
-        throw std::invalid_argument("Ppo::set_parameters: the given policy acts in " +
-                                    loaded.action_space().describe() + "; the trainer in " +
-                                    policy_.action_space().describe());
+    detail::require_same_networks(loaded, policy_, "Ppo::set_parameters");
     policy_.actor().parameters() = loaded.actor().parameters();
     policy_.critic().parameters() = loaded.critic().parameters();
     policy_.actor().refresh_bf16();

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/errors.hpp"
 #include "maskrl/matrix.hpp"
@@ -225,12 +226,31 @@ inline double serial_squared_norm(const Vector& g) {
 /// Throws NonFiniteLossError, `update` naming the update ("PPO update 3"), when a minibatch's
 /// loss is not finite.
 inline void check_finite(const MinibatchLoss& r, const std::string& update) {
-    if (!std::isfinite(r.policy_loss) || !std::isfinite(r.value_loss) ||
-        !std::isfinite(r.entropy))
+    if (!detail::is_finite(r.policy_loss) || !detail::is_finite(r.value_loss) ||
+        !detail::is_finite(r.entropy))
         throw NonFiniteLossError(update + ": non-finite loss (policy " +
                                  std::to_string(r.policy_loss) + ", value " +
                                  std::to_string(r.value_loss) + ", entropy " +
                                  std::to_string(r.entropy) + ")");
+}
+
+/// Throws std::invalid_argument, `who` naming the call ("Ppo::set_parameters"), unless the
+/// networks of `loaded` have the shapes of those of `ours` and it acts in the same action space:
+/// a trainer's workspaces, gradients and Adam's moments are sized for its own networks.
+template <class Policy>
+void require_same_networks(const Policy& loaded, const Policy& ours, const std::string& who) {
+    for (const bool actor : {true, false}) {
+        const auto& theirs = actor ? loaded.actor() : loaded.critic();
+        const auto& mine = actor ? ours.actor() : ours.critic();
+        if (!theirs.same_shape(mine))
+            throw std::invalid_argument(who + ": the given " + (actor ? "actor" : "critic") +
+                                        " is " + theirs.describe_shape() + "; the trainer's is " +
+                                        mine.describe_shape());
+    }
+    if (loaded.action_space() != ours.action_space())
+        throw std::invalid_argument(who + ": the given policy acts in " +
+                                    loaded.action_space().describe() + "; the trainer in " +
+                                    ours.action_space().describe());
 }
 
 /// The factors the actor's and the critic's gradients are scaled by before Adam's step.
@@ -243,9 +263,9 @@ struct ClipScales {
 /// the network whose gradient is not finite.
 inline ClipScales clip_scales(const PpoConfig& config, double actor_sq, double critic_sq,
                               const std::string& update) {
-    if (!std::isfinite(actor_sq) || !std::isfinite(critic_sq))
+    if (!detail::is_finite(actor_sq) || !detail::is_finite(critic_sq))
         throw NonFiniteLossError(update + ": non-finite gradient (" +
-                                 (std::isfinite(actor_sq) ? "critic" : "actor") + ")");
+                                 (detail::is_finite(actor_sq) ? "critic" : "actor") + ")");
     const bool apart = config.clip_grad_per_network;
     return {clip_scale(apart ? actor_sq : actor_sq + critic_sq, config.max_grad_norm),
             clip_scale(apart ? critic_sq : actor_sq + critic_sq, config.max_grad_norm)};

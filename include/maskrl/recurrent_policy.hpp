@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "maskrl/action_space.hpp"
+#include "maskrl/detail/finite.hpp"
 #include "maskrl/distribution.hpp"
 #include "maskrl/environment.hpp"
 #include "maskrl/errors.hpp"
@@ -142,6 +143,12 @@ class BasicRecurrentNet {
     bool same_shape(const BasicRecurrentNet& other) const {
         return inputs_ == other.inputs_ && hidden_ == other.hidden_ &&
                head_.same_shape(other.head_);
+    }
+    /// The shape in words: "GRU 12 -> 32 units, then dense 32 x 64 x 3 (tanh)", for messages.
+    std::string describe_shape() const {
+        return recurrent() ? "GRU " + std::to_string(inputs_) + " -> " + std::to_string(hidden_) +
+                                 " units, then " + head_.describe_shape()
+                           : head_.describe_shape();
     }
 
   private:
@@ -304,7 +311,7 @@ void BasicRecurrentActorCritic<T>::act(const Eigen::Ref<const Matrix>& observati
             " observations, " + std::to_string(masks.cols()) + " masks, a state of " +
             std::to_string(copies) + " copies and " + std::to_string(actions.size()) +
             " action slots do not fit");
-    if (!observations.allFinite())
+    if (!detail::all_finite(observations))
         throw NonFiniteError("RecurrentActorCritic::act: a NaN or infinite observation value");
     // every refusal comes before the state moves on, so a refused step leaves the memory
     // as it was

@@ -105,22 +105,7 @@ class RecurrentPpo : public PpoTrainerBase<E> {
     /// the trainer's shapes and it acts in the trainer's action space (the workspaces and
     /// Adam's moments are sized for them).
     void set_parameters(RecurrentActorCritic loaded) {
-        for (const bool actor : {true, false}) {
-            const auto& theirs = actor ? loaded.actor() : loaded.critic();
-            const auto& ours = actor ? policy_.actor() : policy_.critic();
-            if (!theirs.same_shape(ours))
-                throw std::invalid_argument(
-                    std::string("RecurrentPpo::set_parameters: the given ") +
-                    (actor ? "actor" : "critic") + " (" + std::to_string(theirs.input_size()) +
-                    " inputs, " + std::to_string(theirs.output_size()) +
-                    " outputs) differs in shape from the trainer's (" +
-                    std::to_string(ours.input_size()) + " inputs, " +
-                    std::to_string(ours.output_size()) + " outputs, GRU and layers included)");
-        }
-        if (loaded.action_space() != policy_.action_space())
-            throw std::invalid_argument("RecurrentPpo::set_parameters: the given policy acts in " +
-                                        loaded.action_space().describe() + "; the trainer in " +
-                                        policy_.action_space().describe());
+        detail::require_same_networks(loaded, policy_, "RecurrentPpo::set_parameters");
         policy_ = std::move(loaded);
     }
     /// Recurrent training runs in one process, one shard (for code written for both trainers).

@@ -64,10 +64,17 @@ TEST_CASE("set_parameters: a recurrent policy of another shape is refused") {
     const envs::CueCorridor env(4);
     const int obs = observation_size_of(env);
     const ActionSpace space = action_space_of(env);
-    // another GRU width
+    // another GRU width, named in the message beside the trainer's
+    const std::string given = "RecurrentPpo::set_parameters: the given actor is GRU " +
+                              std::to_string(obs) + " -> 16 units, then dense 16 x 8 x ";
+    const std::string theirs = "; the trainer's is GRU " + std::to_string(obs) + " -> 8 units";
     CHECK_THROWS_WITH_AS(
         trainer.set_parameters(RecurrentActorCritic(obs, space, config.network, {.hidden = 16})),
-        doctest::Contains("RecurrentPpo::set_parameters: the given actor"),
+        doctest::Contains(given.c_str()),
+        std::invalid_argument);
+    CHECK_THROWS_WITH_AS(
+        trainer.set_parameters(RecurrentActorCritic(obs, space, config.network, {.hidden = 16})),
+        doctest::Contains(theirs.c_str()),
         std::invalid_argument);
     // another head (its Adam moments would be written past their end)
     CHECK_THROWS_WITH_AS(trainer.set_parameters(RecurrentActorCritic(
@@ -171,6 +178,15 @@ TEST_CASE("checkpoint: the statistics beside a policy are read with it, or their
     CHECK_THROWS_WITH_AS(load_observation_normalizer(sections, "run.mrl", 4),
                          "run.mrl: its \"ppo\" section says normalize_observations 1, and it has "
                          "no \"observation_normalizer\" section",
+                         CheckpointError);
+    // a damaged "ppo" section cannot tell whether statistics belong beside the policy: named,
+    // not read as "none"
+    CheckpointSections damaged = sections;
+    const std::string field = "normalize_observations 1\n";
+    damaged["ppo"].replace(damaged["ppo"].find(field), field.size(), "normalize_observations 7\n");
+    CHECK_THROWS_WITH_AS(load_observation_normalizer(damaged, "run.mrl", 4),
+                         "run.mrl (ppo): field 'normalize_observations' = '7', expected an integer "
+                         "in [0, 1]",
                          CheckpointError);
     // a policy stored alone has none, and says so by returning none
     CheckpointSections policy_only;
