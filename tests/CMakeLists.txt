@@ -365,6 +365,12 @@ if(MASKRL_BUILD_EXAMPLES)
     set_target_properties(maskrl-exported-c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
         C_EXTENSIONS OFF)
     target_compile_options(maskrl-exported-c PRIVATE -Wall -Wextra -Werror -pedantic)
+    # two of the files as a controller's -ffast-math build would compile their NaN checks:
+    # under -ffinite-math-only gcc folds isfinite to 1 (the checks of files before the bit
+    # test); arithmetic on finite values is unchanged, so the comparisons with the library
+    # still hold to the bit
+    set_source_files_properties(${MASKRL_EXPORT_DIR}/nav_policy.c ${MASKRL_GRID_DIR}/single_raw.c
+        PROPERTIES COMPILE_OPTIONS -ffinite-math-only)
     target_include_directories(maskrl-exported-c PUBLIC ${MASKRL_EXPORT_DIR})
     target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR}
         ${MASKRL_GRID_DIR})

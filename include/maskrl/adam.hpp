@@ -115,6 +115,17 @@ struct AdamStep {
 inline void adam_step(Vector& parameters, const Vector& gradients, AdamState& state, float lr,
                       const AdamConfig& config, float grad_scale = 1.0f,
                       ThreadTeam* team = nullptr, std::span<std::uint16_t> bf16 = {}) {
+    // a state that was never reset to these parameters, or gradients of another network,
+    // would be read and written past their ends
+    if (gradients.size() != parameters.size() ||
+        state.first_moment.size() != parameters.size() ||
+        state.second_moment.size() != parameters.size())
+        throw std::invalid_argument(
+            "adam_step: " + std::to_string(parameters.size()) + " parameters, " +
+            std::to_string(gradients.size()) + " gradients and moments of " +
+            std::to_string(state.first_moment.size()) + " and " +
+            std::to_string(state.second_moment.size()) +
+            " values: all four must have the same size (AdamState::reset sizes the moments)");
     if (!bf16.empty() && static_cast<Eigen::Index>(bf16.size()) != parameters.size())
         throw std::invalid_argument("adam_step: bf16 copy of " + std::to_string(bf16.size()) +
                                     " values for " + std::to_string(parameters.size()) +

@@ -67,6 +67,15 @@ public:
     /// component c may have changed since prepare().
     void compute_component(const Eigen::Ref<const Matrix>& logits,
                            const Eigen::Ref<const MaskMatrix>& mask, int c) {
+        if (c < 0 || c >= components())
+            throw std::invalid_argument("MaskedCategorical::compute_component: component " +
+                                        std::to_string(c) + ", expected 0 to " +
+                                        std::to_string(components() - 1));
+        if (logits.rows() != probs_.rows() || logits.cols() != probs_.cols() ||
+            mask.rows() != probs_.rows() || mask.cols() != probs_.cols())
+            throw std::invalid_argument("MaskedCategorical::compute_component: logits " +
+                                        shape(logits) + " and mask " + shape(mask) +
+                                        "; prepare() was given " + shape(probs_));
         const Eigen::Index r0 = offsets_[c], n = offsets_[c + 1] - offsets_[c];
         mask_.middleRows(r0, n) = mask.middleRows(r0, n);
         compute_rows(logits, c);
@@ -171,7 +180,13 @@ private:
             offsets_.push_back(actions);
             return;
         }
-        for (int n : nvec) offsets_.push_back(offsets_.back() + n);
+        for (std::size_t c = 0; c < nvec.size(); ++c) {
+            if (nvec[c] < 1)  // a component of no rows, or fewer, would run into the next
+                throw std::invalid_argument("MaskedCategorical: component " + std::to_string(c) +
+                                            " has " + std::to_string(nvec[c]) +
+                                            " choices, expected >= 1");
+            offsets_.push_back(offsets_.back() + nvec[c]);
+        }
         if (offsets_.back() != actions)
             throw std::invalid_argument("MaskedCategorical: the components have " +
                                         std::to_string(offsets_.back()) + " rows in all, the "

@@ -158,12 +158,20 @@ EvaluationResult run_evaluation(E& env, const EvaluateOptions& options, LogitsOf
                 const auto mask_of = [&](std::span<const int> chosen, int c, std::span<bool> m) {
                     call_action_mask(env, chosen, c, m);
                 };
+                // Without the mask an earlier choice may be one the mask forbade, and then
+                // nothing may be allowed after it: that action is invalid (counted below), not
+                // a mask that allows nothing in a state the policy reached legally.
+                const auto on_empty = [&](int c) {
+                    bool earlier_invalid = false;
+                    for (int j = 0, offset = 0; j < c; offset += space.nvec[j++])
+                        earlier_invalid |=
+                            !allowed_span[static_cast<std::size_t>(offset + action[j])];
+                    if (options.use_mask || !earlier_invalid)
+                        throw AllMaskedError::in_evaluation(k, length, c);
+                };
                 choose_conditional(dist, logits, space, allowed_span, mask_column,
                                    options.use_mask, options.deterministic ? nullptr : &sampler,
-                                   std::span<int>(action), mask_of,
-                                   [&](int c) {
-                                       throw AllMaskedError::in_evaluation(k, length, c);
-                                   });
+                                   std::span<int>(action), mask_of, on_empty);
             } else {
                 write_mask_of(env, allowed_span);
                 for (int c = 0, offset = 0; c < space.components(); offset += space.nvec[c++]) {

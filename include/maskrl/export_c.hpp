@@ -2,7 +2,8 @@
 /// \file
 /// Exports a trained actor as dependency-free C99 for a microcontroller: the weights as constant
 /// arrays, the forward pass, and the most probable or a sampled action under a mask. No heap, no
-/// Eigen, nothing from the C library but <math.h> (tanhf, expf, roundf, fabsf, isfinite).
+/// Eigen, nothing from the C library but <math.h> (tanhf, expf, roundf, fabsf) and the types of
+/// <stdint.h>; NaN and infinity are told from the bits, so -ffast-math leaves those checks alone.
 ///
 /// An actor is dense layers, optionally behind a GRU or behind a conv trunk (Conv2d + ReLU and
 /// MaxPool2d(2) on a channel-major grid, as conv.hpp computes them), optionally after the
@@ -218,6 +219,7 @@ inline constexpr std::string_view source_start_template = R"C(/* @P@.c: generate
 #include "@P@.h"
 
 #include <math.h>
+#include <stdint.h>
 
 const int @P@_choices[@P@_COMPONENTS] = {@nvec@};
 
@@ -366,19 +368,28 @@ void @P@_logits(const float *observation, float *logits) {
 )C";
 
 inline constexpr std::string_view choose_template = R"C(
-/* u == 0: the most probable allowed choice; else drawn with u from the masked softmax. */
+/* Whether x is neither NaN nor infinite, read from its bits: unlike isfinite, this holds in a
+   build with -ffast-math, which lets the compiler assume that no value is either. */
+static int @P@_finite(float x) {
+    union { float f; uint32_t u; } bits;
+    bits.f = x;
+    return (bits.u & 0x7f800000u) != 0x7f800000u;
+}
+
+/* u == 0: the most probable allowed choice (the lowest index on a tie); else drawn with u
+   from the masked softmax. */
 static int @P@_choose(const float *observation, const unsigned char *mask,
                          const float *u, int *action) {
     int c, a, first = 0;
     for (a = 0; a < @P@_OBSERVATIONS; ++a)
-        if (!isfinite(observation[a])) return -2;
+        if (!@P@_finite(observation[a])) return -2;
     @P@_logits(observation, @P@_out);
     for (c = 0; c < @P@_COMPONENTS; ++c) {
         const int n = @P@_choices[c];
         int any = 0;
         for (a = 0; a < n; ++a) {
             if (!mask[first + a]) continue;
-            if (!isfinite(@P@_out[first + a])) return -3;
+            if (!@P@_finite(@P@_out[first + a])) return -3;
             any = 1;
         }
         if (!any) return -1;

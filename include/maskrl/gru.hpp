@@ -169,9 +169,17 @@ void BasicGru<T>::backward(const Eigen::Ref<const Matrix>& d_output,
                            std::span<const std::uint8_t> starts,
                            const Eigen::Ref<const Matrix>& input, Workspace& ws, bool overwrite) {
     const Eigen::Index batch = ws.batch, all = ws.outputs.cols();
-    if (d_output.rows() != hidden_ || d_output.cols() != all || input.cols() != all ||
-        starts.size() != static_cast<std::size_t>(all))
-        throw std::invalid_argument("Gru::backward: shapes differ from the forward pass's");
+    if (batch < 1 || all % batch != 0)
+        throw std::invalid_argument("Gru::backward: the workspace holds no forward pass");
+    if (d_output.rows() != hidden_ || d_output.cols() != all || input.rows() != inputs_ ||
+        input.cols() != all || starts.size() != static_cast<std::size_t>(all))
+        throw std::invalid_argument(
+            "Gru::backward: d_output " + std::to_string(d_output.rows()) + "x" +
+            std::to_string(d_output.cols()) + ", input " + std::to_string(input.rows()) + "x" +
+            std::to_string(input.cols()) + " and " + std::to_string(starts.size()) +
+            " starts; the forward pass was " + std::to_string(hidden_) + "x" +
+            std::to_string(all) + ", " + std::to_string(inputs_) + "x" + std::to_string(all) +
+            " and " + std::to_string(all));
     if (overwrite) gradients_.setZero();
     Eigen::Map<Matrix> d_wi(gradients_.data(), gates(), inputs_);
     Eigen::Map<Matrix> d_wh(gradients_.data() + hw(), gates(), hidden_);

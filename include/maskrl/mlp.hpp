@@ -124,6 +124,10 @@ public:
         : sizes_(std::move(sizes)), activation_(hidden_activation), trunk_(std::move(trunk)) {
         if (sizes_.size() < 2)
             throw std::invalid_argument("Mlp needs at least an input and an output size");
+        if (activation_ != Activation::relu && activation_ != Activation::tanh)
+            throw std::invalid_argument(
+                "Mlp: activation " + std::to_string(static_cast<int>(activation_)) +
+                ", expected Activation::relu (0) or Activation::tanh (1)");
         for (std::size_t l = 0; l < sizes_.size(); ++l) {
             const int most = l == 0 ? max_input_size : max_layer_size;
             if (sizes_[l] <= 0 || sizes_[l] > most)

@@ -13,6 +13,7 @@
 #include <array>
 #include <cmath>
 #include <concepts>
+#include <memory>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -282,11 +283,40 @@ class BasicActorCritic {
     }
 
 private:
-    // One thread's buffers for the one-observation calls.
+    // One call's buffers for the one-observation calls.
     struct OneShot {
         Matrix observation;
         MaskMatrix mask;
         Workspace ws;
+        MaskBuffer env_mask;  // act_in's mask of an environment
+    };
+
+    // This thread's OneShot for the call in progress, one per nesting level: a mask (an
+    // environment's action_mask, a conditional mask) may itself ask a policy, this one or
+    // another of the same type, for an action, and that call must not resize or overwrite the
+    // buffers its caller is using. Allocation-free once a level has been used on the thread.
+    class ScratchLease {
+      public:
+        ScratchLease() : level_(depth()) {
+            auto& levels = pool();
+            if (levels.size() <= level_) levels.push_back(std::make_unique<OneShot>());
+            ++depth();
+        }
+        ~ScratchLease() { --depth(); }
+        ScratchLease(const ScratchLease&) = delete;
+        ScratchLease& operator=(const ScratchLease&) = delete;
+        OneShot& get() const { return *pool()[level_]; }
+
+      private:
+        static std::size_t& depth() {
+            thread_local std::size_t calls_in_progress = 0;
+            return calls_in_progress;
+        }
+        static std::vector<std::unique_ptr<OneShot>>& pool() {
+            thread_local std::vector<std::unique_ptr<OneShot>> levels;
+            return levels;
+        }
+        std::size_t level_;
     };
 
     template <int N>
@@ -308,10 +338,10 @@ private:
     int act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
                 const char* caller) const;
 
-    // Checks the sizes and copies `observation` (refusing a non-finite value) into this
-    // thread's buffers, the mask sized and all allowed.
-    OneShot& one_shot(std::span<const float> observation, std::span<int> action,
-                      const char* caller) const {
+    // Checks the sizes and copies `observation` (refusing a non-finite value) into `one`, the
+    // mask sized and all allowed.
+    void fill_one_shot(OneShot& one, std::span<const float> observation, std::span<int> action,
+                       const char* caller) const {
         const auto inputs = static_cast<std::size_t>(observation_size());
         if (action.size() != static_cast<std::size_t>(components()))
             throw std::invalid_argument(std::string(caller) + ": an action of " +
@@ -321,7 +351,6 @@ private:
             throw std::invalid_argument(std::string(caller) + ": got an observation of " +
                                         std::to_string(observation.size()) +
                                         " values, the policy takes " + std::to_string(inputs));
-        thread_local OneShot one;
         if (one.observation.rows() != observation_size())
             one.observation.resize(observation_size(), 1);
         if (one.mask.rows() != action_count()) one.mask.resize(action_count(), 1);
@@ -332,7 +361,6 @@ private:
                                      std::to_string(k) + " is not finite (NaN or infinite)");
             one.observation(static_cast<Eigen::Index>(k), 0) = static_cast<T>(observation[k]);
         }
-        return one;
     }
 
     void act_one(std::span<const float> observation, std::span<const bool> mask, Rng* rng,
@@ -342,7 +370,9 @@ private:
     void act_conditional(std::span<const float> observation, MaskOf&& mask_of, Rng* rng,
                          std::span<int> action, const char* caller) const {
         require_networks();
-        OneShot& one = one_shot(observation, action, caller);
+        const ScratchLease lease;
+        OneShot& one = lease.get();
+        fill_one_shot(one, observation, action, caller);
         const std::span<bool> allowed(one.mask.data(), static_cast<std::size_t>(action_count()));
         detail::choose_conditional(
             one.ws.distribution, actor_.forward(one.observation, one.ws.network), space_, allowed,
@@ -370,7 +400,8 @@ private:
                             },
                             rng, action, caller);
         } else {
-            thread_local MaskBuffer mask;
+            const ScratchLease lease;
+            MaskBuffer& mask = lease.get().env_mask;
             if (mask.size() != static_cast<std::size_t>(action_count()))
                 mask = MaskBuffer(static_cast<std::size_t>(action_count()));
             write_mask_of(env, mask);
@@ -503,7 +534,9 @@ void BasicActorCritic<T>::act_one(std::span<const float> observation, std::span<
         throw std::invalid_argument(std::string(caller) + ": got a mask of " +
                                     std::to_string(mask.size()) + " entries, the policy has " +
                                     std::to_string(actions) + " (" + space_.describe() + ")");
-    OneShot& one = one_shot(observation, action, caller);
+    const ScratchLease lease;
+    OneShot& one = lease.get();
+    fill_one_shot(one, observation, action, caller);
     for (std::size_t a = 0; a < actions; ++a)
         one.mask(static_cast<Eigen::Index>(a), 0) = mask[a];
     require_allowed(one.mask, caller);

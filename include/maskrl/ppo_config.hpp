@@ -255,6 +255,9 @@ struct PpoConfig {
                 if (!hidden_size_range.contains(s))
                     fail(std::string(name) + "[]", number(s), hidden_size_range.describe());
         }
+        if (network.activation != Activation::relu && network.activation != Activation::tanh)
+            fail("network.activation", number(static_cast<int>(network.activation)),
+                 "0 (relu) or 1 (tanh)");
         if (!policy_head_gain_range.contains(network.policy_head_gain))
             fail("network.policy_head_gain", number(network.policy_head_gain),
                  policy_head_gain_range.describe());

@@ -82,6 +82,29 @@ inline MinibatchLoss ppo_loss(const MaskedCategorical& dist, const Eigen::Ref<co
     const float clip = config.clip_range;
     double kl = 0, policy_loss = 0, value_loss = 0, entropy = 0;
     const auto k = static_cast<std::size_t>(dist.components());
+    const Eigen::Index actions_n = dist.probs().rows();
+    // every input is per sample of this minibatch: a shorter one would be read past its end
+    const auto sized = [&](Eigen::Index n) { return n == size; };
+    if (values.rows() != 1 || dist.probs().cols() != size ||
+        actions.size() != static_cast<std::size_t>(size) * k || !sized(old_log_probs.size()) ||
+        !sized(advantages.size()) || !sized(returns.size()) || !sized(old_values.size()) ||
+        d_loss_d_logits.rows() != actions_n || d_loss_d_logits.cols() != size ||
+        d_loss_d_values.rows() != 1 || d_loss_d_values.cols() != size ||
+        scratch.size() != actions_n)
+        throw std::invalid_argument(
+            "ppo_loss: for " + std::to_string(size) + " samples (values " +
+            std::to_string(values.rows()) + " x " + std::to_string(size) +
+            ") of " + std::to_string(actions_n) + " logits and " + std::to_string(k) +
+            " components, got distributions of " + std::to_string(dist.probs().cols()) +
+            " samples, " + std::to_string(actions.size()) + " choices, " +
+            std::to_string(old_log_probs.size()) + " / " + std::to_string(advantages.size()) +
+            " / " + std::to_string(returns.size()) + " / " + std::to_string(old_values.size()) +
+            " old log-probabilities / advantages / returns / old values, gradients " +
+            std::to_string(d_loss_d_logits.rows()) + " x " +
+            std::to_string(d_loss_d_logits.cols()) + " and " +
+            std::to_string(d_loss_d_values.rows()) + " x " +
+            std::to_string(d_loss_d_values.cols()) + ", scratch " +
+            std::to_string(scratch.size()));
     const bool per_component = config.per_component_ratio && k > 1;
     if (per_component && (old_component_log_probs.rows() != static_cast<Eigen::Index>(k) ||
                           old_component_log_probs.cols() < size))

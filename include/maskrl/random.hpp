@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
 
 namespace maskrl {
 
@@ -97,7 +98,13 @@ public:
         bool operator==(const State&) const = default;
     };
     State state() const { return {state_, has_spare_normal_ ? 1u : 0u, spare_normal_}; }
+    /// Takes a state state() returned; throws std::invalid_argument for the all-zero words,
+    /// which xoshiro256** never reaches and never leaves (every draw would be 0, and below()
+    /// would never return).
     void set_state(const State& s) {
+        if ((s.words[0] | s.words[1] | s.words[2] | s.words[3]) == 0)
+            throw std::invalid_argument("Rng::set_state: the all-zero state, which no generator "
+                                        "reaches");
         state_ = s.words;
         has_spare_normal_ = s.has_spare != 0;
         spare_normal_ = s.spare;

@@ -79,7 +79,8 @@ class BasicRecurrentNet {
     /// `head_hidden` layers with `outputs` outputs.
     BasicRecurrentNet(int inputs, int hidden, const std::vector<int>& head_hidden, int outputs,
                       Activation activation)
-        : gru_(hidden > 0 ? BasicGru<T>(inputs, hidden) : BasicGru<T>(1, 1)),
+        : gru_(checked_units(inputs, hidden) > 0 ? BasicGru<T>(inputs, hidden)
+                                                 : BasicGru<T>(1, 1)),
           head_(sizes(hidden > 0 ? hidden : inputs, head_hidden, outputs), activation),
           inputs_(inputs),
           hidden_(hidden) {
@@ -152,6 +153,16 @@ class BasicRecurrentNet {
     }
 
   private:
+    // `hidden`, checked before any member is built (with the inputs: a GRU of -3 units would
+    // be a network without one whose state has -3 rows)
+    static int checked_units(int inputs, int hidden) {
+        if (inputs < 1 || hidden < 0)
+            throw std::invalid_argument("RecurrentNet: " + std::to_string(inputs) + " inputs and " +
+                                        std::to_string(hidden) + " GRU units, expected >= 1 "
+                                        "inputs and >= 0 units (0: no GRU)");
+        return hidden;
+    }
+
     static std::vector<int> sizes(int in, const std::vector<int>& hidden, int out) {
         std::vector<int> s{in};
         s.insert(s.end(), hidden.begin(), hidden.end());

@@ -103,6 +103,18 @@ public:
             throw std::invalid_argument("VecEnv::step: got " + std::to_string(actions.size()) +
                                         " choices for " + std::to_string(size()) +
                                         " environments of " + space_.describe());
+        // every choice is checked before any copy steps: a refused call changes nothing
+        for (int i = 0; i < size(); ++i)
+            for (int c = 0; c < space_.components(); ++c) {
+                const int choice = actions[static_cast<std::size_t>(i) * k + c];
+                if (choice < 0 || choice >= space_.nvec[c])
+                    throw std::invalid_argument(
+                        "VecEnv::step: action " + std::to_string(choice) +
+                        (space_.components() > 1 ? " (component " + std::to_string(c) + ")"
+                                                 : "") +
+                        " for environment " + std::to_string(i) + " is outside [0, " +
+                        std::to_string(space_.nvec[c]) + ")");
+            }
         team_->parallel_for(size(), [&](int i) {
             step_one(i, actions.subspan(static_cast<std::size_t>(i) * k, k));
         });
@@ -170,13 +182,6 @@ private:
     }
 
     void step_one(int i, std::span<const int> action) {
-        for (int c = 0; c < space_.components(); ++c)
-            if (action[c] < 0 || action[c] >= space_.nvec[c])
-                throw std::invalid_argument(
-                    "VecEnv::step: action " + std::to_string(action[c]) +
-                    (space_.components() > 1 ? " (component " + std::to_string(c) + ")" : "") +
-                    " for environment " + std::to_string(i) + " is outside [0, " +
-                    std::to_string(space_.nvec[c]) + ")");
         const StepResult r = step_of(envs_[i], action, observation_span(i));
         ++episode_lengths_[i];
         check_guard(i, "step()");
