@@ -19,7 +19,6 @@
 #include "maskrl/ppo_update.hpp"
 #include "maskrl/random.hpp"
 #include "maskrl/recurrent_policy.hpp"
-#include "maskrl/vec_env.hpp"
 
 using namespace maskrl;
 
@@ -48,21 +47,6 @@ struct IdleUnit {
             mask[1] = false;
         else if (chosen[0] == 1)
             mask[0] = mask[1] = false;
-    }
-};
-
-// Counts its steps; ends every second step.
-struct Counter {
-    static constexpr int observation_size = 1;
-    static constexpr int action_count = 3;
-    int t = 0;
-    void reset(std::uint64_t, std::span<float> obs) {
-        t = 0;
-        obs[0] = 0;
-    }
-    StepResult step(int, std::span<float> obs) {
-        obs[0] = static_cast<float>(++t);
-        return {.terminated = t == 2};
     }
 };
 
@@ -179,21 +163,6 @@ TEST_CASE("strict arguments: Rng::set_state refuses the all-zero state") {
     zero.words = {0, 0, 0, 0};  // every draw 0, and below() looped for ever
     CHECK_THROWS_AS(rng.set_state(zero), std::invalid_argument);
     CHECK(rng.state() == good);
-}
-
-TEST_CASE("strict arguments: VecEnv::step checks every action before any copy steps") {
-    VecEnv<Counter> envs(std::vector<Counter>(2), 1);
-    envs.reset();
-    envs.step(std::vector<int>{0, 0});
-    // copy 1's choice is out of range: copy 0, one step from the end of its episode, must not
-    // step (its episode ended, was reset and was never reported, before)
-    CHECK_THROWS_WITH_AS(envs.step(std::vector<int>{1, 9}),
-                         "VecEnv::step: action 9 for environment 1 is outside [0, 3)",
-                         std::invalid_argument);
-    CHECK(envs.env(0).t == 1);
-    CHECK(envs.take_finished_episodes().empty());
-    envs.step(std::vector<int>{1, 2});
-    CHECK(envs.take_finished_episodes().size() == 2);
 }
 
 TEST_CASE("strict arguments: evaluation without the mask counts an action whose later "

@@ -36,6 +36,14 @@ struct NanEnv : BrokenMaskEnv {
     }
     Mask<2> action_mask() const { return Mask<2>::all(); }
 };
+// Ends its episode every second step.
+struct EndsEverySecondStep : BrokenMaskEnv {
+    StepResult step(int a, std::span<float> obs) {
+        BrokenMaskEnv::step(a, obs);
+        return {.terminated = t == 2};
+    }
+    Mask<2> action_mask() const { return Mask<2>::all(); }
+};
 // Declares two components but steps with one int: its second choice would be sampled and
 // trained on, and never reach it.
 struct OneIntStep {
@@ -207,4 +215,19 @@ TEST_CASE("vec env: 65 536 compile-time actions train under a mask without one f
     // log 3, and near it for the untrained policy
     CHECK(s.entropy <= doctest::Approx(std::log(3.0f)).epsilon(1e-4));
     CHECK(s.entropy > 1.0f);
+}
+
+TEST_CASE("vec env: step checks every action before any copy steps") {
+    VecEnv<EndsEverySecondStep> envs(std::vector<EndsEverySecondStep>(2), 1);
+    envs.reset();
+    envs.step(std::vector<int>{0, 0});
+    // copy 1's choice is out of range: copy 0, one step from the end of its episode, must not
+    // step (its episode ended, was reset and was never reported, before)
+    CHECK_THROWS_WITH_AS(envs.step(std::vector<int>{1, 9}),
+                         "VecEnv::step: action 9 for environment 1 is outside [0, 2)",
+                         std::invalid_argument);
+    CHECK(envs.env(0).t == 1);
+    CHECK(envs.take_finished_episodes().empty());
+    envs.step(std::vector<int>{1, 0});
+    CHECK(envs.take_finished_episodes().size() == 2);
 }
