@@ -355,7 +355,8 @@ if(MASKRL_BUILD_EXAMPLES)
     set(MASKRL_GRID_C ${MASKRL_GRID_DIR}/grid10.c ${MASKRL_GRID_DIR}/grid10_q8.c
         ${MASKRL_GRID_DIR}/grid24.c ${MASKRL_GRID_DIR}/grid24_q8.c ${MASKRL_GRID_DIR}/odd_pool.c
         ${MASKRL_GRID_DIR}/odd_pool_q8.c ${MASKRL_GRID_DIR}/single_layer.c
-        ${MASKRL_GRID_DIR}/single_raw.c ${MASKRL_GRID_DIR}/gru_normalized.c)
+        ${MASKRL_GRID_DIR}/single_raw.c ${MASKRL_GRID_DIR}/relu_raw_q8.c
+        ${MASKRL_GRID_DIR}/gru_normalized.c)
     add_custom_command(OUTPUT ${MASKRL_GRID_C}
         COMMAND maskrl-export-grid ${MASKRL_GRID_DIR}
         DEPENDS maskrl-export-grid
@@ -365,12 +366,12 @@ if(MASKRL_BUILD_EXAMPLES)
     set_target_properties(maskrl-exported-c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
         C_EXTENSIONS OFF)
     target_compile_options(maskrl-exported-c PRIVATE -Wall -Wextra -Werror -pedantic)
-    # two of the files as a controller's -ffast-math build would compile their NaN checks:
+    # three of the files as a controller's -ffast-math build would compile their NaN checks:
     # under -ffinite-math-only gcc folds isfinite to 1 (the checks of files before the bit
     # test); arithmetic on finite values is unchanged, so the comparisons with the library
     # still hold to the bit
     set_source_files_properties(${MASKRL_EXPORT_DIR}/nav_policy.c ${MASKRL_GRID_DIR}/single_raw.c
-        PROPERTIES COMPILE_OPTIONS -ffinite-math-only)
+        ${MASKRL_GRID_DIR}/relu_raw_q8.c PROPERTIES COMPILE_OPTIONS -ffinite-math-only)
     target_include_directories(maskrl-exported-c PUBLIC ${MASKRL_EXPORT_DIR})
     target_include_directories(maskrl-exported-c PRIVATE ${MASKRL_SMALL_DIR} ${MASKRL_CUE_DIR}
         ${MASKRL_GRID_DIR})

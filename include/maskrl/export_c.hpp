@@ -223,6 +223,14 @@ inline constexpr std::string_view source_start_template = R"C(/* @P@.c: generate
 
 const int @P@_choices[@P@_COMPONENTS] = {@nvec@};
 
+/* Whether x is neither NaN nor infinite, read from its bits: unlike isfinite, this holds in a
+   build with -ffast-math, which lets the compiler assume that no value is either. */
+static int @P@_finite(float x) {
+    union { float f; uint32_t u; } bits;
+    bits.f = x;
+    return (bits.u & 0x7f800000u) != 0x7f800000u;
+}
+
 )C";
 
 inline constexpr std::string_view dense_template = R"C(
@@ -242,12 +250,22 @@ static void @P@_dense(const float *in, int n_in, float *out, int n_out,
 
 inline constexpr std::string_view dense_q8_template = R"C(static signed char @P@_q[@quantised@];
 
-/* in[0 .. n) into @P@_q as int8 with one scale (its largest magnitude / 127); returns it */
+/* in[0 .. n) into @P@_q as int8 with one scale (its largest magnitude / 127); returns it.
+ * A NaN or infinite input has no scale (and converting it to int8 would be undefined): the
+ * scale returned is then NaN, and the layer writes NaN outputs, which the act functions
+ * report as -3. */
 static float @P@_quantise(const float *in, long n) {
     long i;
     float largest = 0.0f, scale;
-    for (i = 0; i < n; ++i)
+    for (i = 0; i < n; ++i) {
+        if (!@P@_finite(in[i])) {
+            union { uint32_t u; float f; } nan_bits;
+            nan_bits.u = 0x7fc00000u;
+            for (i = 0; i < n; ++i) @P@_q[i] = 0;
+            return nan_bits.f;
+        }
         if (fabsf(in[i]) > largest) largest = fabsf(in[i]);
+    }
     scale = largest > 0.0f ? largest / 127.0f : 1.0f;
     for (i = 0; i < n; ++i) {
         float v = roundf(in[i] / scale);
@@ -263,6 +281,10 @@ static void @P@_dense_q8(const float *in, int n_in, float *out, int n_out,
                             int act) {
     int r, c;
     const float scale = @P@_quantise(in, n_in);
+    if (!@P@_finite(scale)) {
+        for (r = 0; r < n_out; ++r) out[r] = scale;
+        return;
+    }
     for (r = 0; r < n_out; ++r) {
         const signed char *row = w + (long)r * n_in;
         long sum = 0;
@@ -309,6 +331,10 @@ static void @P@_conv_q8(const float *in, int C, int H, int W, int k, float *out,
     const int Ho = H - k + 1, Wo = W - k + 1;
     const float scale = @P@_quantise(in, (long)C * H * W);
     int o, c, dy, dx, y, x;
+    if (!@P@_finite(scale)) {
+        for (y = 0; y < O * Ho * Wo; ++y) out[y] = scale;
+        return;
+    }
     for (o = 0; o < O; ++o)
         for (y = 0; y < Ho; ++y)
             for (x = 0; x < Wo; ++x) {
@@ -368,14 +394,6 @@ void @P@_logits(const float *observation, float *logits) {
 )C";
 
 inline constexpr std::string_view choose_template = R"C(
-/* Whether x is neither NaN nor infinite, read from its bits: unlike isfinite, this holds in a
-   build with -ffast-math, which lets the compiler assume that no value is either. */
-static int @P@_finite(float x) {
-    union { float f; uint32_t u; } bits;
-    bits.f = x;
-    return (bits.u & 0x7f800000u) != 0x7f800000u;
-}
-
 /* u == 0: the most probable allowed choice (the lowest index on a tie); else drawn with u
    from the masked softmax. */
 static int @P@_choose(const float *observation, const unsigned char *mask,

@@ -1,8 +1,8 @@
 // Exports the conv policies of grid_policies.hpp (the harvest study's 10x10 and 24x24 networks,
 // with their observation statistics) to C: OUT/grid10.{h,c}, OUT/grid10_q8.{h,c}, OUT/grid24.{h,c}
 // and OUT/grid24_q8.{h,c}; and the small ones: OUT/odd_pool.{h,c}, OUT/odd_pool_q8.{h,c},
-// OUT/single_layer.{h,c} and OUT/gru_normalized.{h,c}. The build runs it so that
-// tests/export/unit-export-c.cpp can check the exported conv layers, pools and normalisation
+// OUT/single_layer.{h,c}, OUT/single_raw.{h,c}, OUT/relu_raw_q8.{h,c} and
+// OUT/gru_normalized.{h,c}. The build runs it so that tests/export/unit-export-c.cpp can check the exported conv layers, pools and normalisation
 // against the library.
 //
 //     maskrl-export-grid OUT
@@ -40,6 +40,9 @@ int main(int argc, char** argv) try {
                                             .observation_normalizer = &single.normalizer}));
     // the same without its statistics: a finite but huge observation overflows its logits
     write("single_raw", maskrl::export_c(single.policy, {.prefix = "single_raw"}));
+    write("relu_raw_q8", maskrl::export_c(grid_export::make_relu_pair(),
+                                          {.prefix = "relu_raw_q8",
+                                           .weights = maskrl::CWeights::int8}));
     const grid_export::RecurrentPolicy gru = grid_export::make_recurrent();
     write("gru_normalized",
           maskrl::export_c(gru.policy, {.prefix = "gru_normalized",

@@ -156,6 +156,18 @@ inline GridPolicy make_single_layer() {
     return g;
 }
 
+/// Two dense layers (6 ReLU units, then 4 actions) on 5 raw inputs, no statistics: exported in
+/// int8, a large enough input overflows a hidden unit to infinity before the second layer
+/// quantises it.
+inline maskrl::ActorCritic make_relu_pair() {
+    maskrl::NetworkConfig net{{6}, {8}, maskrl::Activation::relu};
+    net.policy_head_gain = 1.0;
+    maskrl::ActorCritic policy(5, maskrl::ActionSpace::discrete(4), net);
+    maskrl::Rng rng(43);
+    policy.init(rng);
+    return policy;
+}
+
 /// A GRU actor (8 units, then dense 8 tanh) on 6 inputs, 3 actions, with statistics.
 struct RecurrentPolicy {
     maskrl::RecurrentActorCritic policy;

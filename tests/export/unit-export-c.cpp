@@ -37,6 +37,7 @@ extern "C" {
 #include "gru_normalized.h"
 #include "odd_pool.h"
 #include "odd_pool_q8.h"
+#include "relu_raw_q8.h"
 #include "single_layer.h"
 #include "single_raw.h"
 #include "nav_policy.h"
@@ -323,6 +324,37 @@ TEST_CASE("export c: a non-finite logit of an allowed choice is refused, as the 
         CHECK(single_raw_act_greedy(observation, mask, &action) == 0);
         CHECK(std::isfinite(logits[action]));
     }
+}
+
+TEST_CASE("export c: an infinite activation reaching an int8 layer gives -3, not undefined "
+          "behaviour") {
+    // relu_raw_q8: 5 raw inputs, 6 ReLU units, 4 actions, int8. The observation
+    // FLT_MAX * sign(w_ri), for the hidden row r of the largest absolute sum, is finite and
+    // overflows unit r to +infinity; quantising it for the next layer divided infinity by an
+    // infinite scale and converted the NaN to int8 (undefined; on x86 it came out 0, and a
+    // finite, meaningless action was returned)
+    const maskrl::ActorCritic policy = grid_export::make_relu_pair();
+    const auto w = policy.actor().weight(0);
+    REQUIRE(w.rows() == 6);
+    Eigen::Index row = 0;
+    w.cwiseAbs().rowwise().sum().maxCoeff(&row);
+    REQUIRE(w.row(row).cwiseAbs().sum() > 1.1f);
+    float observation[5];
+    for (int i = 0; i < 5; ++i) observation[i] = w(row, i) < 0 ? -FLT_MAX : FLT_MAX;
+    float logits[4];
+    relu_raw_q8_logits(observation, logits);
+    for (const float z : logits) CHECK(std::isnan(z));
+    const unsigned char mask[4] = {1, 1, 1, 1};
+    int action = 42;
+    CHECK(relu_raw_q8_act_greedy(observation, mask, &action) == -3);
+    const float u = 0.5f;
+    CHECK(relu_raw_q8_act_sample(observation, mask, &u, &action) == -3);
+    CHECK(action == 42);
+    // an ordinary observation acts
+    const float small[5] = {0.5f, -0.25f, 1.0f, 0.0f, 2.0f};
+    CHECK(relu_raw_q8_act_greedy(small, mask, &action) == 0);
+    CHECK(action >= 0);
+    CHECK(action < 4);
 }
 
 TEST_CASE("export_c: bad prefixes and non-finite weights are refused") {
