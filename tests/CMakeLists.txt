@@ -16,10 +16,21 @@ endfunction()
 # Warnings for every test program; designated initialisers that leave fields at their
 # defaults are the intended way to configure (PpoConfig), and g++ warns about them under
 # -Wextra.
-function(maskrl_test_program target)
-    target_link_libraries(${target} PRIVATE maskrl_programs_core doctest::doctest)
+function(maskrl_test_warnings target)
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic
         -Wno-missing-field-initializers)
+    # g++ 12.2 (Debian 12's) flags its own AVX-512 intrinsics (the self-initialised `__Y` of
+    # _mm512_undefined_*, GCC bug 105593) wherever Eigen inlines them: some 300 warnings under
+    # -march=native on an AVX-512 CPU. Later releases fixed it, so only g++ before 13 loses
+    # these two warnings in the tests.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+        target_compile_options(${target} PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
+    endif()
+endfunction()
+
+function(maskrl_test_program target)
+    target_link_libraries(${target} PRIVATE maskrl_programs_core doctest::doctest)
+    maskrl_test_warnings(${target})
     maskrl_test_optimization(${target})
     # the library's headers (maskrl.hpp) parsed once for all the test programs, which share
     # their flags: the first one precompiles them, the others reuse its file (-Winvalid-pch
@@ -32,13 +43,6 @@ function(maskrl_test_program target)
             target_precompile_headers(${target} REUSE_FROM maskrl-core-tests)
         endif()
         target_compile_options(${target} PRIVATE -Winvalid-pch)
-    endif()
-    # g++ 12.2 (Debian 12's) flags its own AVX-512 intrinsics (the self-initialised `__Y` of
-    # _mm512_undefined_*, GCC bug 105593) wherever Eigen inlines them: some 300 warnings under
-    # -march=native on an AVX-512 CPU. Later releases fixed it, so only g++ before 13 loses
-    # these two warnings in the tests.
-    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-        target_compile_options(${target} PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
     endif()
     if(MASKRL_SANITIZE)
         target_compile_options(${target} PRIVATE -fsanitize=address,undefined
@@ -195,8 +199,8 @@ endif()
 add_executable(maskrl-fast-math-tests main.cpp portability/fast-math.cpp)
 target_link_libraries(maskrl-fast-math-tests PRIVATE maskrl_programs_eigen maskrl_arch_flags
     doctest::doctest)
-target_compile_options(maskrl-fast-math-tests PRIVATE -ffast-math -Wall -Wextra -Wpedantic
-    -Wno-missing-field-initializers)
+target_compile_options(maskrl-fast-math-tests PRIVATE -ffast-math)
+maskrl_test_warnings(maskrl-fast-math-tests)
 maskrl_test_optimization(maskrl-fast-math-tests)
 doctest_discover_tests(maskrl-fast-math-tests TEST_PREFIX "portability/"
     PROPERTIES ${MASKRL_DOCTEST_PROPERTIES})
