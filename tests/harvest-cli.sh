@@ -220,13 +220,17 @@ if resume_run "$work/whole" && resume_run "$work/stopped" --stop-after 51200 &&
         --out "$work/stopped"
     expect_error "--resume: cannot be combined with --force" \
         train --map 4 --regime masking --seed 5 --out "$work/stopped" --resume --force
+    # what an end interrupted between its renames leaves beside the checkpoint: not a finished
+    # run (only result.json, written last, says that); the resume replaces them
+    printf 'half' >"$work/stopped/agent.mrl"
+    printf 'half' >"$work/stopped/curve.svg"
     if resume_run "$work/stopped" --resume; then
         for f in agent.mrl episodes.csv; do
             cmp -s "$work/whole/$f" "$work/stopped/$f" ||
                 fail "resumed run: $f differs from the run never stopped"
         done
         [ ! -e "$work/stopped/checkpoint.mrl" ] || fail "a finished run kept its checkpoint.mrl"
-        expect_error "holds agent.mrl: the run there has finished; nothing to resume" \
+        expect_error "holds result.json: the run there has finished; nothing to resume" \
             train --map 4 --regime penalty --penalty -0.01 --seed 5 --steps 53248 \
             --out "$work/stopped" --resume
     else

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <vector>
 
@@ -92,16 +93,18 @@ std::string curve_svg(const std::vector<Episode>& episodes, const RunSettings& s
     nav_example::Series each{"episode return", "#9ecae1", {}, {}};
     nav_example::Series rolling{"mean of the last 10", "#08519c", {}, {}};
     nav_example::Series invalid{"invalid actions per episode", "#a50f15", {}, {}};
+    double last_window = 0;  // the sum of the last `window` returns, kept as i advances
     for (std::size_t i = 0; i < episodes.size(); ++i) {
         const double x = static_cast<double>(episodes[i].end_step);
         each.x.push_back(x);
         each.y.push_back(episodes[i].episode_return);
         invalid.x.push_back(x);
         invalid.y.push_back(static_cast<double>(episodes[i].invalid));
+        last_window += episodes[i].episode_return;
+        if (i >= window) last_window -= episodes[i - window].episode_return;
         if (i + 1 >= window) {
-            const std::vector<Episode> head(episodes.begin(), episodes.begin() + i + 1);
             rolling.x.push_back(x);
-            rolling.y.push_back(mean_of_last(head, window, &Episode::episode_return));
+            rolling.y.push_back(last_window / static_cast<double>(window));
         }
     }
     const std::string heading = "harvest " + std::to_string(s.map_size) + "x" +
@@ -230,10 +233,13 @@ void check_out_folder(const fs::path& out, bool force, bool resume) {
         if (const std::string problem = example_files::unreplaceable_output_problem(path);
             !problem.empty())
             throw maskrl::FileError("--out " + out.string() + ": " + problem);
-        if (resume && fs::exists(fs::symlink_status(path, ec)))
+        // result.json, written last, marks a finished run; the other outputs beside a
+        // checkpoint are those of an end that did not complete, and a resume replaces them
+        const bool marker = std::string_view(name) == "result.json";
+        if (resume && marker && fs::exists(fs::symlink_status(path, ec)))
             throw maskrl::FileError("--out " + out.string() + ": holds " + name +
                                     ": the run there has finished; nothing to resume");
-        if (!force && fs::exists(fs::symlink_status(path, ec)))
+        if (!force && !resume && fs::exists(fs::symlink_status(path, ec)))
             throw maskrl::FileError("--out " + out.string() + ": holds " + name +
                                     " of an earlier run; pass --force to replace its outputs");
     }
@@ -276,9 +282,11 @@ RunProgress resume_from(const fs::path& path, const RunSettings& s,
     maskrl::restore_training(sections, origin, trainer);
     if (progress.step_count != trainer.total_steps() ||
         progress.iterations != trainer.iterations())
-        throw maskrl::CheckpointError(origin + ": its episodes end at step " +
-                                      std::to_string(progress.step_count) + ", its trainer at " +
-                                      std::to_string(trainer.total_steps()));
+        throw maskrl::CheckpointError(
+            origin + ": its episodes end at step " + std::to_string(progress.step_count) +
+            " after " + std::to_string(progress.iterations) + " iterations, its trainer at " +
+            std::to_string(trainer.total_steps()) + " steps after " +
+            std::to_string(trainer.iterations()) + " iterations (a file of two runs)");
     return progress;
 }
 
@@ -306,6 +314,9 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     const example_files::FolderLock<maskrl::FileError> lock(
         out, "maskrl-harvest train --map " + std::to_string(s.map_size) + " --regime " +
                  std::string(to_string(s.regime)) + " --seed " + std::to_string(s.seed));
+    // again under the lock: a run that held it may have finished in between, and its outputs
+    // are then those of an earlier run
+    check_out_folder(out, force, cp.resume);
     if (force && !cp.resume) {
         // --force starts the folder afresh: an earlier run's outputs left beside this run's
         // checkpoint would make one folder of two runs
@@ -348,9 +359,20 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
     // the steps that OUT/checkpoint.mrl holds (none before the first save of a new run)
     std::optional<long long> saved_at;
     if (cp.resume) saved_at = first_step;
+    bool waiting_said = false;  // that the checkpoint due cannot be written yet
     auto last_print = start;
     while (trainer.total_steps() < s.steps) {
         const maskrl::IterationStats stats = trainer.iterate();
+        // a ratio past e^88 gives an infinite approx_kl while the clipped loss stays finite:
+        // the run's mean would be lost (JSON has no infinity), and with it every checkpoint
+        if (!std::isfinite(stats.approx_kl))
+            throw maskrl::NonFiniteError(
+                "iteration " + std::to_string(iterations + 1) + " (at " +
+                std::to_string(trainer.total_steps()) + " steps): approx_kl is " +
+                std::to_string(stats.approx_kl) + ", the policy diverged; " +
+                (saved_at ? (out / checkpoint_name).string() + " holds the run at " +
+                                std::to_string(*saved_at) + " steps"
+                          : std::string("no checkpoint was written yet")));
         ++iterations;
         kl_sum += stats.approx_kl;
         // one environment: episodes follow each other, so each ends at the running sum
@@ -379,8 +401,24 @@ void run_train(const RunSettings& s, const fs::path& out, double progress_second
                         mean_of_last(episodes, window, &Episode::invalid), stats.approx_kl);
             std::fflush(stdout);
         }
+        if (due > 0 && !waiting_said && trainer.total_steps() >= due + cp.every &&
+            step_count != trainer.total_steps()) {
+            // one environment, episodes of 200 steps and rollouts of 2048 meet only every
+            // 51 200 steps; an episode that ended early (the enemy wiped out) can put them out
+            // of step for good (200 and 2048 share a factor of 8 only)
+            waiting_said = true;
+            std::printf("note: the checkpoint due at %lld steps still waits for a rollout that "
+                        "ends with an episode (an episode ended early, and the two may not meet "
+                        "again); a stop now keeps %s\n",
+                        due,
+                        saved_at ? ("the checkpoint at " + std::to_string(*saved_at) + " steps")
+                                       .c_str()
+                                 : "nothing");
+            std::fflush(stdout);
+        }
         if (due > 0 && trainer.total_steps() >= due && trainer.total_steps() < s.steps &&
             step_count == trainer.total_steps()) {
+            waiting_said = false;
             RunProgress saved = run;
             saved.train_seconds += elapsed;
             maskrl::CheckpointSections sections;
